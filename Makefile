@@ -1,0 +1,33 @@
+# Quick start: `make demo`, then `make test`. Every target creates .venv
+# by itself when it is missing.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: fmu test demo bench reference clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test,plot]'
+	touch $(STAMP)
+
+fmu: $(STAMP)
+	$(PY) -m fmu_build --out build
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+demo: fmu
+	$(PY) examples/torque_pulse.py --fmu build/fmi2/FlexibleArm.fmu --out out/demo
+
+bench: $(STAMP)
+	@echo "benchmarks arrive with the benchmarks issue; nothing to run yet"
+
+# Regenerate the reference outputs under tests/reference (explicit only).
+reference: $(STAMP)
+	$(PY) -m tests.make_reference
+
+clean:
+	rm -rf build out

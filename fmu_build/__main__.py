@@ -1,0 +1,46 @@
+"""Command line: ``python -m fmu_build [--out DIR] [--fmi-version {2,3}] ...``."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+from .builder import FMI_VERSIONS, BuildError, build_all
+from .compiler import CompileError
+from .flexible_arm import FLEXIBLE_ARM, N_MODES_MAX
+from .variables import VariableSpecError
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m fmu_build",
+        description="Build the flexible-arm FMUs (FMI 2.0 and FMI 3.0 Co-Simulation, "
+                    "native binary plus C sources) into OUT/fmi2/ and OUT/fmi3/.")
+    parser.add_argument("--out", type=Path, default=Path("build"),
+                        help="output folder (default: %(default)s)")
+    parser.add_argument("--fmi-version", type=int, choices=FMI_VERSIONS, action="append",
+                        help="FMI version to build; repeat for several (default: both)")
+    parser.add_argument("--n-modes", type=int, default=None,
+                        help=f"default number of elastic modes, 1 to {N_MODES_MAX} "
+                             "(start value of n_modes; default: 3)")
+    args = parser.parse_args(argv)
+
+    spec = FLEXIBLE_ARM
+    try:
+        if args.n_modes is not None:
+            variables = tuple(dataclasses.replace(v, start=args.n_modes) if v.name == "n_modes" else v
+                              for v in spec.variables)
+            spec = dataclasses.replace(spec, variables=variables)
+        versions = tuple(args.fmi_version) if args.fmi_version else FMI_VERSIONS
+        for built in build_all(spec, args.out, versions):
+            print(f"wrote {built.path} (FMI {built.fmi_version}.0, token {built.token})")
+    except (BuildError, CompileError, VariableSpecError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,111 @@
+"""What the builder needs to know about one model: its variables with value
+references, its C sources, its documentation and its default experiment."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .variables import Causality, Unit, Variable, VariableSpecError, VarType
+
+
+@dataclass(frozen=True)
+class DefaultExperiment:
+    start_time: float = 0.0
+    stop_time: float = 1.0
+    step_size: float = 1e-3
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """A co-simulation model to build.
+
+    Parameters
+    ----------
+    model_identifier : str
+        Name of the shared library and of the FMU.
+    description : str
+        One line shown by importers.
+    variables : tuple[Variable, ...]
+        All variables. Value references are assigned here: the real
+        variables first, numbered from 1 in order, then the integers.
+    model_sources : tuple[Path, ...]
+        C files with the model's physics (implementing ``model.h``).
+    documentation : Path
+        HTML page shipped as ``documentation/index.html``.
+    default_experiment : DefaultExperiment
+    version : str
+        Model version written into the model description.
+    """
+
+    model_identifier: str
+    description: str
+    variables: tuple[Variable, ...]
+    model_sources: tuple[Path, ...]
+    documentation: Path
+    default_experiment: DefaultExperiment = field(default_factory=DefaultExperiment)
+    version: str = "1.0"
+    author: str = ""
+
+    def __post_init__(self) -> None:
+        names = [v.name for v in self.variables]
+        duplicates = {n for n in names if names.count(n) > 1}
+        if duplicates:
+            raise VariableSpecError(f"duplicate variable names: {sorted(duplicates)}")
+
+    @property
+    def reals(self) -> tuple[Variable, ...]:
+        return tuple(v for v in self.variables if v.type is VarType.REAL)
+
+    @property
+    def ints(self) -> tuple[Variable, ...]:
+        return tuple(v for v in self.variables if v.type is VarType.INTEGER)
+
+    @property
+    def first_real_vr(self) -> int:
+        return 1
+
+    @property
+    def first_int_vr(self) -> int:
+        return self.first_real_vr + len(self.reals)
+
+    def ordered(self) -> tuple[Variable, ...]:
+        """Variables in value-reference order (the order of the XML)."""
+        return self.reals + self.ints
+
+    def value_reference(self, variable: Variable) -> int:
+        if variable.type is VarType.REAL:
+            return self.first_real_vr + self.reals.index(variable)
+        return self.first_int_vr + self.ints.index(variable)
+
+    def value_references(self) -> dict[str, int]:
+        """Name to value reference, for every variable."""
+        return {v.name: self.value_reference(v) for v in self.ordered()}
+
+    def units(self) -> tuple[Unit, ...]:
+        """Every unit used, each once, sorted by name."""
+        found = {v.unit.name: v.unit for v in self.variables if v.unit is not None}
+        return tuple(found[k] for k in sorted(found))
+
+    def outputs(self) -> tuple[Variable, ...]:
+        return tuple(v for v in self.ordered() if v.causality is Causality.OUTPUT)
+
+    def token(self, sources: tuple[Path, ...] = ()) -> str:
+        """Instantiation token (FMI 2 guid): a hash of the interface and of
+        the C sources, so it changes exactly when either changes.
+
+        Parameters
+        ----------
+        sources : tuple[Path, ...]
+            C files besides ``model_sources`` that go into the binary.
+        """
+        h = hashlib.sha256()
+        h.update(self.model_identifier.encode())
+        for v in self.ordered():
+            h.update(repr((v.name, v.type.value, v.causality.value, v.variability.value,
+                           v.unit.name if v.unit else None, v.start, v.min, v.max)).encode())
+        for src in tuple(self.model_sources) + tuple(sources):
+            h.update(Path(src).read_bytes())
+        digest = h.hexdigest()
+        return "{%s-%s-%s-%s-%s}" % (digest[:8], digest[8:12], digest[12:16], digest[16:20], digest[20:32])
