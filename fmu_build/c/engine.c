@@ -262,11 +262,12 @@ static EngineStatus check_set(Instance *inst, const char *fn, const VariableInfo
         return ERROR(inst, "%s: %s cannot be set in state %s", fn, v->name, state_name(inst->state));
     }
     if (!isfinite(value)) return ERROR(inst, "%s: %s = %g is not a finite number", fn, v->name, value);
+    const char *space = v->unit[0] ? " " : "";
     if (value < v->min) {
-        return ERROR(inst, "%s: %s = %.17g is below its minimum %.17g %s", fn, v->name, value, v->min, v->unit);
+        return ERROR(inst, "%s: %s = %.17g is below its minimum %.17g%s%s", fn, v->name, value, v->min, space, v->unit);
     }
     if (value > v->max) {
-        return ERROR(inst, "%s: %s = %.17g is above its maximum %.17g %s", fn, v->name, value, v->max, v->unit);
+        return ERROR(inst, "%s: %s = %.17g is above its maximum %.17g%s%s", fn, v->name, value, v->max, space, v->unit);
     }
     return ENG_OK;
 }

@@ -1,0 +1,32 @@
+"""Session fixtures: each FMU is built once per test session."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from fmu_build.builder import build_all  # noqa: E402
+from fmu_build.flexible_arm import FLEXIBLE_ARM  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory) -> Path:
+    """Folder with fmi2/FlexibleArm.fmu and fmi3/FlexibleArm.fmu, built once."""
+    out = tmp_path_factory.mktemp("fmus")
+    build_all(FLEXIBLE_ARM, out)
+    return out
+
+
+@pytest.fixture(scope="session")
+def fmus(fmu_dir) -> dict[int, Path]:
+    return {v: fmu_dir / f"fmi{v}" / "FlexibleArm.fmu" for v in (2, 3)}
+
+
+@pytest.fixture(params=[2, 3], ids=["fmi2", "fmi3"])
+def fmu(request, fmus) -> Path:
+    """Each test using this runs once per FMI version."""
+    return fmus[request.param]
