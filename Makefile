@@ -27,7 +27,7 @@ bench: $(STAMP)
 
 # Regenerate the reference outputs under tests/reference (explicit only).
 reference: $(STAMP)
-	$(PY) -m tests.make_reference
+	$(PY) tests/make_reference.py
 
 clean:
 	rm -rf build out
