@@ -18,9 +18,11 @@ OUTPUTS = ["tip_angle", "hub_angle", "hub_speed", "tip_deflection"]
 
 
 def torque_pulse_input(amplitude: float, start: float, width: float) -> np.ndarray:
-    """fmpy input signal: ``amplitude`` N.m on [start, start + width), else 0."""
-    points = [(0.0, 0.0), (start, 0.0), (start, amplitude), (start + width, amplitude), (start + width, 0.0)]
-    return np.array(points, dtype=[("time", np.float64), ("tau", np.float64)])
+    """fmpy input signal: ``amplitude`` N.m on [start, start + width), else 0;
+    no disturbance torque."""
+    points = [(0.0, 0.0, 0.0), (start, 0.0, 0.0), (start, amplitude, 0.0), (start + width, amplitude, 0.0),
+              (start + width, 0.0, 0.0)]
+    return np.array(points, dtype=[("time", np.float64), ("tau", np.float64), ("tau_dist", np.float64)])
 
 
 def main() -> None:

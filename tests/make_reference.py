@@ -35,9 +35,9 @@ def input_table() -> tuple[list[str], np.ndarray]:
     rows = []
     for k in range(len(t)):
         if k > 0:
-            rows.append((t[k], tau[k - 1]))  # hold, then jump at the same time
-        rows.append((t[k], tau[k]))
-    return ["time", "tau"], np.array(rows)
+            rows.append((t[k], tau[k - 1], 0.0))  # hold, then jump at the same time
+        rows.append((t[k], tau[k], 0.0))
+    return ["time", "tau", "tau_dist"], np.array(rows)
 
 
 def write_csv(path: Path, names: list[str], data: np.ndarray) -> None:

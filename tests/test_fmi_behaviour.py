@@ -197,3 +197,16 @@ def test_every_function_of_the_standard_is_exported_and_nothing_else(fmu):
     standard = _standard_functions(version)
     assert len(standard) == (44 if version == 2 else 75)
     assert _exported_symbols(fmu) == standard
+
+
+def test_debug_logging_categories(fmu):
+    with Driver(fmu) as d:
+        messages = []
+        slave = d.instance(messages=messages)
+        slave.setDebugLogging(True, ["logEvents"])
+        d.initialize(slave)
+        assert any("initialized at t = 0" in m for _, m in messages), messages
+        with pytest.raises(Exception):
+            slave.setDebugLogging(True, ["logNoSuchThing"])
+        assert any("unknown log category 'logNoSuchThing'" in m for _, m in messages)
+        slave.freeInstance()
