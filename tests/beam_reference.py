@@ -10,6 +10,7 @@ roots bracketed on a fine grid, then polished with mpmath's findroot.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import mpmath as mp
 import numpy as np
@@ -49,6 +50,9 @@ TABLE1 = Arm()
 OTHER = Arm(L=0.9, d=0.008, rho_l=1.2, E=2.1e11, J_hub=0.05, m_tip=0.6, J_tip=0.004)
 """A second, quite different arm: longer steel link, light hub, heavy payload."""
 
+HEAVY = Arm(L=0.3, d=0.002, rho_l=0.02, E=7e10, J_hub=5.0, m_tip=50.0, J_tip=2.0)
+"""An extreme payload (2500 times the link's mass): very low first mode."""
+
 
 def _tip_rows(arm: Arm, lam):
     """Rows of the tip conditions EI Y'' - J w^2 Y' = 0, EI Y''' + m w^2 Y = 0
@@ -87,11 +91,13 @@ def free_characteristic(arm: Arm, lam):
     return mp.det(m) / mp.cosh(lam) ** 2
 
 
-def _roots(f, count: int, step: float = 0.01, start: float = 0.02) -> list:
+def _roots(f, count: int, start: float = 1e-4) -> list:
+    """First ``count`` roots of f, scanning up from ``start`` in steps of
+    1 % (at most 0.02)."""
     roots, lo = [], mp.mpf(start)
     flo = f(lo)
     while len(roots) < count:
-        hi = lo + step
+        hi = lo + min(mp.mpf("0.02"), lo / 100)
         fhi = f(hi)
         if mp.sign(flo) != mp.sign(fhi):
             roots.append(mp.findroot(f, (lo, hi), solver="anderson"))
@@ -104,11 +110,17 @@ def _to_hz(arm: Arm, lam) -> float:
     return float(beta ** 2 * mp.sqrt(mp.mpf(arm.EI) / mp.mpf(arm.rho_l)) / (2 * mp.pi))
 
 
+@lru_cache(maxsize=None)
+def _clamped_roots(arm: Arm, count: int) -> tuple:
+    return tuple(_roots(lambda x: clamped_characteristic(arm, x), count))
+
+
 def clamped_frequencies(arm: Arm, count: int) -> np.ndarray:
     """Exact natural frequencies (Hz) of the link clamped at the hub."""
-    return np.array([_to_hz(arm, r) for r in _roots(lambda x: clamped_characteristic(arm, x), count)])
+    return np.array([_to_hz(arm, r) for r in _clamped_roots(arm, count)])
 
 
+@lru_cache(maxsize=None)
 def free_frequencies(arm: Arm, count: int) -> np.ndarray:
     """Exact non-zero natural frequencies (Hz) of hub + link + payload."""
     return np.array([_to_hz(arm, r) for r in _roots(lambda x: free_characteristic(arm, x), count)])
@@ -127,7 +139,7 @@ class ModalReference:
     def __init__(self, arm: Arm, n_modes: int):
         self.arm = arm
         L = mp.mpf(arm.L)
-        lams = _roots(lambda x: clamped_characteristic(arm, x), n_modes)
+        lams = _clamped_roots(arm, n_modes)
         xg, wg = np.polynomial.legendre.leggauss(160)
         nodes = (xg + 1) * arm.L / 2
         weights = wg * arm.L / 2

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from beam_reference import OTHER, TABLE1, Arm, clamped_frequencies, free_frequencies
+from beam_reference import HEAVY, OTHER, TABLE1, Arm, clamped_frequencies, free_frequencies
 from fmu_driver import Driver
 
 
@@ -63,3 +63,11 @@ def test_every_mode_count_is_sound_and_more_modes_never_worse(fmus, exact, name)
         previous_error = error
         if n >= 3:
             assert error.max() < 1e-4, f"n_modes={n}: {error}"
+
+
+def test_extreme_payload_low_first_mode_is_found(fmus):
+    """The scan for the clamped roots starts below Dunkerley's bound."""
+    exact = clamped_frequencies(HEAVY, 4)
+    clamped, free = fmu_frequencies(fmus[3], HEAVY, 4)
+    np.testing.assert_allclose(clamped[:4], exact, rtol=1e-9)
+    np.testing.assert_allclose(free[:4], free_frequencies(HEAVY, 4), rtol=1e-4)

@@ -175,15 +175,24 @@ static double eval_mode(const ModelData *m, int k, double x, int deriv)
     return s * pow(m->beta[k], deriv);
 }
 
-/* Find the first n roots lambda of the clamped frequency equation. */
+/* Find the first n roots lambda of the clamped frequency equation.
+ *
+ * The scan starts below Dunkerley's lower bound on the fundamental,
+ *   1/lambda_1^4 <= 1/1.8751^4 + (m_tip/(rho_l L))/3 + J_tip/(rho_l L^3),
+ * so a heavy payload's low first mode is not missed, and steps by at most
+ * 0.2 % of lambda (0.005 absolute at most), so roots closer than that are
+ * the only ones a scan could miss. Each bracket is bisected to round-off. */
 static int find_clamped_roots(const ArmParameters *p, int n, double *lambda,
                               char *msg, size_t msg_len)
 {
-    const double step = 0.005, lambda_max = 200.0;
-    double lo = 0.01, flo = clamped_det(p, lo);
+    const double lambda_max = 200.0;
+    double mu = p->m_tip / (p->rho * p->length);
+    double jt = p->j_tip / (p->rho * p->length * p->length * p->length);
+    double lower_bound = pow(1.0 / 12.3624 + mu / 3.0 + jt, -0.25);
+    double lo = 0.5 * lower_bound, flo = clamped_det(p, lo);
     int found = 0;
     while (found < n && lo < lambda_max) {
-        double hi = lo + step, fhi = clamped_det(p, hi);
+        double hi = lo + fmin(0.005, 0.002 * lo), fhi = clamped_det(p, hi);
         if ((flo < 0.0) != (fhi < 0.0)) {
             double a = lo, fa = flo, b = hi;
             for (int it = 0; it < 200 && b - a > 4e-16 * b; it++) {
