@@ -25,7 +25,11 @@ def test_1ms_steps_equal_10ms_steps_for_input_held_10ms(fmu):
         np.testing.assert_allclose(fine[name][::10], coarse[name], rtol=0, atol=1e-9, err_msg=name)
 
 
-@pytest.mark.parametrize("arm,n_modes", [(TABLE1, 3), (TABLE1, 8), (OTHER, 5)], ids=["table1-3", "table1-8", "other-5"])
+DAMPED = OTHER.with_(zeta=0.05, b_hub=0.3)
+
+
+@pytest.mark.parametrize("arm,n_modes", [(TABLE1, 3), (TABLE1, 8), (OTHER, 5), (DAMPED, 4)],
+                         ids=["table1-3", "table1-8", "other-5", "damped-4"])
 def test_agrees_with_tight_solve_ivp_reference(fmus, arm, n_modes):
     times = np.round(np.arange(0, 1501) * 1e-3, 12)
     torque = torque_pulse(times, 0.1, 0.2, 1.0) - torque_pulse(times, 0.5, 0.1, 0.7)
@@ -57,3 +61,17 @@ def test_large_steps_stay_exact(fmus):
         fine_t = np.round(np.arange(0, 1001) * 1e-3, 12)
         fine = d.simulate(fine_t, np.where(fine_t < 0.5 - 1e-12, 1.0, -1.0))
     np.testing.assert_allclose(coarse["tip_angle"], fine["tip_angle"][::500], rtol=0, atol=1e-10)
+
+
+def test_disturbance_torque_adds_to_the_motor_torque(fmu):
+    times = np.round(np.arange(0, 501) * 1e-3, 12)
+    torque = torque_pulse(times, 0.05, 0.1, 1.0)
+    with Driver(fmu) as d:
+        both = d.instance()
+        d.initialize(both)
+        d.set(both, tau_dist=0.25)
+        split = d.run(both, times, torque)
+        both.freeInstance()
+        whole = d.simulate(times, torque + 0.25)
+    for name in OUTPUTS:
+        np.testing.assert_allclose(split[name], whole[name], rtol=1e-13, atol=1e-15, err_msg=name)

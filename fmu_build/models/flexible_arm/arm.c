@@ -17,7 +17,8 @@
  *     J_t = J_hub + rho_l L^3/3 + m_tip L^2 + J_tip,
  *     c_k = rho_l int x phi_k dx + m_tip L phi_k(L) + J_tip phi_k'(L).
  * The step is the exact zero-order-hold discretisation exp(A h) of the
- * linear system, recomputed whenever the step size changes.
+ * linear system, recomputed whenever the step size changes by more than
+ * round-off (1e-12 relative).
  *
  * The eigenfunctions are written in the basis cos(bx), sin(bx), exp(-bx),
  * exp(-b(L-x)): every term is bounded by 1 on [0, L], so high modes keep
@@ -394,7 +395,10 @@ int model_step(ModelData *m, double *reals, const int32_t *ints, double h,
     double u = reals[R_tau] + reals[R_tau_dist];
     double znew[N_STATE_MAX];
     (void)ints;
-    if (h != m->h_cached) discretise(m, h);
+    /* A step size that differs from the cached one only by round-off (as
+     * t[k+1] - t[k] of a time grid does) reuses the cached matrices: the
+     * difference is below 1e-12 h, an error at the level of round-off. */
+    if (!(fabs(h - m->h_cached) <= 1e-12 * h)) discretise(m, h);
     for (int i = 0; i < ns; i++) {
         double s = m->gamma_d[i] * u;
         for (int j = 0; j < ns; j++) s += m->phi_d[i * ns + j] * m->z[j];
