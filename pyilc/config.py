@@ -1,0 +1,179 @@
+"""Run configuration: a TOML file with every knob, defaults reproducing the
+paper's experiment on Table 1's arm. Every value is checked on load; an
+error names the key, the value and the limit."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import ConfigError
+from .laws import ANGLE_REALISATIONS, LAW_NAMES
+
+REFERENCES = ("sine", "smooth-sine")
+
+
+@dataclass
+class PlantConfig:
+    fmu: str = "build/fmi2/FlexibleArm.fmu"
+    step_size: float = 1e-3
+    stop_time: float = 6.0
+    parameters: dict[str, float] = field(default_factory=dict)
+    rewind: str = "auto"
+
+
+@dataclass
+class ReferenceConfig:
+    """``sine``: y_d = amplitude sin(2 pi t / period), the paper's
+    sin(pi t/3) by default; ``smooth-sine``: the same after a quintic blend
+    from rest over ``blend_time`` seconds."""
+
+    kind: str = "sine"
+    amplitude: float = 1.0
+    period: float = 6.0
+    blend_time: float = 0.5
+
+
+@dataclass
+class LawConfig:
+    """Gains use the paper's names: psi (P) and phi (D), 1 = feedback in
+    trial i+1, 2 = learning from trial i."""
+
+    name: str = "ocl-pd-beta"
+    psi1: float = 1.0
+    phi1: float = 0.05
+    psi2: float = 0.0
+    phi2: float = 1.0
+    lead_samples: int = 20
+    angle: str = "latest"
+    feedback_output: str = "tip_angle"
+    q_cutoff_hz: float = 1.0
+    q_order: int = 2
+    norm_optimal_weight: float = 1e-8
+
+
+@dataclass
+class RunConfig:
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    law: LawConfig = field(default_factory=LawConfig)
+    trials: int = 30
+    divergence_bound: float = 100.0
+    disturbance_amplitude: float = 0.0
+    noise_std: float = 0.0
+    seed: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def _check_section(name: str, cls, values: dict[str, Any]):
+    known = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        raise ConfigError(f"unknown key{'s' if len(unknown) > 1 else ''} {', '.join(f'{name}.{k}' if name else k for k in unknown)}; "
+                          f"known: {', '.join(sorted(known))}")
+    kwargs = {}
+    for key, value in values.items():
+        default = getattr(cls(), key)
+        where = f"{name}.{key}" if name else key
+        if isinstance(default, bool) or default is None:
+            kwargs[key] = value
+        elif isinstance(default, int) and not isinstance(default, bool):
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise ConfigError(f"{where} = {value!r} must be an integer")
+            kwargs[key] = value
+        elif isinstance(default, float):
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise ConfigError(f"{where} = {value!r} must be a finite number")
+            kwargs[key] = float(value)
+        elif isinstance(default, str):
+            if not isinstance(value, str):
+                raise ConfigError(f"{where} = {value!r} must be a string")
+            kwargs[key] = value
+        elif isinstance(default, dict):
+            if not isinstance(value, dict):
+                raise ConfigError(f"{where} must be a table of NAME = VALUE")
+            for k, v in value.items():
+                if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+                    raise ConfigError(f"{where}.{k} = {v!r} must be a finite number")
+            kwargs[key] = dict(value)
+        else:
+            kwargs[key] = value
+    return cls(**kwargs)
+
+
+def _require(condition: bool, message: str) -> None:
+    if not condition:
+        raise ConfigError(message)
+
+
+def validate(config: RunConfig) -> RunConfig:
+    """Range checks across the whole configuration; returns it unchanged."""
+    p, r, law = config.plant, config.reference, config.law
+    _require(p.step_size > 0, f"plant.step_size = {p.step_size} must be > 0 s")
+    _require(p.stop_time >= 2 * p.step_size, f"plant.stop_time = {p.stop_time} must be >= 2 * plant.step_size")
+    _require(p.rewind in ("auto", "state", "reset"), f"plant.rewind = {p.rewind!r} must be auto, state or reset")
+    _require(r.kind in REFERENCES, f"reference.kind = {r.kind!r} must be one of {', '.join(REFERENCES)}")
+    _require(r.period > 0, f"reference.period = {r.period} must be > 0 s")
+    _require(r.blend_time > 0, f"reference.blend_time = {r.blend_time} must be > 0 s")
+    _require(law.name in LAW_NAMES, f"law.name = {law.name!r} must be one of {', '.join(LAW_NAMES)}")
+    _require(law.angle in ANGLE_REALISATIONS, f"law.angle = {law.angle!r} must be one of {', '.join(ANGLE_REALISATIONS)}")
+    _require(law.lead_samples >= 0, f"law.lead_samples = {law.lead_samples} must be >= 0")
+    _require(law.q_order >= 1, f"law.q_order = {law.q_order} must be >= 1")
+    nyquist = 0.5 / p.step_size
+    _require(0 <= law.q_cutoff_hz < nyquist,
+             f"law.q_cutoff_hz = {law.q_cutoff_hz} must be in [0, {nyquist:g}) Hz (0 = no Q filter)")
+    _require(law.norm_optimal_weight > 0, f"law.norm_optimal_weight = {law.norm_optimal_weight} must be > 0")
+    _require(config.trials >= 1, f"trials = {config.trials} must be >= 1")
+    _require(config.divergence_bound > 0, f"divergence_bound = {config.divergence_bound} must be > 0 rad")
+    _require(config.noise_std >= 0, f"noise_std = {config.noise_std} must be >= 0 rad")
+    return config
+
+
+def from_dict(data: dict[str, Any]) -> RunConfig:
+    """Build and validate a RunConfig from nested dictionaries."""
+    sections = {"plant": PlantConfig, "reference": ReferenceConfig, "law": LawConfig}
+    top = {k: v for k, v in data.items() if k not in sections}
+    config = _check_section("", RunConfig, top)
+    for name, cls in sections.items():
+        if name in data:
+            if not isinstance(data[name], dict):
+                raise ConfigError(f"[{name}] must be a table")
+            setattr(config, name, _check_section(name, cls, data[name]))
+    return validate(config)
+
+
+def load(path: Path | str) -> RunConfig:
+    """Read a TOML run configuration."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"config file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    return from_dict(data)
+
+
+def to_toml(config: RunConfig) -> str:
+    """The configuration as TOML text that ``load`` reads back."""
+    def value(v):
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
+        return repr(v)
+
+    d = config.to_dict()
+    lines = [f"{k} = {value(v)}" for k, v in d.items() if not isinstance(v, dict) or k not in ("plant", "reference", "law")]
+    for section in ("plant", "reference", "law"):
+        lines.append(f"\n[{section}]")
+        lines += [f"{k} = {value(v)}" for k, v in d[section].items()]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,336 @@
+"""The plant: a Co-Simulation FMU stepped through trials with fmpy.
+
+This is the only module of pyilc that knows FMI. It instantiates the FMU
+once, rewinds it between trials (restoring the FMU state saved after
+initialisation when the FMU can, else reset and initialise again), and
+steps it in a tight loop on preallocated ctypes arrays, calling a feedback
+callback at every communication point so a closed-loop term acts inside
+the trial.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Protocol
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy import fmi2
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
+from fmpy.logging import addLoggerProxy
+
+from .errors import PlantError
+
+DEFAULT_FMU = Path("build/fmi2/FlexibleArm.fmu")
+
+
+class Feedback(Protocol):
+    """A controller called at every communication point of a trial."""
+
+    def reset(self) -> None:
+        """Called before the first step of a trial."""
+
+    def __call__(self, k: int, outputs: np.ndarray) -> float:
+        """Input (added to the feed-forward) for step k, given the outputs
+        measured at t_k (in the order of ``FmuPlant.output_names``)."""
+
+
+@dataclass
+class Trial:
+    """Signals of one trial on the grid t_k = k h, k = 0..N.
+
+    ``u[k]`` is the total input held over [t_k, t_k+1) (``u[N]`` repeats
+    ``u[N-1]``); ``outputs[:, j]`` is output j measured at t_k.
+    """
+
+    time: np.ndarray
+    u: np.ndarray
+    outputs: np.ndarray
+    output_names: tuple[str, ...]
+    wall_s: float = 0.0
+
+    def output(self, name: str) -> np.ndarray:
+        return self.outputs[:, self.output_names.index(name)]
+
+
+@dataclass
+class PlantOptions:
+    """How the plant runs.
+
+    Parameters
+    ----------
+    step_size : float
+        Communication step h, s.
+    stop_time : float
+        Trial length T, s; N = round(T/h) steps.
+    parameters : dict
+        FMU parameter values set before initialisation (SI units).
+    input_name, disturbance_name : str
+        FMU inputs for the control torque and the disturbance torque.
+    output_names : tuple[str, ...]
+        Outputs recorded at every communication point.
+    rewind : str
+        ``"auto"`` (FMU state if the FMU can, else reset), ``"state"`` or
+        ``"reset"``.
+    """
+
+    step_size: float = 1e-3
+    stop_time: float = 6.0
+    parameters: dict[str, float] = field(default_factory=dict)
+    input_name: str = "tau"
+    disturbance_name: str | None = "tau_dist"
+    output_names: tuple[str, ...] = ("tip_angle", "hub_angle")
+    rewind: str = "auto"
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.stop_time / self.step_size))
+
+    def time_grid(self) -> np.ndarray:
+        return np.arange(self.n_steps + 1) * self.step_size
+
+
+class FmuPlant:
+    """One FMU instance reused for every trial.
+
+    Parameters
+    ----------
+    fmu : Path
+        Co-Simulation FMU, FMI 2.0 or 3.0.
+    options : PlantOptions
+    """
+
+    def __init__(self, fmu: Path | str = DEFAULT_FMU, options: PlantOptions | None = None):
+        self.fmu = Path(fmu)
+        self.options = options or PlantOptions()
+        if not self.fmu.is_file():
+            raise PlantError(f"FMU {self.fmu} does not exist (build it with `make fmu`)")
+        self._unzipdir = extract(str(self.fmu))
+        try:
+            self._open()
+        except Exception:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            raise
+
+    # ---- set-up -------------------------------------------------------
+
+    def _open(self) -> None:
+        md = read_model_description(self._unzipdir)
+        if md.coSimulation is None:
+            raise PlantError(f"{self.fmu} has no Co-Simulation interface")
+        self.model_description = md
+        self.fmi_version = 2 if md.fmiVersion == "2.0" else 3
+        variables = {v.name: v for v in md.modelVariables}
+        self._variables = variables
+        opts = self.options
+        for name in (opts.input_name, *opts.output_names):
+            if name not in variables:
+                raise PlantError(f"{self.fmu} has no variable {name!r}")
+        if opts.disturbance_name is not None and opts.disturbance_name not in variables:
+            opts.disturbance_name = None
+        for name in opts.parameters:
+            if name not in variables:
+                raise PlantError(f"{self.fmu} has no parameter {name!r}; known: "
+                                 + ", ".join(v.name for v in md.modelVariables if v.causality == "parameter"))
+        if not (opts.step_size > 0 and opts.stop_time > 0 and opts.n_steps >= 2):
+            raise PlantError(f"step_size = {opts.step_size} s and stop_time = {opts.stop_time} s "
+                             "must be positive with at least 2 steps")
+        self.messages: list[str] = []
+        cls = FMU2Slave if self.fmi_version == 2 else FMU3Slave
+        self._slave = cls(guid=md.guid, unzipDirectory=self._unzipdir,
+                          modelIdentifier=md.coSimulation.modelIdentifier, instanceName="pyilc")
+        if self.fmi_version == 2:
+            self._callbacks = fmi2.fmi2CallbackFunctions()
+            self._callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(self._log2)
+            self._callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
+            self._callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
+            addLoggerProxy(ctypes.byref(self._callbacks))
+            self._slave.instantiate(callbacks=self._callbacks)
+        else:
+            self._slave.instantiate(logMessage=self._log3)
+        self._state = None
+        can_state = bool(md.coSimulation.canGetAndSetFMUstate)
+        if opts.rewind not in ("auto", "state", "reset"):
+            raise PlantError(f"rewind = {opts.rewind!r} is not one of auto, state, reset")
+        if opts.rewind == "state" and not can_state:
+            raise PlantError(f"{self.fmu} cannot get and set its FMU state (rewind = 'state')")
+        self.rewind_method = "state" if (opts.rewind in ("auto", "state") and can_state) else "reset"
+        self._initialize()
+        if self.rewind_method == "state":
+            self._state = self._call(lambda: self._slave.getFMUstate() if self.fmi_version == 2
+                                     else self._slave.getFMUState())
+        self._prepare_loop()
+
+    def _log2(self, env, instance_name, status, category, message) -> None:
+        self.messages.append(message.decode(errors="replace"))
+
+    def _log3(self, env, status, category, message) -> None:
+        self.messages.append(message.decode(errors="replace"))
+
+    def _call(self, fn: Callable):
+        try:
+            return fn()
+        except FMICallException as exc:
+            detail = f": {self.messages[-1]}" if self.messages else ""
+            raise PlantError(f"{exc}{detail}") from exc
+
+    def _set_parameters(self) -> None:
+        for name, value in self.options.parameters.items():
+            v = self._variables[name]
+            vr = [v.valueReference]
+            if v.type in ("Integer", "Int32"):
+                if float(value) != int(value):
+                    raise PlantError(f"parameter {name} = {value} must be an integer")
+                setter = self._slave.setInteger if self.fmi_version == 2 else self._slave.setInt32
+                self._call(lambda: setter(vr, [int(value)]))
+            else:
+                setter = self._slave.setReal if self.fmi_version == 2 else self._slave.setFloat64
+                self._call(lambda: setter(vr, [float(value)]))
+
+    def _initialize(self) -> None:
+        s = self._slave
+        if self.fmi_version == 2:
+            self._call(lambda: s.setupExperiment(startTime=0.0))
+            self._set_parameters()
+            self._call(s.enterInitializationMode)
+        else:
+            self._set_parameters()
+            self._call(lambda: s.enterInitializationMode(startTime=0.0))
+        self._call(s.exitInitializationMode)
+
+    def _prepare_loop(self) -> None:
+        opts = self.options
+        f = self._slave._functions
+        v = self._variables
+        self._component = self._slave.component
+        self._vr_in = (ctypes.c_uint32 * 1)(v[opts.input_name].valueReference)
+        self._val_in = (ctypes.c_double * 1)()
+        n_out = len(opts.output_names)
+        self._vr_out = (ctypes.c_uint32 * n_out)(*[v[n].valueReference for n in opts.output_names])
+        self._val_out = (ctypes.c_double * n_out)()
+        self._out_view = np.frombuffer(self._val_out, dtype=np.float64)
+        self._vr_dist = None
+        if opts.disturbance_name is not None:
+            self._vr_dist = (ctypes.c_uint32 * 1)(v[opts.disturbance_name].valueReference)
+        if self.fmi_version == 2:
+            self._set = f["fmi2SetReal"]
+            self._get = f["fmi2GetReal"]
+            self._step = f["fmi2DoStep"]
+        else:
+            self._set = f["fmi3SetFloat64"]
+            self._get = f["fmi3GetFloat64"]
+            self._step = f["fmi3DoStep"]
+            self._flags = [ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool()]
+            self._last_time = ctypes.c_double()
+
+    # ---- trials -------------------------------------------------------
+
+    def rewind(self) -> None:
+        """Put the FMU back at t = 0 at rest, parameters as configured."""
+        s = self._slave
+        if self.rewind_method == "state":
+            self._call(lambda: s.setFMUstate(self._state) if self.fmi_version == 2 else s.setFMUState(self._state))
+        else:
+            self._call(s.reset)
+            self._initialize()
+
+    def _fail(self, what: str, k: int, status: int) -> PlantError:
+        detail = f": {self.messages[-1]}" if self.messages else ""
+        return PlantError(f"{what} failed with status {status} at step {k} "
+                          f"(t = {k * self.options.step_size:g} s){detail}")
+
+    def run_trial(self, u_ff: np.ndarray, feedback: Feedback | None = None,
+                  disturbance: np.ndarray | None = None) -> Trial:
+        """Run one trial from rest.
+
+        Parameters
+        ----------
+        u_ff : ndarray, shape (N+1,)
+            Feed-forward input, N.m; ``u_ff[k]`` is held over [t_k, t_k+1).
+        feedback : Feedback, optional
+            Added to the input at every step from the outputs just measured.
+        disturbance : ndarray, shape (N+1,), optional
+            Disturbance torque on ``disturbance_name``, N.m.
+
+        Returns
+        -------
+        Trial
+        """
+        opts = self.options
+        n = opts.n_steps
+        u_ff = np.asarray(u_ff, dtype=float)
+        if u_ff.shape != (n + 1,):
+            raise PlantError(f"u_ff has shape {u_ff.shape}, expected ({n + 1},)")
+        if disturbance is not None:
+            disturbance = np.asarray(disturbance, dtype=float)
+            if disturbance.shape != (n + 1,) or self._vr_dist is None:
+                raise PlantError("disturbance needs shape (N+1,) and an FMU disturbance input")
+        start = time.perf_counter()
+        self.rewind()
+        h = opts.step_size
+        n_out = len(opts.output_names)
+        outputs = np.empty((n + 1, n_out))
+        u = np.empty(n + 1)
+        comp, vr_in, val_in, vr_out, val_out, view = (self._component, self._vr_in, self._val_in,
+                                                        self._vr_out, self._val_out, self._out_view)
+        set_, get, step = self._set, self._get, self._step
+        fmi3 = self.fmi_version == 3
+        if fmi3:
+            a, b, c = (ctypes.byref(x) for x in self._flags)
+            last = ctypes.byref(self._last_time)
+        if feedback is not None:
+            feedback.reset()
+        dist_val = (ctypes.c_double * 1)()
+        status = get(comp, vr_out, n_out, val_out, n_out) if fmi3 else get(comp, vr_out, n_out, val_out)
+        if status > 1:
+            raise self._fail("reading the outputs", 0, status)
+        for k in range(n):
+            outputs[k] = view
+            uk = u_ff[k] + (feedback(k, view) if feedback is not None else 0.0)
+            u[k] = uk
+            val_in[0] = uk
+            status = set_(comp, vr_in, 1, val_in, 1) if fmi3 else set_(comp, vr_in, 1, val_in)
+            if status > 1:
+                raise self._fail(f"setting {opts.input_name} = {uk!r}", k, status)
+            if disturbance is not None:
+                dist_val[0] = disturbance[k]
+                status = (set_(comp, self._vr_dist, 1, dist_val, 1) if fmi3
+                          else set_(comp, self._vr_dist, 1, dist_val))
+                if status > 1:
+                    raise self._fail("setting the disturbance", k, status)
+            t = k * h
+            status = step(comp, t, h, True, a, b, c, last) if fmi3 else step(comp, t, h, 1)
+            if status > 1:
+                raise self._fail("doStep", k, status)
+            status = get(comp, vr_out, n_out, val_out, n_out) if fmi3 else get(comp, vr_out, n_out, val_out)
+            if status > 1:
+                raise self._fail("reading the outputs", k + 1, status)
+        outputs[n] = view
+        u[n] = u[n - 1]
+        return Trial(opts.time_grid(), u, outputs, tuple(opts.output_names), time.perf_counter() - start)
+
+    def close(self) -> None:
+        """Free the instance and the extracted files."""
+        slave = getattr(self, "_slave", None)
+        if slave is not None:
+            try:
+                if self._state is not None:
+                    (slave.freeFMUstate if self.fmi_version == 2 else slave.freeFMUState)(self._state)
+                slave.terminate()
+            except FMICallException:
+                pass
+            slave.freeInstance()
+            self._slave = None
+        shutil.rmtree(self._unzipdir, ignore_errors=True)
+
+    def __enter__(self) -> "FmuPlant":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,60 @@
+"""Plots of a run: convergence (max |e| and RMS per trial, like the paper's
+Fig. 7) and tracking (reference vs tip angle for selected trials, Fig. 6)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def plot_convergence(runs: dict, path: Path) -> None:
+    """``runs`` maps a law name to its list of TrialMetrics."""
+    plt = _pyplot()
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for name, metrics in runs.items():
+        trials = [m.trial + 1 for m in metrics]
+        ax1.semilogy(trials, [m.max_abs_error for m in metrics], marker="o", ms=3, label=name)
+        ax2.semilogy(trials, [m.rms_error for m in metrics], marker="o", ms=3, label=f"{name}")
+        ax2.semilogy(trials, [m.rms_error_after_half_s for m in metrics], ls=":", color=ax2.lines[-1].get_color(),
+                     label=f"{name}, t > 0.5 s")
+    ax1.set_title("max |e| per trial")
+    ax2.set_title("RMS error per trial")
+    for ax in (ax1, ax2):
+        ax.set_xlabel("trial")
+        ax.set_ylabel("tip error / rad")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_tracking(trials_dir: Path, trials: list[int], path: Path) -> None:
+    """Reference and tip angle for the first, a middle and the last trial."""
+    plt = _pyplot()
+    picks = sorted({trials[0], trials[len(trials) // 2], trials[-1]}) if trials else []
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(9, 6))
+    z = None
+    for i in picks:
+        z = np.load(Path(trials_dir) / f"trial_{i:04d}.npz")
+        ax1.plot(z["time"], z["y"], label=f"tip angle, trial {i + 1}")
+        ax2.plot(z["time"], z["reference"] - z["y"], label=f"trial {i + 1}")
+    if z is not None:
+        ax1.plot(z["time"], z["reference"], "k--", lw=1, label="reference")
+    ax1.set_ylabel("angle / rad")
+    ax2.set_ylabel("tip error / rad")
+    ax2.set_xlabel("time / s")
+    for ax in (ax1, ax2):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,60 @@
+"""Trial-domain signal operations shared by the learning laws: derivatives,
+the lead shift and the zero-phase Q filter. Arrays are sampled on t_k = k h."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import butter, sosfiltfilt
+
+
+def derivative(x: np.ndarray, h: float) -> np.ndarray:
+    """Non-causal derivative (central differences, one-sided at the ends), 1/s."""
+    return np.gradient(x, h)
+
+
+def causal_derivative(x: np.ndarray, h: float) -> np.ndarray:
+    """Backward-difference derivative (x[k] - x[k-1])/h, 0 at k = 0."""
+    d = np.empty_like(x)
+    d[0] = 0.0
+    d[1:] = np.diff(x) / h
+    return d
+
+
+def lead(x: np.ndarray, samples: int) -> np.ndarray:
+    """x shifted ``samples`` steps earlier: out[k] = x[k + samples], the last
+    value held at the end."""
+    if samples == 0:
+        return x.copy()
+    return np.concatenate([x[samples:], np.full(samples, x[-1])])
+
+
+class ZeroPhaseLowPass:
+    """Zero-phase Butterworth low-pass (forward-backward), the ILC Q filter.
+
+    Parameters
+    ----------
+    cutoff_hz : float
+        -3 dB frequency of one pass, Hz (the forward-backward pass is -6 dB there).
+    step_size : float
+        Sample time, s.
+    order : int
+        Butterworth order of one pass.
+    """
+
+    def __init__(self, cutoff_hz: float, step_size: float, order: int = 2):
+        nyquist = 0.5 / step_size
+        if not 0 < cutoff_hz < nyquist:
+            raise ValueError(f"Q-filter cutoff {cutoff_hz} Hz must be in (0, {nyquist:g}) Hz (Nyquist)")
+        self.cutoff_hz, self.order = cutoff_hz, order
+        self._sos = butter(order, cutoff_hz / nyquist, output="sos")
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return sosfiltfilt(self._sos, x)
+
+
+def cos_angle(error: np.ndarray, output_change: np.ndarray) -> float:
+    """cos b = <e_i, y_i+1 - y_i> / (|e_i| |y_i+1 - y_i|), 0 if a norm is zero."""
+    denominator = float(np.linalg.norm(error) * np.linalg.norm(output_change))
+    if denominator == 0.0 or not np.isfinite(denominator):
+        return 0.0
+    return float(np.clip(np.dot(error, output_change) / denominator, -1.0, 1.0))
