@@ -19,8 +19,10 @@ fmu: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# The default ILC experiment (the paper's, Table 1's arm, 30 trials) into out/demo/.
 demo: fmu
-	$(PY) examples/torque_pulse.py --fmu build/fmi2/FlexibleArm.fmu --out out/demo
+	rm -rf out/demo
+	$(VENV)/bin/pyilc run --out out/demo
 
 bench: $(STAMP)
 	@echo "benchmarks arrive with the benchmarks issue; nothing to run yet"

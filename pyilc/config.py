@@ -41,19 +41,22 @@ class ReferenceConfig:
 @dataclass
 class LawConfig:
     """Gains use the paper's names: psi (P) and phi (D), 1 = feedback in
-    trial i+1, 2 = learning from trial i."""
+    trial i+1, 2 = learning from trial i. ``q_cutoff_hz`` is the Q filter of
+    the PD-family laws, ``norm_optimal_q_cutoff_hz`` that of norm-optimal ILC
+    (0 = none); ``norm_optimal_weight`` is relative to |G|_2^2."""
 
     name: str = "ocl-pd-beta"
-    psi1: float = 1.0
-    phi1: float = 0.05
+    psi1: float = 0.5
+    phi1: float = 0.02
     psi2: float = 0.0
-    phi2: float = 1.0
-    lead_samples: int = 20
+    phi2: float = 0.3
+    lead_samples: int = 300
     angle: str = "latest"
     feedback_output: str = "tip_angle"
-    q_cutoff_hz: float = 1.0
+    q_cutoff_hz: float = 1.5
     q_order: int = 2
-    norm_optimal_weight: float = 1e-8
+    norm_optimal_weight: float = 1e-10
+    norm_optimal_q_cutoff_hz: float = 0.0
 
 
 @dataclass
@@ -128,6 +131,9 @@ def validate(config: RunConfig) -> RunConfig:
     nyquist = 0.5 / p.step_size
     _require(0 <= law.q_cutoff_hz < nyquist,
              f"law.q_cutoff_hz = {law.q_cutoff_hz} must be in [0, {nyquist:g}) Hz (0 = no Q filter)")
+    _require(0 <= law.norm_optimal_q_cutoff_hz < nyquist,
+             f"law.norm_optimal_q_cutoff_hz = {law.norm_optimal_q_cutoff_hz} must be in [0, {nyquist:g}) Hz "
+             "(0 = no Q filter)")
     _require(law.norm_optimal_weight > 0, f"law.norm_optimal_weight = {law.norm_optimal_weight} must be > 0")
     _require(config.trials >= 1, f"trials = {config.trials} must be >= 1")
     _require(config.divergence_bound > 0, f"divergence_bound = {config.divergence_bound} must be > 0 rad")

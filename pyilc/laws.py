@@ -195,20 +195,22 @@ class PDLaw(LearningLaw):
 
 class NormOptimalLaw(LearningLaw):
     """Norm-optimal ILC on a lifted model: minimises
-    ``|e_{i+1}|^2 + weight |u_{i+1} - u_i|^2`` for the model
-    ``y[1:] = G u[:-1]``, i.e. ``u_{i+1} = u_i + (G^T G + weight I)^-1 G^T e_i``.
+    ``|e_{i+1}|^2 + w |u_{i+1} - u_i|^2`` for the model ``y[1:] = G u[:-1]``,
+    i.e. ``u_{i+1} = u_i + (G^T G + w I)^-1 G^T e_i``, with
+    ``w = weight * |G|_2^2`` (relative, so the solve stays well conditioned).
 
     Parameters
     ----------
     pulse_response : ndarray, shape (N+1,)
         Output at t_k to a unit input held over [t_0, t_1) (g[0] = 0).
     weight : float
-        Input-change weight, (rad/N.m)^2; smaller learns faster.
+        Input-change weight relative to the largest squared singular value
+        of G; smaller learns faster where the plant's gain is small.
     """
 
     name = "norm-optimal"
 
-    def __init__(self, pulse_response: np.ndarray, step_size: float, weight: float = 1e-8,
+    def __init__(self, pulse_response: np.ndarray, step_size: float, weight: float = 1e-6,
                  q_filter: ZeroPhaseLowPass | None = None):
         super().__init__(step_size, q_filter)
         if not weight > 0:
@@ -218,8 +220,9 @@ class NormOptimalLaw(LearningLaw):
         idx = np.arange(n)
         lag = idx[:, None] - idx[None, :]
         self.G = np.where(lag >= 0, g[np.clip(lag, 0, None)], 0.0)
-        self.weight = weight
-        self._factor = cho_factor(self.G.T @ self.G + weight * np.eye(n))
+        gram = self.G.T @ self.G
+        self.weight = weight * largest_eigenvalue(gram)
+        self._factor = cho_factor(gram + self.weight * np.eye(n))
 
     def learning_update(self, history: list[TrialData]) -> np.ndarray:
         last = history[-1]
@@ -229,11 +232,20 @@ class NormOptimalLaw(LearningLaw):
         u[-1] = u[-2]
         return u
 
-    def floor(self, e0: np.ndarray) -> np.ndarray:
-        """Error the law converges to from error e0 of a zero input: the part of
-        e0 no input can remove (the component outside the range of G)."""
-        x, *_ = np.linalg.lstsq(self.G, e0[1:], rcond=None)
-        return np.concatenate([[e0[0]], e0[1:] - self.G @ x])
+
+def largest_eigenvalue(symmetric: np.ndarray, iterations: int = 100) -> float:
+    """Largest eigenvalue of a symmetric positive semi-definite matrix (power iteration)."""
+    x = np.ones(symmetric.shape[0]) / np.sqrt(symmetric.shape[0])
+    value = 0.0
+    for _ in range(iterations):
+        y = symmetric @ x
+        norm = np.linalg.norm(y)
+        if norm == 0:
+            return 0.0
+        x, previous, value = y / norm, value, float(x @ y)
+        if abs(value - previous) <= 1e-12 * abs(value):
+            break
+    return value
 
 
 def make_pd_law(name: str, gains: PDGains, step_size: float, lead_samples: int = 1,
@@ -250,6 +262,9 @@ def make_pd_law(name: str, gains: PDGains, step_size: float, lead_samples: int =
     if name not in used:
         raise ValueError(f"law {name!r} is not one of {', '.join(LAW_NAMES)}")
     kept = PDGains(**{k: (getattr(gains, k) if k in used[name] else 0.0) for k in ("psi1", "phi1", "psi2", "phi2")})
+    if not any(getattr(kept, k) for k in used[name]):
+        raise ValueError(f"law {name!r} uses {', '.join(used[name])}, all 0: it would not learn; set "
+                         + " or ".join(f"law.{k}" for k in used[name]))
     if name != "ocl-pd-beta":
         angle = "none"
     elif angle is None:

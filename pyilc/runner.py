@@ -71,12 +71,16 @@ def identify_pulse_response(plant: FmuPlant, output: str = TIP, amplitude: float
 def build_law(config: RunConfig, plant: FmuPlant) -> LearningLaw:
     law = config.law
     h = config.plant.step_size
-    q = ZeroPhaseLowPass(law.q_cutoff_hz, h, law.q_order) if law.q_cutoff_hz > 0 else None
+    cutoff = law.norm_optimal_q_cutoff_hz if law.name == "norm-optimal" else law.q_cutoff_hz
+    q = ZeroPhaseLowPass(cutoff, h, law.q_order) if cutoff > 0 else None
     if law.name == "norm-optimal":
         return NormOptimalLaw(identify_pulse_response(plant), h, law.norm_optimal_weight, q)
     gains = PDGains(law.psi1, law.phi1, law.psi2, law.phi2)
     index = plant.options.output_names.index(law.feedback_output)
-    return make_pd_law(law.name, gains, h, law.lead_samples, law.angle, index, q)
+    try:
+        return make_pd_law(law.name, gains, h, law.lead_samples, law.angle, index, q)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 class Disturbance:
@@ -170,6 +174,10 @@ class IlcRun:
                                         float(row["cos_beta"]), float(row["factor"]), float(row["wall_s"])))
         return data, metrics
 
+    def finished_metrics(self) -> list[TrialMetrics]:
+        """Metrics of the trials already on disk."""
+        return self._load_finished()[1]
+
     def _append_history(self, m: TrialMetrics) -> None:
         path = self.out_dir / "history.csv"
         new = not path.exists()
@@ -223,7 +231,7 @@ class IlcRun:
                             f"trial {i}: max |e| = {m.max_abs_error:.4g} rad exceeds divergence_bound = "
                             f"{cfg.divergence_bound:g} rad; the {len(metrics)} finished trials are in {self.out_dir}")
             except DivergenceError as exc:
-                result.stopped = str(exc)
+                result.stopped = f"stopped: {exc}"
             finally:
                 bar.close()
         self._write_products(result, time_grid)
@@ -240,7 +248,7 @@ class IlcRun:
         with (self.out_dir / "u_final.csv").open("w") as f:
             f.write('"time","tau"\n')
             for t, u in zip(z["time"], z["u"]):
-                f.write(f"{t!r},{u!r}\n")
+                f.write(f"{float(t)!r},{float(u)!r}\n")
         m0, mN = result.metrics[0], result.metrics[-1]
         summary = {
             "config": self.config.to_dict(),

@@ -1,0 +1,139 @@
+"""Command line: ``pyilc run`` and ``pyilc compare``."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import sys
+from pathlib import Path
+
+from . import __version__
+from .config import RunConfig, load, validate
+from .errors import ConfigError
+from .errors import PyilcError
+from .laws import LAW_NAMES
+from .runner import IlcRun, RunResult
+
+
+def _parse_param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"--param {text!r} must look like NAME=VALUE, e.g. m_tip=0.3")
+    try:
+        return name, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--param {text!r}: {value!r} is not a number") from None
+
+
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", type=Path, help="TOML run configuration (default: the paper's experiment)")
+    parser.add_argument("--trials", type=int, help="number of trials (default from the config: 30)")
+    parser.add_argument("--fmu", type=Path, help="Co-Simulation FMU (default build/fmi2/FlexibleArm.fmu)")
+    parser.add_argument("--param", type=_parse_param, action="append", default=[], metavar="NAME=VALUE",
+                        help="FMU parameter, SI units; repeat for several (e.g. --param m_tip=0.3)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _config(args: argparse.Namespace) -> RunConfig:
+    config = load(args.config) if args.config else RunConfig()
+    if args.trials is not None:
+        config.trials = args.trials
+    if args.fmu is not None:
+        config.plant.fmu = str(args.fmu)
+    for name, value in args.param:
+        config.plant.parameters[name] = value
+    return config
+
+
+def _report(result: RunResult) -> None:
+    m0, mN = result.metrics[0], result.metrics[-1]
+    print(f"{result.out_dir}: {len(result.metrics)} trials; RMS error {m0.rms_error:.4g} -> {mN.rms_error:.4g} rad "
+          f"({m0.rms_error / mN.rms_error:.3g}x), max |e| {m0.max_abs_error:.4g} -> {mN.max_abs_error:.4g} rad, "
+          f"RMS after 0.5 s {m0.rms_error_after_half_s:.4g} -> {mN.rms_error_after_half_s:.4g} rad")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    config = _config(args)
+    if args.law:
+        config.law.name = args.law
+    validate(config)
+    result = IlcRun(config, args.out).run(progress=not args.quiet)
+    _report(result)
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .plots import plot_convergence
+    base = _config(args)
+    laws = [name.strip() for name in args.laws.split(",") if name.strip()]
+    unknown = [name for name in laws if name not in LAW_NAMES]
+    if unknown:
+        raise PyilcError(f"--laws: unknown law(s) {', '.join(unknown)}; known: {', '.join(LAW_NAMES)}")
+    runs, failures = {}, {}
+    for name in laws:
+        config = dataclasses.replace(base, law=dataclasses.replace(base.law, name=name))
+        validate(config)
+        run = IlcRun(config, args.out / name)
+        try:
+            result = run.run(progress=not args.quiet)
+        except ConfigError as exc:
+            failures[name] = f"not run: {exc}"
+            continue
+        except PyilcError as exc:
+            failures[name] = str(exc)
+            result = RunResult(run.out_dir, run.finished_metrics(), str(exc))
+        runs[name] = result.metrics
+        if result.metrics:
+            _report(result)
+    args.out.mkdir(parents=True, exist_ok=True)
+    with (args.out / "compare.csv").open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["law", "trial", "max_abs_error", "rms_error", "rms_error_after_0.5s", "cos_beta", "wall_s"])
+        for name, metrics in runs.items():
+            for m in metrics:
+                writer.writerow([name, m.trial, repr(float(m.max_abs_error)), repr(float(m.rms_error)),
+                                 repr(float(m.rms_error_after_half_s)), repr(float(m.cos_beta)), repr(float(m.wall_s))])
+    plot_convergence(runs, args.out / "compare.png")
+    for name, message in failures.items():
+        print(f"{name}: {message}", file=sys.stderr)
+    print(f"wrote {args.out / 'compare.csv'} and {args.out / 'compare.png'}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="pyilc", description="Iterative learning control of a flexible arm FMU.")
+    parser.add_argument("--version", action="version", version=f"pyilc {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run one learning law through repeated trials",
+                         description="Run a learning law on the FMU; writes history.csv, u_final.csv, "
+                                     "summary.json, convergence.png, tracking.png and trials/ to --out. "
+                                     "Resumes when --out holds a run with the same configuration.")
+    _common(run)
+    run.add_argument("--law", choices=LAW_NAMES, help="learning law (default from the config: ocl-pd-beta)")
+    run.add_argument("--out", type=Path, default=Path("out/run"), help="output folder (default: %(default)s)")
+    run.set_defaults(func=cmd_run)
+
+    compare = sub.add_parser("compare", help="run several laws on the same plant",
+                             description="Run each law into OUT/<law>/ and write OUT/compare.csv and "
+                                         "OUT/compare.png (max |e| and RMS per trial for all laws).")
+    _common(compare)
+    compare.add_argument("--laws", default=",".join(LAW_NAMES),
+                         help="comma-separated law names (default: all: %(default)s)")
+    compare.add_argument("--out", type=Path, default=Path("out/compare"), help="output folder (default: %(default)s)")
+    compare.set_defaults(func=cmd_compare)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except PyilcError as exc:
+        print(f"pyilc: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,161 @@
+"""Runs on the FMU: outputs on disk, resume after an interrupt, the
+divergence stop, configuration errors, the command line."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from fmpy import read_csv, simulate_fmu
+
+from pyilc import config as cfgmod
+from pyilc.config import ConfigError, RunConfig
+from pyilc.errors import DivergenceError, PlantError
+from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.runner import IlcRun
+
+
+def short_config(fmu, **law) -> RunConfig:
+    c = RunConfig()
+    c.plant.fmu = str(fmu)
+    c.plant.stop_time = 1.0
+    c.plant.step_size = 2e-3
+    c.trials = 4
+    for k, v in law.items():
+        setattr(c.law, k, v)
+    return cfgmod.validate(c)
+
+
+def history(out):
+    with (out / "history.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_run_writes_every_product(fmus, tmp_path):
+    out = tmp_path / "run"
+    result = IlcRun(short_config(fmus[2]), out).run(progress=False)
+    rows = history(out)
+    assert [int(r["trial"]) for r in rows] == [0, 1, 2, 3]
+    assert {"trial", "max_abs_error", "rms_error", "cos_beta", "wall_s"} <= set(rows[0])
+    assert all(float(r["wall_s"]) > 0 for r in rows)
+    for name in ("u_final.csv", "summary.json", "convergence.png", "tracking.png", "config.toml"):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["trials_finished"] == 4 and summary["config"]["law"]["name"] == "ocl-pd-beta"
+    assert summary["final"]["rms_error"] == pytest.approx(result.metrics[-1].rms_error)
+
+
+def test_u_final_replays_the_last_trial_in_fmpy_simulate(fmus, tmp_path):
+    out = tmp_path / "run"
+    IlcRun(short_config(fmus[2]), out).run(progress=False)
+    last = np.load(out / "trials" / "trial_0003.npz")
+    replay = simulate_fmu(str(fmus[2]), stop_time=1.0, output_interval=2e-3,
+                          input=read_csv(str(out / "u_final.csv")), output=["tip_angle"])
+    np.testing.assert_allclose(replay["tip_angle"], last["y"], rtol=0, atol=1e-9)
+
+
+def test_resume_after_interrupt_continues_identically(fmus, tmp_path):
+    full = tmp_path / "full"
+    IlcRun(short_config(fmus[2]), full).run(progress=False)
+    part = tmp_path / "part"
+    c = short_config(fmus[2])
+    c.trials = 2
+    IlcRun(c, part).run(progress=False)           # "interrupted" after two trials
+    IlcRun(short_config(fmus[2]), part).run(progress=False)
+    a, b = history(full), history(part)
+    assert len(b) == 4
+    for ra, rb in zip(a, b):
+        assert ra["rms_error"] == rb["rms_error"] and ra["cos_beta"] == rb["cos_beta"]
+
+
+def test_resume_refuses_another_configuration(fmus, tmp_path):
+    out = tmp_path / "run"
+    IlcRun(short_config(fmus[2]), out).run(progress=False)
+    with pytest.raises(ConfigError, match="law.psi1"):
+        IlcRun(short_config(fmus[2], psi1=5.0), out).run(progress=False)
+
+
+def test_divergence_stops_with_a_message_and_keeps_the_trials(fmus, tmp_path):
+    out = tmp_path / "run"
+    c = short_config(fmus[2], name="pd", psi2=500.0, phi2=0.0, q_cutoff_hz=0.0)
+    c.trials = 20
+    c.divergence_bound = 5.0
+    with pytest.raises(DivergenceError, match="exceeds divergence_bound = 5 rad"):
+        IlcRun(c, out).run(progress=False)
+    rows = history(out)
+    assert 1 <= len(rows) < 20
+    assert float(rows[-1]["max_abs_error"]) > 5.0
+    assert len(list((out / "trials").glob("*.npz"))) == len(rows)
+    assert (out / "summary.json").exists()
+
+
+@pytest.mark.parametrize("data,key", [
+    ({"law": {"name": "fancy"}}, "law.name"),
+    ({"law": {"psi1": "big"}}, "law.psi1"),
+    ({"law": {"q_cutoff_hz": 900.0}}, "law.q_cutoff_hz"),
+    ({"plant": {"step_size": -1.0}}, "plant.step_size"),
+    ({"trials": 0}, "trials"),
+    ({"trails": 3}, "trails"),
+    ({"reference": {"kind": "square"}}, "reference.kind"),
+    ({"law": {"lead_samples": 1.5}}, "law.lead_samples"),
+    ({"plant": {"parameters": {"m_tip": "heavy"}}}, "plant.parameters.m_tip"),
+])
+def test_bad_config_values_name_the_key(data, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        cfgmod.from_dict(data)
+
+
+def test_config_round_trips_through_toml(tmp_path):
+    c = RunConfig()
+    c.plant.parameters["m_tip"] = 0.3
+    path = tmp_path / "c.toml"
+    path.write_text(cfgmod.to_toml(c))
+    assert cfgmod.load(path) == c
+
+
+def test_bad_fmu_parameter_is_a_clear_plant_error(fmus):
+    with pytest.raises(PlantError, match="L = -1 is below its minimum"):
+        FmuPlant(fmus[2], PlantOptions(stop_time=0.1, parameters={"L": -1.0}))
+    with pytest.raises(PlantError, match="no parameter 'Lx'"):
+        FmuPlant(fmus[2], PlantOptions(stop_time=0.1, parameters={"Lx": 1.0}))
+
+
+def test_plant_rewinds_by_state_and_by_reset_identically(fmu):
+    u = np.sin(np.arange(501) * 1e-3 * 5)
+    results = {}
+    for method in ("state", "reset"):
+        with FmuPlant(fmu, PlantOptions(stop_time=0.5, rewind=method, parameters={"m_tip": 0.2})) as p:
+            assert p.rewind_method == method
+            first, second = p.run_trial(u), p.run_trial(u)
+            np.testing.assert_array_equal(first.outputs, second.outputs)
+            results[method] = second.outputs
+    np.testing.assert_array_equal(results["state"], results["reset"])
+
+
+def test_cli_run_and_compare(fmus, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(cfgmod.to_toml(short_config(fmus[3])))
+    run = subprocess.run([sys.executable, "-m", "pyilc", "run", "--config", str(cfg), "--trials", "2",
+                          "--out", str(tmp_path / "r"), "--param", "m_tip=0.2", "--quiet"],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert "RMS error" in run.stdout
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["config"]["plant"]["parameters"] == {"m_tip": 0.2}
+    cmp_ = subprocess.run([sys.executable, "-m", "pyilc", "compare", "--config", str(cfg), "--laws", "pd,ocl-pd,norm-optimal",
+                           "--trials", "2", "--out", str(tmp_path / "c"), "--quiet"],
+                          capture_output=True, text=True, timeout=300)
+    assert cmp_.returncode == 0, cmp_.stderr
+    rows = list(csv.DictReader((tmp_path / "c" / "compare.csv").open()))
+    assert {r["law"] for r in rows} == {"pd", "ocl-pd", "norm-optimal"} and len(rows) == 6
+    assert (tmp_path / "c" / "compare.png").is_file()
+    bad = subprocess.run([sys.executable, "-m", "pyilc", "run", "--param", "m_tip"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "NAME=VALUE" in bad.stderr
+
+
+def test_a_law_whose_gains_are_all_zero_is_refused_by_name(fmus, tmp_path):
+    with pytest.raises(ConfigError, match="law 'p' uses psi2, all 0.*law.psi2"):
+        IlcRun(short_config(fmus[2], name="p", psi2=0.0), tmp_path / "p").run(progress=False)
