@@ -22,16 +22,15 @@ def plot_convergence(runs: dict, path: Path) -> None:
     for name, metrics in runs.items():
         trials = [m.trial + 1 for m in metrics]
         ax1.semilogy(trials, [m.max_abs_error for m in metrics], marker="o", ms=3, label=name)
-        ax2.semilogy(trials, [m.rms_error for m in metrics], marker="o", ms=3, label=f"{name}")
-        ax2.semilogy(trials, [m.rms_error_after_half_s for m in metrics], ls=":", color=ax2.lines[-1].get_color(),
-                     label=f"{name}, t > 0.5 s")
+        ax2.semilogy(trials, [m.rms_error for m in metrics], marker="o", ms=3, label=name)
+        ax2.semilogy(trials, [m.rms_error_after_half_s for m in metrics], ls=":", color=ax2.lines[-1].get_color())
     ax1.set_title("max |e| per trial")
-    ax2.set_title("RMS error per trial")
+    ax2.set_title("RMS error per trial (dotted: after the first 0.5 s)")
     for ax in (ax1, ax2):
         ax.set_xlabel("trial")
         ax.set_ylabel("tip error / rad")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+    ax1.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

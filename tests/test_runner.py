@@ -159,3 +159,16 @@ def test_cli_run_and_compare(fmus, tmp_path):
 def test_a_law_whose_gains_are_all_zero_is_refused_by_name(fmus, tmp_path):
     with pytest.raises(ConfigError, match="law 'p' uses psi2, all 0.*law.psi2"):
         IlcRun(short_config(fmus[2], name="p", psi2=0.0), tmp_path / "p").run(progress=False)
+
+
+def test_default_experiment_meets_the_documented_target(fmus, tmp_path):
+    """README: with the shipped gains, ocl-pd takes the tip RMS error down at
+    least 10x from trial 1 to trial 30 with no rise after trial 3."""
+    c = RunConfig()
+    c.plant.fmu = str(fmus[2])
+    c.law.name = "ocl-pd"
+    result = IlcRun(cfgmod.validate(c), tmp_path / "default").run(progress=False)
+    rms = [m.rms_error for m in result.metrics]
+    assert len(rms) == 30
+    assert rms[0] / rms[-1] >= 10.0, rms
+    assert all(b <= a for a, b in zip(rms[3:], rms[4:])), rms
