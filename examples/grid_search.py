@@ -64,7 +64,7 @@ def main() -> None:
             rms = rms_per_trial(plant, law, y_d, args.trials)
             if len(rms) < args.trials:
                 continue
-            rises = [k + 1 for k in range(3, len(rms) - 1) if rms[k + 1] > rms[k]]
+            rises = [k + 2 for k in range(2, len(rms) - 1) if rms[k + 1] > rms[k]]  # 1-based trials
             results.append((rms[0] / rms[-1], rms[-1], psi1, phi1, psi2, phi2, lead_samples, fc, rises))
     print("reduction  final_rms  psi1  phi1  psi2  phi2  lead  q_cutoff_hz")
     for r in sorted((r for r in results if not r[-1]), reverse=True)[:10]:

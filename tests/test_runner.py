@@ -171,4 +171,4 @@ def test_default_experiment_meets_the_documented_target(fmus, tmp_path):
     rms = [m.rms_error for m in result.metrics]
     assert len(rms) == 30
     assert rms[0] / rms[-1] >= 10.0, rms
-    assert all(b <= a for a, b in zip(rms[3:], rms[4:])), rms
+    assert all(b <= a for a, b in zip(rms[2:], rms[3:])), rms  # from trial 3 to 4 on
