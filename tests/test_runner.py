@@ -172,3 +172,24 @@ def test_default_experiment_meets_the_documented_target(fmus, tmp_path):
     assert len(rms) == 30
     assert rms[0] / rms[-1] >= 10.0, rms
     assert all(b <= a for a, b in zip(rms[2:], rms[3:])), rms  # from trial 3 to 4 on
+
+
+def test_disturbance_and_noise_are_seeded_and_vary_per_trial(fmus, tmp_path):
+    def run(out, seed):
+        c = short_config(fmus[2])
+        c.trials = 2
+        c.disturbance_amplitude, c.noise_std, c.seed = 0.05, 1e-3, seed
+        IlcRun(cfgmod.validate(c), out).run(progress=False)
+        return [np.load(out / "trials" / f"trial_{i:04d}.npz") for i in range(2)]
+
+    a, b, other = run(tmp_path / "a", 1), run(tmp_path / "b", 1), run(tmp_path / "c", 2)
+    for za, zb in zip(a, b):  # same seed: identical
+        np.testing.assert_array_equal(za["y_measured"], zb["y_measured"])
+    noise0 = a[0]["y_measured"] - a[0]["y"]
+    noise1 = a[1]["y_measured"] - a[1]["y"]
+    assert 0.5e-3 < noise0.std() < 2e-3 and not np.allclose(noise0, noise1)
+    assert not np.allclose(a[0]["y"], other[0]["y"])  # another seed, another disturbance
+    clean = short_config(fmus[2])
+    clean.trials = 1
+    IlcRun(clean, tmp_path / "clean").run(progress=False)
+    assert not np.allclose(np.load(tmp_path / "clean" / "trials" / "trial_0000.npz")["y"], a[0]["y"])
