@@ -46,7 +46,8 @@ class Trial:
     """Signals of one trial on the grid t_k = k h, k = 0..N.
 
     ``u[k]`` is the total input held over [t_k, t_k+1) (``u[N]`` repeats
-    ``u[N-1]``); ``outputs[:, j]`` is output j measured at t_k.
+    ``u[N-1]``); ``outputs[:, j]`` is output j measured at t_k. ``wall_s``
+    is the trial's wall time including the rewind, ``rewind_s`` the rewind's.
     """
 
     time: np.ndarray
@@ -54,6 +55,7 @@ class Trial:
     outputs: np.ndarray
     output_names: tuple[str, ...]
     wall_s: float = 0.0
+    rewind_s: float = 0.0
 
     def output(self, name: str) -> np.ndarray:
         return self.outputs[:, self.output_names.index(name)]
@@ -163,8 +165,13 @@ class FmuPlant:
         self.rewind_method = "state" if (opts.rewind in ("auto", "state") and can_state) else "reset"
         self._initialize()
         if self.rewind_method == "state":
-            self._state = self._call(lambda: self._slave.getFMUstate() if self.fmi_version == 2
-                                     else self._slave.getFMUState())
+            try:
+                self._state = self._call(lambda: self._slave.getFMUstate() if self.fmi_version == 2
+                                         else self._slave.getFMUState())
+            except PlantError:
+                if opts.rewind == "state":
+                    raise
+                self.rewind_method = "reset"  # the FMU claims the capability but refused: fall back
         self._prepare_loop()
 
     def _log2(self, env, instance_name, status, category, message) -> None:
@@ -273,6 +280,7 @@ class FmuPlant:
                 raise PlantError("disturbance needs shape (N+1,) and an FMU disturbance input")
         start = time.perf_counter()
         self.rewind()
+        rewind_s = time.perf_counter() - start
         h = opts.step_size
         n_out = len(opts.output_names)
         outputs = np.empty((n + 1, n_out))
@@ -313,7 +321,7 @@ class FmuPlant:
                 raise self._fail("reading the outputs", k + 1, status)
         outputs[n] = view
         u[n] = u[n - 1]
-        return Trial(opts.time_grid(), u, outputs, tuple(opts.output_names), time.perf_counter() - start)
+        return Trial(opts.time_grid(), u, outputs, tuple(opts.output_names), time.perf_counter() - start, rewind_s)
 
     def close(self) -> None:
         """Free the instance and the extracted files."""
