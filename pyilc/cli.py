@@ -101,6 +101,33 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_analyze(args: argparse.Namespace) -> int:
+    import json
+
+    from .analysis import analyze
+    from .plots import plot_analysis
+    config = _config(args)
+    if args.law:
+        config.law.name = args.law
+    validate(config)
+    factors = tuple(float(x) for x in args.factors.split(","))
+    result = analyze(config, factors=factors, cache_dir=args.out / "cache")
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "analysis.json").write_text(json.dumps(result, indent=2))
+    plot_analysis(result, args.out / "analysis.png")
+    for m in result.get("trial_map", []):
+        print(f"factor {m['factor']:g}: spectral radius {m['spectral_radius']:.4g} "
+              f"({'converges' if m['converges'] else 'DIVERGES'}), 2-norm {m['two_norm']:.4g} "
+              f"({'monotone' if m['monotone_in_input'] else 'not monotone'}); paper rho1 {m['rho1']:.4g}, "
+              f"rho2 {m['rho2']:.4g}")
+    rms = result["predicted_rms"]
+    floor = result["norm_optimal_floor"]
+    print(f"predicted RMS error: trial 1 {rms[0]:.4g} rad, trial {len(rms)} {rms[-1]:.4g} rad; "
+          f"norm-optimal floor {floor['rms']:.4g} rad")
+    print(f"wrote {args.out / 'analysis.json'} and {args.out / 'analysis.png'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pyilc", description="Iterative learning control of a flexible arm FMU.")
     parser.add_argument("--version", action="version", version=f"pyilc {__version__}")
@@ -123,6 +150,18 @@ def build_parser() -> argparse.ArgumentParser:
                          help="comma-separated law names (default: all: %(default)s)")
     compare.add_argument("--out", type=Path, default=Path("out/compare"), help="output folder (default: %(default)s)")
     compare.set_defaults(func=cmd_compare)
+
+    analyze = sub.add_parser("analyze", help="convergence analysis of a law on the lifted model of the FMU",
+                             description="Identify the lifted (trial-domain) model from the FMU's pulse "
+                                         "responses and write OUT/analysis.json and OUT/analysis.png: the "
+                                         "paper's rho1/rho2, spectral radius and 2-norm of the trial map, "
+                                         "predicted errors per trial and the norm-optimal floor.")
+    _common(analyze)
+    analyze.add_argument("--law", choices=LAW_NAMES, help="learning law (default from the config)")
+    analyze.add_argument("--factors", default="0.5,1,2",
+                         help="frozen angle factors 1 + cos b checked for ocl-pd-beta (default: %(default)s)")
+    analyze.add_argument("--out", type=Path, default=Path("out/analysis"), help="output folder (default: %(default)s)")
+    analyze.set_defaults(func=cmd_analyze)
     return parser
 
 

@@ -57,3 +57,23 @@ def plot_tracking(trials_dir: Path, trials: list[int], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_analysis(result: dict, path: Path) -> None:
+    """Predicted RMS and max |e| per trial, with the norm-optimal floor."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    rms, mx = result["predicted_rms"], result["predicted_max_abs_error"]
+    trials = range(1, len(rms) + 1)
+    ax.semilogy(trials, rms, marker="o", ms=3, label="predicted RMS")
+    ax.semilogy(trials, mx, marker="s", ms=3, label="predicted max |e|")
+    floor = result["norm_optimal_floor"]
+    ax.axhline(floor["rms"], color="k", ls="--", lw=1, label=f"norm-optimal floor (RMS, {floor['trials']} trials)")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("tip error / rad")
+    ax.set_title(f"{result['law']}: lifted-model prediction")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -59,22 +59,14 @@ def plant_options(config: RunConfig) -> PlantOptions:
                         output_names=tuple(outputs), rewind=p.rewind)
 
 
-def identify_pulse_response(plant: FmuPlant, output: str = TIP, amplitude: float = 1.0) -> np.ndarray:
-    """Output at t_k (rad per N.m) to a unit torque held over [t_0, t_1),
-    measured on the plant itself with no feedback (it is linear)."""
-    n = plant.options.n_steps
-    u = np.zeros(n + 1)
-    u[0] = amplitude
-    return plant.run_trial(u).output(output) / amplitude
-
-
 def build_law(config: RunConfig, plant: FmuPlant) -> LearningLaw:
     law = config.law
     h = config.plant.step_size
     cutoff = law.norm_optimal_q_cutoff_hz if law.name == "norm-optimal" else law.q_cutoff_hz
     q = ZeroPhaseLowPass(cutoff, h, law.q_order) if cutoff > 0 else None
     if law.name == "norm-optimal":
-        return NormOptimalLaw(identify_pulse_response(plant), h, law.norm_optimal_weight, q)
+        from .analysis import identify
+        return NormOptimalLaw(identify(plant).responses[TIP], h, law.norm_optimal_weight, q)
     gains = PDGains(law.psi1, law.phi1, law.psi2, law.phi2)
     index = plant.options.output_names.index(law.feedback_output)
     try:

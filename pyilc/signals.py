@@ -8,8 +8,9 @@ from scipy.signal import butter, sosfiltfilt
 
 
 def derivative(x: np.ndarray, h: float) -> np.ndarray:
-    """Non-causal derivative (central differences, one-sided at the ends), 1/s."""
-    return np.gradient(x, h)
+    """Non-causal derivative along the first axis (central differences,
+    one-sided at the ends), 1/s."""
+    return np.gradient(x, h, axis=0)
 
 
 def causal_derivative(x: np.ndarray, h: float) -> np.ndarray:
@@ -21,11 +22,11 @@ def causal_derivative(x: np.ndarray, h: float) -> np.ndarray:
 
 
 def lead(x: np.ndarray, samples: int) -> np.ndarray:
-    """x shifted ``samples`` steps earlier: out[k] = x[k + samples], the last
-    value held at the end."""
+    """x shifted ``samples`` steps earlier along the first axis:
+    out[k] = x[k + samples], the last value held at the end."""
     if samples == 0:
         return x.copy()
-    return np.concatenate([x[samples:], np.full(samples, x[-1])])
+    return np.concatenate([x[samples:], np.repeat(x[-1:], samples, axis=0)])
 
 
 class ZeroPhaseLowPass:
@@ -49,7 +50,8 @@ class ZeroPhaseLowPass:
         self._sos = butter(order, cutoff_hz / nyquist, output="sos")
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        return sosfiltfilt(self._sos, x)
+        """Filter along the first axis (columns of a matrix independently)."""
+        return sosfiltfilt(self._sos, x, axis=0)
 
 
 def cos_angle(error: np.ndarray, output_change: np.ndarray) -> float:

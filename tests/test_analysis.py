@@ -1,0 +1,149 @@
+"""The analysis on plants with known answers, and its predictions against
+actual runs on the FMU."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pyilc import analysis as an
+from pyilc import config as cfgmod
+from pyilc.config import RunConfig
+from pyilc.errors import DivergenceError
+from pyilc.laws import NormOptimalLaw, PDGains, make_pd_law
+from pyilc.plant import FmuPlant
+from pyilc.reference import reference_signal
+from pyilc.runner import IlcRun, build_law, plant_options
+
+H = 0.01
+N = 200
+
+
+def first_order(a: float = 0.5, b: float = 0.5) -> an.LiftedPlant:
+    """y[k+1] = a y[k] + b u[k]: g[k] = b a^(k-1)."""
+    g = np.r_[0.0, b * a ** np.arange(N)]
+    return an.LiftedPlant(H, {"tip_angle": g, "hub_angle": g})
+
+
+def double_integrator() -> an.LiftedPlant:
+    """y'' = u with a zero-order hold: g[k] = h^2 (k - 1/2)."""
+    g = np.r_[0.0, H ** 2 * (np.arange(1, N + 1) - 0.5)]
+    return an.LiftedPlant(H, {"tip_angle": g, "hub_angle": g})
+
+
+def lifted_run(lifted: an.LiftedPlant) -> an.LiftedRun:
+    t = np.arange(lifted.n) * H
+    return an.LiftedRun(lifted, np.sin(t), "tip_angle", ("tip_angle", "hub_angle"))
+
+
+@pytest.mark.parametrize("psi", [0.4, 1.0, 1.8, 2.5, 5.0])
+def test_p_type_on_a_first_order_plant_has_spectral_radius_1_minus_psi_b(psi):
+    run = lifted_run(first_order())
+    law = make_pd_law("p", PDGains(psi2=psi), H, lead_samples=1)
+    assert an.spectral_radius(run.trial_map(law)) == pytest.approx(abs(1 - 0.5 * psi), rel=1e-6)
+
+
+def test_first_order_monotone_gain_does_not_rise_and_divergent_gain_diverges():
+    run = lifted_run(first_order())
+    monotone = make_pd_law("p", PDGains(psi2=0.5), H, lead_samples=1)
+    assert an.two_norm(run.trial_map(monotone)) < 1
+    rms = run.run(monotone, 15).rms
+    assert np.all(np.diff(rms) <= 0) and rms[-1] < 1e-3 * rms[0]
+    divergent = make_pd_law("p", PDGains(psi2=5.0), H, lead_samples=1)
+    assert an.spectral_radius(run.trial_map(divergent)) > 1
+    assert run.run(divergent, 40).rms[-1] > 10 * run.run(divergent, 1).rms[0]
+
+
+def test_double_integrator_converges_asymptotically_but_not_monotonically():
+    run = lifted_run(double_integrator())
+    law = make_pd_law("p", PDGains(psi2=100.0), H, lead_samples=1)
+    T = run.trial_map(law)
+    assert an.spectral_radius(T) == pytest.approx(abs(1 - 100.0 * H ** 2 / 2), rel=1e-6)
+    assert an.two_norm(T) > 10  # huge transient growth before the asymptotic decay
+    rms = run.run(law, 6).rms
+    assert rms.max() > 10 * rms[0]
+
+
+def test_markov_parameter_of_the_double_integrator_is_one():
+    assert double_integrator().markov_parameter("tip_angle") == pytest.approx(1.0)
+
+
+def test_norm_optimal_error_map_is_a_contraction():
+    law = NormOptimalLaw(double_integrator().responses["tip_angle"], H, weight=1e-6)
+    norm = an.norm_optimal_error_norm(law)
+    E = np.eye(N) - law.G @ np.linalg.solve(law.G.T @ law.G + law.weight * np.eye(N), law.G.T)
+    assert norm == pytest.approx(np.linalg.norm(E, 2), rel=1e-6)
+    assert 0 < norm < 1
+
+
+def short(fmu, **law) -> RunConfig:
+    c = RunConfig()
+    c.plant.fmu = str(fmu)
+    c.plant.stop_time, c.plant.step_size = 1.0, 2e-3
+    c.trials = 8
+    for k, v in law.items():
+        setattr(c.law, k, v)
+    return cfgmod.validate(c)
+
+
+@pytest.mark.parametrize("law", [dict(name="ocl-pd"), dict(name="pd"), dict(name="norm-optimal"),
+                                 dict(name="ocl-pd", feedback_output="hub_angle", psi1=10.0, phi1=2.0),
+                                 dict(name="ocl-pd-beta")],
+                         ids=["ocl-pd", "pd", "norm-optimal", "ocl-pd-hub", "ocl-pd-beta"])
+def test_prediction_matches_an_actual_run_on_the_fmu(fmus, tmp_path, law):
+    config = short(fmus[2], **law)
+    options = plant_options(config)
+    with FmuPlant(fmus[2], options) as plant:
+        lifted = an.identify(plant)
+        learning = build_law(config, plant)
+    reference = reference_signal(config.reference, options.time_grid())
+    predicted = an.LiftedRun(lifted, reference, "tip_angle", options.output_names).run(learning, config.trials)
+    actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
+    np.testing.assert_allclose([m.rms_error for m in actual], predicted.rms, rtol=1e-6)
+    np.testing.assert_allclose([m.max_abs_error for m in actual], predicted.max_abs, rtol=1e-6)
+
+
+def test_identification_is_cached_per_fmu_and_parameters(fmus, tmp_path):
+    options = plant_options(short(fmus[2]))
+    with FmuPlant(fmus[2], options) as plant:
+        first = an.identify(plant, tmp_path)
+        again = an.identify(plant, tmp_path)
+    assert len(list(tmp_path.glob("lifted_*.npz"))) == 1
+    np.testing.assert_array_equal(first.responses["tip_angle"], again.responses["tip_angle"])
+    options.parameters = {"m_tip": 0.3}
+    with FmuPlant(fmus[2], options) as plant:
+        heavy = an.identify(plant, tmp_path)
+    assert len(list(tmp_path.glob("lifted_*.npz"))) == 2
+    assert not np.allclose(heavy.responses["tip_angle"], first.responses["tip_angle"])
+
+
+def test_a_divergent_verdict_diverges_and_a_monotone_one_does_not_rise(fmus, tmp_path):
+    divergent = short(fmus[2], name="pd", psi2=500.0, phi2=0.0, q_cutoff_hz=0.0)
+    divergent.divergence_bound = 10.0
+    report = an.analyze(divergent)
+    assert report["trial_map"][0]["spectral_radius"] > 1 and not report["trial_map"][0]["converges"]
+    with pytest.raises(DivergenceError):
+        IlcRun(divergent, tmp_path / "d").run(progress=False)
+    monotone = short(fmus[2], name="norm-optimal")
+    report = an.analyze(monotone)
+    assert report["monotone_in_error"]
+    rms = [m.rms_error for m in IlcRun(monotone, tmp_path / "m").run(progress=False).metrics]
+    assert all(b <= a for a, b in zip(rms, rms[1:]))
+
+
+def test_cli_analyze_writes_json_and_plot(fmus, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(cfgmod.to_toml(short(fmus[2])))
+    proc = subprocess.run([sys.executable, "-m", "pyilc", "analyze", "--config", str(cfg), "--out", str(tmp_path / "a"),
+                           "--factors", "1,2"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads((tmp_path / "a" / "analysis.json").read_text())
+    assert [m["factor"] for m in result["trial_map"]] == [1.0, 2.0]
+    for m in result["trial_map"]:
+        assert {"rho1", "rho2", "spectral_radius", "two_norm"} <= set(m)
+    assert len(result["predicted_rms"]) == 8 and result["norm_optimal_floor"]["rms"] > 0
+    assert (tmp_path / "a" / "analysis.png").stat().st_size > 10_000
