@@ -24,8 +24,9 @@ demo: fmu
 	rm -rf out/demo
 	$(VENV)/bin/pyilc run --out out/demo
 
+# Benchmarks: writes benchmarks/results.md (also printed) and benchmarks/results.json.
 bench: $(STAMP)
-	@echo "benchmarks arrive with the benchmarks issue; nothing to run yet"
+	$(PY) -m benchmarks.run
 
 # Regenerate the reference outputs under tests/reference (explicit only).
 reference: $(STAMP)

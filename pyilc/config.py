@@ -127,6 +127,9 @@ def validate(config: RunConfig) -> RunConfig:
     _require(law.name in LAW_NAMES, f"law.name = {law.name!r} must be one of {', '.join(LAW_NAMES)}")
     _require(law.angle in ANGLE_REALISATIONS, f"law.angle = {law.angle!r} must be one of {', '.join(ANGLE_REALISATIONS)}")
     _require(law.lead_samples >= 0, f"law.lead_samples = {law.lead_samples} must be >= 0")
+    n_steps = int(round(p.stop_time / p.step_size))
+    _require(law.lead_samples < n_steps, f"law.lead_samples = {law.lead_samples} must be below the number of "
+             f"steps {n_steps} (plant.stop_time / plant.step_size)")
     _require(law.q_order >= 1, f"law.q_order = {law.q_order} must be >= 1")
     nyquist = 0.5 / p.step_size
     _require(0 <= law.q_cutoff_hz < nyquist,

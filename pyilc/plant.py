@@ -221,20 +221,24 @@ class FmuPlant:
         n_out = len(opts.output_names)
         self._vr_out = (ctypes.c_uint32 * n_out)(*[v[n].valueReference for n in opts.output_names])
         self._val_out = (ctypes.c_double * n_out)()
-        self._out_view = np.frombuffer(self._val_out, dtype=np.float64)
         self._vr_dist = None
         if opts.disturbance_name is not None:
             self._vr_dist = (ctypes.c_uint32 * 1)(v[opts.disturbance_name].valueReference)
         if self.fmi_version == 2:
             self._set = f["fmi2SetReal"]
-            self._get = f["fmi2GetReal"]
             self._step = f["fmi2DoStep"]
+            get, extra = f["fmi2GetReal"], ()
         else:
             self._set = f["fmi3SetFloat64"]
-            self._get = f["fmi3GetFloat64"]
             self._step = f["fmi3DoStep"]
-            self._flags = [ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool()]
-            self._last_time = ctypes.c_double()
+            get, extra = f["fmi3GetFloat64"], (ctypes.c_size_t,)
+        # the getter once more, taking the values' address as an integer, so a
+        # trial reads each step's outputs straight into its row of one buffer
+        prototype = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
+                                     ctypes.c_void_p, *extra)
+        self._get = prototype(ctypes.cast(get, ctypes.c_void_p).value)
+        self._flags = [ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool()]
+        self._last_time = ctypes.c_double()
 
     # ---- trials -------------------------------------------------------
 
@@ -283,45 +287,54 @@ class FmuPlant:
         rewind_s = time.perf_counter() - start
         h = opts.step_size
         n_out = len(opts.output_names)
-        outputs = np.empty((n + 1, n_out))
-        u = np.empty(n + 1)
-        comp, vr_in, val_in, vr_out, val_out, view = (self._component, self._vr_in, self._val_in,
-                                                        self._vr_out, self._val_out, self._out_view)
+        # outputs are read straight into one buffer (no copy per step); the
+        # feedback gets a view of the row just read
+        buffer = (ctypes.c_double * ((n + 1) * n_out))()
+        outputs = np.frombuffer(buffer, dtype=np.float64).reshape(n + 1, n_out)
+        row_bytes = 8 * n_out
+        comp, vr_in, val_in, vr_out = self._component, self._vr_in, self._val_in, self._vr_out
         set_, get, step = self._set, self._get, self._step
         fmi3 = self.fmi_version == 3
         if fmi3:
-            a, b, c = (ctypes.byref(x) for x in self._flags)
-            last = ctypes.byref(self._last_time)
+            flags = tuple(ctypes.byref(x) for x in self._flags) + (ctypes.byref(self._last_time),)
         if feedback is not None:
             feedback.reset()
+        ff = u_ff.tolist()
+        dist = disturbance.tolist() if disturbance is not None else None
         dist_val = (ctypes.c_double * 1)()
-        status = get(comp, vr_out, n_out, val_out, n_out) if fmi3 else get(comp, vr_out, n_out, val_out)
+        vr_dist = self._vr_dist
+        u = [0.0] * (n + 1)
+
+        base = ctypes.addressof(buffer)
+
+        def read(k):
+            target = base + k * row_bytes
+            return get(comp, vr_out, n_out, target, n_out) if fmi3 else get(comp, vr_out, n_out, target)
+
+        status = read(0)
         if status > 1:
             raise self._fail("reading the outputs", 0, status)
         for k in range(n):
-            outputs[k] = view
-            uk = u_ff[k] + (feedback(k, view) if feedback is not None else 0.0)
+            uk = ff[k] + feedback(k, outputs[k]) if feedback is not None else ff[k]
             u[k] = uk
             val_in[0] = uk
             status = set_(comp, vr_in, 1, val_in, 1) if fmi3 else set_(comp, vr_in, 1, val_in)
             if status > 1:
                 raise self._fail(f"setting {opts.input_name} = {uk!r}", k, status)
-            if disturbance is not None:
-                dist_val[0] = disturbance[k]
-                status = (set_(comp, self._vr_dist, 1, dist_val, 1) if fmi3
-                          else set_(comp, self._vr_dist, 1, dist_val))
+            if dist is not None:
+                dist_val[0] = dist[k]
+                status = set_(comp, vr_dist, 1, dist_val, 1) if fmi3 else set_(comp, vr_dist, 1, dist_val)
                 if status > 1:
                     raise self._fail("setting the disturbance", k, status)
-            t = k * h
-            status = step(comp, t, h, True, a, b, c, last) if fmi3 else step(comp, t, h, 1)
+            status = step(comp, k * h, h, True, *flags) if fmi3 else step(comp, k * h, h, 1)
             if status > 1:
                 raise self._fail("doStep", k, status)
-            status = get(comp, vr_out, n_out, val_out, n_out) if fmi3 else get(comp, vr_out, n_out, val_out)
+            status = read(k + 1)
             if status > 1:
                 raise self._fail("reading the outputs", k + 1, status)
-        outputs[n] = view
         u[n] = u[n - 1]
-        return Trial(opts.time_grid(), u, outputs, tuple(opts.output_names), time.perf_counter() - start, rewind_s)
+        return Trial(opts.time_grid(), np.array(u), outputs, tuple(opts.output_names),
+                     time.perf_counter() - start, rewind_s)
 
     def close(self) -> None:
         """Free the instance and the extracted files."""

@@ -26,6 +26,7 @@ def lead(x: np.ndarray, samples: int) -> np.ndarray:
     out[k] = x[k + samples], the last value held at the end."""
     if samples == 0:
         return x.copy()
+    samples = min(samples, len(x))
     return np.concatenate([x[samples:], np.repeat(x[-1:], samples, axis=0)])
 
 

@@ -106,6 +106,7 @@ def test_angle_option_only_applies_to_the_beta_law():
 def test_lead_shifts_earlier_and_holds_the_end():
     np.testing.assert_array_equal(lead(np.array([1.0, 2, 3, 4]), 2), [3, 4, 4, 4])
     np.testing.assert_array_equal(lead(np.array([1.0, 2]), 0), [1, 2])
+    np.testing.assert_array_equal(lead(np.array([1.0, 2]), 5), [2, 2])
 
 
 def test_q_filter_is_zero_phase_and_low_pass():

@@ -102,6 +102,7 @@ def test_divergence_stops_with_a_message_and_keeps_the_trials(fmus, tmp_path):
     ({"trails": 3}, "trails"),
     ({"reference": {"kind": "square"}}, "reference.kind"),
     ({"law": {"lead_samples": 1.5}}, "law.lead_samples"),
+    ({"law": {"lead_samples": 7000}}, "law.lead_samples"),
     ({"plant": {"parameters": {"m_tip": "heavy"}}}, "plant.parameters.m_tip"),
 ])
 def test_bad_config_values_name_the_key(data, key):

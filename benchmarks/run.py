@@ -1,0 +1,317 @@
+"""Benchmarks: what users wait for, as ratios measured in one run.
+
+    python -m benchmarks.run [--tiny] [--out benchmarks]
+
+writes ``results.md`` (also printed) and ``results.json``. ``--tiny`` runs
+every benchmark on a very small case (the test suite uses it to check that
+the scripts work; its timings mean nothing).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests"))
+
+from fmpy import extract, read_model_description, simulate_fmu  # noqa: E402
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+
+from fmu_build.builder import build_all  # noqa: E402
+from fmu_build.compiler import fmi_headers_dir, find_compiler  # noqa: E402
+from fmu_build.flexible_arm import FLEXIBLE_ARM  # noqa: E402
+from pyilc.config import RunConfig  # noqa: E402
+from pyilc.laws import PDFeedback  # noqa: E402
+from pyilc.plant import FmuPlant, PlantOptions  # noqa: E402
+from pyilc.runner import IlcRun  # noqa: E402
+
+TARGETS = {
+    "pyilc_vs_raw": 1.3,          # pyilc per-step cost within 1.3x of the raw ctypes floor
+    "pythonfmu_vs_pyilc": 5.0,    # at least 5x faster than the pythonfmu arm
+    "reinstantiate_vs_state": 100.0,  # state restore at least 100x faster than re-instantiation
+    "default_run_s": 5.0,         # 30-trial default run under 5 s
+}
+
+
+def best_of(fn, repeat: int) -> float:
+    """Smallest wall time of ``repeat`` calls, s (the least disturbed one)."""
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def c_step_costs(fmus: dict[int, Path], steps: int, modes: list[int], work: Path) -> dict:
+    driver = work / "step_driver"
+    subprocess.run([find_compiler(), "-O2", "-Wall", "-Wextra", "-Werror", f"-I{fmi_headers_dir()}",
+                    "-o", str(driver), str(Path(__file__).parent / "step_driver.c"), "-ldl"], check=True)
+    out = {}
+    for version, fmu in fmus.items():
+        unzip = work / f"c{version}"
+        with zipfile.ZipFile(fmu) as zf:
+            zf.extractall(unzip)
+        md = read_model_description(str(fmu))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        library = next((unzip / "binaries").rglob("FlexibleArm.so"))
+        for n in modes:
+            line = subprocess.run([str(driver), str(version), str(library), md.guid, str(vr["tau"]), str(vr["tip_angle"]),
+                                   str(vr["n_modes"]), str(n), str(steps)],
+                                  capture_output=True, text=True, check=True).stdout.split()
+            out[f"fmi{version}_modes{n}"] = float(line[0])
+    return out
+
+
+def raw_ctypes_loop(plant: FmuPlant, u: np.ndarray) -> None:
+    """The floor: the same FMI calls as pyilc's loop on preallocated arrays, nothing else."""
+    plant.rewind()
+    comp, set_, get, step = plant._component, plant._set, plant._get, plant._step
+    vr_in, val_in, vr_out, val_out = plant._vr_in, plant._val_in, plant._vr_out, plant._val_out
+    address = ctypes.addressof(val_out)
+    n_out, h = len(plant.options.output_names), plant.options.step_size
+    for k in range(len(u) - 1):
+        val_in[0] = u[k]
+        set_(comp, vr_in, 1, val_in)
+        step(comp, k * h, h, 1)
+        get(comp, vr_out, n_out, address)
+
+
+def plain_fmpy_loop(fmu: Path, u: np.ndarray, h: float, names=("tip_angle", "hub_angle")) -> float:
+    """The plainest fmpy loop: FMU2Slave with lists, one trial; returns its time."""
+    md = read_model_description(str(fmu))
+    unzip = extract(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="plain")
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    vr_in, vr_out = [vr["tau"]], [vr[n] for n in names]
+    start = time.perf_counter()
+    for k in range(len(u) - 1):
+        slave.setReal(vr_in, [float(u[k])])
+        slave.doStep(k * h, h)
+        slave.getReal(vr_out)
+    elapsed = time.perf_counter() - start
+    slave.terminate()
+    slave.freeInstance()
+    shutil.rmtree(unzip, ignore_errors=True)
+    return elapsed
+
+
+def build_python_fmu(work: Path) -> Path:
+    env = {"PYTHONPATH": str(ROOT / "tests"), "PATH": str(Path(sys.executable).parent) + ":/usr/bin:/bin"}
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(Path(__file__).parent / "python_arm.py"),
+                    "--dest", str(work), str(ROOT / "tests" / "beam_reference.py")], check=True, env=env,
+                   capture_output=True)
+    return work / "FlexibleArmPy.fmu"
+
+
+def per_step_costs(fmu: Path, python_fmu: Path, stop_time: float, repeat: int) -> dict:
+    h = 1e-3
+    options = PlantOptions(step_size=h, stop_time=stop_time)
+    n = options.n_steps
+    u = np.where(np.arange(n + 1) < 100, 1.0, 0.0)
+    result = {}
+    with FmuPlant(fmu, options) as plant:
+        reference = np.sin(np.pi * options.time_grid() / 3)
+        fb = PDFeedback(reference, 0, 0.5, 0.02, h)
+        loops = {"raw_ctypes": lambda: raw_ctypes_loop(plant, u), "pyilc_plant": lambda: plant.run_trial(u),
+                 "pyilc_plant_with_feedback": lambda: plant.run_trial(u, fb)}
+        best = {name: float("inf") for name in loops}
+        for _ in range(3 * repeat):  # interleaved, so a noisy moment hits all three alike
+            for name, fn in loops.items():
+                best[name] = min(best[name], best_of(fn, 1))
+        result.update({name: t / n for name, t in best.items()})
+    result["plain_fmpy_loop"] = min(plain_fmpy_loop(fmu, u, h) for _ in range(repeat)) / n
+    signal = np.array(list(zip(options.time_grid(), u)), dtype=[("time", float), ("tau", float)])
+    result["fmpy_simulate_fmu"] = best_of(lambda: simulate_fmu(str(fmu), stop_time=stop_time, output_interval=h,
+                                                               input=signal, output=["tip_angle"]), repeat) / n
+    result["pythonfmu_arm"] = min(plain_fmpy_loop(python_fmu, u, h) for _ in range(max(1, repeat // 2))) / n
+    return result
+
+
+def rewind_costs(fmu: Path, repeat: int) -> dict:
+    md = read_model_description(str(fmu))
+    unzip = extract(str(fmu))
+
+    def fresh():
+        s = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="rewind")
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        return s
+
+    slave = fresh()
+    state = slave.getFMUstate()
+
+    def reset():
+        slave.reset()
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+
+    def reinstantiate():
+        s = fresh()
+        s.terminate()
+        s.freeInstance()
+
+    def loop(fn, count):
+        return lambda: [fn() for _ in range(count)]
+
+    count = max(repeat * 20, 20)
+    out = {"state_restore": best_of(loop(lambda: slave.setFMUstate(state), count), 3) / count,
+           "reset_and_initialise": best_of(loop(reset, count), 3) / count,
+           "free_instantiate_initialise": best_of(loop(reinstantiate, max(count // 10, 2)), 3) / max(count // 10, 2)}
+    slave.freeFMUstate(state)
+    slave.freeInstance()
+    shutil.rmtree(unzip, ignore_errors=True)
+    return out
+
+
+def default_run(fmu: Path, work: Path, trials: int, stop_time: float) -> dict:
+    config = RunConfig()
+    config.plant.fmu = str(fmu)
+    config.plant.stop_time = stop_time
+    config.law.lead_samples = min(config.law.lead_samples, int(round(stop_time / config.plant.step_size)) // 2)
+    config.trials = trials
+    start = time.perf_counter()
+    result = IlcRun(config, work / "run").run(progress=False)
+    wall = time.perf_counter() - start
+    per_trial = [m.wall_s for m in result.metrics]
+    return {"trials": trials, "wall_s": wall, "per_trial_mean_s": float(np.mean(per_trial)),
+            "per_trial_min_s": float(np.min(per_trial)), "per_trial_max_s": float(np.max(per_trial))}
+
+
+def accuracy_vs_cost(fmu: Path, step_sizes: list[float], stop_time: float) -> list[dict]:
+    """Tip angle error against a tight solve_ivp of the continuous-input model,
+    u(t) = 0.5 sin(3 t) sampled and held at each step, and cost per step."""
+    from scipy.integrate import solve_ivp
+
+    from beam_reference import TABLE1, ModalReference
+    ref = ModalReference(TABLE1, 3)
+    sol = solve_ivp(lambda t, x: ref.A @ x + ref.B * 0.5 * np.sin(3 * t), (0, stop_time),
+                    np.zeros(ref.A.shape[0]), method="DOP853", rtol=1e-12, atol=1e-15, dense_output=True)
+    rows = []
+    for h in step_sizes:
+        options = PlantOptions(step_size=h, stop_time=stop_time)
+        t = options.time_grid()
+        with FmuPlant(fmu, options) as plant:
+            trial = plant.run_trial(0.5 * np.sin(3 * t))
+            cost = best_of(lambda: plant.run_trial(0.5 * np.sin(3 * t)), 3) / options.n_steps
+        exact = ref.outputs(sol.sol(t))["tip_angle"]
+        rows.append({"step_size_ms": h * 1e3, "max_abs_error_rad": float(np.abs(trial.output("tip_angle") - exact).max()),
+                     "us_per_step": cost * 1e6})
+    return rows
+
+
+def markdown(results: dict) -> str:
+    lines = ["# Benchmarks", "", f"Measured {results['when']} on {results['machine']}; "
+             "timings are ratios within this one run (machines here are noisy).", ""]
+    c = results["c_step_ns"]
+    lines += ["## 1. Cost of one doStep inside the FMU (C driver, ns)", "",
+              "| n_modes | " + " | ".join(str(n) for n in results["modes"]) + " |",
+              "| --- | " + " | ".join("---" for _ in results["modes"]) + " |"]
+    for v in (2, 3):
+        lines.append(f"| FMI {v} | " + " | ".join(f"{c[f'fmi{v}_modes{n}']:.0f}" for n in results["modes"]) + " |")
+    p = results["per_step_us"]
+    raw = p["raw_ctypes"]
+    lines += ["", f"## 2. Cost per step through Python, one {results['trial_s']:g} s trial at 1 ms", "",
+              "| loop | us per step | ratio to the raw ctypes floor |", "| --- | --- | --- |"]
+    for name in ("raw_ctypes", "pyilc_plant", "pyilc_plant_with_feedback", "plain_fmpy_loop", "fmpy_simulate_fmu",
+                 "pythonfmu_arm"):
+        lines.append(f"| {name} | {p[name] * 1e6:.2f} | {p[name] / raw:.2f} |")
+    r = results["rewind_s"]
+    lines += ["", "## 3. Rewinding to t = 0 between trials", "", "| method | us | ratio to state restore |",
+              "| --- | --- | --- |"]
+    for name in ("state_restore", "reset_and_initialise", "free_instantiate_initialise"):
+        lines.append(f"| {name} | {r[name] * 1e6:.1f} | {r[name] / r['state_restore']:.0f} |")
+    d = results["default_run"]
+    lines += ["", f"## 4. A whole default ILC run ({d['trials']} trials)", "",
+              f"wall time {d['wall_s']:.2f} s; per trial (from history.csv) mean {d['per_trial_mean_s'] * 1e3:.1f} ms, "
+              f"min {d['per_trial_min_s'] * 1e3:.1f} ms, max {d['per_trial_max_s'] * 1e3:.1f} ms", "",
+              "## 5. Accuracy vs cost (input 0.5 sin(3t) sampled and held; error against solve_ivp, rtol 1e-12)", "",
+              "| step / ms | max tip error / rad | us per step |", "| --- | --- | --- |"]
+    for row in results["accuracy"]:
+        lines.append(f"| {row['step_size_ms']:g} | {row['max_abs_error_rad']:.3g} | {row['us_per_step']:.2f} |")
+    lines += ["", "The FMU's step is exact for an input held over the step; the error here is the input's "
+              "sample-and-hold, O(h).", "", "## Targets", "", "| target | measured | met |", "| --- | --- | --- |"]
+    for row in results["targets"]:
+        lines.append(f"| {row['target']} | {row['measured']} | {'yes' if row['met'] else 'no: ' + row['why']} |")
+    return "\n".join(lines) + "\n"
+
+
+def targets(results: dict) -> list[dict]:
+    p, r, d = results["per_step_us"], results["rewind_s"], results["default_run"]
+    rows = []
+    ratio = p["pyilc_plant"] / p["raw_ctypes"]
+    rows.append({"target": "pyilc per step within 1.3x of raw ctypes", "measured": f"{ratio:.2f}x",
+                 "met": ratio <= TARGETS["pyilc_vs_raw"],
+                 "why": f"{(ratio / TARGETS['pyilc_vs_raw'] - 1) * 100:.0f}% over: the loop also stores outputs and inputs"})
+    speed = p["pythonfmu_arm"] / p["pyilc_plant"]
+    python_part = (p["pythonfmu_arm"] - p["plain_fmpy_loop"]) * 1e6
+    rows.append({"target": "at least 5x faster than the pythonfmu arm", "measured": f"{speed:.1f}x",
+                 "met": speed >= TARGETS["pythonfmu_vs_pyilc"],
+                 "why": f"{speed:.1f}x, {(1 - speed / TARGETS['pythonfmu_vs_pyilc']) * 100:.0f}% short: the Python arm "
+                        f"costs only {python_part:.1f} us per step more than fmpy's own call path (a numpy mat-vec of "
+                        "8 states), so fmpy's per-call overhead, which both share, dominates"})
+    rewind = r["free_instantiate_initialise"] / r["state_restore"]
+    rows.append({"target": "state restore 100x faster than re-instantiation", "measured": f"{rewind:.0f}x",
+                 "met": rewind >= TARGETS["reinstantiate_vs_state"], "why": f"only {rewind:.0f}x"})
+    rows.append({"target": "30-trial default run under 5 s", "measured": f"{d['wall_s']:.2f} s",
+                 "met": d["trials"] == 30 and d["wall_s"] < TARGETS["default_run_s"],
+                 "why": "not a 30-trial run (tiny mode)" if d["trials"] != 30 else f"{d['wall_s'] - 5:.2f} s over"})
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tiny", action="store_true", help="a very small case of every benchmark (for tests)")
+    parser.add_argument("--out", type=Path, default=Path(__file__).parent, help="folder for results.md and results.json")
+    args = parser.parse_args(argv)
+    tiny = args.tiny
+    with tempfile.TemporaryDirectory(prefix="bench_") as tmp:
+        work = Path(tmp)
+        built = build_all(FLEXIBLE_ARM, work / "fmus")
+        fmus = {b.fmi_version: b.path for b in built}
+        python_fmu = build_python_fmu(work / "pyfmu")
+        modes = [1, 3] if tiny else list(range(1, 9))
+        trial_s = 0.2 if tiny else 6.0
+        results = {
+            "when": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, Python {platform.python_version()}",
+            "tiny": tiny, "modes": modes, "trial_s": trial_s,
+            "c_step_ns": c_step_costs(fmus, 2000 if tiny else 200_000, modes, work),
+            "per_step_us": per_step_costs(fmus[2], python_fmu, trial_s, 1 if tiny else 5),
+            "rewind_s": rewind_costs(fmus[2], 1 if tiny else 20),
+            "default_run": default_run(fmus[2], work, 2 if tiny else 30, trial_s),
+            "accuracy": accuracy_vs_cost(fmus[2], [1e-3, 1e-2] if tiny else [1e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2],
+                                         0.5 if tiny else 6.0),
+        }
+        results["targets"] = targets(results)
+    args.out.mkdir(parents=True, exist_ok=True)
+    text = markdown(results)
+    (args.out / "results.md").write_text(text)
+    (args.out / "results.json").write_text(json.dumps(results, indent=2))
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
