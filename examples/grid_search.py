@@ -1,11 +1,12 @@
-"""How the shipped default gains were chosen: a grid search over the
-open-closed-loop PD law (factor 1) on the FMU itself.
+"""How the shipped default gains were chosen: a grid search over an
+open-closed-loop PD law (by default the paper's, with the angle factors) on
+the FMU itself.
 
 For every grid point it runs 30 trials of the default experiment and keeps
 the points whose tip RMS error does not rise after trial 3; it prints them
 sorted by the reduction from trial 1 to trial 30. Takes about 2 minutes
-per 100 points. The analysis tools of `pyilc analyze` / `pyilc tune` will
-replace this brute force.
+per 100 points. ``--law ocl-pd`` searches the law without the angle term.
+`pyilc tune` (to come) will replace this brute force.
 
 Usage: python examples/grid_search.py [--fmu build/fmi2/FlexibleArm.fmu]
 """
@@ -27,8 +28,8 @@ from pyilc.signals import ZeroPhaseLowPass
 GRID = {
     "feedback (psi1, phi1)": [(0.5, 0.02), (1.0, 0.05)],
     "psi2": [0.0, 0.3],
-    "phi2": [0.2, 0.3, 0.5],
-    "lead_samples": [200, 300, 450],
+    "phi2": [0.1, 0.15, 0.2, 0.3],
+    "lead_samples": [300, 450, 600],
     "q_cutoff_hz": [1.0, 1.5, 2.0],
 }
 
@@ -50,6 +51,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fmu", default="build/fmi2/FlexibleArm.fmu")
     parser.add_argument("--trials", type=int, default=30)
+    parser.add_argument("--law", default="ocl-pd-beta", choices=["ocl-pd", "ocl-pd-beta"])
     args = parser.parse_args()
     config = RunConfig()
     config.plant.fmu = args.fmu
@@ -59,7 +61,7 @@ def main() -> None:
     results = []
     with FmuPlant(args.fmu, options) as plant:
         for (psi1, phi1), psi2, phi2, lead_samples, fc in itertools.product(*GRID.values()):
-            law = make_pd_law("ocl-pd", PDGains(psi1, phi1, psi2, phi2), h, lead_samples,
+            law = make_pd_law(args.law, PDGains(psi1, phi1, psi2, phi2), h, lead_samples,
                               q_filter=ZeroPhaseLowPass(fc, h))
             rms = rms_per_trial(plant, law, y_d, args.trials)
             if len(rms) < args.trials:

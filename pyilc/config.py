@@ -49,11 +49,11 @@ class LawConfig:
     psi1: float = 0.5
     phi1: float = 0.02
     psi2: float = 0.0
-    phi2: float = 0.3
-    lead_samples: int = 300
+    phi2: float = 0.2
+    lead_samples: int = 450
     angle: str = "latest"
     feedback_output: str = "tip_angle"
-    q_cutoff_hz: float = 1.5
+    q_cutoff_hz: float = 2.0
     q_order: int = 2
     norm_optimal_weight: float = 1e-10
     norm_optimal_q_cutoff_hz: float = 0.0

@@ -163,11 +163,12 @@ def test_a_law_whose_gains_are_all_zero_is_refused_by_name(fmus, tmp_path):
 
 
 def test_default_experiment_meets_the_documented_target(fmus, tmp_path):
-    """README: with the shipped gains, ocl-pd takes the tip RMS error down at
-    least 10x from trial 1 to trial 30 with no rise after trial 3."""
+    """README: with the shipped gains, the paper's law (the default) takes the
+    tip RMS error down at least 10x from trial 1 to trial 30 with no rise
+    after trial 3."""
     c = RunConfig()
     c.plant.fmu = str(fmus[2])
-    c.law.name = "ocl-pd"
+    assert c.law.name == "ocl-pd-beta"
     result = IlcRun(cfgmod.validate(c), tmp_path / "default").run(progress=False)
     rms = [m.rms_error for m in result.metrics]
     assert len(rms) == 30
