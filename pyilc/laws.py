@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from .signals import ZeroPhaseLowPass, causal_derivative, cos_angle, derivative, lead
+from .signals import ZeroPhaseLowPass, cos_angle, derivative, lead
 
 LAW_NAMES = ("p", "d", "pd", "cl-pd", "ocl-pd", "ocl-pd-beta", "norm-optimal")
 

@@ -13,14 +13,6 @@ def derivative(x: np.ndarray, h: float) -> np.ndarray:
     return np.gradient(x, h, axis=0)
 
 
-def causal_derivative(x: np.ndarray, h: float) -> np.ndarray:
-    """Backward-difference derivative (x[k] - x[k-1])/h, 0 at k = 0."""
-    d = np.empty_like(x)
-    d[0] = 0.0
-    d[1:] = np.diff(x) / h
-    return d
-
-
 def lead(x: np.ndarray, samples: int) -> np.ndarray:
     """x shifted ``samples`` steps earlier along the first axis:
     out[k] = x[k + samples], the last value held at the end."""
