@@ -89,17 +89,23 @@ def raw_ctypes_loop(plant: FmuPlant, u: np.ndarray) -> None:
         get(comp, vr_out, n_out, address)
 
 
+def initialised_slave(md, unzip: str, name: str) -> FMU2Slave:
+    """An FMI 2 slave of the extracted FMU, instantiated and initialised at t = 0."""
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=name)
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    return slave
+
+
 def plain_fmpy_loop(fmu: Path, u: np.ndarray, h: float, names=("tip_angle", "hub_angle")) -> float:
     """The plainest fmpy loop: FMU2Slave with lists, one trial; returns its time."""
     md = read_model_description(str(fmu))
     unzip = extract(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName="plain")
-    slave.instantiate()
-    slave.setupExperiment(startTime=0.0)
-    slave.enterInitializationMode()
-    slave.exitInitializationMode()
+    slave = initialised_slave(md, unzip, "plain")
     vr_in, vr_out = [vr["tau"]], [vr[n] for n in names]
     start = time.perf_counter()
     for k in range(len(u) - 1):
@@ -150,13 +156,7 @@ def rewind_costs(fmu: Path, repeat: int) -> dict:
     unzip = extract(str(fmu))
 
     def fresh():
-        s = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName="rewind")
-        s.instantiate()
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
-        s.exitInitializationMode()
-        return s
+        return initialised_slave(md, unzip, "rewind")
 
     slave = fresh()
     state = slave.getFMUstate()
