@@ -8,6 +8,8 @@ STAMP := $(VENV)/.installed
 .PHONY: fmu test demo bench reference clean
 
 $(STAMP): pyproject.toml
+	@ldconfig -p | grep -q 'libtbb.so.12 ' || { echo "installing Debian's libtbb12 (the ecos importer tested by make test needs it)"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libtbb12; }
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test,plot]'

@@ -117,11 +117,11 @@ def fmi2_model_description(spec: ModelSpec, token: str, source_files: list[str])
     _log_categories(root)
     _default_experiment(spec, root)
 
+    # no explicit "time": FMI 2 makes it implicit, and FMI Library (libcosim)
+    # rejects an independent variable without a start value
     variables = etree.SubElement(root, "ModelVariables")
-    time = etree.SubElement(variables, "ScalarVariable", _TIME_ATTRIBUTES)
-    etree.SubElement(time, "Real", unit=SECOND.name)
     index = {}
-    for i, v in enumerate(spec.ordered(), start=2):
+    for i, v in enumerate(spec.ordered(), start=1):
         sv = etree.SubElement(variables, "ScalarVariable", _common_attributes(spec, v))
         etree.SubElement(sv, v.type.fmi2, _value_attributes(v))
         index[v.name] = i

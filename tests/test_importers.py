@@ -1,0 +1,82 @@
+"""Third-party importers run both FMUs and reproduce fmpy's trajectories.
+
+ecos (FMI 2 and 3) and libcosim (FMI 2) step the arm with a torque pulse at
+1 ms; every output sample must equal fmpy's to 1e-9 rad. ecos can report
+success with all values 0.0 (a failed instantiation), so numbers are compared,
+not status. libcosim's observer reads after each step, so sample k of it is
+fmpy's sample k + 1. fmu-manipulation-toolbox's static checks must pass."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+
+from fmu_driver import Driver
+
+STEPS = 1500
+PULSE = (100, 300)  # steps with 1 N.m
+
+
+def pulse(k: int) -> float:
+    return 1.0 if PULSE[0] <= k < PULSE[1] else 0.0
+
+
+def fmpy_tip(fmu: Path) -> np.ndarray:
+    times = np.round(np.arange(STEPS + 1) * 1e-3, 12)
+    with Driver(fmu) as d:
+        return d.simulate(times, np.array([pulse(k) for k in range(STEPS + 1)]))["tip_angle"]
+
+
+def test_fmu_manipulation_toolbox_checks_pass(fmu):
+    fmutool = Path(sys.executable).parent / "fmutool"
+    proc = subprocess.run([str(fmutool), "-input", str(fmu), "-check"], capture_output=True, text=True, timeout=300)
+    log = proc.stdout + proc.stderr
+    assert proc.returncode == 0, log
+    assert "seems to be compliant" in log and "No semantic error" in log, log
+    assert "ERROR" not in log.upper().replace("NO SEMANTIC ERROR", ""), log
+
+
+def test_ecos_reproduces_fmpy(fmu):
+    from ecospy import EcosSimulation, EcosSimulationStructure
+    structure = EcosSimulationStructure()
+    structure.add_model("arm", str(fmu))
+    sim = EcosSimulation(structure=structure, step_size=1e-3)
+    sim.init()
+    tip = [sim.get_real("arm::tip_angle")]
+    for k in range(STEPS):
+        sim.set_real("arm::tau", pulse(k))
+        sim.step()
+        tip.append(sim.get_real("arm::tip_angle"))
+    assert sim.get_time() == pytest.approx(STEPS * 1e-3)
+    sim.terminate()
+    sim.free()
+    expected = fmpy_tip(fmu)
+    assert np.abs(expected).max() > 0.5  # the arm moved: not a silent all-zero run
+    np.testing.assert_allclose(tip, expected, rtol=0, atol=1e-9)
+
+
+def test_libcosim_reproduces_fmpy(fmus):
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+    fmu = fmus[2]
+    vr = {v.name: v.valueReference for v in read_model_description(str(fmu)).modelVariables}
+    execution = CosimExecution.from_step_size(step_size=1_000_000)  # whole nanoseconds
+    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="arm"))
+    override = CosimManipulator.create_override()
+    execution.add_manipulator(override)
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    tip = []
+    for k in range(STEPS):
+        override.slave_real_values(index, [vr["tau"]], [pulse(k)])
+        assert execution.step()
+        tip.append(observer.last_real_values(index, [vr["tip_angle"]])[0])
+    assert execution.status().current_time == STEPS * 1_000_000
+    np.testing.assert_allclose(tip, fmpy_tip(fmu)[1:], rtol=0, atol=1e-9)
