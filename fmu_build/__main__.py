@@ -10,6 +10,8 @@ from pathlib import Path
 from .builder import FMI_VERSIONS, BuildError, build_all
 from .compiler import CompileError
 from .flexible_arm import FLEXIBLE_ARM, N_MODES_MAX
+from .pd_controller import PD_CONTROLLER
+from .system_files import write_osp, write_ssp
 from .variables import VariableSpecError
 
 
@@ -17,7 +19,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m fmu_build",
         description="Build the flexible-arm FMUs (FMI 2.0 and FMI 3.0 Co-Simulation, "
-                    "native binary plus C sources) into OUT/fmi2/ and OUT/fmi3/.")
+                    "native binary plus C sources) into OUT/fmi2/ and OUT/fmi3/, the PD controller "
+                    "FMUs beside them, and (with FMI 2) the system files OUT/FlexibleArm.ssp and "
+                    "OUT/osp/OspSystemStructure.xml that connect the two in a loop.")
     parser.add_argument("--out", type=Path, default=Path("build"),
                         help="output folder (default: %(default)s)")
     parser.add_argument("--fmi-version", type=int, choices=FMI_VERSIONS, action="append",
@@ -34,8 +38,14 @@ def main(argv: list[str] | None = None) -> int:
                               for v in spec.variables)
             spec = dataclasses.replace(spec, variables=variables)
         versions = tuple(args.fmi_version) if args.fmi_version else FMI_VERSIONS
-        for built in build_all(spec, args.out, versions):
+        arms = {b.fmi_version: b for b in build_all(spec, args.out, versions)}
+        controllers = {b.fmi_version: b for b in build_all(PD_CONTROLLER, args.out, versions)}
+        for built in [*arms.values(), *controllers.values()]:
             print(f"wrote {built.path} (FMI {built.fmi_version}.0, token {built.token})")
+        if 2 in arms:  # the SSP and OSP tools load FMI 2 FMUs
+            ssp = write_ssp(args.out / "FlexibleArm.ssp", arms[2].path, controllers[2].path, PD_CONTROLLER)
+            osp = write_osp(args.out / "osp", arms[2].path, controllers[2].path, PD_CONTROLLER)
+            print(f"wrote {ssp} and {osp}")
     except (BuildError, CompileError, VariableSpecError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

@@ -20,8 +20,8 @@ typedef struct {
     int state;
     double time;
     bool setup_done;
-    double reals[N_REALS];
-    int32_t ints[N_INTS];
+    double reals[N_REAL_SLOTS];
+    int32_t ints[N_INT_SLOTS];
 } SnapshotHeader;
 
 struct Instance {
@@ -32,8 +32,8 @@ struct Instance {
     int state;
     double time;
     bool setup_done;       /* model_setup succeeded with the current parameters */
-    double reals[N_REALS];
-    int32_t ints[N_INTS];
+    double reals[N_REAL_SLOTS];
+    int32_t ints[N_INT_SLOTS];
     ModelData *model;
 };
 
@@ -74,10 +74,17 @@ static bool allowed(Instance *inst, const char *fn, int mask)
     return false;
 }
 
+/* Number of variables of a kind (a function, not a constant, so that a model
+ * without integers compiles without "comparison is always false"). */
+static size_t variable_count(int kind)
+{
+    return kind == 0 ? N_REALS : N_INTS;
+}
+
 static void apply_start_values(Instance *inst)
 {
-    for (size_t i = 0; i < N_REALS; i++) inst->reals[i] = REAL_VARIABLES[i].start;
-    for (size_t i = 0; i < N_INTS; i++) inst->ints[i] = INT_VARIABLES[i].start;
+    for (size_t i = 0; i < variable_count(0); i++) inst->reals[i] = REAL_VARIABLES[i].start;
+    for (size_t i = 0; i < variable_count(1); i++) inst->ints[i] = (int32_t)INT_VARIABLES[i].start;
     inst->time = 0.0;
     inst->setup_done = false;
 }
@@ -233,8 +240,8 @@ EngineStatus engine_reset(Instance *inst, const char *fn)
 /* Index of a value reference in reals (kind 0) or ints (kind 1), or -1. */
 static long lookup(uint32_t vr, int kind)
 {
-    if (kind == 0 && vr >= VR_FIRST_REAL && vr < VR_FIRST_REAL + N_REALS) return (long)(vr - VR_FIRST_REAL);
-    if (kind == 1 && vr >= VR_FIRST_INT && vr < VR_FIRST_INT + N_INTS) return (long)(vr - VR_FIRST_INT);
+    uint32_t first = kind == 0 ? VR_FIRST_REAL : VR_FIRST_INT;
+    if (vr >= first && vr - first < variable_count(kind)) return (long)(vr - first);
     return -1;
 }
 

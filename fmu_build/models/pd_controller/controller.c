@@ -1,0 +1,57 @@
+/* A discrete PD controller tracking the reference amplitude sin(2 pi t / period):
+ * at doStep(t_k, h), with the measured angle set before the step,
+ *     e_k = r(t_k) - angle,   tau = kp e_k + kd (e_k - e_{k-1}) / h   (no D term at the first step),
+ * tau is the output after the step: the master applies it over the next step. */
+#include "model.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+struct ModelData {
+    double time;        /* s */
+    double previous;    /* e_{k-1}, rad */
+    int has_previous;
+};
+
+size_t model_data_size(void)
+{
+    return sizeof(ModelData);
+}
+
+static double reference(const double *reals, double t)
+{
+    const double pi = 3.14159265358979323846;
+    return reals[R_amplitude] * sin(2.0 * pi * t / reals[R_period]);
+}
+
+int model_setup(ModelData *m, double *reals, const int32_t *ints, char *msg, size_t msg_len)
+{
+    (void)ints;
+    memset(m, 0, sizeof(*m));
+    if (!(reals[R_period] > 0.0)) {
+        snprintf(msg, msg_len, "period = %g s must be positive", reals[R_period]);
+        return 1;
+    }
+    reals[R_reference] = reference(reals, 0.0);
+    reals[R_tau] = 0.0;
+    return 0;
+}
+
+int model_step(ModelData *m, double *reals, const int32_t *ints, double h, char *msg, size_t msg_len)
+{
+    (void)ints;
+    double e = reference(reals, m->time) - reals[R_angle];
+    double de = m->has_previous ? (e - m->previous) / h : 0.0;
+    double tau = reals[R_kp] * e + reals[R_kd] * de;
+    if (!isfinite(tau)) {
+        snprintf(msg, msg_len, "tau became %g (angle = %g rad)", tau, reals[R_angle]);
+        return 1;
+    }
+    m->previous = e;
+    m->has_previous = 1;
+    m->time += h;
+    reals[R_tau] = tau;
+    reals[R_reference] = reference(reals, m->time);
+    return 0;
+}
