@@ -128,6 +128,37 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_variation(text: str) -> tuple[str, list[float]]:
+    name, sep, values = text.partition("=")
+    try:
+        parsed = [float(v) for v in values.split(",") if v]
+    except ValueError:
+        parsed = []
+    if not sep or not name or not parsed:
+        raise argparse.ArgumentTypeError(f"--vary {text!r} must look like NAME=V1,V2,..., e.g. m_tip=0.1,0.3")
+    return name, parsed
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    import itertools
+
+    from .tune import tune, write_results
+    config = _config(args)
+    if args.law:
+        config.law.name = args.law
+    validate(config)
+    names = [name for name, _ in args.vary]
+    variations = [dict(zip(names, values)) for values in itertools.product(*[v for _, v in args.vary])]
+    candidates = tune(config, variations)
+    path = write_results(candidates, config, args.out)
+    best = candidates[0]
+    verdict = "no rise after trial 3 on every variation" if best.monotone else "NO candidate avoids a rise"
+    print(f"best: {best.law_values()}; worst final RMS {best.worst_final_rms:.4g} rad, "
+          f"smallest reduction {best.reduction:.3g}x ({verdict}) over {len(variations) or 1} plant variation(s)")
+    print(f"wrote {args.out / 'tune.csv'} and {path} (use: pyilc run --config {path})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pyilc", description="Iterative learning control of a flexible arm FMU.")
     parser.add_argument("--version", action="version", version=f"pyilc {__version__}")
@@ -162,6 +193,19 @@ def build_parser() -> argparse.ArgumentParser:
                          help="frozen angle factors 1 + cos b checked for ocl-pd-beta (default: %(default)s)")
     analyze.add_argument("--out", type=Path, default=Path("out/analysis"), help="output folder (default: %(default)s)")
     analyze.set_defaults(func=cmd_analyze)
+
+    tune = sub.add_parser("tune", help="search the gains that are robust over plant variations",
+                          description="Grid search over the PD gains of both parts, the lead and the Q cut-off: "
+                                      "minimises the worst tip RMS error after N trials over the plant variations, "
+                                      "among the points with no rise after trial 3 on any. Writes OUT/tune.csv "
+                                      "and OUT/tuned.toml (a config for pyilc run).")
+    _common(tune)
+    tune.add_argument("--law", choices=("ocl-pd", "ocl-pd-beta", "cl-pd", "pd", "d", "p"),
+                      help="PD-family law to tune (default from the config)")
+    tune.add_argument("--vary", type=_parse_variation, action="append", default=[], metavar="NAME=V1,V2",
+                      help="FMU parameter values to be robust over; repeat for several (all combinations)")
+    tune.add_argument("--out", type=Path, default=Path("out/tune"), help="output folder (default: %(default)s)")
+    tune.set_defaults(func=cmd_tune)
     return parser
 
 

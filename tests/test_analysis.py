@@ -147,3 +147,24 @@ def test_cli_analyze_writes_json_and_plot(fmus, tmp_path):
         assert {"rho1", "rho2", "spectral_radius", "two_norm"} <= set(m)
     assert len(result["predicted_rms"]) == 8 and result["norm_optimal_floor"]["rms"] > 0
     assert (tmp_path / "a" / "analysis.png").stat().st_size > 10_000
+
+
+def test_tune_picks_the_best_monotone_point_and_writes_a_runnable_config(fmus, tmp_path):
+    from pyilc.tune import tune, write_results
+    config = short(fmus[2], name="d", lead_samples=20)
+    grid = {"feedback": [(0.0, 0.0)], "psi2": [0.0], "phi2": [0.05, 0.1, 50.0], "lead_samples": [20],
+            "q_cutoff_hz": [2.0]}
+    candidates = tune(config, [{"m_tip": 0.1}, {"m_tip": 0.3}], grid, trials=6)
+    assert len(candidates) == 3
+    best = candidates[0]
+    feasible = [c for c in candidates if c.monotone]
+    assert best.monotone and best.worst_final_rms == min(c.worst_final_rms for c in feasible)
+    assert best.phi2 == 0.1  # learns fastest without a rise; 50 diverges
+    assert not candidates[-1].monotone and candidates[-1].phi2 == 50.0
+    path = write_results(candidates, config, tmp_path)
+    tuned = cfgmod.load(path)
+    assert tuned.law.phi2 == best.phi2
+    rows = (tmp_path / "tune.csv").read_text().splitlines()
+    assert len(rows) == 4 and rows[0].startswith("psi1,")
+    result = IlcRun(tuned, tmp_path / "run").run(progress=False)  # the config runs as written
+    assert len(result.metrics) == config.trials

@@ -1,0 +1,118 @@
+"""Gain search: the PD gains of both parts, the Q cut-off and the lead that
+minimise the worst error after N trials over a set of plant variations,
+among the points whose error never rises after trial 3 on any of them.
+
+Each candidate's error per trial is its exact prediction for the linear
+plant; it is obtained by running the candidate on the FMU itself through the
+plant wrapper (at 6000 samples that is faster than iterating the lifted
+model, and it is the same number: see ``pyilc analyze``).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import itertools
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import RunConfig, to_toml, validate
+from .laws import TrialData
+from .plant import FmuPlant
+from .reference import reference_signal
+from .runner import TIP, build_law, plant_options
+
+DEFAULT_GRID = {
+    "feedback": [(0.5, 0.02), (1.0, 0.05)],
+    "psi2": [0.0],
+    "phi2": [0.1, 0.15, 0.2, 0.3],
+    "lead_samples": [300, 450],
+    "q_cutoff_hz": [1.5, 2.0],
+}
+"""(psi1, phi1) pairs and values of the other law keys searched by default."""
+
+
+@dataclass
+class Candidate:
+    psi1: float
+    phi1: float
+    psi2: float
+    phi2: float
+    lead_samples: int
+    q_cutoff_hz: float
+    worst_final_rms: float = float("nan")
+    monotone: bool = False
+    reduction: float = float("nan")
+
+    def law_values(self) -> dict:
+        return {k: getattr(self, k) for k in ("psi1", "phi1", "psi2", "phi2", "lead_samples", "q_cutoff_hz")}
+
+
+def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
+    """Tip RMS error of each trial of ``config``'s law (stops early past the divergence bound)."""
+    options = plant_options(config)
+    y_d = reference_signal(config.reference, options.time_grid())
+    out = []
+    with FmuPlant(Path(config.plant.fmu), options) as plant:
+        law = build_law(config, plant)
+        history: list[TrialData] = []
+        for _ in range(trials):
+            trial = plant.run_trial(law.feedforward(history, len(y_d)), law.feedback(history, y_d))
+            y = trial.output(TIP)
+            e = y_d - y
+            out.append(float(np.sqrt(np.mean(e ** 2))))
+            if not np.isfinite(out[-1]) or np.abs(e).max() > config.divergence_bound:
+                break
+            history.append(TrialData(trial.u, y, e))
+    return out
+
+
+def no_rise_after_trial_3(rms: list[float]) -> bool:
+    return all(b <= a for a, b in zip(rms[2:], rms[3:]))
+
+
+def tune(config: RunConfig, variations: list[dict[str, float]], grid: dict | None = None,
+         trials: int | None = None) -> list[Candidate]:
+    """Evaluate every grid point on every plant variation (FMU parameters on
+    top of ``config.plant.parameters``); returns the candidates, best first."""
+    grid = grid or DEFAULT_GRID
+    trials = trials or config.trials
+    candidates = []
+    for (psi1, phi1), psi2, phi2, lead, fc in itertools.product(grid["feedback"], grid["psi2"], grid["phi2"],
+                                                                grid["lead_samples"], grid["q_cutoff_hz"]):
+        c = Candidate(psi1, phi1, psi2, phi2, lead, fc)
+        finals, reductions, monotone = [], [], True
+        for variation in variations or [{}]:
+            trial_config = dataclasses.replace(
+                config, law=dataclasses.replace(config.law, **c.law_values()),
+                plant=dataclasses.replace(config.plant, parameters={**config.plant.parameters, **variation}))
+            rms = rms_per_trial(validate(trial_config), trials)
+            if len(rms) < trials:
+                monotone, finals = False, [float("inf")]
+                break
+            finals.append(rms[-1])
+            reductions.append(rms[0] / rms[-1])
+            monotone = monotone and no_rise_after_trial_3(rms)
+        c.worst_final_rms, c.monotone = max(finals), monotone
+        c.reduction = min(reductions) if reductions else float("nan")
+        candidates.append(c)
+    return sorted(candidates, key=lambda c: (not c.monotone, c.worst_final_rms))
+
+
+def write_results(candidates: list[Candidate], config: RunConfig, out: Path) -> Path:
+    """``out/tune.csv`` (every point) and ``out/tuned.toml`` (the best, a
+    config ``pyilc run`` accepts); returns the config path."""
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "tune.csv").open("w", newline="") as f:
+        writer = csv.writer(f)
+        names = [f.name for f in dataclasses.fields(Candidate)]
+        writer.writerow(names)
+        for c in candidates:
+            writer.writerow([getattr(c, n) for n in names])
+    best = candidates[0]
+    tuned = dataclasses.replace(config, law=dataclasses.replace(config.law, **best.law_values()))
+    path = out / "tuned.toml"
+    path.write_text(to_toml(validate(tuned)))
+    return path
