@@ -6,7 +6,7 @@ For every grid point it runs 30 trials of the default experiment and keeps
 the points whose tip RMS error does not rise after trial 3; it prints them
 sorted by the reduction from trial 1 to trial 30. Takes about 2 minutes
 per 100 points. ``--law ocl-pd`` searches the law without the angle term.
-`pyilc tune` (to come) will replace this brute force.
+`pyilc tune` is the robust, smaller search that chose the shipped defaults.
 
 Usage: python examples/grid_search.py [--fmu build/fmi2/FlexibleArm.fmu]
 """

@@ -53,7 +53,7 @@ class LawConfig:
     lead_samples: int = 450
     angle: str = "latest"
     feedback_output: str = "tip_angle"
-    q_cutoff_hz: float = 2.0
+    q_cutoff_hz: float = 1.5
     q_order: int = 2
     norm_optimal_weight: float = 1e-10
     norm_optimal_q_cutoff_hz: float = 0.0
