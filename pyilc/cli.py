@@ -43,7 +43,9 @@ def _config(args: argparse.Namespace) -> RunConfig:
         config.plant.fmu = str(args.fmu)
     for name, value in args.param:
         config.plant.parameters[name] = value
-    return config
+    if getattr(args, "law", None):
+        config.law.name = args.law
+    return validate(config)
 
 
 def _report(result: RunResult) -> None:
@@ -55,9 +57,6 @@ def _report(result: RunResult) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     config = _config(args)
-    if args.law:
-        config.law.name = args.law
-    validate(config)
     result = IlcRun(config, args.out).run(progress=not args.quiet)
     _report(result)
     return 0
@@ -107,9 +106,6 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from .analysis import analyze
     from .plots import plot_analysis
     config = _config(args)
-    if args.law:
-        config.law.name = args.law
-    validate(config)
     factors = tuple(float(x) for x in args.factors.split(","))
     result = analyze(config, factors=factors, cache_dir=args.out / "cache")
     args.out.mkdir(parents=True, exist_ok=True)
@@ -144,9 +140,6 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     from .tune import tune, write_results
     config = _config(args)
-    if args.law:
-        config.law.name = args.law
-    validate(config)
     names = [name for name, _ in args.vary]
     variations = [dict(zip(names, values)) for values in itertools.product(*[v for _, v in args.vary])]
     candidates = tune(config, variations)
