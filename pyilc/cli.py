@@ -152,6 +152,19 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import load_sweep, run_sweep
+    spec = load_sweep(args.config)
+    summary = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
+    for law, best in summary["laws"].items():
+        print(f"{law}: best gains {best['best_gains']}, worst final RMS {best['worst_final_rms']:.4g} rad "
+              f"at {best['worst_case_plant'] or 'the nominal plant'}")
+    if summary["failed"]:
+        print(f"{len(summary['failed'])} point(s) failed; see {args.out / 'results.csv'}", file=sys.stderr)
+    print(f"wrote {args.out / 'results.csv'}, {args.out / 'summary.json'} and {args.out / 'sweep.png'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pyilc", description="Iterative learning control of a flexible arm FMU.")
     parser.add_argument("--version", action="version", version=f"pyilc {__version__}")
@@ -199,6 +212,18 @@ def build_parser() -> argparse.ArgumentParser:
                       help="FMU parameter values to be robust over; repeat for several (all combinations)")
     tune.add_argument("--out", type=Path, default=Path("out/tune"), help="output folder (default: %(default)s)")
     tune.set_defaults(func=cmd_tune)
+
+    sweep = sub.add_parser("sweep", help="many ILC runs (grid / random sample) on Dask",
+                           description="Run every point of a sweep file (a run config with a [sweep] table: "
+                                       "laws, grid, random, samples, seed) as its own ILC run on Dask; "
+                                       "writes OUT/results.csv as points finish, OUT/summary.json and "
+                                       "OUT/sweep.png. A re-run skips finished points.")
+    sweep.add_argument("--config", type=Path, required=True, help="sweep file (TOML)")
+    sweep.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    sweep.add_argument("--scheduler", help="address of a Dask scheduler (default: a local cluster)")
+    sweep.add_argument("--out", type=Path, default=Path("out/sweep"), help="output folder (default: %(default)s)")
+    sweep.add_argument("--quiet", action="store_true", help="no progress line")
+    sweep.set_defaults(func=cmd_sweep)
     return parser
 
 

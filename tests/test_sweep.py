@@ -1,0 +1,78 @@
+"""Sweeps on a 2-worker local Dask cluster started here: results per point,
+a failed point recorded with its error, and a re-run that skips finished
+points."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+from pyilc.config import ConfigError
+from pyilc.sweep import SweepSpec, load_sweep, run_sweep
+
+SWEEP = """
+trials = 3
+[plant]
+fmu = "{fmu}"
+stop_time = 0.5
+step_size = 0.002
+[law]
+lead_samples = 20
+[sweep]
+laws = ["ocl-pd", "ocl-pd-beta"]
+[sweep.grid]
+"law.phi2" = [0.1, 0.2]
+"plant.parameters.m_tip" = [0.1, 0.3, -1.0]
+"""
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    from distributed import LocalCluster
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+        yield c
+
+
+def rows(out):
+    with (out / "results.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_sweep_on_a_two_worker_cluster_records_every_point_and_resumes(fmus, tmp_path, cluster):
+    path = tmp_path / "sweep.toml"
+    path.write_text(SWEEP.format(fmu=fmus[2]))
+    spec = load_sweep(path)
+    assert len(spec.points()) == 12
+    out = tmp_path / "out"
+    summary = run_sweep(spec, out, scheduler=cluster.scheduler_address, progress=False)
+    first = rows(out)
+    assert len(first) == 12 and len({r["point"] for r in first}) == 12
+    failed = [r for r in first if r["status"] == "failed"]
+    assert len(failed) == 4 and all("m_tip = -1 is below its minimum" in r["error"] for r in failed)
+    ok = [r for r in first if r["status"] == "ok"]
+    assert all(float(r["rms_final"]) > 0 and int(r["trials"]) == 3 for r in ok)
+    for law in ("ocl-pd", "ocl-pd-beta"):
+        best = summary["laws"][law]
+        assert set(best["best_gains"]) == {"law.phi2"}
+        assert set(best["worst_case_plant"]) == {"plant.parameters.m_tip"}
+    assert (out / "sweep.png").stat().st_size > 10_000 and (out / "summary.json").exists()
+
+    before = (out / "results.csv").read_text()
+    run_sweep(spec, out, scheduler=cluster.scheduler_address, progress=False)
+    assert (out / "results.csv").read_text() == before  # nothing rerun
+
+
+def test_random_samples_and_bad_sweep_files(tmp_path):
+    spec = SweepSpec(base={}, laws=["ocl-pd"], grid={"law.phi2": [0.1, 0.2]},
+                     random={"plant.parameters.m_tip": (0.1, 0.3)}, samples=3, seed=1)
+    points = spec.points()
+    assert len(points) == 6 and all(0.1 <= p["plant.parameters.m_tip"] <= 0.3 for p in points)
+    assert points == spec.points()  # seeded
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[sweep]\nlaws = ['ocl-pd']\n[sweep.random]\n\"law.phi2\" = [0.3, 0.1]\n")
+    with pytest.raises(ConfigError, match=r"sweep.random.law.phi2"):
+        load_sweep(bad)
+    bad.write_text("trials = 3\n")
+    with pytest.raises(ConfigError, match=r"no \[sweep\] table"):
+        load_sweep(bad)
