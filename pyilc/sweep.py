@@ -173,6 +173,7 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler:
     summary = summarise(results)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     plot_sweep(results, out / "sweep.png")
+    plot_heatmap(results, out / "heatmap.png")
     return summary
 
 
@@ -232,3 +233,41 @@ def plot_sweep(results: Path, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_heatmap(results: Path, path: Path) -> bool:
+    """Final RMS over the first two swept keys, one panel per law (the mean
+    over any other keys). Returns False (and writes nothing) with fewer than
+    two swept keys."""
+    from .plots import _pyplot
+    rows = [r for r in _rows(results) if r["status"] == "ok"]
+    keys = sorted({k for r in rows for k in json.loads(r["settings"])})
+    if len(keys) < 2:
+        return False
+    kx, ky = keys[0], keys[1]
+    laws = sorted({r["law"] for r in rows})
+    xs = sorted({float(json.loads(r["settings"])[kx]) for r in rows})
+    ys = sorted({float(json.loads(r["settings"])[ky]) for r in rows})
+    finals = [float(r["rms_final"]) for r in rows]
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(laws), figsize=(4.2 * len(laws), 3.8), squeeze=False)
+    for ax, law in zip(axes[0], laws):  # one colour scale for all panels
+        grid = np.full((len(ys), len(xs)), np.nan)
+        cells: dict[tuple[int, int], list[float]] = {}
+        for r in rows:
+            if r["law"] == law:
+                s = json.loads(r["settings"])
+                cells.setdefault((ys.index(float(s[ky])), xs.index(float(s[kx]))), []).append(float(r["rms_final"]))
+        for (i, j), values in cells.items():
+            grid[i, j] = np.mean(values)
+        image = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis", vmin=min(finals), vmax=max(finals))
+        ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
+        ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys])
+        ax.set_xlabel(kx.split(".")[-1])
+        ax.set_ylabel(ky.split(".")[-1])
+        ax.set_title(law)
+        fig.colorbar(image, ax=ax, label="final RMS / rad")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True

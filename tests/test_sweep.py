@@ -57,6 +57,7 @@ def test_sweep_on_a_two_worker_cluster_records_every_point_and_resumes(fmus, tmp
         assert set(best["best_gains"]) == {"law.phi2"}
         assert set(best["worst_case_plant"]) == {"plant.parameters.m_tip"}
     assert (out / "sweep.png").stat().st_size > 10_000 and (out / "summary.json").exists()
+    assert (out / "heatmap.png").stat().st_size > 10_000
 
     before = (out / "results.csv").read_text()
     run_sweep(spec, out, scheduler=cluster.scheduler_address, progress=False)
