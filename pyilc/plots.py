@@ -15,6 +15,14 @@ def _pyplot():
     return plt
 
 
+def save(fig, path: Path) -> None:
+    """Write a figure as PNG (the same size and resolution everywhere) and free it."""
+    import matplotlib.pyplot as plt
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def plot_convergence(runs: dict, path: Path) -> None:
     """``runs`` maps a law name to its list of TrialMetrics."""
     plt = _pyplot()
@@ -31,9 +39,7 @@ def plot_convergence(runs: dict, path: Path) -> None:
         ax.set_ylabel("tip error / rad")
         ax.grid(True, which="both", alpha=0.3)
     ax1.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path)
 
 
 def plot_tracking(trials_dir: Path, trials: list[int], path: Path) -> None:
@@ -54,9 +60,7 @@ def plot_tracking(trials_dir: Path, trials: list[int], path: Path) -> None:
     for ax in (ax1, ax2):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path)
 
 
 def plot_analysis(result: dict, path: Path) -> None:
@@ -74,6 +78,4 @@ def plot_analysis(result: dict, path: Path) -> None:
     ax.set_title(f"{result['law']}: lifted-model prediction")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path)

@@ -210,7 +210,7 @@ def summarise(results: Path) -> dict[str, Any]:
 def plot_sweep(results: Path, path: Path) -> None:
     """Robustness: final RMS against the first swept plant parameter (else
     the first swept key), one line per law and setting of the other keys."""
-    from .plots import _pyplot
+    from .plots import _pyplot, save
     rows = [r for r in _rows(results) if r["status"] == "ok"]
     keys = sorted({k for r in rows for k in json.loads(r["settings"])})
     x_key = next((k for k in keys if k.startswith("plant.")), keys[0] if keys else None)
@@ -230,16 +230,14 @@ def plot_sweep(results: Path, path: Path) -> None:
     ax.set_title("sweep: final error of every finished point")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path)
 
 
 def plot_heatmap(results: Path, path: Path) -> bool:
     """Final RMS over the first two swept keys, one panel per law (the mean
     over any other keys). Returns False (and writes nothing) with fewer than
     two swept keys."""
-    from .plots import _pyplot
+    from .plots import _pyplot, save
     rows = [r for r in _rows(results) if r["status"] == "ok"]
     keys = sorted({k for r in rows for k in json.loads(r["settings"])})
     if len(keys) < 2:
@@ -267,7 +265,5 @@ def plot_heatmap(results: Path, path: Path) -> bool:
         ax.set_ylabel(ky.split(".")[-1])
         ax.set_title(law)
         fig.colorbar(image, ax=ax, label="final RMS / rad")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path)
     return True
