@@ -195,6 +195,35 @@ class LiftedRun:
 
 
 
+def frequency_gains(T: LinearOperator, step_size: float, frequencies_hz: np.ndarray) -> np.ndarray:
+    """|T(f)|: the trial map's gain for a sinusoidal input change of each
+    frequency, measured on the lifted map itself. T is applied to cos(2 pi f t)
+    and the response's amplitude at f is fitted on the middle half of the
+    horizon, away from the ends: in the steady state this is
+    |Q (1 - L P) / (1 + C P)| for the laws with feedback, |Q (1 - L P)| without."""
+    n = T.shape[0]
+    t = np.arange(n) * step_size
+    middle = slice(n // 4, 3 * n // 4)
+    gains = []
+    for f in frequencies_hz:
+        w = 2 * np.pi * f
+        response = T @ np.cos(w * t)
+        basis = np.column_stack([np.cos(w * t[middle]), np.sin(w * t[middle])])
+        coef, *_ = np.linalg.lstsq(basis, response[middle], rcond=None)
+        gains.append(float(np.hypot(*coef)))
+    return np.array(gains)
+
+
+def frequency_check(T: LinearOperator, step_size: float, points: int = 40) -> dict:
+    """|T(f)| on a log grid from 4 periods per horizon to a quarter of the
+    sample rate, and the frequencies where it is not below 1."""
+    horizon = T.shape[0] * step_size
+    frequencies = np.geomspace(4.0 / horizon, 0.25 / step_size, points)
+    gains = frequency_gains(T, step_size, frequencies)
+    return {"frequencies_hz": [float(f) for f in frequencies], "gain": [float(g) for g in gains],
+            "fails_at_hz": [float(f) for f, g in zip(frequencies, gains) if g >= 1.0]}
+
+
 def _apply_pd(fb: PDFeedback, x: np.ndarray) -> np.ndarray:
     """C x for the PD feedback C = kp I + kd (I - shift), zero derivative at k = 0."""
     out = (fb.kp + fb.kd) * x
@@ -322,7 +351,8 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
             rho, norm = spectral_radius(T), two_norm(T)
             maps.append({"factor": f, "spectral_radius": rho, "two_norm": norm,
                          "converges": rho < 1, "monotone_in_input": norm < 1,
-                         **paper_rho(law, markov[TIP], f)})
+                         **paper_rho(law, markov[TIP], f),
+                         "frequency_check": frequency_check(T, options.step_size)})
         result["trial_map"] = maps
         result["worst_spectral_radius"] = max(m["spectral_radius"] for m in maps)
         result["worst_two_norm"] = max(m["two_norm"] for m in maps)

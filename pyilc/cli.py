@@ -116,6 +116,9 @@ def cmd_analyze(args: argparse.Namespace) -> int:
               f"({'converges' if m['converges'] else 'DIVERGES'}), 2-norm {m['two_norm']:.4g} "
               f"({'monotone' if m['monotone_in_input'] else 'not monotone'}); paper rho1 {m['rho1']:.4g}, "
               f"rho2 {m['rho2']:.4g}")
+        fails = m["frequency_check"]["fails_at_hz"]
+        print(f"  |T(f)| >= 1 at {len(fails)} of {len(m['frequency_check']['gain'])} frequencies"
+              + (f", from {min(fails):.3g} to {max(fails):.3g} Hz" if fails else ""))
     rms = result["predicted_rms"]
     floor = result["norm_optimal_floor"]
     print(f"predicted RMS error: trial 1 {rms[0]:.4g} rad, trial {len(rms)} {rms[-1]:.4g} rad; "

@@ -144,7 +144,7 @@ def test_cli_analyze_writes_json_and_plot(fmus, tmp_path):
     result = json.loads((tmp_path / "a" / "analysis.json").read_text())
     assert [m["factor"] for m in result["trial_map"]] == [1.0, 2.0]
     for m in result["trial_map"]:
-        assert {"rho1", "rho2", "spectral_radius", "two_norm"} <= set(m)
+        assert {"rho1", "rho2", "spectral_radius", "two_norm", "frequency_check"} <= set(m)
     assert len(result["predicted_rms"]) == 8 and result["norm_optimal_floor"]["rms"] > 0
     assert (tmp_path / "a" / "analysis.png").stat().st_size > 10_000
 
@@ -168,3 +168,14 @@ def test_tune_picks_the_best_monotone_point_and_writes_a_runnable_config(fmus, t
     assert len(rows) == 4 and rows[0].startswith("psi1,")
     result = IlcRun(tuned, tmp_path / "run").run(progress=False)  # the config runs as written
     assert len(result.metrics) == config.trials
+
+
+def test_frequency_check_matches_the_symbol_of_p_type_learning_on_a_first_order_plant():
+    a, b, psi = 0.5, 0.5, 1.2
+    run = lifted_run(first_order(a, b))
+    T = run.trial_map(make_pd_law("p", PDGains(psi2=psi), H, lead_samples=1))
+    f = np.array([2.0, 5.0, 10.0, 20.0])  # Hz, with h = 0.01 s
+    symbol = np.abs(1 - psi * b / (1 - a * np.exp(-2j * np.pi * f * H)))
+    np.testing.assert_allclose(an.frequency_gains(T, H, f), symbol, rtol=1e-6)
+    check = an.frequency_check(T, H)
+    assert check["fails_at_hz"] == [x for x, g in zip(check["frequencies_hz"], check["gain"]) if g >= 1]
