@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy.linalg import solve_triangular, toeplitz
+from scipy.signal import lfilter
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, svds
 
 from .laws import LearningLaw, PDFeedback, PDGains, PDLaw, TrialData
@@ -43,6 +44,12 @@ class LiftedPlant:
 
     step_size: float
     responses: dict[str, np.ndarray]
+
+    def __post_init__(self) -> None:
+        for name, g in self.responses.items():
+            if g[0] != 0.0:
+                raise ValueError(f"pulse response of {name} starts at {g[0]!r}, not 0: the plant must start "
+                                 "at rest, with outputs at t_0 that do not depend on the input")
 
     @property
     def n(self) -> int:
@@ -127,19 +134,24 @@ class LiftedRun:
         self.G = {name: lifted.matrix(name) for name in output_names}
 
     def closed_loop(self, fb: PDFeedback | None) -> np.ndarray | None:
-        """M = I + C G_o of the feedback ``u_fb = C (r - G_o u)``, or None.
-        C = kp I + kd (I - shift) with no derivative at the first sample."""
+        """First column m of M = I + C G_o, the feedback ``u_fb = C (r - G_o u)``
+        solved for u, or None without feedback. C = kp I + kd (I - shift) with
+        no derivative at the first sample; G_o's first row is zero (the output
+        at t_0 does not depend on the input), so M is lower-triangular
+        Toeplitz and M u = b is the causal filter ``m * u = b``."""
         if fb is None:
             return None
-        G_o = self.G[self.output_names[fb.output_index]]
-        M = _apply_pd(fb, G_o)
-        M[np.diag_indices_from(M)] += 1.0
-        return M
+        g = self.lifted.responses[self.output_names[fb.output_index]]
+        m = _apply_pd(fb, g)
+        m[0] += 1.0
+        if not np.isfinite(m).all():
+            raise ValueError(f"closed loop with feedback gains kp = {fb.kp}, kd = {fb.kd} is not finite")
+        return m
 
     def trial(self, u_ff: np.ndarray, fb: PDFeedback | None) -> np.ndarray:
         """Total input of a trial with feed-forward u_ff and feedback fb."""
-        M = self.closed_loop(fb)
-        u = u_ff.copy() if M is None else solve_triangular(M, u_ff + _apply_pd(fb, fb.reference), lower=True)
+        m = self.closed_loop(fb)
+        u = u_ff.copy() if m is None else _solve_closed_loop(m, u_ff + _apply_pd(fb, fb.reference))
         u[-1] = u[-2]  # as the plant records it: the last sample repeats the last step's input
         return u
 
@@ -168,11 +180,15 @@ class LiftedRun:
         eye = np.eye(n)
         # feed-forward operator on (u, e): the law's own code applied to identity columns
         zero = np.zeros((n, n))
-        ff_u = law.feedforward([TrialData(eye, zero, zero)], n)
-        ff_e = law.feedforward([TrialData(zero, zero, eye)], n)
-        del zero
+        # contiguous copies: the Q filter returns strided views, ten times slower to multiply
+        ff_u = np.ascontiguousarray(law.feedforward([TrialData(eye, zero, zero)], n))
+        ff_e = np.ascontiguousarray(law.feedforward([TrialData(zero, zero, eye)], n))
+        del zero, eye
         # u_i -> feed-forward of trial i+1 is A = ff_u - ff_e G_t, applied factor by factor
-        M = self.closed_loop(law.feedback([], self.reference))
+        m = self.closed_loop(law.feedback([], self.reference))
+        # applied hundreds of times by the eigen- and singular-value solvers: as a
+        # matrix, a triangular solve is three times faster than the filter
+        M = None if m is None else toeplitz(m, np.zeros_like(m))
 
         # The last sample of u never acts on an output and the plant records it as
         # a copy of the one before, so the map acts on u[0..N-1]:
@@ -181,18 +197,17 @@ class LiftedRun:
             v = np.ravel(v)
             x = np.r_[v, v[-1]]
             ff = ff_u @ x - ff_e @ (G_t @ x)
-            u = ff if M is None else solve_triangular(M, ff, lower=True)
+            u = ff if M is None else solve_triangular(M, ff, lower=True, check_finite=False)
             return u[:-1]
 
         def rmatvec(w):
             x = np.r_[np.ravel(w), 0.0]
-            x = x if M is None else solve_triangular(M, x, lower=True, trans="T")
+            x = x if M is None else solve_triangular(M, x, lower=True, trans="T", check_finite=False)
             y = ff_u.T @ x - G_t.T @ (ff_e.T @ x)
             y[-2] += y[-1]
             return y[:-1]
 
         return LinearOperator((n - 1, n - 1), matvec=matvec, rmatvec=rmatvec, dtype=float)
-
 
 
 def frequency_gains(T: LinearOperator, step_size: float, frequencies_hz: np.ndarray) -> np.ndarray:
@@ -222,6 +237,12 @@ def frequency_check(T: LinearOperator, step_size: float, points: int = 40) -> di
     gains = frequency_gains(T, step_size, frequencies)
     return {"frequencies_hz": [float(f) for f in frequencies], "gain": [float(g) for g in gains],
             "fails_at_hz": [float(f) for f, g in zip(frequencies, gains) if g >= 1.0]}
+
+
+def _solve_closed_loop(m: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """M^-1 b for the lower-triangular Toeplitz M with first column m: forward
+    substitution as a causal filter, O(N^2) operations and no matrix."""
+    return lfilter([1.0], m, b)
 
 
 def _apply_pd(fb: PDFeedback, x: np.ndarray) -> np.ndarray:
