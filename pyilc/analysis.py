@@ -26,6 +26,7 @@ from scipy.linalg import solve_triangular, toeplitz
 from scipy.signal import lfilter
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, svds
 
+from .errors import ConfigError
 from .laws import LearningLaw, PDFeedback, PDGains, PDLaw, TrialData
 
 
@@ -131,7 +132,7 @@ class LiftedRun:
         self.reference = np.asarray(reference, dtype=float)
         self.output = output
         self.output_names = output_names
-        self.G = {name: lifted.matrix(name) for name in output_names}
+        self.G_learned = lifted.matrix(output)
 
     def closed_loop(self, fb: PDFeedback | None) -> np.ndarray | None:
         """First column m of M = I + C G_o, the feedback ``u_fb = C (r - G_o u)``
@@ -157,7 +158,7 @@ class LiftedRun:
 
     def run(self, law: LearningLaw, trials: int) -> Prediction:
         """Predicted errors of ``trials`` trials of ``law`` from zero input."""
-        G_t = self.G[self.output]
+        G_t = self.G_learned
         history: list[TrialData] = []
         after = np.arange(self.lifted.n) * self.lifted.step_size >= 0.5
         rms, mx, rms_after = [], [], []
@@ -176,14 +177,16 @@ class LiftedRun:
         """The linear part T of ``u_{i+1} = T u_i + b`` for a fixed-factor PD law
         (angle ``none``) on the inputs u[0..N-1], as an operator with its transpose."""
         n = self.lifted.n
-        G_t = self.G[self.output]
-        eye = np.eye(n)
-        # feed-forward operator on (u, e): the law's own code applied to identity columns
-        zero = np.zeros((n, n))
-        # contiguous copies: the Q filter returns strided views, ten times slower to multiply
-        ff_u = np.ascontiguousarray(law.feedforward([TrialData(eye, zero, zero)], n))
-        ff_e = np.ascontiguousarray(law.feedforward([TrialData(zero, zero, eye)], n))
-        del zero, eye
+        G_t = self.G_learned
+        ff_u, ff_e = np.empty((n, n)), np.empty((n, n))
+        for start in range(0, n, OPERATOR_BLOCK):
+            # the feed-forward operator on (u, e): the law's own code applied to unit
+            # columns, a block at a time to bound the temporaries of its filters
+            width = min(OPERATOR_BLOCK, n - start)
+            unit, zero = np.zeros((n, width)), np.zeros((n, width))
+            unit[start + np.arange(width), np.arange(width)] = 1.0
+            ff_u[:, start:start + width] = law.feedforward([TrialData(unit, zero, zero)], n)
+            ff_e[:, start:start + width] = law.feedforward([TrialData(zero, zero, unit)], n)
         # u_i -> feed-forward of trial i+1 is A = ff_u - ff_e G_t, applied factor by factor
         m = self.closed_loop(law.feedback([], self.reference))
         # applied hundreds of times by the eigen- and singular-value solvers: as a
@@ -252,6 +255,9 @@ def _apply_pd(fb: PDFeedback, x: np.ndarray) -> np.ndarray:
     out[0] -= fb.kd * x[0]
     return out
 
+
+OPERATOR_BLOCK = 500
+"""Columns of the feed-forward operator built at once by ``trial_map``."""
 
 EXPLICIT_LIMIT = 2500
 """Largest horizon (samples) for which the trial map is built as a matrix."""
@@ -345,6 +351,8 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     from .reference import reference_signal
     from .runner import TIP, build_law, plant_options
 
+    if not factors or not all(0.0 <= f <= 2.0 for f in factors):
+        raise ConfigError(f"angle factors {list(factors)} must be one or more values of 1 + cos b, in [0, 2]")
     trials = trials or config.trials
     options = plant_options(config)
     with FmuPlant(Path(config.plant.fmu), options) as plant:
@@ -374,6 +382,7 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
                          "converges": rho < 1, "monotone_in_input": norm < 1,
                          **paper_rho(law, markov[TIP], f),
                          "frequency_check": frequency_check(T, options.step_size)})
+            del T  # (N+1)^2 doubles a few times over: free before the next factor's map is built
         result["trial_map"] = maps
         result["worst_spectral_radius"] = max(m["spectral_radius"] for m in maps)
         result["worst_two_norm"] = max(m["two_norm"] for m in maps)

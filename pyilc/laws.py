@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import cho_factor, cho_solve, toeplitz
 
 from .signals import ZeroPhaseLowPass, cos_angle, derivative, lead
 
@@ -216,21 +216,37 @@ class NormOptimalLaw(LearningLaw):
         if not weight > 0:
             raise ValueError(f"weight = {weight} must be > 0")
         g = np.asarray(pulse_response, dtype=float)[1:]
-        n = len(g)
-        idx = np.arange(n)
-        lag = idx[:, None] - idx[None, :]
-        self.G = np.where(lag >= 0, g[np.clip(lag, 0, None)], 0.0)
-        gram = self.G.T @ self.G
+        if not np.isfinite(g).all():
+            raise ValueError("pulse response is not finite")
+        self.G = toeplitz(g, np.zeros_like(g))
+        gram = toeplitz_gram(g)  # (N+1)^2 doubles each: the regularised Gram matrix is factored in place
         self.weight = weight * largest_eigenvalue(gram)
-        self._factor = cho_factor(gram + self.weight * np.eye(n))
+        gram[np.diag_indices_from(gram)] += self.weight
+        self._factor = cho_factor(gram, overwrite_a=True, check_finite=False)
 
     def learning_update(self, history: list[TrialData]) -> np.ndarray:
         last = history[-1]
-        du = cho_solve(self._factor, self.G.T @ last.e[1:])
+        # unchecked: a non-finite error gives a non-finite input, which the plant refuses
+        du = cho_solve(self._factor, self.G.T @ last.e[1:], check_finite=False)
         u = last.u.copy()
         u[:-1] += du
         u[-1] = u[-2]
         return u
+
+
+def toeplitz_gram(column: np.ndarray) -> np.ndarray:
+    """G^T G for the lower-triangular Toeplitz G with first column ``column``,
+    in O(n^2) instead of a matrix product's O(n^3): with a the column reversed,
+    (G^T G)[i, j] = a[i] a[j] + (G^T G)[i+1, j+1], so each row is the next
+    one shifted left plus a rank-one term."""
+    a = np.asarray(column, dtype=float)[::-1]
+    n = len(a)
+    gram = np.empty((n, n))
+    gram[n - 1] = a[n - 1] * a
+    for i in range(n - 2, -1, -1):
+        gram[i, :-1] = a[i] * a[:-1] + gram[i + 1, 1:]
+        gram[i, -1] = a[i] * a[-1]
+    return gram
 
 
 def largest_eigenvalue(symmetric: np.ndarray, iterations: int = 100) -> float:

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.linalg import toeplitz
 
-from pyilc.laws import (LAW_NAMES, NormOptimalLaw, PDFeedback, PDGains, TrialData, make_pd_law)
+from pyilc.laws import LAW_NAMES, NormOptimalLaw, PDFeedback, PDGains, TrialData, make_pd_law, toeplitz_gram
 from pyilc.signals import ZeroPhaseLowPass, cos_angle, derivative, lead
 
 H = 0.1
@@ -163,3 +164,11 @@ def test_pd_feedback_factor_scales_gains():
 def test_zero_gains_for_the_chosen_law_are_refused():
     with pytest.raises(ValueError, match="cl-pd.*psi1, phi1, all 0"):
         make_pd_law("cl-pd", PDGains(psi2=1.0), H)
+
+
+def test_toeplitz_gram_equals_the_matrix_product():
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 5, 257):
+        g = rng.standard_normal(n)
+        G = toeplitz(g, np.zeros(n))
+        np.testing.assert_allclose(toeplitz_gram(g), G.T @ G, rtol=0, atol=1e-12 * max(1.0, (g @ g)))
