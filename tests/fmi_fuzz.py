@@ -1,5 +1,7 @@
-"""Random FMI 2 call sequences against a model of which calls are legal
-(run by test_hardening.py in a subprocess, so a crash fails the test).
+"""Random FMI 2 or FMI 3 call sequences against a model of which calls are
+legal (run by test_hardening.py in a subprocess, so a crash fails the test).
+FMI 3 has no setupExperiment (its start time comes with
+enterInitializationMode) and names the state functions FMUState.
 
 Every call the model calls illegal must return an error status (raised by
 fmpy as FMICallException); every legal one must succeed; outputs stay finite.
@@ -28,13 +30,15 @@ RANGES = {v.name: (float(v.min) if v.min is not None else -math.inf, float(v.max
           for v in DRIVER.md.modelVariables if v.causality == "parameter"}
 PARAMETERS = sorted(n for n in RANGES if n != "n_modes")
 
+FMI3 = DRIVER.version == 3
+
 values = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=64),
                    st.sampled_from([0.0, -1.0, 1e-3, 0.5, 1e7, 7e10, -7e10]))
 operations = st.one_of(
     st.tuples(st.just("set_parameter"), st.sampled_from(PARAMETERS), values),
     st.tuples(st.just("set_modes"), st.integers(-3, 12)),
     st.tuples(st.just("set_input"), values),
-    st.tuples(st.just("setup")),
+    *([] if FMI3 else [st.tuples(st.just("setup"))]),
     st.tuples(st.just("enter")),
     st.tuples(st.just("exit")),
     st.tuples(st.just("step"), st.sampled_from([0.0, 1e-3, -1e-3, 0.5]), st.sampled_from([1e-3, 0.01, 0.0, -1e-3, math.nan])),
@@ -105,6 +109,12 @@ def run(sequence):
             elif kind == "reset":
                 expect(True, slave.reset)
                 state, time = "instantiated", 0.0
+            elif kind == "state_round_trip" and FMI3:
+                saved = slave.getFMUState()
+                restored = slave.deserializeFMUState(slave.serializeFMUState(saved))
+                slave.setFMUState(restored)
+                slave.freeFMUState(restored)
+                slave.freeFMUState(saved)
             elif kind == "state_round_trip":
                 saved = slave.getFMUstate()
                 blob = slave.serializeFMUstate(saved)

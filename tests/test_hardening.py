@@ -111,10 +111,11 @@ def test_two_threads_each_stepping_its_own_instance_equal_solo_runs(fmu):
             np.testing.assert_array_equal(outputs, solo[i])
 
 
-def test_random_call_sequences_never_crash_and_illegal_calls_are_refused(fmus):
-    """hypothesis draws sequences of legal and illegal FMI 2 calls and values
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+def test_random_call_sequences_never_crash_and_illegal_calls_are_refused(fmus, version):
+    """hypothesis draws sequences of legal and illegal FMI calls and values
     (tests/fmi_fuzz.py holds the model of what is legal); in a subprocess, so
     a crash fails the test instead of killing the session."""
-    proc = subprocess.run([sys.executable, str(HERE / "fmi_fuzz.py"), str(fmus[2]), "500"],
+    proc = subprocess.run([sys.executable, str(HERE / "fmi_fuzz.py"), str(fmus[version]), "500"],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0 and proc.stdout.strip().endswith("ok"), proc.stdout[-3000:] + proc.stderr[-3000:]
