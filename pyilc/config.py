@@ -4,6 +4,7 @@ error names the key, the value and the limit."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import tomllib
@@ -155,6 +156,19 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
                 raise ConfigError(f"[{name}] must be a table")
             setattr(config, name, _check_section(name, cls, data[name]))
     return validate(config)
+
+
+def with_settings(data: dict[str, Any], settings: dict[str, Any]) -> dict[str, Any]:
+    """A copy of the nested configuration ``data`` with each dotted key of
+    ``settings`` (such as ``law.phi2`` or ``plant.parameters.m_tip``) set."""
+    data = copy.deepcopy(data)
+    for dotted, value in settings.items():
+        *path, last = dotted.split(".")
+        node = data
+        for part in path:
+            node = node.setdefault(part, {})
+        node[last] = value
+    return data
 
 
 def load(path: Path | str) -> RunConfig:

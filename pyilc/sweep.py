@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import ConfigError, RunConfig, from_dict
+from .config import ConfigError, RunConfig, from_dict, with_settings
 
 RESULT_FIELDS = ("point", "status", "law", "settings", "rms_first", "rms_final", "reduction", "max_abs_final",
                  "rms_after_0.5s_final", "trials", "error")
@@ -89,18 +89,6 @@ def load_sweep(path: Path | str) -> SweepSpec:
     return spec
 
 
-def point_config(base: dict[str, Any], point: dict[str, Any]) -> dict[str, Any]:
-    """The base configuration with the point's dotted keys set."""
-    data = copy.deepcopy(base)
-    for dotted, value in point.items():
-        *path, last = dotted.split(".")
-        node = data
-        for part in path:
-            node = node.setdefault(part, {})
-        node[last] = value
-    return data
-
-
 def point_id(point: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(point, sort_keys=True).encode()).hexdigest()[:12]
 
@@ -112,7 +100,7 @@ def run_point(base: dict[str, Any], point: dict[str, Any], out_dir: str) -> dict
     row = {"point": point_id(point), "law": point["law.name"],
            "settings": json.dumps({k: v for k, v in point.items() if k != "law.name"}, sort_keys=True)}
     try:
-        config = from_dict(point_config(base, point))
+        config = from_dict(with_settings(base, point))
         metrics = IlcRun(config, Path(out_dir) / row["point"]).run(progress=False).metrics
         first, last = metrics[0], metrics[-1]
         row.update(status="ok", rms_first=first.rms_error, rms_final=last.rms_error,
