@@ -1,4 +1,4 @@
-"""Command line: ``pyilc run`` and ``pyilc compare``."""
+"""Command line: ``pyilc run``, ``compare``, ``analyze``, ``sensitivity``, ``tune`` and ``sweep``."""
 
 from __future__ import annotations
 
@@ -24,6 +24,26 @@ def _parse_param(text: str) -> tuple[str, float]:
         return name, float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"--param {text!r}: {value!r} is not a number") from None
+
+
+def _number_list(kind: type):
+    """argparse type for a comma-separated list of numbers ('' is an empty list)."""
+    def parse(text: str) -> list:
+        try:
+            return [kind(v) for v in text.split(",") if v.strip()]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of "
+                                             f"{'integers' if kind is int else 'numbers'}") from None
+    return parse
+
+
+def _names(option: str, text: str, known: tuple[str, ...]) -> list[str]:
+    """The comma-separated names of ``text``, each checked against ``known``."""
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise PyilcError(f"{option}: unknown name(s) {', '.join(unknown)}; known: {', '.join(known)}")
+    return names
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
@@ -65,10 +85,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from .plots import plot_convergence
     base = _config(args)
-    laws = [name.strip() for name in args.laws.split(",") if name.strip()]
-    unknown = [name for name in laws if name not in LAW_NAMES]
-    if unknown:
-        raise PyilcError(f"--laws: unknown law(s) {', '.join(unknown)}; known: {', '.join(LAW_NAMES)}")
+    laws = _names("--laws", args.laws, LAW_NAMES)
     runs, failures = {}, {}
     for name in laws:
         config = dataclasses.replace(base, law=dataclasses.replace(base.law, name=name))
@@ -106,8 +123,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from .analysis import analyze
     from .plots import plot_analysis
     config = _config(args)
-    factors = tuple(float(x) for x in args.factors.split(","))
-    result = analyze(config, factors=factors, cache_dir=args.out / "cache")
+    result = analyze(config, factors=tuple(args.factors), cache_dir=args.out / "cache")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "analysis.json").write_text(json.dumps(result, indent=2))
     plot_analysis(result, args.out / "analysis.png")
@@ -124,6 +140,20 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     print(f"predicted RMS error: trial 1 {rms[0]:.4g} rad, trial {len(rms)} {rms[-1]:.4g} rad; "
           f"norm-optimal floor {floor['rms']:.4g} rad")
     print(f"wrote {args.out / 'analysis.json'} and {args.out / 'analysis.png'}")
+    return 0
+
+
+def cmd_sensitivity(args: argparse.Namespace) -> int:
+    from .config import REFERENCES
+    from .sensitivity import one_at_a_time, run_sensitivity
+    config = _config(args)
+    references = _names("--references", args.references, REFERENCES)
+    variants = one_at_a_time(config, args.step_sizes, args.n_modes, references)
+    report = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
+    result = run_sensitivity(variants, args.out, config.trials, tuple(args.factors), report)
+    print((args.out / "sensitivity.md").read_text(), end="")
+    print(f"wrote {args.out / 'sensitivity.csv'}, {args.out / 'sensitivity.json'}, "
+          f"{args.out / 'sensitivity.md'} and {args.out / 'sensitivity.png'} ({len(result['rows'])} variants)")
     return 0
 
 
@@ -198,10 +228,30 @@ def build_parser() -> argparse.ArgumentParser:
                                          "predicted errors per trial and the norm-optimal floor.")
     _common(analyze)
     analyze.add_argument("--law", choices=LAW_NAMES, help="learning law (default from the config)")
-    analyze.add_argument("--factors", default="0.5,1,2",
+    analyze.add_argument("--factors", type=_number_list(float), default="0.5,1,2",
                          help="frozen angle factors 1 + cos b checked for ocl-pd-beta (default: %(default)s)")
     analyze.add_argument("--out", type=Path, default=Path("out/analysis"), help="output folder (default: %(default)s)")
     analyze.set_defaults(func=cmd_analyze)
+
+    sensitivity = sub.add_parser(
+        "sensitivity", help="how the analysis moves with step size, number of modes and reference",
+        description="Run pyilc analyze on the configuration and on one-at-a-time variants of it (each step "
+                    "size, number of modes and reference kind listed; the lead is kept in seconds) and "
+                    "write OUT/sensitivity.csv, .json, .md (a table) and .png (predicted RMS per trial). "
+                    "Each variant's analysis is kept in OUT/variants/ and reused by a re-run.")
+    _common(sensitivity)
+    sensitivity.add_argument("--law", choices=LAW_NAMES, help="learning law (default from the config)")
+    sensitivity.add_argument("--step-sizes", type=_number_list(float), default="0.0005,0.001,0.002,0.005",
+                             help="step sizes h / s ('' for none; default: %(default)s)")
+    sensitivity.add_argument("--n-modes", type=_number_list(int), default="1,2,3,4,5",
+                             help="numbers of elastic modes ('' for none; default: %(default)s)")
+    sensitivity.add_argument("--references", default="sine,smooth-sine",
+                             help="reference kinds ('' for none; default: %(default)s)")
+    sensitivity.add_argument("--factors", type=_number_list(float), default="0.5,1,2",
+                             help="frozen angle factors 1 + cos b checked for ocl-pd-beta (default: %(default)s)")
+    sensitivity.add_argument("--out", type=Path, default=Path("out/sensitivity"),
+                             help="output folder (default: %(default)s)")
+    sensitivity.set_defaults(func=cmd_sensitivity)
 
     tune = sub.add_parser("tune", help="search the gains that are robust over plant variations",
                           description="Grid search over the PD gains of both parts, the lead and the Q cut-off: "

@@ -79,3 +79,37 @@ def plot_analysis(result: dict, path: Path) -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     save(fig, path)
+
+
+def plot_sensitivity(report: dict, path: Path) -> None:
+    """One column per varied dimension: above, the predicted RMS error per
+    trial of each variant (dotted: its norm-optimal floor); below, its ratio
+    to the nominal variant's, where the differences show. The nominal
+    variant is the black dashed line."""
+    plt = _pyplot()
+    rows = report["rows"]
+    nominal = next(r for r in rows if r["dimension"] == "nominal")
+    reference = report["predicted_rms"][nominal["variant"]]
+    dimensions = [d for d in ("step_size", "n_modes", "reference") if any(r["dimension"] == d for r in rows)]
+    columns = max(len(dimensions), 1)
+    fig, axes = plt.subplots(2, columns, figsize=(4.6 * columns, 7), sharex=True, sharey="row", squeeze=False)
+    titles = {"step_size": "step size h / s", "n_modes": "number of modes", "reference": "reference"}
+    for column, dimension in enumerate(dimensions):
+        top, bottom = axes[0][column], axes[1][column]
+        for row in [r for r in rows if r["dimension"] == dimension] + [nominal]:
+            rms = report["predicted_rms"][row["variant"]]
+            trials = range(1, len(rms) + 1)
+            style = dict(color="k", ls="--", zorder=3) if row is nominal else dict(marker="o", ms=2.5)
+            label = f"{row[dimension]}" + (" (nominal)" if row is nominal else "")
+            line, = top.semilogy(trials, rms, label=label, **style)
+            top.axhline(row["floor_rms"], color=line.get_color(), ls=":", lw=1)
+            bottom.plot(trials, [a / b for a, b in zip(rms, reference)], **style)
+        top.set_title(titles[dimension])
+        top.legend(fontsize=8)
+        bottom.set_xlabel("trial")
+        for ax in (top, bottom):
+            ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].set_ylabel("predicted tip RMS error / rad")
+    axes[1][0].set_ylabel("RMS error / nominal's")
+    fig.suptitle(f"{report['law']}: sensitivity of the prediction (dotted: norm-optimal floor)", fontsize=10)
+    save(fig, path)

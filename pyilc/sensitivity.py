@@ -1,0 +1,228 @@
+"""Sensitivity report: how the analysis of a law moves with the step size,
+the number of modes and the reference.
+
+One factor at a time around a base configuration: every variant is the base
+with one of the step size, the FMU's ``n_modes`` or the reference kind
+changed, and gets the full ``analysis.analyze`` (Markov parameters, the
+paper's rho1/rho2, spectral radius and 2-norm of the trial map, the
+frequency check, predicted errors per trial, the norm-optimal floor).
+
+Changing the step keeps the law physically the same: its gains are per
+second and its Q cut-off in Hz already, and the lead is kept in seconds
+(``lead_samples`` scaled by the ratio of the steps). Each variant's analysis
+is kept in ``variants/`` as it finishes, and reused by a re-run with the same
+configuration.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from .config import RunConfig, from_dict, validate, with_settings
+from .errors import ConfigError
+
+DEFAULT_STEP_SIZES = (0.5e-3, 1e-3, 2e-3, 5e-3)
+DEFAULT_N_MODES = (1, 2, 3, 4, 5)
+DEFAULT_REFERENCES = ("sine", "smooth-sine")
+ROW_FIELDS = ("variant", "dimension", "value", "step_size", "n_modes", "reference", "lead_samples",
+              "markov_tip", "markov_hub", "rho1", "rho2", "spectral_radius", "two_norm", "max_frequency_gain",
+              "failing_frequencies", "error_map_two_norm", "rms_first", "rms_final", "max_abs_final",
+              "rms_after_0.5s_final", "rms_min", "trial_of_min", "rises_after_trial_3", "largest_rise_after_trial_3",
+              "floor_rms", "floor_rms_after_0.5s")
+
+
+@dataclass
+class Variant:
+    """The base configuration with one factor changed (``dimension`` is
+    ``nominal`` for the base itself)."""
+
+    dimension: str
+    value: str
+    config: RunConfig
+
+    @property
+    def name(self) -> str:
+        return "nominal" if self.dimension == "nominal" else f"{self.dimension}={self.value}"
+
+
+def _fmu_file(config: RunConfig) -> Path:
+    path = Path(config.plant.fmu)
+    if not path.is_file():
+        raise ConfigError(f"FMU {path} does not exist (build it with `make fmu`)")
+    return path
+
+
+def _modes_variable(config: RunConfig):
+    """The FMU's ``n_modes`` variable (fmpy's description of it), or None."""
+    from fmpy import read_model_description
+    md = read_model_description(str(_fmu_file(config)))
+    return next((v for v in md.modelVariables if v.name == "n_modes"), None)
+
+
+def _n_modes(config: RunConfig) -> int | None:
+    """The number of modes the configuration's FMU runs with: its parameter,
+    else the FMU's start value; None for an FMU without ``n_modes``."""
+    if "n_modes" in config.plant.parameters:
+        return int(config.plant.parameters["n_modes"])
+    variable = _modes_variable(config)
+    return None if variable is None else int(variable.start)
+
+
+def _changed(base: RunConfig, dimension: str, value: str, settings: dict[str, Any]) -> Variant:
+    """The variant of ``base`` with the dotted ``settings``, validated."""
+    return Variant(dimension, value, from_dict(with_settings(base.to_dict(), settings)))
+
+
+def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAULT_N_MODES,
+                  references=DEFAULT_REFERENCES) -> list[Variant]:
+    """The nominal variant, then one per value of each dimension that differs
+    from the base (the nominal row stands for the base's own value).
+
+    Raises
+    ------
+    ConfigError
+        A step that is not positive or does not give the base's lead a whole
+        number of samples within 1 %, a number of modes outside the FMU's
+        range, or a value the configuration rejects.
+    """
+    variants = [Variant("nominal", "", validate(base))]
+    h0, lead0 = base.plant.step_size, base.law.lead_samples
+    for h in step_sizes:
+        if not h > 0:
+            raise ConfigError(f"step size {h} s must be > 0")
+        if abs(h - h0) <= 1e-12 * h0:
+            continue
+        lead = lead0 * h0 / h
+        if lead0 and abs(round(lead) - lead) > 0.01 * lead:
+            raise ConfigError(f"step size {h} s makes the lead of {lead0 * h0} s {lead:.3g} samples, "
+                              "not a whole number within 1 %")
+        variants.append(_changed(base, "step_size", f"{h:g}",
+                                 {"plant.step_size": float(h), "law.lead_samples": round(lead)}))
+    if n_modes:
+        variable, nominal = _modes_variable(base), _n_modes(base)
+        if variable is None:
+            raise ConfigError(f"FMU {base.plant.fmu} has no parameter n_modes to vary")
+        low, high = int(variable.min), int(variable.max)
+        for n in n_modes:
+            if not low <= int(n) <= high:
+                raise ConfigError(f"n_modes = {n} is outside the FMU's range [{low}, {high}]")
+            if int(n) != nominal:
+                variants.append(_changed(base, "n_modes", str(int(n)), {"plant.parameters.n_modes": int(n)}))
+    for kind in references:
+        if kind != base.reference.kind:
+            variants.append(_changed(base, "reference", kind, {"reference.kind": kind}))
+    return variants
+
+
+def summarize(variant: Variant, analysis: dict) -> dict[str, Any]:
+    """One row of the report from a variant's ``analyze`` result. For the
+    angle-corrected law the trial-map figures are the worst over its frozen
+    factors; fields that do not apply to the law are None."""
+    from .runner import HUB, TIP
+    from .tune import no_rise_after_trial_3
+    rms = analysis["predicted_rms"]
+    maps = analysis.get("trial_map", [])
+    floor = analysis["norm_optimal_floor"]
+    worst = (lambda key: max(m[key] for m in maps)) if maps else (lambda key: None)
+    trial_of_min = min(range(len(rms)), key=rms.__getitem__)
+    config = variant.config
+    return {
+        "variant": variant.name, "dimension": variant.dimension, "value": variant.value,
+        "step_size": config.plant.step_size, "n_modes": _n_modes(config), "reference": config.reference.kind,
+        "lead_samples": config.law.lead_samples,
+        "markov_tip": analysis["markov_parameter_velocity"][TIP],
+        "markov_hub": analysis["markov_parameter_velocity"][HUB],
+        "rho1": worst("rho1"), "rho2": worst("rho2"),
+        "spectral_radius": worst("spectral_radius"), "two_norm": worst("two_norm"),
+        "max_frequency_gain": max(max(m["frequency_check"]["gain"]) for m in maps) if maps else None,
+        "failing_frequencies": sum(len(m["frequency_check"]["fails_at_hz"]) for m in maps) if maps else None,
+        "error_map_two_norm": analysis.get("error_map_two_norm"),
+        "rms_first": rms[0], "rms_final": rms[-1],
+        "max_abs_final": analysis["predicted_max_abs_error"][-1],
+        "rms_after_0.5s_final": analysis["predicted"]["rms_after_half_s"][-1],
+        "rms_min": rms[trial_of_min], "trial_of_min": trial_of_min + 1,
+        "rises_after_trial_3": not no_rise_after_trial_3(rms),
+        "largest_rise_after_trial_3": max([0.0] + [b / a - 1.0 for a, b in zip(rms[2:], rms[3:])]),
+        "floor_rms": floor["rms"], "floor_rms_after_0.5s": floor["rms_after_0.5s"],
+    }
+
+
+def _analysis_of(variant: Variant, out: Path, trials: int, factors: tuple[float, ...]) -> dict:
+    """The variant's analysis, from ``out/variants`` when a previous run
+    analysed the same configuration and FMU file with the same trials and
+    factors."""
+    from .analysis import analyze
+    fmu = hashlib.sha256(_fmu_file(variant.config).read_bytes()).hexdigest()
+    key = {"config": variant.config.to_dict(), "fmu_sha256": fmu, "trials": trials, "factors": list(factors)}
+    path = out / "variants" / f"{variant.name}.json"
+    if path.exists():
+        kept = json.loads(path.read_text())
+        if kept.get("key") == json.loads(json.dumps(key)):
+            return kept["analysis"]
+    analysis = analyze(variant.config, trials=trials, factors=factors, cache_dir=out / "cache")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"key": key, "analysis": analysis}, indent=1))
+    return analysis
+
+
+def run_sensitivity(variants: list[Variant], out: Path, trials: int, factors: tuple[float, ...] = (0.5, 1.0, 2.0),
+                    report: Callable[[str], None] | None = None) -> dict:
+    """Analyse every variant and write ``out/sensitivity.csv``,
+    ``sensitivity.json``, ``sensitivity.md`` and ``sensitivity.png``.
+    Returns the JSON-ready report: the rows and the predicted RMS per trial
+    of every variant."""
+    from .plots import plot_sensitivity
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, curves = [], {}
+    for variant in variants:
+        if report:
+            report(f"analysing {variant.name}")
+        analysis = _analysis_of(variant, out, trials, factors)
+        rows.append(summarize(variant, analysis))
+        curves[variant.name] = analysis["predicted_rms"]
+    with (out / "sensitivity.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, ROW_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    result = {"law": variants[0].config.law.name, "trials": trials, "factors": list(factors), "rows": rows,
+              "predicted_rms": curves}
+    (out / "sensitivity.json").write_text(json.dumps(result, indent=2))
+    (out / "sensitivity.md").write_text(markdown_table(rows))
+    plot_sensitivity(result, out / "sensitivity.png")
+    return result
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return f"{value:.3g}"
+    return str(value)
+
+
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    """The report's main columns as a Markdown table; the final RMS also as a
+    ratio to the nominal variant's."""
+    nominal = next(r for r in rows if r["dimension"] == "nominal")
+    columns = [("variant", "variant"), ("markov_tip", "tip CB / (rad/s^2)/(N.m)"), ("rho2", "paper rho2"),
+               ("spectral_radius", "spectral radius"), ("two_norm", "2-norm"),
+               ("max_frequency_gain", r"max \|T(f)\|"), ("rms_first", "RMS trial 1 / rad"),
+               ("rms_final", "RMS final / rad"), ("ratio", "final / nominal"),
+               ("rms_after_0.5s_final", "final RMS after 0.5 s / rad"),
+               ("largest_rise_after_trial_3", "largest rise after trial 3"),
+               ("floor_rms", "norm-optimal floor / rad")]
+    percent = {"largest_rise_after_trial_3"}
+    lines = ["| " + " | ".join(title for _, title in columns) + " |", "|" + " --- |" * len(columns)]
+    for row in rows:
+        values = {**row, "ratio": row["rms_final"] / nominal["rms_final"]}
+        lines.append("| " + " | ".join((f"{100 * values[key]:.2g} %" if values[key] else "none") if key in percent
+                                       else _fmt(values[key]) for key, _ in columns) + " |")
+    return "\n".join(lines) + "\n"
