@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 import subprocess
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -210,3 +211,43 @@ def test_debug_logging_categories(fmu):
             slave.setDebugLogging(True, ["logNoSuchThing"])
         assert any("unknown log category 'logNoSuchThing'" in m for _, m in messages)
         slave.freeInstance()
+
+
+def _instance_with_resources(d: Driver, location: bytes | None):
+    """A slave instantiated with ``location`` as the resource URI (FMI 2) or
+    resource path (FMI 3), which fmpy otherwise fixes."""
+    from ctypes import byref
+
+    from fmpy import fmi2, fmi3
+    common = dict(guid=d.md.guid, unzipDirectory=d.unzipdir, modelIdentifier=d.md.coSimulation.modelIdentifier,
+                  instanceName="resources")
+    if d.version == 2:
+        slave = fmi2.FMU2Slave(**common)
+        slave.callbacks = fmi2.defaultCallbacks
+        slave.component = slave.fmi2Instantiate(b"resources", fmi2.fmi2CoSimulation, d.md.guid.encode(), location,
+                                                byref(slave.callbacks), fmi2.fmi2False, fmi2.fmi2False)
+    else:
+        slave = fmi3.FMU3Slave(**common)
+        slave.logMessage = fmi3.fmi3LogMessageCallback(lambda *args: None)
+        slave.intermediateUpdate = fmi3.fmi3IntermediateUpdateCallback()
+        slave.component = slave.fmi3InstantiateCoSimulation(
+            b"resources", d.md.guid.encode(), location, False, False, False, False, (fmi3.fmi3ValueReference * 0)(),
+            0, fmi3.fmi3InstanceEnvironment(), slave.logMessage, slave.intermediateUpdate)
+    assert slave.component, f"instantiation with resource location {location!r} failed"
+    return slave
+
+
+def test_any_resource_location_form_is_accepted(fmu):
+    """The FMU needs no resources: a URI (FMI 2) or path (FMI 3) with or
+    without the trailing separator, or none at all, gives the same run."""
+    times = np.arange(0, 0.5, 1e-3)
+    torque = torque_pulse(times)
+    with Driver(fmu) as d:
+        base = (Path(d.unzipdir) / "resources").as_uri() if d.version == 2 else str(Path(d.unzipdir) / "resources")
+        expected = run_outputs(d, _fresh(d, {}), times, torque)
+        for location in (base.encode(), (base + "/").encode(), None):
+            slave = _instance_with_resources(d, location)
+            d.initialize(slave)
+            np.testing.assert_array_equal(run_outputs(d, slave, times, torque), expected)
+            slave.terminate()
+            slave.freeInstance()
