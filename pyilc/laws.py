@@ -219,7 +219,7 @@ class NormOptimalLaw(LearningLaw):
         if not np.isfinite(g).all():
             raise ValueError("pulse response is not finite")
         self.G = toeplitz(g, np.zeros_like(g))
-        gram = toeplitz_gram(g)  # (N+1)^2 doubles each: the regularised Gram matrix is factored in place
+        gram = toeplitz_gram(g)  # regularised and factored in place: no copies of N^2 doubles
         self.weight = weight * largest_eigenvalue(gram)
         gram[np.diag_indices_from(gram)] += self.weight
         self._factor = cho_factor(gram, overwrite_a=True, check_finite=False)
@@ -227,6 +227,7 @@ class NormOptimalLaw(LearningLaw):
     def learning_update(self, history: list[TrialData]) -> np.ndarray:
         last = history[-1]
         # unchecked: a non-finite error gives a non-finite input, which the plant refuses
+        # and a prediction shows as NaN
         du = cho_solve(self._factor, self.G.T @ last.e[1:], check_finite=False)
         u = last.u.copy()
         u[:-1] += du

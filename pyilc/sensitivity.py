@@ -88,7 +88,8 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
     ConfigError
         A step that is not positive or does not give the base's lead a whole
         number of samples within 1 %, a number of modes outside the FMU's
-        range, or a value the configuration rejects.
+        range, a value the configuration rejects, or nothing that differs
+        from the base.
     """
     variants = [Variant("nominal", "", validate(base))]
     h0, lead0 = base.plant.step_size, base.law.lead_samples
@@ -116,6 +117,10 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
     for kind in references:
         if kind != base.reference.kind:
             variants.append(_changed(base, "reference", kind, {"reference.kind": kind}))
+    if len(variants) == 1:
+        raise ConfigError("nothing to vary: give a step size, number of modes or reference kind that differs "
+                          f"from the configuration's (h = {h0} s, n_modes = {_n_modes(base)}, "
+                          f"reference {base.reference.kind})")
     return variants
 
 

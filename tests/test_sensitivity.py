@@ -145,7 +145,9 @@ def test_cli_writes_the_report(fmus, tmp_path, capsys):
 @pytest.mark.parametrize("kwargs, message", [
     (dict(step_sizes=(0.0,)), r"step size 0.0 s must be > 0"),
     (dict(n_modes=(9,)), r"n_modes = 9 is outside the FMU's range \[1, 8\]"),
-], ids=["step", "modes"])
+    (dict(step_sizes=(1e-3,), n_modes=(3,), references=("sine",)),
+     r"nothing to vary: .* \(h = 0.001 s, n_modes = 3, reference sine\)"),
+], ids=["step", "modes", "nothing"])
 def test_bad_variants_are_refused_before_any_analysis(fmus, kwargs, message):
     with pytest.raises(ConfigError, match=message):
         sens.one_at_a_time(base(fmus[2]), **{"step_sizes": (), "n_modes": (), "references": (), **kwargs})
