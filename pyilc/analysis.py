@@ -28,6 +28,7 @@ from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, svds
 
 from .errors import ConfigError
 from .laws import LearningLaw, PDFeedback, PDGains, PDLaw, TrialData
+from .signals import error_measures
 
 
 @dataclass
@@ -160,18 +161,17 @@ class LiftedRun:
         """Predicted errors of ``trials`` trials of ``law`` from zero input."""
         G_t = self.G_learned
         history: list[TrialData] = []
-        after = np.arange(self.lifted.n) * self.lifted.step_size >= 0.5
-        rms, mx, rms_after = [], [], []
+        time = np.arange(self.lifted.n) * self.lifted.step_size
+        sizes = []
         for _ in range(trials):
             u_ff = law.feedforward(history, self.lifted.n)
             u = self.trial(u_ff, law.feedback(history, self.reference))
             y = G_t @ u
             e = self.reference - y
-            rms.append(float(np.sqrt(np.mean(e ** 2))))
-            mx.append(float(np.abs(e).max()))
-            rms_after.append(float(np.sqrt(np.mean(e[after] ** 2))) if after.any() else float("nan"))
+            sizes.append(error_measures(e, time))
             history.append(TrialData(u, y, e))
-        return Prediction(np.array(rms), np.array(mx), np.array(rms_after))
+        return Prediction(np.array([m.rms for m in sizes]), np.array([m.max_abs for m in sizes]),
+                          np.array([m.rms_after_half_s for m in sizes]))
 
     def trial_map(self, law: PDLaw) -> LinearOperator:
         """The linear part T of ``u_{i+1} = T u_i + b`` for a fixed-factor PD law

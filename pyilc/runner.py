@@ -19,7 +19,7 @@ from .errors import ConfigError, DivergenceError
 from .laws import LearningLaw, NormOptimalLaw, PDGains, TrialData, make_pd_law
 from .plant import FmuPlant, PlantOptions
 from .reference import reference_signal
-from .signals import ZeroPhaseLowPass
+from .signals import ZeroPhaseLowPass, error_measures
 
 TIP = "tip_angle"
 HUB = "hub_angle"
@@ -190,7 +190,6 @@ class IlcRun:
         options = plant_options(cfg)
         time_grid = options.time_grid()
         y_d = reference_signal(cfg.reference, time_grid)
-        after = time_grid >= 0.5
         disturbance = Disturbance(cfg.disturbance_amplitude, cfg.seed)
         with FmuPlant(Path(cfg.plant.fmu), options) as plant:
             law = build_law(cfg, plant)
@@ -210,9 +209,8 @@ class IlcRun:
                     e, e_meas = y_d - y, y_d - y_meas
                     np.savez(self.trials_dir / f"trial_{i:04d}.npz", time=time_grid, u=trial.u, u_ff=u_ff,
                              y=y, y_measured=y_meas, e_measured=e_meas, hub=trial.output(HUB), reference=y_d)
-                    m = TrialMetrics(i, float(np.abs(e).max()), float(np.sqrt(np.mean(e ** 2))),
-                                     float(np.sqrt(np.mean(e[after] ** 2))) if after.any() else float("nan"),
-                                     float(np.abs(e[after]).max()) if after.any() else float("nan"),
+                    size = error_measures(e, time_grid)
+                    m = TrialMetrics(i, size.max_abs, size.rms, size.rms_after_half_s, size.max_abs_after_half_s,
                                      factors.cos_beta, factors.feedforward, trial.wall_s)
                     self._append_history(m)
                     history.append(TrialData(trial.u, y_meas, e_meas))

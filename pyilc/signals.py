@@ -3,6 +3,8 @@ the lead shift and the zero-phase Q filter. Arrays are sampled on t_k = k h."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
@@ -53,3 +55,27 @@ def cos_angle(error: np.ndarray, output_change: np.ndarray) -> float:
     if denominator == 0.0 or not np.isfinite(denominator):
         return 0.0
     return float(np.clip(np.dot(error, output_change) / denominator, -1.0, 1.0))
+
+
+SETTLED_AFTER_S = 0.5
+"""The "after 0.5 s" measures leave out the start of a trial, where the
+paper's sine (non-zero velocity at t = 0) cannot be followed from rest."""
+
+
+@dataclass
+class ErrorMeasures:
+    """Size of one trial's error, rad: over the whole trial and from
+    ``SETTLED_AFTER_S`` on (NaN for a trial that ends before)."""
+
+    rms: float
+    max_abs: float
+    rms_after_half_s: float
+    max_abs_after_half_s: float
+
+
+def error_measures(e: np.ndarray, time: np.ndarray) -> ErrorMeasures:
+    """RMS and max |e| of the error e on the time grid, whole and settled."""
+    settled = e[np.asarray(time) >= SETTLED_AFTER_S]
+    return ErrorMeasures(float(np.sqrt(np.mean(e ** 2))), float(np.abs(e).max()),
+                         float(np.sqrt(np.mean(settled ** 2))) if settled.size else float("nan"),
+                         float(np.abs(settled).max()) if settled.size else float("nan"))

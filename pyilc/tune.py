@@ -23,6 +23,7 @@ from .laws import TrialData
 from .plant import FmuPlant
 from .reference import reference_signal
 from .runner import TIP, build_law, plant_options
+from .signals import error_measures
 
 DEFAULT_GRID = {
     "feedback": [(0.5, 0.02), (1.0, 0.05)],
@@ -53,7 +54,8 @@ class Candidate:
 def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
     """Tip RMS error of each trial of ``config``'s law (stops early past the divergence bound)."""
     options = plant_options(config)
-    y_d = reference_signal(config.reference, options.time_grid())
+    time_grid = options.time_grid()
+    y_d = reference_signal(config.reference, time_grid)
     out = []
     with FmuPlant(Path(config.plant.fmu), options) as plant:
         law = build_law(config, plant)
@@ -62,7 +64,7 @@ def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
             trial = plant.run_trial(law.feedforward(history, len(y_d)), law.feedback(history, y_d))
             y = trial.output(TIP)
             e = y_d - y
-            out.append(float(np.sqrt(np.mean(e ** 2))))
+            out.append(error_measures(e, time_grid).rms)
             if not np.isfinite(out[-1]) or np.abs(e).max() > config.divergence_bound:
                 break
             history.append(TrialData(trial.u, y, e))
