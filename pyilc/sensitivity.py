@@ -39,11 +39,13 @@ ROW_FIELDS = ("variant", "dimension", "value", "step_size", "n_modes", "referenc
 @dataclass
 class Variant:
     """The base configuration with one factor changed (``dimension`` is
-    ``nominal`` for the base itself)."""
+    ``nominal`` for the base itself); ``n_modes`` is the number of modes its
+    FMU runs with (None for an FMU without that parameter)."""
 
     dimension: str
     value: str
     config: RunConfig
+    n_modes: int | None
 
     @property
     def name(self) -> str:
@@ -64,18 +66,9 @@ def _modes_variable(config: RunConfig):
     return next((v for v in md.modelVariables if v.name == "n_modes"), None)
 
 
-def _n_modes(config: RunConfig) -> int | None:
-    """The number of modes the configuration's FMU runs with: its parameter,
-    else the FMU's start value; None for an FMU without ``n_modes``."""
-    if "n_modes" in config.plant.parameters:
-        return int(config.plant.parameters["n_modes"])
-    variable = _modes_variable(config)
-    return None if variable is None else int(variable.start)
-
-
-def _changed(base: RunConfig, dimension: str, value: str, settings: dict[str, Any]) -> Variant:
+def _changed(base: RunConfig, dimension: str, value: str, settings: dict[str, Any], n_modes: int | None) -> Variant:
     """The variant of ``base`` with the dotted ``settings``, validated."""
-    return Variant(dimension, value, from_dict(with_settings(base.to_dict(), settings)))
+    return Variant(dimension, value, from_dict(with_settings(base.to_dict(), settings)), n_modes)
 
 
 def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAULT_N_MODES,
@@ -91,7 +84,12 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
         range, a value the configuration rejects, or nothing that differs
         from the base.
     """
-    variants = [Variant("nominal", "", validate(base))]
+    variable = _modes_variable(base)  # the FMU's n_modes: its range, and the default the nominal runs with
+    if "n_modes" in base.plant.parameters:
+        nominal = int(base.plant.parameters["n_modes"])
+    else:
+        nominal = None if variable is None else int(variable.start)
+    variants = [Variant("nominal", "", validate(base), nominal)]
     h0, lead0 = base.plant.step_size, base.law.lead_samples
     for h in step_sizes:
         if not h > 0:
@@ -103,9 +101,8 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
             raise ConfigError(f"step size {h} s makes the lead of {lead0 * h0} s {lead:.3g} samples, "
                               "not a whole number within 1 %")
         variants.append(_changed(base, "step_size", f"{h:g}",
-                                 {"plant.step_size": float(h), "law.lead_samples": round(lead)}))
+                                 {"plant.step_size": float(h), "law.lead_samples": round(lead)}, nominal))
     if n_modes:
-        variable, nominal = _modes_variable(base), _n_modes(base)
         if variable is None:
             raise ConfigError(f"FMU {base.plant.fmu} has no parameter n_modes to vary")
         low, high = int(variable.min), int(variable.max)
@@ -113,13 +110,13 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
             if not low <= int(n) <= high:
                 raise ConfigError(f"n_modes = {n} is outside the FMU's range [{low}, {high}]")
             if int(n) != nominal:
-                variants.append(_changed(base, "n_modes", str(int(n)), {"plant.parameters.n_modes": int(n)}))
+                variants.append(_changed(base, "n_modes", str(int(n)), {"plant.parameters.n_modes": int(n)}, int(n)))
     for kind in references:
         if kind != base.reference.kind:
-            variants.append(_changed(base, "reference", kind, {"reference.kind": kind}))
+            variants.append(_changed(base, "reference", kind, {"reference.kind": kind}, nominal))
     if len(variants) == 1:
         raise ConfigError("nothing to vary: give a step size, number of modes or reference kind that differs "
-                          f"from the configuration's (h = {h0} s, n_modes = {_n_modes(base)}, "
+                          f"from the configuration's (h = {h0} s, n_modes = {nominal}, "
                           f"reference {base.reference.kind})")
     return variants
 
@@ -138,7 +135,7 @@ def summarize(variant: Variant, analysis: dict) -> dict[str, Any]:
     config = variant.config
     return {
         "variant": variant.name, "dimension": variant.dimension, "value": variant.value,
-        "step_size": config.plant.step_size, "n_modes": _n_modes(config), "reference": config.reference.kind,
+        "step_size": config.plant.step_size, "n_modes": variant.n_modes, "reference": config.reference.kind,
         "lead_samples": config.law.lead_samples,
         "markov_tip": analysis["markov_parameter_velocity"][TIP],
         "markov_hub": analysis["markov_parameter_velocity"][HUB],
