@@ -12,7 +12,7 @@ from . import __version__
 from .config import RunConfig, load, validate
 from .errors import ConfigError
 from .errors import PyilcError
-from .laws import LAW_NAMES
+from .laws import LAW_NAMES, PD_LAW_NAMES
 from .runner import IlcRun, RunResult
 
 
@@ -53,6 +53,11 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--param", type=_parse_param, action="append", default=[], metavar="NAME=VALUE",
                         help="FMU parameter, SI units; repeat for several (e.g. --param m_tip=0.3)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _factors(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--factors", type=_number_list(float), default="0.5,1,2",
+                        help="frozen angle factors 1 + cos b checked for ocl-pd-beta (default: %(default)s)")
 
 
 def _config(args: argparse.Namespace) -> RunConfig:
@@ -228,8 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
                                          "predicted errors per trial and the norm-optimal floor.")
     _common(analyze)
     analyze.add_argument("--law", choices=LAW_NAMES, help="learning law (default from the config)")
-    analyze.add_argument("--factors", type=_number_list(float), default="0.5,1,2",
-                         help="frozen angle factors 1 + cos b checked for ocl-pd-beta (default: %(default)s)")
+    _factors(analyze)
     analyze.add_argument("--out", type=Path, default=Path("out/analysis"), help="output folder (default: %(default)s)")
     analyze.set_defaults(func=cmd_analyze)
 
@@ -247,8 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
                              help="numbers of elastic modes ('' for none; default: %(default)s)")
     sensitivity.add_argument("--references", default="sine,smooth-sine",
                              help="reference kinds ('' for none; default: %(default)s)")
-    sensitivity.add_argument("--factors", type=_number_list(float), default="0.5,1,2",
-                             help="frozen angle factors 1 + cos b checked for ocl-pd-beta (default: %(default)s)")
+    _factors(sensitivity)
     sensitivity.add_argument("--out", type=Path, default=Path("out/sensitivity"),
                              help="output folder (default: %(default)s)")
     sensitivity.set_defaults(func=cmd_sensitivity)
@@ -259,7 +262,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "among the points with no rise after trial 3 on any. Writes OUT/tune.csv "
                                       "and OUT/tuned.toml (a config for pyilc run).")
     _common(tune)
-    tune.add_argument("--law", choices=("ocl-pd", "ocl-pd-beta", "cl-pd", "pd", "d", "p"),
+    tune.add_argument("--law", choices=PD_LAW_NAMES,
                       help="PD-family law to tune (default from the config)")
     tune.add_argument("--vary", type=_parse_variation, action="append", default=[], metavar="NAME=V1,V2",
                       help="FMU parameter values to be robust over; repeat for several (all combinations)")

@@ -24,7 +24,12 @@ from scipy.linalg import cho_factor, cho_solve, toeplitz
 
 from .signals import ZeroPhaseLowPass, cos_angle, derivative, lead
 
-LAW_NAMES = ("p", "d", "pd", "cl-pd", "ocl-pd", "ocl-pd-beta", "norm-optimal")
+PD_LAW_GAINS = {"p": ("psi2",), "d": ("phi2",), "pd": ("psi2", "phi2"), "cl-pd": ("psi1", "phi1"),
+                "ocl-pd": ("psi1", "phi1", "psi2", "phi2"), "ocl-pd-beta": ("psi1", "phi1", "psi2", "phi2")}
+"""The PD-family laws and the gains each uses (see ``make_pd_law``)."""
+
+PD_LAW_NAMES = tuple(PD_LAW_GAINS)
+LAW_NAMES = PD_LAW_NAMES + ("norm-optimal",)
 
 ANGLE_REALISATIONS = ("latest", "none")
 """Causal realisations of the angle factors of eq. (14):
@@ -274,14 +279,13 @@ def make_pd_law(name: str, gains: PDGains, step_size: float, lead_samples: int =
     only); ``cl-pd``: psi1, phi1 (feedback only); ``ocl-pd``: all four;
     ``ocl-pd-beta``: all four with the angle factors (default ``latest``).
     """
-    used = {"p": ("psi2",), "d": ("phi2",), "pd": ("psi2", "phi2"), "cl-pd": ("psi1", "phi1"),
-            "ocl-pd": ("psi1", "phi1", "psi2", "phi2"), "ocl-pd-beta": ("psi1", "phi1", "psi2", "phi2")}
-    if name not in used:
-        raise ValueError(f"law {name!r} is not one of {', '.join(LAW_NAMES)}")
-    kept = PDGains(**{k: (getattr(gains, k) if k in used[name] else 0.0) for k in ("psi1", "phi1", "psi2", "phi2")})
-    if not any(getattr(kept, k) for k in used[name]):
-        raise ValueError(f"law {name!r} uses {', '.join(used[name])}, all 0: it would not learn; set "
-                         + " or ".join(f"law.{k}" for k in used[name]))
+    if name not in PD_LAW_GAINS:
+        raise ValueError(f"law {name!r} is not one of {', '.join(PD_LAW_NAMES)}")
+    used = PD_LAW_GAINS[name]
+    kept = PDGains(**{k: (getattr(gains, k) if k in used else 0.0) for k in ("psi1", "phi1", "psi2", "phi2")})
+    if not any(getattr(kept, k) for k in used):
+        raise ValueError(f"law {name!r} uses {', '.join(used)}, all 0: it would not learn; set "
+                         + " or ".join(f"law.{k}" for k in used))
     if name != "ocl-pd-beta":
         angle = "none"
     elif angle is None:
