@@ -171,16 +171,21 @@ def with_settings(data: dict[str, Any], settings: dict[str, Any]) -> dict[str, A
     return data
 
 
-def load(path: Path | str) -> RunConfig:
-    """Read a TOML run configuration."""
+def read_toml(path: Path | str, what: str = "config file") -> dict[str, Any]:
+    """The tables of a TOML file; a missing file or bad TOML is a ConfigError
+    naming the file."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except FileNotFoundError:
-        raise ConfigError(f"config file {path} does not exist") from None
+        raise ConfigError(f"{what} {path} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: {exc}") from None
-    return from_dict(data)
+
+
+def load(path: Path | str) -> RunConfig:
+    """Read a TOML run configuration."""
+    return from_dict(read_toml(path))
 
 
 def to_toml(config: RunConfig) -> str:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .config import RunConfig, from_dict, to_toml
+from .config import RunConfig, load, to_toml
 from .errors import ConfigError, DivergenceError
 from .laws import LearningLaw, NormOptimalLaw, PDGains, TrialData, make_pd_law
 from .plant import FmuPlant, PlantOptions
@@ -137,8 +137,7 @@ class IlcRun:
     def _check_or_write_config(self) -> None:
         path = self.out_dir / "config.toml"
         if path.exists():
-            import tomllib
-            saved = from_dict(tomllib.loads(path.read_text())).to_dict()
+            saved = load(path).to_dict()
             difference = _config_difference(saved, self.config.to_dict())
             if difference:
                 raise ConfigError(f"{self.out_dir} holds a run with another configuration ({difference}); "

@@ -19,14 +19,13 @@ import itertools
 import json
 import os
 import sys
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .config import ConfigError, RunConfig, from_dict, with_settings
+from .config import ConfigError, RunConfig, from_dict, read_toml, with_settings
 
 RESULT_FIELDS = ("point", "status", "law", "settings", "rms_first", "rms_final", "reduction", "max_abs_final",
                  "rms_after_0.5s_final", "trials", "error")
@@ -61,12 +60,7 @@ class SweepSpec:
 
 def load_sweep(path: Path | str) -> SweepSpec:
     """Read a sweep file: a run configuration with a ``[sweep]`` table."""
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"sweep file {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+    data = read_toml(path, "sweep file")
     sweep = data.pop("sweep", None)
     if not isinstance(sweep, dict):
         raise ConfigError(f"{path} has no [sweep] table")
