@@ -390,7 +390,9 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
         norm = norm_optimal_error_norm(law)
         result["error_map_two_norm"] = norm
         result["monotone_in_error"] = norm <= 1.0 + 1e-12  # |e| never grows (strictly < 1 in exact arithmetic)
-    floor_law = NormOptimalLaw(lifted.responses[TIP], options.step_size, config.law.norm_optimal_weight)
+        floor_law = law  # the floor's own law: its Gram matrix is factored already
+    else:
+        floor_law = NormOptimalLaw(lifted.responses[TIP], options.step_size, config.law.norm_optimal_weight)
     floor = lifted_run.run(floor_law, 100)
     result["norm_optimal_floor"] = {"trials": 100, "weight": config.law.norm_optimal_weight,
                                     "rms": float(floor.rms[-1]), "max_abs_error": float(floor.max_abs[-1]),
