@@ -6,16 +6,16 @@ Usage: python examples/trial_map_edges.py [--factor F] [--step-sizes 0.002,0.005
 from __future__ import annotations
 
 import argparse
-import copy
 from pathlib import Path
 
 import numpy as np
 
 from pyilc.analysis import LiftedRun, identify, with_factor
-from pyilc.config import RunConfig, validate
+from pyilc.config import RunConfig
 from pyilc.plant import FmuPlant
 from pyilc.reference import reference_signal
 from pyilc.runner import TIP, build_law, plant_options
+from pyilc.sensitivity import at_step_size
 
 
 def main() -> None:
@@ -27,10 +27,8 @@ def main() -> None:
     base = RunConfig()
     print("h / s | samples | singular values 1..3 | energy of the top input vector in its first 20 samples")
     for h in (float(x) for x in args.step_sizes.split(",")):
-        config = copy.deepcopy(base)
-        config.plant.step_size = h
-        config.law.lead_samples = round(base.law.lead_samples * base.plant.step_size / h)
-        options = plant_options(validate(config))
+        config = at_step_size(base, h)
+        options = plant_options(config)
         with FmuPlant(Path(config.plant.fmu), options) as plant:
             lifted, law = identify(plant), build_law(config, plant)
         run = LiftedRun(lifted, reference_signal(config.reference, options.time_grid()), TIP, options.output_names)

@@ -66,9 +66,29 @@ def _modes_variable(config: RunConfig):
     return next((v for v in md.modelVariables if v.name == "n_modes"), None)
 
 
-def _changed(base: RunConfig, dimension: str, value: str, settings: dict[str, Any], n_modes: int | None) -> Variant:
-    """The variant of ``base`` with the dotted ``settings``, validated."""
-    return Variant(dimension, value, from_dict(with_settings(base.to_dict(), settings)), n_modes)
+def _changed(base: RunConfig, settings: dict[str, Any]) -> RunConfig:
+    """``base`` with the dotted ``settings``, validated."""
+    return from_dict(with_settings(base.to_dict(), settings))
+
+
+def at_step_size(base: RunConfig, h: float) -> RunConfig:
+    """``base`` at step size h with the same law: the lead kept in seconds
+    (gains are per second and the Q cut-off in Hz already).
+
+    Raises
+    ------
+    ConfigError
+        A step that is not positive, or does not give the lead a whole
+        number of samples within 1 %.
+    """
+    if not h > 0:
+        raise ConfigError(f"step size {h} s must be > 0")
+    h0, lead0 = base.plant.step_size, base.law.lead_samples
+    lead = lead0 * h0 / h
+    if lead0 and abs(round(lead) - lead) > 0.01 * lead:
+        raise ConfigError(f"step size {h} s makes the lead of {lead0 * h0} s {lead:.3g} samples, "
+                          "not a whole number within 1 %")
+    return _changed(base, {"plant.step_size": float(h), "law.lead_samples": round(lead)})
 
 
 def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAULT_N_MODES,
@@ -90,18 +110,10 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
     else:
         nominal = None if variable is None else int(variable.start)
     variants = [Variant("nominal", "", validate(base), nominal)]
-    h0, lead0 = base.plant.step_size, base.law.lead_samples
+    h0 = base.plant.step_size
     for h in step_sizes:
-        if not h > 0:
-            raise ConfigError(f"step size {h} s must be > 0")
-        if abs(h - h0) <= 1e-12 * h0:
-            continue
-        lead = lead0 * h0 / h
-        if lead0 and abs(round(lead) - lead) > 0.01 * lead:
-            raise ConfigError(f"step size {h} s makes the lead of {lead0 * h0} s {lead:.3g} samples, "
-                              "not a whole number within 1 %")
-        variants.append(_changed(base, "step_size", f"{h:g}",
-                                 {"plant.step_size": float(h), "law.lead_samples": round(lead)}, nominal))
+        if abs(h - h0) > 1e-12 * h0:
+            variants.append(Variant("step_size", f"{h:g}", at_step_size(base, h), nominal))
     if n_modes:
         if variable is None:
             raise ConfigError(f"FMU {base.plant.fmu} has no parameter n_modes to vary")
@@ -110,10 +122,11 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
             if not low <= int(n) <= high:
                 raise ConfigError(f"n_modes = {n} is outside the FMU's range [{low}, {high}]")
             if int(n) != nominal:
-                variants.append(_changed(base, "n_modes", str(int(n)), {"plant.parameters.n_modes": int(n)}, int(n)))
+                variants.append(Variant("n_modes", str(int(n)), _changed(base, {"plant.parameters.n_modes": int(n)}),
+                                        int(n)))
     for kind in references:
         if kind != base.reference.kind:
-            variants.append(_changed(base, "reference", kind, {"reference.kind": kind}, nominal))
+            variants.append(Variant("reference", kind, _changed(base, {"reference.kind": kind}), nominal))
     if len(variants) == 1:
         raise ConfigError("nothing to vary: give a step size, number of modes or reference kind that differs "
                           f"from the configuration's (h = {h0} s, n_modes = {nominal}, "
