@@ -5,7 +5,8 @@ once, rewinds it between trials (restoring the FMU state saved after
 initialisation when the FMU can, else reset and initialise again), and
 steps it in a tight loop on preallocated ctypes arrays, calling a feedback
 callback at every communication point so a closed-loop term acts inside
-the trial.
+the trial. ``parameter_info`` reads a parameter's declared start value and
+range without instantiating.
 """
 
 from __future__ import annotations
@@ -98,6 +99,33 @@ class PlantOptions:
         return np.arange(self.n_steps + 1) * self.step_size
 
 
+def fmu_file(path: Path | str) -> Path:
+    """``path`` as a Path, if it is a file; else a PlantError saying how to build it."""
+    path = Path(path)
+    if not path.is_file():
+        raise PlantError(f"FMU {path} does not exist (build it with `make fmu`)")
+    return path
+
+
+@dataclass
+class ParameterInfo:
+    """Start value and range of an FMU parameter, as its model description declares them."""
+
+    start: float
+    min: float | None
+    max: float | None
+
+
+def parameter_info(fmu: Path | str, name: str) -> ParameterInfo | None:
+    """The declared start value and range of the FMU's parameter ``name``, or
+    None if the FMU has no such parameter (read without instantiating)."""
+    md = read_model_description(str(fmu_file(fmu)))
+    v = next((v for v in md.modelVariables if v.name == name and v.causality == "parameter"), None)
+    if v is None:
+        return None
+    return ParameterInfo(float(v.start), *(None if x is None else float(x) for x in (v.min, v.max)))
+
+
 class FmuPlant:
     """One FMU instance reused for every trial.
 
@@ -109,10 +137,8 @@ class FmuPlant:
     """
 
     def __init__(self, fmu: Path | str = DEFAULT_FMU, options: PlantOptions | None = None):
-        self.fmu = Path(fmu)
+        self.fmu = fmu_file(fmu)
         self.options = options or PlantOptions()
-        if not self.fmu.is_file():
-            raise PlantError(f"FMU {self.fmu} does not exist (build it with `make fmu`)")
         self._unzipdir = extract(str(self.fmu))
         try:
             self._open()

@@ -19,12 +19,14 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 from .config import RunConfig, from_dict, validate, with_settings
 from .errors import ConfigError
+from .plant import fmu_file, parameter_info
 
 DEFAULT_STEP_SIZES = (0.5e-3, 1e-3, 2e-3, 5e-3)
 DEFAULT_N_MODES = (1, 2, 3, 4, 5)
@@ -50,20 +52,6 @@ class Variant:
     @property
     def name(self) -> str:
         return "nominal" if self.dimension == "nominal" else f"{self.dimension}={self.value}"
-
-
-def _fmu_file(config: RunConfig) -> Path:
-    path = Path(config.plant.fmu)
-    if not path.is_file():
-        raise ConfigError(f"FMU {path} does not exist (build it with `make fmu`)")
-    return path
-
-
-def _modes_variable(config: RunConfig):
-    """The FMU's ``n_modes`` variable (fmpy's description of it), or None."""
-    from fmpy import read_model_description
-    md = read_model_description(str(_fmu_file(config)))
-    return next((v for v in md.modelVariables if v.name == "n_modes"), None)
 
 
 def _changed(base: RunConfig, settings: dict[str, Any]) -> RunConfig:
@@ -104,7 +92,7 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
         range, a value the configuration rejects, or nothing that differs
         from the base.
     """
-    variable = _modes_variable(base)  # the FMU's n_modes: its range, and the default the nominal runs with
+    variable = parameter_info(base.plant.fmu, "n_modes")  # its range, and the default the nominal runs with
     if "n_modes" in base.plant.parameters:
         nominal = int(base.plant.parameters["n_modes"])
     else:
@@ -117,10 +105,11 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
     if n_modes:
         if variable is None:
             raise ConfigError(f"FMU {base.plant.fmu} has no parameter n_modes to vary")
-        low, high = int(variable.min), int(variable.max)
+        low = -math.inf if variable.min is None else variable.min
+        high = math.inf if variable.max is None else variable.max
         for n in n_modes:
             if not low <= int(n) <= high:
-                raise ConfigError(f"n_modes = {n} is outside the FMU's range [{low}, {high}]")
+                raise ConfigError(f"n_modes = {n} is outside the FMU's range [{low:g}, {high:g}]")
             if int(n) != nominal:
                 variants.append(Variant("n_modes", str(int(n)), _changed(base, {"plant.parameters.n_modes": int(n)}),
                                         int(n)))
@@ -172,7 +161,7 @@ def _analysis_of(variant: Variant, out: Path, trials: int, factors: tuple[float,
     analysed the same configuration and FMU file with the same trials and
     factors."""
     from .analysis import analyze
-    fmu = hashlib.sha256(_fmu_file(variant.config).read_bytes()).hexdigest()
+    fmu = hashlib.sha256(fmu_file(variant.config.plant.fmu).read_bytes()).hexdigest()
     key = {"config": variant.config.to_dict(), "fmu_sha256": fmu, "trials": trials, "factors": list(factors)}
     path = out / "variants" / f"{variant.name}.json"
     if path.exists():
