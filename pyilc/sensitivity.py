@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from .config import RunConfig, from_dict, validate, with_settings
+from .convergence import largest_rise_after_trial_3, no_rise_after_trial_3
 from .errors import ConfigError
 from .plant import fmu_file, parameter_info
 
@@ -128,7 +129,6 @@ def summarize(variant: Variant, analysis: dict) -> dict[str, Any]:
     angle-corrected law the trial-map figures are the worst over its frozen
     factors; fields that do not apply to the law are None."""
     from .runner import HUB, TIP
-    from .tune import no_rise_after_trial_3
     rms = analysis["predicted_rms"]
     maps = analysis.get("trial_map", [])
     floor = analysis["norm_optimal_floor"]
@@ -151,7 +151,7 @@ def summarize(variant: Variant, analysis: dict) -> dict[str, Any]:
         "rms_after_0.5s_final": analysis["predicted"]["rms_after_half_s"][-1],
         "rms_min": rms[trial_of_min], "trial_of_min": trial_of_min + 1,
         "rises_after_trial_3": not no_rise_after_trial_3(rms),
-        "largest_rise_after_trial_3": max([0.0] + [b / a - 1.0 for a, b in zip(rms[2:], rms[3:])]),
+        "largest_rise_after_trial_3": largest_rise_after_trial_3(rms),
         "floor_rms": floor["rms"], "floor_rms_after_0.5s": floor["rms_after_0.5s"],
     }
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import RunConfig, to_toml, validate
+from .convergence import no_rise_after_trial_3
 from .laws import TrialData
 from .plant import FmuPlant
 from .reference import reference_signal
@@ -69,10 +70,6 @@ def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
                 break
             history.append(TrialData(trial.u, y, e))
     return out
-
-
-def no_rise_after_trial_3(rms: list[float]) -> bool:
-    return all(b <= a for a, b in zip(rms[2:], rms[3:]))
 
 
 def tune(config: RunConfig, variations: list[dict[str, float]], grid: dict | None = None,
