@@ -25,6 +25,7 @@ KILOGRAM = Unit("kg", {"kg": 1})
 ONE = Unit("1", {})
 ROT_DAMPING = Unit("N.m.s/rad", {"kg": 1, "m": 2, "s": -1, "rad": -1})
 HERTZ = Unit("Hz", {"s": -1})
+ACCEL_PER_TORQUE = Unit("rad/(N.m.s2)", {"rad": 1, "kg": -1, "m": -2})
 
 P, IN, OUT, CALC = Causality.PARAMETER, Causality.INPUT, Causality.OUTPUT, Causality.CALCULATED_PARAMETER
 FIXED, CONT = Variability.FIXED, Variability.CONTINUOUS
@@ -65,6 +66,12 @@ VARIABLES: tuple[Variable, ...] = (
     _parameter("b_hub", ROT_DAMPING, 0.0, 0.0, 1e6, "viscous friction at the hub"),
     *_frequencies("f_clamped", "link clamped at the hub (zeros of tau -> hub_angle)"),
     *_frequencies("f_free", "hub-link-payload system (poles of tau -> hub_angle)"),
+    Variable("tip_accel_per_torque", CALC, FIXED, VarType.REAL,
+             "d2(tip_angle)/dt2 per N.m of tau from rest: the first Markov parameter CB of the tip "
+             "velocity, (1 - sum_k phi_k(L) c_k / L) / (J_t - c.c)", ACCEL_PER_TORQUE),
+    Variable("hub_accel_per_torque", CALC, FIXED, VarType.REAL,
+             "d2(hub_angle)/dt2 per N.m of tau from rest: the first Markov parameter CB of the hub "
+             "velocity, 1 / (J_t - c.c)", ACCEL_PER_TORQUE),
     Variable("n_modes", P, FIXED, VarType.INTEGER, "number of elastic modes", None, 3, 1, N_MODES_MAX),
 )
 

@@ -65,7 +65,10 @@ class LiftedPlant:
 
     def markov_parameter(self, output: str) -> float:
         """First Markov parameter of the output's velocity, ``C A B`` of the
-        continuous system, estimated as 2 g[1] / h^2 (rad/s^2 per N.m)."""
+        continuous system, estimated as 2 g[1] / h^2 (rad/s^2 per N.m). The
+        estimate is CB + O(h): for the arm's tip at 1 ms it is off by half of
+        CB with 6 modes and has the wrong sign with 8 (the FMU's exact value is
+        ``MARKOV_VARIABLES``)."""
         return 2.0 * self.responses[output][1] / self.step_size ** 2
 
     def save(self, path: Path) -> None:
@@ -256,6 +259,10 @@ def _apply_pd(fb: PDFeedback, x: np.ndarray) -> np.ndarray:
     return out
 
 
+MARKOV_VARIABLES = {"tip_angle": "tip_accel_per_torque", "hub_angle": "hub_accel_per_torque"}
+"""The arm FMU's calculated parameters holding the exact first Markov
+parameter of each output's velocity (from its modal data)."""
+
 OPERATOR_BLOCK = 500
 """Columns of the feed-forward operator built at once by ``trial_map``."""
 
@@ -322,8 +329,12 @@ def with_factor(law: PDLaw, factor: float) -> PDLaw:
 
 
 def paper_rho(law: PDLaw, markov: float, factor: float) -> dict[str, float]:
-    """The paper's eq. (19) taken literally with CB the velocity-level first
-    Markov parameter: rho1 = |1 + phi1 f CB|^-1, rho2 = |1 - phi2 f CB|."""
+    """The paper's eq. (19) with CB the velocity-level first Markov parameter:
+    rho1 = |1 + phi1 f CB|^-1, rho2 = |1 - phi2 f CB|.
+
+    Not literal: for the position output y the paper names, CB = 0 and
+    rho1 = rho2 = 1 for any gains; the substitution of the velocity's CB is
+    ours. Neither covers the lead or the Q filter (eq. 19 has neither)."""
     g = law.gains
     denominator = abs(1.0 + g.phi1 * factor * markov)
     return {"rho1": float(1.0 / denominator) if denominator > 0 else float("inf"),
@@ -358,15 +369,21 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     with FmuPlant(Path(config.plant.fmu), options) as plant:
         lifted = identify(plant, cache_dir)
         law = build_law(config, plant)
+        exact = plant.real_values([MARKOV_VARIABLES[n] for n in options.output_names if n in MARKOV_VARIABLES])
     reference = reference_signal(config.reference, options.time_grid())
     lifted_run = LiftedRun(lifted, reference, TIP, options.output_names)
     prediction = lifted_run.run(law, trials)
-    markov = {name: lifted.markov_parameter(name) for name in options.output_names}
+    estimated = {name: lifted.markov_parameter(name) for name in options.output_names}
+    markov_exact = {name: exact[MARKOV_VARIABLES[name]] for name in options.output_names
+                    if MARKOV_VARIABLES.get(name) in exact}
+    markov = {**estimated, **markov_exact}  # the exact value where the FMU has it
     result = {
         "law": config.law.name,
         "step_size": options.step_size,
         "samples": lifted.n,
         "markov_parameter_velocity": markov,
+        "markov_parameter_estimated": estimated,
+        "markov_parameter_exact": markov_exact,
         "predicted": as_dict(prediction),
         "predicted_rms": [float(x) for x in prediction.rms],
         "predicted_max_abs_error": [float(x) for x in prediction.max_abs],

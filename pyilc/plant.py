@@ -266,6 +266,17 @@ class FmuPlant:
         self._flags = [ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool()]
         self._last_time = ctypes.c_double()
 
+    def real_values(self, names: tuple[str, ...] | list[str]) -> dict[str, float]:
+        """Current values of the FMU's real variables among ``names`` (for
+        instance calculated parameters after initialisation); a name the FMU
+        does not have, or not as a real, is left out."""
+        present = [n for n in names if n in self._variables and self._variables[n].type in ("Real", "Float64")]
+        if not present:
+            return {}
+        getter = self._slave.getReal if self.fmi_version == 2 else self._slave.getFloat64
+        values = self._call(lambda: getter([self._variables[n].valueReference for n in present]))
+        return {n: float(v) for n, v in zip(present, values)}
+
     # ---- trials -------------------------------------------------------
 
     def rewind(self) -> None:

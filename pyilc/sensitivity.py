@@ -33,8 +33,8 @@ DEFAULT_STEP_SIZES = (0.5e-3, 1e-3, 2e-3, 5e-3)
 DEFAULT_N_MODES = (1, 2, 3, 4, 5)
 DEFAULT_REFERENCES = ("sine", "smooth-sine")
 ROW_FIELDS = ("variant", "dimension", "value", "step_size", "n_modes", "reference", "lead_samples",
-              "markov_tip", "markov_hub", "rho1", "rho2", "spectral_radius", "two_norm", "max_frequency_gain",
-              "failing_frequencies", "error_map_two_norm", "rms_first", "rms_final", "max_abs_final",
+              "markov_tip", "markov_tip_estimated", "markov_hub", "rho1", "rho2", "spectral_radius", "two_norm",
+              "max_frequency_gain", "failing_frequencies", "error_map_two_norm", "rms_first", "rms_final", "max_abs_final",
               "rms_after_0.5s_final", "rms_min", "trial_of_min", "rises_after_trial_3", "largest_rise_after_trial_3",
               "floor_rms", "floor_rms_after_0.5s")
 
@@ -140,6 +140,7 @@ def summarize(variant: Variant, analysis: dict) -> dict[str, Any]:
         "step_size": config.plant.step_size, "n_modes": variant.n_modes, "reference": config.reference.kind,
         "lead_samples": config.law.lead_samples,
         "markov_tip": analysis["markov_parameter_velocity"][TIP],
+        "markov_tip_estimated": analysis["markov_parameter_estimated"][TIP],
         "markov_hub": analysis["markov_parameter_velocity"][HUB],
         "rho1": worst("rho1"), "rho2": worst("rho2"),
         "spectral_radius": worst("spectral_radius"), "two_norm": worst("two_norm"),
@@ -216,7 +217,8 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
     """The report's main columns as a Markdown table; the final RMS also as a
     ratio to the nominal variant's."""
     nominal = next(r for r in rows if r["dimension"] == "nominal")
-    columns = [("variant", "variant"), ("markov_tip", "tip CB / (rad/s^2)/(N.m)"), ("rho2", "paper rho2"),
+    columns = [("variant", "variant"), ("markov_tip", "tip CB / (rad/s^2)/(N.m)"),
+               ("markov_tip_estimated", "2 g[1]/h^2"), ("rho2", "paper rho2"),
                ("spectral_radius", "spectral radius"), ("two_norm", "2-norm"),
                ("max_frequency_gain", r"max \|T(f)\|"), ("rms_first", "RMS trial 1 / rad"),
                ("rms_final", "RMS final / rad"), ("ratio", "final / nominal"),

@@ -78,9 +78,10 @@ def test_parameters_units_defaults_and_outputs_match_the_fmu():
             if v.unit is not None:
                 assert f'unit = "{v.unit.name}"' in attributes, v.name
     for v in FLEXIBLE_ARM.variables:
-        if v.causality in (Causality.INPUT, Causality.OUTPUT):
-            kind = "input" if v.causality is Causality.INPUT else "output"
-            assert re.search(rf'{kind} Real {v.name}\(unit = "{v.unit.name}"\)', text), v.name
+        if v.causality is Causality.INPUT:  # with the FMU's start value
+            assert re.search(rf'input Real {v.name}\(unit = "{v.unit.name}", start = {v.start:g}\)', text), v.name
+        if v.causality is Causality.OUTPUT:
+            assert re.search(rf'output Real {v.name}\(unit = "{v.unit.name}"\)', text), v.name
     assert "experiment(StartTime = 0, StopTime = 6, Interval = 0.001)" in text
 
 
@@ -107,3 +108,45 @@ def test_pd_tracking_example_matches_the_fmu_driven_by_its_torque(fmus):
         fmu = d.simulate(times, np.r_[averages, averages[-1]])
     modelica = CubicSpline(t, r["arm.tip_angle"])(times)
     np.testing.assert_allclose(modelica, fmu["tip_angle"], rtol=0, atol=1e-7)
+
+
+MARKOV_PROBE = """model MarkovProbe
+  FlexibleArm.Arm arm;
+  Real tip = arm.tip_accel_per_torque;
+  Real hub = arm.hub_accel_per_torque;
+equation
+  arm.tau = 0;
+  arm.tau_dist = 0;
+end MarkovProbe;"""
+
+
+@pytest.mark.parametrize("n_modes", [1, 3, 5])
+def test_markov_parameters_match_the_fmu(fmus, n_modes):
+    """Arm's tip_accel_per_torque and hub_accel_per_torque, computed by rumoca
+    from the Modelica modal data, equal the FMU's calculated parameters."""
+    model = rumoca.Session(roots=[str(ROOT)]).loads(MARKOV_PROBE, model="MarkovProbe")
+    if n_modes != 3:
+        model = model.with_params(recompile=True, **{"arm.n_modes": n_modes})
+    result = model.simulate(0.002, dt=1e-3)
+    with Driver(fmus[3]) as d:
+        slave = d.instance()
+        try:
+            d.initialize(slave, n_modes=n_modes)
+            tip, hub = d.get(slave, "tip_accel_per_torque", "hub_accel_per_torque")
+        finally:
+            slave.freeInstance()
+    assert float(np.asarray(result["tip"])[0]) == pytest.approx(tip, rel=1e-9)
+    assert float(np.asarray(result["hub"])[0]) == pytest.approx(hub, rel=1e-9)
+
+
+def test_rumoca_cannot_simulate_arm_with_free_inputs_even_with_start_values():
+    """Arm's inputs carry start = 0 (as the FMU's do), but rumoca 0.10.2 takes
+    a top-level input's value only from a binding or ``inputs=``, and its
+    ``inputs=`` is not implemented yet: Arm is simulated inside a model that
+    drives its inputs (the examples). When this test fails, rumoca has
+    learnt either, and Arm can be simulated standalone."""
+    model = load("FlexibleArm.Arm")
+    with pytest.raises(rumoca.SimulationError, match="input `tau` has neither a checked default nor a runtime value"):
+        model.simulate(0.01, dt=1e-3)
+    with pytest.raises(rumoca.SimulationError, match="not yet available"):
+        model.simulate(0.01, dt=1e-3, inputs={"tau": 0.0, "tau_dist": 0.0})

@@ -88,6 +88,13 @@ def test_markov_parameters_follow_the_physics(report, fmus):
         assert rows[name]["markov_hub"] == pytest.approx(1 / j_hub, rel=1e-3), name
     # the tip's changes sign with the number of modes (1: rigid-like, 2: non-minimum-phase)
     assert rows["n_modes=1"]["markov_tip"] > 0 > rows["n_modes=2"]["markov_tip"]
+    # the FMU's exact CB (modal data; 1.546 and 0.0529 for 1 and 3 modes), the same at every step,
+    # beside the sampled estimate 2 g[1] / h^2, which is not
+    assert rows["n_modes=1"]["markov_tip"] == pytest.approx(1.546, rel=1e-3)
+    assert rows["nominal"]["markov_tip"] == pytest.approx(0.0529, rel=1e-3)
+    assert rows["step_size=0.004"]["markov_tip"] == rows["nominal"]["markov_tip"]
+    assert rows["step_size=0.004"]["markov_tip_estimated"] != pytest.approx(rows["nominal"]["markov_tip_estimated"],
+                                                                            rel=1e-3)
 
 
 def test_the_prediction_converges_as_the_step_shrinks(report):
@@ -104,7 +111,7 @@ def test_report_files(report):
     assert list(rows[0]) == list(sens.ROW_FIELDS)
     assert json.loads((out / "sensitivity.json").read_text())["rows"] == json.loads(json.dumps(result["rows"]))
     table = (out / "sensitivity.md").read_text().splitlines()
-    assert len(table) == 2 + len(variants) and all(line.count(" | ") == 11 for line in table if "---" not in line)
+    assert len(table) == 2 + len(variants) and all(line.count(" | ") == 12 for line in table if "---" not in line)
     assert (out / "sensitivity.png").stat().st_size > 10_000
 
 

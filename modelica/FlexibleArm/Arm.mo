@@ -22,9 +22,13 @@ model Arm "Flexible link clamped to a motor hub, payload at the tip (assumed mod
     "mass-normalised tip deflection phi_k(L) of each mode";
   parameter Real c[n_modes] = Functions.modalData(n_modes, lambda, L, rho_l, m_tip, J_tip, 2)
     "coupling of each mode with the hub rotation";
+  parameter Real tip_accel_per_torque(unit = "rad/(N.m.s2)") = (1 - phi_tip*c/L)/(J_t - c*c)
+    "tip angular acceleration per N.m of tau from rest: the first Markov parameter of the tip velocity";
+  parameter Real hub_accel_per_torque(unit = "rad/(N.m.s2)") = 1/(J_t - c*c)
+    "hub angular acceleration per N.m of tau from rest: the first Markov parameter of the hub velocity";
 
-  input Real tau(unit = "N.m") "motor torque on the hub";
-  input Real tau_dist(unit = "N.m") "disturbance torque on the hub, added to tau";
+  input Real tau(unit = "N.m", start = 0) "motor torque on the hub";
+  input Real tau_dist(unit = "N.m", start = 0) "disturbance torque on the hub, added to tau";
   output Real tip_angle(unit = "rad") "endpoint angle seen from the hub axis, theta + w(L)/L";
   output Real hub_angle(unit = "rad") "hub angle theta (joint encoder)";
   output Real hub_speed(unit = "rad/s") "hub angular velocity";

@@ -360,6 +360,12 @@ int model_setup(ModelData *m, double *reals, const int32_t *ints,
         m->b[dof + i] = minv[i * dof + 0];
     }
 
+    /* first Markov parameters of the velocities: column 0 of Minv, seen by each output */
+    double tip_coupling = 0.0;
+    for (int k = 0; k < n; k++) tip_coupling += m->phi_tip[k] * c[k];
+    reals[R_hub_accel_per_torque] = 1.0 / schur;
+    reals[R_tip_accel_per_torque] = (1.0 - tip_coupling / p.length) / schur;
+
     double f_free[N_MODES_MAX];
     hub_free_frequencies(jt, c, m->omega, n, f_free);
     for (int k = 0; k < N_MODES_MAX; k++) {
