@@ -9,9 +9,8 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from .config import RunConfig, load, validate
-from .errors import ConfigError
-from .errors import PyilcError
+from .config import RunConfig, for_law, from_dict, read_toml, with_settings
+from .errors import ConfigError, DivergenceError, PyilcError
 from .laws import LAW_NAMES, PD_LAW_NAMES
 from .runner import IlcRun, RunResult
 
@@ -60,24 +59,33 @@ def _factors(parser: argparse.ArgumentParser) -> None:
                         help="frozen angle factors 1 + cos b checked for ocl-pd-beta (default: %(default)s)")
 
 
-def _config(args: argparse.Namespace) -> RunConfig:
-    config = load(args.config) if args.config else RunConfig()
+def _config_data(args: argparse.Namespace) -> dict:
+    """The configuration file's tables with the command line's settings on top."""
+    settings = {}
     if args.trials is not None:
-        config.trials = args.trials
+        settings["trials"] = args.trials
     if args.fmu is not None:
-        config.plant.fmu = str(args.fmu)
-    for name, value in args.param:
-        config.plant.parameters[name] = value
+        settings["plant.fmu"] = str(args.fmu)
     if getattr(args, "law", None):
-        config.law.name = args.law
-    return validate(config)
+        settings["law.name"] = args.law
+    data = with_settings(read_toml(args.config) if args.config else {}, settings)
+    if args.param:  # set directly: a parameter's name may itself contain dots
+        parameters = data.setdefault("plant", {}).setdefault("parameters", {})
+        parameters.update(dict(args.param))
+    return data
+
+
+def _config(args: argparse.Namespace) -> RunConfig:
+    return from_dict(_config_data(args))
 
 
 def _report(result: RunResult) -> None:
     m0, mN = result.metrics[0], result.metrics[-1]
     print(f"{result.out_dir}: {len(result.metrics)} trials; RMS error {m0.rms_error:.4g} -> {mN.rms_error:.4g} rad "
-          f"({m0.rms_error / mN.rms_error:.3g}x), max |e| {m0.max_abs_error:.4g} -> {mN.max_abs_error:.4g} rad, "
-          f"RMS after 0.5 s {m0.rms_error_after_half_s:.4g} -> {mN.rms_error_after_half_s:.4g} rad")
+          f"({m0.rms_error / mN.rms_error:.3g}x; {result.zero_input.rms / mN.rms_error:.3g}x against "
+          f"{result.zero_input.rms:.4g} rad with no input), max |e| {m0.max_abs_error:.4g} -> "
+          f"{mN.max_abs_error:.4g} rad, RMS after 0.5 s {m0.rms_error_after_half_s:.4g} -> "
+          f"{mN.rms_error_after_half_s:.4g} rad")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -88,37 +96,54 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    from .convergence import EARLY_TRIAL, LearningSummary
     from .plots import plot_convergence
-    base = _config(args)
+    data = _config_data(args)
+    _config(args)  # the configuration as given must be valid
     laws = _names("--laws", args.laws, LAW_NAMES)
-    runs, failures = {}, {}
+    results, failures = {}, {}
     for name in laws:
-        config = dataclasses.replace(base, law=dataclasses.replace(base.law, name=name))
-        validate(config)
-        run = IlcRun(config, args.out / name)
         try:
-            result = run.run(progress=not args.quiet)
+            result = IlcRun(for_law(data, name), args.out / name).run(progress=not args.quiet)
         except ConfigError as exc:
             failures[name] = f"not run: {exc}"
             continue
-        except PyilcError as exc:
+        except DivergenceError as exc:
             failures[name] = str(exc)
-            result = RunResult(run.out_dir, run.finished_metrics(), str(exc))
-        runs[name] = result.metrics
+            if exc.result is None:
+                continue
+            result = exc.result
+        results[name] = result
         if result.metrics:
             _report(result)
     args.out.mkdir(parents=True, exist_ok=True)
     with (args.out / "compare.csv").open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["law", "trial", "max_abs_error", "rms_error", "rms_error_after_0.5s", "cos_beta", "wall_s"])
-        for name, metrics in runs.items():
-            for m in metrics:
+        for name, result in results.items():
+            for m in result.metrics:
                 writer.writerow([name, m.trial, repr(float(m.max_abs_error)), repr(float(m.rms_error)),
                                  repr(float(m.rms_error_after_half_s)), repr(float(m.cos_beta)), repr(float(m.wall_s))])
-    plot_convergence(runs, args.out / "compare.png")
+    fields = [f.name for f in dataclasses.fields(LearningSummary)]
+    with (args.out / "compare_summary.csv").open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["law", *fields, "stopped"])
+        for name, result in results.items():
+            summary = dataclasses.asdict(result.summary())
+            writer.writerow([name, *[repr(summary[k]) if isinstance(summary[k], float) else summary[k] for k in fields],
+                             result.stopped])
+    plot_convergence({name: result.metrics for name, result in results.items()}, args.out / "compare.png")
+    print(f"\n{'law':<14} {'zero input':>10} {'trial 1':>9} {'final':>9} {'vs 1st':>7} {'vs zero':>7} "
+          f"{'trial ' + str(EARLY_TRIAL):>9} {'settles':>7}")
+    for name, result in results.items():
+        m = result.summary()
+        print(f"{name:<14} {m.rms_zero_input:>10.4g} {m.rms_first:>9.4g} {m.rms_final:>9.4g} "
+              f"{m.reduction_vs_first:>6.3g}x {m.reduction_vs_zero_input:>6.3g}x {m.rms_at_early_trial:>9.4g} "
+              f"{m.settling_trial:>7d}" + ("  (stopped)" if result.stopped else ""))
+    print("(RMS errors; 'settles': first trial from which the RMS stays within 10 % of the final one)")
     for name, message in failures.items():
         print(f"{name}: {message}", file=sys.stderr)
-    print(f"wrote {args.out / 'compare.csv'} and {args.out / 'compare.png'}")
+    print(f"wrote {args.out / 'compare.csv'}, {args.out / 'compare_summary.csv'} and {args.out / 'compare.png'}")
     return 0
 
 

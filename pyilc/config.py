@@ -13,9 +13,26 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
-from .laws import ANGLE_REALISATIONS, LAW_NAMES
+from .laws import ANGLE_REALISATIONS, LAW_NAMES, PD_LAW_GAINS
 
 REFERENCES = ("sine", "smooth-sine")
+
+LAW_DEFAULTS: dict[str, dict[str, float | int]] = {
+    "p": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.1, "phi2": 0.0, "lead_samples": 1200, "q_cutoff_hz": 1.5},
+    "d": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
+    "pd": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.1, "phi2": 0.1, "lead_samples": 600, "q_cutoff_hz": 1.5},
+    "cl-pd": {"psi1": 5.0, "phi1": 0.1, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.5},
+    "ocl-pd": {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
+    "ocl-pd-beta": {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
+}
+"""Each PD-family law's own defaults for the keys of ``LAW_PER_LAW_KEYS``,
+from ``pyilc tune --law NAME --vary m_tip=0.1,0.3`` on the default
+experiment (README, "Each law's defaults"). A key the configuration leaves
+out takes the value of its law; a key it sets applies to whichever law runs.
+``ocl-pd`` shares ``ocl-pd-beta``'s gains, so the two differ only by the
+angle factors."""
+
+LAW_PER_LAW_KEYS = ("psi1", "phi1", "psi2", "phi2", "lead_samples", "q_cutoff_hz")
 
 
 @dataclass
@@ -42,7 +59,9 @@ class ReferenceConfig:
 @dataclass
 class LawConfig:
     """Gains use the paper's names: psi (P) and phi (D), 1 = feedback in
-    trial i+1, 2 = learning from trial i. ``q_cutoff_hz`` is the Q filter of
+    trial i+1, 2 = learning from trial i. The defaults here are
+    ``ocl-pd-beta``'s; ``from_dict`` gives every other law its own
+    (``LAW_DEFAULTS``) for the keys a configuration leaves out. ``q_cutoff_hz`` is the Q filter of
     the PD-family laws, ``norm_optimal_q_cutoff_hz`` that of norm-optimal ILC
     (0 = none); ``norm_optimal_weight`` is relative to |G|_2^2."""
 
@@ -142,20 +161,33 @@ def validate(config: RunConfig) -> RunConfig:
     _require(config.trials >= 1, f"trials = {config.trials} must be >= 1")
     _require(config.divergence_bound > 0, f"divergence_bound = {config.divergence_bound} must be > 0 rad")
     _require(config.noise_std >= 0, f"noise_std = {config.noise_std} must be >= 0 rad")
+    used = PD_LAW_GAINS.get(law.name, ())
+    _require(not used or any(getattr(law, k) for k in used),
+             f"law {law.name!r} uses {', '.join(used)}, all 0: it would not learn; set "
+             + " or ".join(f"law.{k}" for k in used))
     return config
 
 
 def from_dict(data: dict[str, Any]) -> RunConfig:
-    """Build and validate a RunConfig from nested dictionaries."""
+    """Build and validate a RunConfig from nested dictionaries. The law's
+    keys that ``data`` leaves out take that law's defaults (``LAW_DEFAULTS``)."""
     sections = {"plant": PlantConfig, "reference": ReferenceConfig, "law": LawConfig}
     top = {k: v for k, v in data.items() if k not in sections}
     config = _check_section("", RunConfig, top)
     for name, cls in sections.items():
-        if name in data:
-            if not isinstance(data[name], dict):
-                raise ConfigError(f"[{name}] must be a table")
-            setattr(config, name, _check_section(name, cls, data[name]))
+        values = data.get(name, {})
+        if not isinstance(values, dict):
+            raise ConfigError(f"[{name}] must be a table")
+        if name == "law":
+            values = {**LAW_DEFAULTS.get(values.get("name", LawConfig.name), {}), **values}
+        setattr(config, name, _check_section(name, cls, values))
     return validate(config)
+
+
+def for_law(data: dict[str, Any], name: str) -> RunConfig:
+    """The configuration ``data`` (nested dictionaries) run with the law
+    ``name``: the law keys ``data`` sets are kept, the others are the law's own."""
+    return from_dict(with_settings(data, {"law.name": name}))
 
 
 def with_settings(data: dict[str, Any], settings: dict[str, Any]) -> dict[str, Any]:

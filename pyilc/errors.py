@@ -14,4 +14,11 @@ class PlantError(PyilcError, RuntimeError):
 
 
 class DivergenceError(PyilcError, RuntimeError):
-    """A learning run diverged; the finished trials are kept."""
+    """A learning run diverged; the finished trials are kept.
+
+    ``result`` is the run's ``RunResult`` (its finished trials) when the
+    run got as far as writing them."""
+
+    def __init__(self, message: str, result=None):
+        super().__init__(message)
+        self.result = result

@@ -4,6 +4,7 @@ finished trial written to disk as it happens so a run can resume."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import platform
 import sys
@@ -15,11 +16,12 @@ import numpy as np
 
 from . import __version__
 from .config import RunConfig, load, to_toml
+from .convergence import LearningSummary, summarise
 from .errors import ConfigError, DivergenceError
 from .laws import LearningLaw, NormOptimalLaw, PDGains, TrialData, make_pd_law
 from .plant import FmuPlant, PlantOptions
 from .reference import reference_signal
-from .signals import ZeroPhaseLowPass, error_measures
+from .signals import ErrorMeasures, ZeroPhaseLowPass, error_measures
 
 TIP = "tip_angle"
 HUB = "hub_angle"
@@ -45,9 +47,23 @@ class TrialMetrics:
 
 @dataclass
 class RunResult:
+    """A run's trials and its baseline.
+
+    ``zero_input`` is the error of a trial with no input at all (no
+    feed-forward, feedback or disturbance); ``stopped`` says why the run
+    ended early ("" when it ran every trial).
+    """
+
     out_dir: Path
     metrics: list[TrialMetrics] = field(default_factory=list)
     stopped: str = ""
+    zero_input: ErrorMeasures | None = None
+
+    def summary(self) -> LearningSummary:
+        """Reductions and convergence speed of the finished trials."""
+        if self.zero_input is None:
+            raise ValueError("the run has no zero-input baseline")
+        return summarise([m.rms_error for m in self.metrics], self.zero_input.rms)
 
 
 def plant_options(config: RunConfig) -> PlantOptions:
@@ -192,6 +208,8 @@ class IlcRun:
         disturbance = Disturbance(cfg.disturbance_amplitude, cfg.seed)
         with FmuPlant(Path(cfg.plant.fmu), options) as plant:
             law = build_law(cfg, plant)
+            result.zero_input = error_measures(y_d - plant.run_trial(np.zeros(len(time_grid))).output(TIP),
+                                               time_grid)
             bar = _progress(cfg.trials, len(history), progress)
             try:
                 for i in range(len(history), cfg.trials):
@@ -225,7 +243,7 @@ class IlcRun:
                 bar.close()
         self._write_products(result, time_grid)
         if result.stopped:
-            raise DivergenceError(result.stopped)
+            raise DivergenceError(result.stopped, result)
         return result
 
     def _write_products(self, result: RunResult, time_grid: np.ndarray) -> None:
@@ -246,9 +264,12 @@ class IlcRun:
             "trials_finished": len(result.metrics),
             "stopped": result.stopped or None,
             "first": m0.__dict__, "final": mN.__dict__,
+            "zero_input": dataclasses.asdict(result.zero_input),
             "rms_reduction": m0.rms_error / mN.rms_error if mN.rms_error > 0 else None,
+            "rms_reduction_vs_zero_input": (result.zero_input.rms / mN.rms_error if mN.rms_error > 0 else None),
             "rms_after_0.5s_reduction": (m0.rms_error_after_half_s / mN.rms_error_after_half_s
                                          if mN.rms_error_after_half_s > 0 else None),
+            "learning": dataclasses.asdict(result.summary()),
             "wall_s_total": sum(m.wall_s for m in result.metrics),
             "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }

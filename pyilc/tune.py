@@ -26,14 +26,28 @@ from .reference import reference_signal
 from .runner import TIP, build_law, plant_options
 from .signals import error_measures
 
-DEFAULT_GRID = {
+_OPEN_CLOSED_GRID = {
     "feedback": [(0.5, 0.02), (1.0, 0.05)],
     "psi2": [0.0],
     "phi2": [0.1, 0.15, 0.2, 0.3],
     "lead_samples": [300, 450],
     "q_cutoff_hz": [1.5, 2.0],
 }
-"""(psi1, phi1) pairs and values of the other law keys searched by default."""
+
+LAW_GRIDS = {
+    "p": {"feedback": [(0.0, 0.0)], "psi2": [0.05, 0.1, 0.2], "phi2": [0.0],
+          "lead_samples": [600, 900, 1200], "q_cutoff_hz": [1.0, 1.5]},
+    "d": {"feedback": [(0.0, 0.0)], "psi2": [0.0], "phi2": [0.1, 0.2, 0.3],
+          "lead_samples": [300, 450, 600], "q_cutoff_hz": [1.0, 1.5]},
+    "pd": {"feedback": [(0.0, 0.0)], "psi2": [0.05, 0.1, 0.2], "phi2": [0.1, 0.2],
+           "lead_samples": [300, 600, 900], "q_cutoff_hz": [1.5]},
+    "cl-pd": {"feedback": [(0.05, 0.5), (1.0, 0.5), (5.0, 0.1), (5.0, 0.5)], "psi2": [0.0], "phi2": [0.0],
+              "lead_samples": [0], "q_cutoff_hz": [0.5, 1.0]},
+    "ocl-pd": _OPEN_CLOSED_GRID,
+    "ocl-pd-beta": _OPEN_CLOSED_GRID,
+}
+"""Per PD-family law: the (psi1, phi1) pairs and the values of the other law
+keys searched by default (the gains a law does not use are 0)."""
 
 
 @dataclass
@@ -75,8 +89,9 @@ def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
 def tune(config: RunConfig, variations: list[dict[str, float]], grid: dict | None = None,
          trials: int | None = None) -> list[Candidate]:
     """Evaluate every grid point on every plant variation (FMU parameters on
-    top of ``config.plant.parameters``); returns the candidates, best first."""
-    grid = grid or DEFAULT_GRID
+    top of ``config.plant.parameters``); returns the candidates, best first.
+    ``grid`` defaults to the law's own in ``LAW_GRIDS``."""
+    grid = grid or LAW_GRIDS[config.law.name]
     trials = trials or config.trials
     candidates = []
     for (psi1, phi1), psi2, phi2, lead, fc in itertools.product(grid["feedback"], grid["psi2"], grid["phi2"],

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import subprocess
 import sys
 
@@ -153,6 +154,13 @@ def test_cli_run_and_compare(fmus, tmp_path):
     rows = list(csv.DictReader((tmp_path / "c" / "compare.csv").open()))
     assert {r["law"] for r in rows} == {"pd", "ocl-pd", "norm-optimal"} and len(rows) == 6
     assert (tmp_path / "c" / "compare.png").is_file()
+    summary = {r["law"]: r for r in csv.DictReader((tmp_path / "c" / "compare_summary.csv").open())}
+    assert set(summary) == {"pd", "ocl-pd", "norm-optimal"}
+    for law, r in summary.items():
+        finals = [float(x["rms_error"]) for x in rows if x["law"] == law]
+        assert float(r["rms_final"]) == finals[-1] and int(r["trials"]) == 2
+        assert float(r["reduction_vs_zero_input"]) == pytest.approx(float(r["rms_zero_input"]) / finals[-1])
+    assert "vs zero" in cmp_.stdout and "settles" in cmp_.stdout
     bad = subprocess.run([sys.executable, "-m", "pyilc", "run", "--param", "m_tip"], capture_output=True, text=True)
     assert bad.returncode != 0 and "NAME=VALUE" in bad.stderr
 
@@ -160,6 +168,7 @@ def test_cli_run_and_compare(fmus, tmp_path):
 def test_a_law_whose_gains_are_all_zero_is_refused_by_name(fmus, tmp_path):
     with pytest.raises(ConfigError, match="law 'p' uses psi2, all 0.*law.psi2"):
         IlcRun(short_config(fmus[2], name="p", psi2=0.0), tmp_path / "p").run(progress=False)
+    assert not (tmp_path / "p").exists()
 
 
 def test_default_experiment_meets_the_documented_target(fmus, tmp_path):
@@ -195,3 +204,39 @@ def test_disturbance_and_noise_are_seeded_and_vary_per_trial(fmus, tmp_path):
     clean.trials = 1
     IlcRun(clean, tmp_path / "clean").run(progress=False)
     assert not np.allclose(np.load(tmp_path / "clean" / "trials" / "trial_0000.npz")["y"], a[0]["y"])
+
+
+def test_each_law_has_its_own_defaults_and_set_keys_apply_to_every_law():
+    for name, defaults in cfgmod.LAW_DEFAULTS.items():
+        law = cfgmod.from_dict({"law": {"name": name}}).law
+        assert {k: getattr(law, k) for k in defaults} == defaults, name
+    assert cfgmod.from_dict({}).law == RunConfig().law  # the default experiment is ocl-pd-beta's
+    p = cfgmod.from_dict({"law": {"name": "p", "lead_samples": 300}}).law
+    assert (p.psi2, p.lead_samples, p.psi1) == (cfgmod.LAW_DEFAULTS["p"]["psi2"], 300, 0.0)
+    data = {"trials": 3, "law": {"phi2": 0.15}}
+    assert cfgmod.for_law(data, "ocl-pd").law.phi2 == 0.15  # set by the user: kept
+    assert cfgmod.for_law(data, "p").law.psi2 == cfgmod.LAW_DEFAULTS["p"]["psi2"]  # left out: the law's own
+    assert cfgmod.for_law(data, "p").trials == 3 and data == {"trials": 3, "law": {"phi2": 0.15}}
+
+
+def test_a_refused_law_writes_nothing(fmus, tmp_path):
+    data = {"plant": {"fmu": str(fmus[2])}, "law": {"name": "cl-pd", "psi1": 0.0, "phi1": 0.0}}
+    with pytest.raises(ConfigError, match="law 'cl-pd' uses psi1, phi1, all 0"):
+        IlcRun(cfgmod.from_dict(data), tmp_path / "out").run(progress=False)
+    assert not (tmp_path / "out").exists()
+
+
+def test_summary_reports_the_zero_input_baseline_and_the_convergence_speed(fmus, tmp_path):
+    out = tmp_path / "run"
+    result = IlcRun(short_config(fmus[2]), out).run(progress=False)
+    summary = json.loads((out / "summary.json").read_text())
+    t = np.arange(501) * 2e-3  # the arm starts at rest: with no input its tip stays at 0, e = y_d
+    zero_rms = float(np.sqrt(np.mean(np.sin(np.pi * t / 3) ** 2)))
+    assert summary["zero_input"]["rms"] == pytest.approx(zero_rms, rel=1e-12)
+    assert summary["zero_input"]["max_abs"] == pytest.approx(np.sin(np.pi / 3), rel=1e-12)
+    final = result.metrics[-1].rms_error
+    assert summary["rms_reduction_vs_zero_input"] == pytest.approx(zero_rms / final, rel=1e-12)
+    learning = summary["learning"]
+    assert learning["rms_zero_input"] == summary["zero_input"]["rms"]
+    assert learning["reduction_vs_first"] == pytest.approx(result.metrics[0].rms_error / final, rel=1e-12)
+    assert 1 <= learning["settling_trial"] <= 4 and math.isnan(learning["rms_at_early_trial"])
