@@ -5,10 +5,12 @@ points."""
 from __future__ import annotations
 
 import csv
+import json
 
 import pytest
 
-from pyilc.config import ConfigError
+from pyilc.config import ConfigError, from_dict, with_settings
+from pyilc.runner import IlcRun
 from pyilc.sweep import SweepSpec, load_sweep, run_sweep
 
 SWEEP = """
@@ -51,7 +53,15 @@ def test_sweep_on_a_two_worker_cluster_records_every_point_and_resumes(fmus, tmp
     failed = [r for r in first if r["status"] == "failed"]
     assert len(failed) == 4 and all("m_tip = -1 is below its minimum" in r["error"] for r in failed)
     ok = [r for r in first if r["status"] == "ok"]
-    assert all(float(r["rms_final"]) > 0 and int(r["trials"]) == 3 for r in ok)
+    assert len(ok) == 8 and all(int(r["trials"]) == 3 for r in ok)
+    # each point is the run of its configuration: the same numbers as a direct run here
+    for r in (ok[0], ok[-1]):
+        point = {"law.name": r["law"], **json.loads(r["settings"])}
+        direct = IlcRun(from_dict(with_settings(spec.base, point)), tmp_path / f"direct_{r['point']}").run(progress=False)
+        assert float(r["rms_first"]) == direct.metrics[0].rms_error
+        assert float(r["rms_final"]) == direct.metrics[-1].rms_error
+        assert float(r["max_abs_final"]) == direct.metrics[-1].max_abs_error
+    assert len({r["rms_final"] for r in ok}) == 8  # every setting made a difference
     for law in ("ocl-pd", "ocl-pd-beta"):
         best = summary["laws"][law]
         assert set(best["best_gains"]) == {"law.phi2"}
