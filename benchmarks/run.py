@@ -81,7 +81,7 @@ def raw_ctypes_loop(plant: FmuPlant, u: np.ndarray) -> None:
     comp, set_, get, step = plant._component, plant._set, plant._get, plant._step
     vr_in, val_in, vr_out, val_out = plant._vr_in, plant._val_in, plant._vr_out, plant._val_out
     address = ctypes.addressof(val_out)
-    n_out, h = len(plant.options.output_names), plant.options.step_size
+    n_out, h = len(plant.options.outputs), plant.options.step_size
     for k in range(len(u) - 1):
         val_in[0] = u[k]
         set_(comp, vr_in, 1, val_in)

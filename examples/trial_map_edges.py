@@ -6,15 +6,12 @@ Usage: python examples/trial_map_edges.py [--factor F] [--step-sizes 0.002,0.005
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import numpy as np
 
 from pyilc.analysis import LiftedRun, identify, with_factor
 from pyilc.config import RunConfig
-from pyilc.plant import FmuPlant
-from pyilc.reference import reference_signal
-from pyilc.runner import TIP, build_law, plant_options
+from pyilc.experiment import build_law, open_plant, reference
 from pyilc.sensitivity import at_step_size
 
 
@@ -28,10 +25,9 @@ def main() -> None:
     print("h / s | samples | singular values 1..3 | energy of the top input vector in its first 20 samples")
     for h in (float(x) for x in args.step_sizes.split(",")):
         config = at_step_size(base, h)
-        options = plant_options(config)
-        with FmuPlant(Path(config.plant.fmu), options) as plant:
-            lifted, law = identify(plant), build_law(config, plant)
-        run = LiftedRun(lifted, reference_signal(config.reference, options.time_grid()), TIP, options.output_names)
+        with open_plant(config) as plant:
+            lifted, law, recorded = identify(plant), build_law(config, plant), plant.options.outputs
+        run = LiftedRun(lifted, reference(config), tuple(config.plant.outputs), recorded)
         T = run.trial_map(with_factor(law, args.factor))
         _, s, vt = np.linalg.svd(T @ np.eye(T.shape[0]))
         print(f"{h:g} | {T.shape[0]} | {s[0]:.3g}, {s[1]:.3g}, {s[2]:.3g} | {np.sum(vt[0, :20] ** 2):.3f}")

@@ -12,7 +12,7 @@ from . import __version__
 from .config import RunConfig, for_law, from_dict, read_toml, with_settings
 from .errors import ConfigError, DivergenceError, PyilcError
 from .laws import LAW_NAMES, PD_LAW_NAMES
-from .runner import IlcRun, RunResult
+from .runner import IlcRun, RunResult, common_unit
 
 
 def _parse_param(text: str) -> tuple[str, float]:
@@ -36,6 +36,11 @@ def _number_list(kind: type):
     return parse
 
 
+def _name_list(text: str) -> list[str]:
+    """argparse type for a comma-separated list of variable names ('' is an empty list)."""
+    return [name.strip() for name in text.split(",") if name.strip()]
+
+
 def _names(option: str, text: str, known: tuple[str, ...]) -> list[str]:
     """The comma-separated names of ``text``, each checked against ``known``."""
     names = [name.strip() for name in text.split(",") if name.strip()]
@@ -50,7 +55,13 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trials", type=int, help="number of trials (default from the config: 30)")
     parser.add_argument("--fmu", type=Path, help="Co-Simulation FMU (default build/fmi2/FlexibleArm.fmu)")
     parser.add_argument("--param", type=_parse_param, action="append", default=[], metavar="NAME=VALUE",
-                        help="FMU parameter, SI units; repeat for several (e.g. --param m_tip=0.3)")
+                        help="FMU parameter, in the unit the FMU declares; repeat for several (e.g. --param m_tip=0.3)")
+    parser.add_argument("--inputs", type=_name_list, metavar="A,B", help="FMU inputs the law drives (plant.inputs)")
+    parser.add_argument("--outputs", type=_name_list, metavar="X,Y",
+                        help="FMU outputs that track the reference (plant.outputs); sets plant.record to the "
+                             "--record list, [] without it")
+    parser.add_argument("--record", type=_name_list, metavar="Z", default=None,
+                        help="more outputs recorded every trial (plant.record; '' for none)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -68,6 +79,13 @@ def _config_data(args: argparse.Namespace) -> dict:
         settings["plant.fmu"] = str(args.fmu)
     if getattr(args, "law", None):
         settings["law.name"] = args.law
+    if args.inputs is not None:
+        settings["plant.inputs"] = args.inputs
+    if args.outputs is not None:
+        settings["plant.outputs"] = args.outputs
+        settings["plant.record"] = args.record if args.record is not None else []
+    elif args.record is not None:
+        settings["plant.record"] = args.record
     data = with_settings(read_toml(args.config) if args.config else {}, settings)
     if args.param:  # set directly: a parameter's name may itself contain dots
         parameters = data.setdefault("plant", {}).setdefault("parameters", {})
@@ -79,19 +97,21 @@ def _config(args: argparse.Namespace) -> RunConfig:
     return from_dict(_config_data(args))
 
 
-def _report(result: RunResult) -> None:
+def _report(result: RunResult, outputs: list[str]) -> None:
     m0, mN = result.metrics[0], result.metrics[-1]
-    print(f"{result.out_dir}: {len(result.metrics)} trials; RMS error {m0.rms_error:.4g} -> {mN.rms_error:.4g} rad "
+    units = {result.units.get(name, "") for name in outputs}
+    u = f" {units.pop()}" if len(units) == 1 and "" not in units else ""
+    print(f"{result.out_dir}: {len(result.metrics)} trials; RMS error {m0.rms_error:.4g} -> {mN.rms_error:.4g}{u} "
           f"({m0.rms_error / mN.rms_error:.3g}x; {result.zero_input.rms / mN.rms_error:.3g}x against "
-          f"{result.zero_input.rms:.4g} rad with no input), max |e| {m0.max_abs_error:.4g} -> "
-          f"{mN.max_abs_error:.4g} rad, RMS after 0.5 s {m0.rms_error_after_half_s:.4g} -> "
-          f"{mN.rms_error_after_half_s:.4g} rad")
+          f"{result.zero_input.rms:.4g}{u} with no input), max |e| {m0.max_abs_error:.4g} -> "
+          f"{mN.max_abs_error:.4g}{u}, RMS after 0.5 s {m0.rms_error_after_half_s:.4g} -> "
+          f"{mN.rms_error_after_half_s:.4g}{u}")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     config = _config(args)
     result = IlcRun(config, args.out).run(progress=not args.quiet)
-    _report(result)
+    _report(result, config.plant.outputs)
     return 0
 
 
@@ -99,12 +119,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from .convergence import EARLY_TRIAL, LearningSummary
     from .plots import plot_convergence
     data = _config_data(args)
-    _config(args)  # the configuration as given must be valid
+    base = _config(args)  # the configuration as given must be valid
     laws = _names("--laws", args.laws, LAW_NAMES)
     results, failures = {}, {}
     for name in laws:
         try:
-            result = IlcRun(for_law(data, name), args.out / name).run(progress=not args.quiet)
+            config = for_law(data, name)
+            result = IlcRun(config, args.out / name).run(progress=not args.quiet)
         except ConfigError as exc:
             failures[name] = f"not run: {exc}"
             continue
@@ -115,7 +136,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             result = exc.result
         results[name] = result
         if result.metrics:
-            _report(result)
+            _report(result, config.plant.outputs)
     args.out.mkdir(parents=True, exist_ok=True)
     with (args.out / "compare.csv").open("w", newline="") as f:
         writer = csv.writer(f)
@@ -132,7 +153,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
             summary = dataclasses.asdict(result.summary())
             writer.writerow([name, *[repr(summary[k]) if isinstance(summary[k], float) else summary[k] for k in fields],
                              result.stopped])
-    plot_convergence({name: result.metrics for name, result in results.items()}, args.out / "compare.png")
+    plot_convergence({name: result.metrics for name, result in results.items()}, args.out / "compare.png",
+                     common_unit(next(iter(results.values())).units, base.plant.outputs) if results else "")
     print(f"\n{'law':<14} {'zero input':>10} {'trial 1':>9} {'final':>9} {'vs 1st':>7} {'vs zero':>7} "
           f"{'trial ' + str(EARLY_TRIAL):>9} {'settles':>7}")
     for name, result in results.items():
@@ -157,6 +179,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "analysis.json").write_text(json.dumps(result, indent=2))
     plot_analysis(result, args.out / "analysis.png")
+    for note in result["notes"]:
+        print(f"note: {note}")
     for m in result.get("trial_map", []):
         print(f"factor {m['factor']:g}: spectral radius {m['spectral_radius']:.4g} "
               f"({'converges' if m['converges'] else 'DIVERGES'}), 2-norm {m['two_norm']:.4g} "
@@ -167,8 +191,10 @@ def cmd_analyze(args: argparse.Namespace) -> int:
               + (f", from {min(fails):.3g} to {max(fails):.3g} Hz" if fails else ""))
     rms = result["predicted_rms"]
     floor = result["norm_optimal_floor"]
-    print(f"predicted RMS error: trial 1 {rms[0]:.4g} rad, trial {len(rms)} {rms[-1]:.4g} rad; "
-          f"norm-optimal floor {floor['rms']:.4g} rad")
+    unit = {result["units"].get(name, "") for name in result["outputs"]}
+    unit = f" {unit.pop()}" if len(unit) == 1 else ""
+    print(f"predicted RMS error: trial 1 {rms[0]:.4g}{unit}, trial {len(rms)} {rms[-1]:.4g}{unit}; "
+          f"norm-optimal floor {floor['rms']:.4g}{unit}")
     print(f"wrote {args.out / 'analysis.json'} and {args.out / 'analysis.png'}")
     return 0
 
@@ -178,7 +204,10 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     from .sensitivity import one_at_a_time, run_sensitivity
     config = _config(args)
     references = _names("--references", args.references, REFERENCES)
-    variants = one_at_a_time(config, args.step_sizes, args.n_modes, references)
+    notes: list[str] = []
+    variants = one_at_a_time(config, args.step_sizes, args.n_modes, references, notes)
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
     report = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
     result = run_sensitivity(variants, args.out, config.trials, tuple(args.factors), report)
     print((args.out / "sensitivity.md").read_text(), end="")

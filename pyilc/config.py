@@ -12,10 +12,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .errors import ConfigError
 from .laws import ANGLE_REALISATIONS, LAW_NAMES, PD_LAW_GAINS
 
-REFERENCES = ("sine", "smooth-sine")
+REFERENCES = ("sine", "smooth-sine", "csv")
 
 LAW_DEFAULTS: dict[str, dict[str, float | int]] = {
     "p": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.1, "phi2": 0.0, "lead_samples": 1200, "q_cutoff_hz": 1.5},
@@ -35,9 +37,27 @@ angle factors."""
 LAW_PER_LAW_KEYS = ("psi1", "phi1", "psi2", "phi2", "lead_samples", "q_cutoff_hz")
 
 
+Gain = float | list[list[float]]
+"""A gain: a number (that number times the identity, for m = p channels) or
+an m-by-p matrix as a list of m rows (m inputs, p tracked outputs)."""
+
+
 @dataclass
 class PlantConfig:
+    """The plant: any FMI 2 or 3 Co-Simulation FMU and the signals the
+    learning uses, by their names in the FMU (``shared/design.md`` section 6).
+
+    ``inputs`` are the m inputs the law drives; ``outputs`` the p outputs
+    that track the reference; ``record`` more outputs kept every trial;
+    ``disturbance`` the input that takes the iteration-varying disturbance
+    (``""`` for none, and then ``disturbance_amplitude`` must be 0).
+    """
+
     fmu: str = "build/fmi2/FlexibleArm.fmu"
+    inputs: list[str] = field(default_factory=lambda: ["tau"])
+    outputs: list[str] = field(default_factory=lambda: ["tip_angle"])
+    record: list[str] = field(default_factory=lambda: ["hub_angle"])
+    disturbance: str = "tau_dist"
     step_size: float = 1e-3
     stop_time: float = 6.0
     parameters: dict[str, float] = field(default_factory=dict)
@@ -48,35 +68,47 @@ class PlantConfig:
 class ReferenceConfig:
     """``sine``: y_d = amplitude sin(2 pi t / period), the paper's
     sin(pi t/3) by default; ``smooth-sine``: the same after a quintic blend
-    from rest over ``blend_time`` seconds."""
+    from rest over ``blend_time`` seconds; ``amplitude`` (in each output's
+    unit) and ``period`` (s) are a number or one value per tracked output.
+    ``csv``: the CSV ``file`` with header ``time,<output names>`` and time
+    stamps covering [0, stop_time], linearly interpolated onto the grid."""
 
     kind: str = "sine"
-    amplitude: float = 1.0
-    period: float = 6.0
+    amplitude: float | list[float] = 1.0
+    period: float | list[float] = 6.0
     blend_time: float = 0.5
+    file: str = ""
 
 
 @dataclass
 class LawConfig:
     """Gains use the paper's names: psi (P) and phi (D), 1 = feedback in
-    trial i+1, 2 = learning from trial i. The defaults here are
-    ``ocl-pd-beta``'s; ``from_dict`` gives every other law its own
-    (``LAW_DEFAULTS``) for the keys a configuration leaves out. ``q_cutoff_hz`` is the Q filter of
+    trial i+1, 2 = learning from trial i; each is a number or an m-by-p
+    matrix (``Gain``). The defaults here are ``ocl-pd-beta``'s; ``from_dict``
+    gives every other law its own (``LAW_DEFAULTS``) for the keys a
+    configuration leaves out. ``feedback_outputs`` are the outputs the
+    closed-loop term reads, one per tracked output (its reference is that
+    output's; default: ``plant.outputs``). ``q_cutoff_hz`` is the Q filter of
     the PD-family laws, ``norm_optimal_q_cutoff_hz`` that of norm-optimal ILC
     (0 = none); ``norm_optimal_weight`` is relative to |G|_2^2."""
 
     name: str = "ocl-pd-beta"
-    psi1: float = 0.5
-    phi1: float = 0.02
-    psi2: float = 0.0
-    phi2: float = 0.2
+    psi1: Gain = 0.5
+    phi1: Gain = 0.02
+    psi2: Gain = 0.0
+    phi2: Gain = 0.2
     lead_samples: int = 450
     angle: str = "latest"
-    feedback_output: str = "tip_angle"
+    feedback_outputs: list[str] = field(default_factory=list)
     q_cutoff_hz: float = 1.5
     q_order: int = 2
     norm_optimal_weight: float = 1e-10
     norm_optimal_q_cutoff_hz: float = 0.0
+
+
+GAIN_KEYS = ("psi1", "phi1", "psi2", "phi2")
+NAME_LIST_KEYS = {"plant.inputs", "plant.outputs", "plant.record", "law.feedback_outputs"}
+PER_OUTPUT_KEYS = {"reference.amplitude", "reference.period"}
 
 
 @dataclass
@@ -90,44 +122,86 @@ class RunConfig:
     noise_std: float = 0.0
     seed: int = 0
 
+    def __post_init__(self) -> None:
+        if not self.law.feedback_outputs:
+            self.law.feedback_outputs = list(self.plant.outputs)
+
+    @property
+    def recorded_outputs(self) -> list[str]:
+        """Every output the plant records: the tracked ones, the fed-back ones, then ``record``."""
+        names: list[str] = []
+        for name in [*self.plant.outputs, *self.law.feedback_outputs, *self.plant.record]:
+            if name not in names:
+                names.append(name)
+        return names
+
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
 
-def _check_section(name: str, cls, values: dict[str, Any]):
-    known = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - set(known))
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_value(where: str, default: Any, value: Any) -> Any:
+    """``value`` checked against the kind of ``default`` (and of the key)."""
+    key = where.split(".")[-1]
+    if where in NAME_LIST_KEYS:
+        if not (isinstance(value, list) and all(isinstance(v, str) and v for v in value)):
+            raise ConfigError(f"{where} = {value!r} must be a list of variable names")
+        if len(set(value)) != len(value):
+            raise ConfigError(f"{where} = {value!r} names a variable twice")
+        return list(value)
+    if where in PER_OUTPUT_KEYS:
+        if isinstance(value, list):
+            if not value or not all(_finite(v) for v in value):
+                raise ConfigError(f"{where} = {value!r} must be a finite number or a list of them")
+            return [float(v) for v in value]
+        if not _finite(value):
+            raise ConfigError(f"{where} = {value!r} must be a finite number or a list of them, one per output")
+        return float(value)
+    if where.startswith("law.") and key in GAIN_KEYS:
+        if _finite(value):
+            return float(value)
+        rows = value if isinstance(value, list) and value and all(isinstance(r, list) for r in value) else None
+        if rows is None or len({len(r) for r in rows}) != 1 or not all(_finite(v) for r in rows for v in r):
+            raise ConfigError(f"{where} = {value!r} must be a finite number or an m-by-p matrix "
+                              "(a list of m rows of p numbers)")
+        return [[float(v) for v in r] for r in rows]
+    if isinstance(default, bool) or default is None:
+        return value
+    if isinstance(default, int):
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise ConfigError(f"{where} = {value!r} must be an integer")
+        return value
+    if isinstance(default, float):
+        if not _finite(value):
+            raise ConfigError(f"{where} = {value!r} must be a finite number")
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} = {value!r} must be a string")
+        return value
+    if isinstance(default, dict):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where} must be a table of NAME = VALUE")
+        for k, v in value.items():
+            if not _finite(v):
+                raise ConfigError(f"{where}.{k} = {v!r} must be a finite number")
+        return dict(value)
+    return value
+
+
+def _check_section(name: str, cls, values: dict[str, Any]) -> dict[str, Any]:
+    """The section's values, each checked; unknown keys are refused."""
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - known)
     if unknown:
         raise ConfigError(f"unknown key{'s' if len(unknown) > 1 else ''} {', '.join(f'{name}.{k}' if name else k for k in unknown)}; "
                           f"known: {', '.join(sorted(known))}")
-    kwargs = {}
-    for key, value in values.items():
-        default = getattr(cls(), key)
-        where = f"{name}.{key}" if name else key
-        if isinstance(default, bool) or default is None:
-            kwargs[key] = value
-        elif isinstance(default, int) and not isinstance(default, bool):
-            if not isinstance(value, int) or isinstance(value, bool):
-                raise ConfigError(f"{where} = {value!r} must be an integer")
-            kwargs[key] = value
-        elif isinstance(default, float):
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-                raise ConfigError(f"{where} = {value!r} must be a finite number")
-            kwargs[key] = float(value)
-        elif isinstance(default, str):
-            if not isinstance(value, str):
-                raise ConfigError(f"{where} = {value!r} must be a string")
-            kwargs[key] = value
-        elif isinstance(default, dict):
-            if not isinstance(value, dict):
-                raise ConfigError(f"{where} must be a table of NAME = VALUE")
-            for k, v in value.items():
-                if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
-                    raise ConfigError(f"{where}.{k} = {v!r} must be a finite number")
-            kwargs[key] = dict(value)
-        else:
-            kwargs[key] = value
-    return cls(**kwargs)
+    defaults = cls()
+    return {key: _check_value(f"{name}.{key}" if name else key, getattr(defaults, key), value)
+            for key, value in values.items()}
 
 
 def _require(condition: bool, message: str) -> None:
@@ -135,15 +209,53 @@ def _require(condition: bool, message: str) -> None:
         raise ConfigError(message)
 
 
+def gain_matrix(value: Gain, m: int, p: int, where: str = "gain") -> np.ndarray:
+    """The m-by-p matrix of a gain: a number g is g times the identity
+    (needs m = p unless g is 0), a matrix must have m rows of p numbers."""
+    if isinstance(value, (int, float)):
+        if value != 0 and m != p:
+            raise ConfigError(f"{where} = {value!r}: a number means that gain on every channel, which needs as many "
+                              f"inputs as tracked outputs (here {m} and {p}); give an {m}-by-{p} matrix")
+        return float(value) * np.eye(m, p)
+    matrix = np.array(value, dtype=float)
+    if matrix.shape != (m, p):
+        raise ConfigError(f"{where} = {value!r} has shape {matrix.shape[0]}-by-{matrix.shape[1] if matrix.ndim > 1 else 1}; "
+                          f"expected {m}-by-{p} (plant.inputs by plant.outputs)")
+    return matrix
+
+
+def _per_output(value: float | list[float], p: int, where: str) -> np.ndarray:
+    values = np.full(p, value, dtype=float) if isinstance(value, float) else np.array(value, dtype=float)
+    _require(values.shape == (p,), f"{where} = {value!r} must be a number or {p} values, one per tracked output")
+    return values
+
+
 def validate(config: RunConfig) -> RunConfig:
-    """Range checks across the whole configuration; returns it unchanged."""
+    """Range and shape checks across the whole configuration (a CSV
+    reference is read and checked too); returns it unchanged."""
+    from .reference import read_reference_csv
     p, r, law = config.plant, config.reference, config.law
+    _require(bool(p.inputs), "plant.inputs is empty: name the FMU inputs the law drives")
+    _require(bool(p.outputs), "plant.outputs is empty: name the FMU outputs that track the reference")
+    both = sorted(set(p.inputs) & set(p.outputs + p.record))
+    _require(not both, f"{', '.join(both)} is named as an input and an output")
+    _require(p.disturbance not in p.inputs, f"plant.disturbance = {p.disturbance!r} is also one of plant.inputs")
+    _require(bool(p.disturbance) or config.disturbance_amplitude == 0,
+             f"disturbance_amplitude = {config.disturbance_amplitude} needs an input for it: plant.disturbance is \"\"")
+    _require(len(law.feedback_outputs) == len(p.outputs),
+             f"law.feedback_outputs = {law.feedback_outputs} must name one output per tracked output "
+             f"({len(p.outputs)}: {p.outputs}); output j's reference is used for feedback output j")
     _require(p.step_size > 0, f"plant.step_size = {p.step_size} must be > 0 s")
     _require(p.stop_time >= 2 * p.step_size, f"plant.stop_time = {p.stop_time} must be >= 2 * plant.step_size")
     _require(p.rewind in ("auto", "state", "reset"), f"plant.rewind = {p.rewind!r} must be auto, state or reset")
     _require(r.kind in REFERENCES, f"reference.kind = {r.kind!r} must be one of {', '.join(REFERENCES)}")
-    _require(r.period > 0, f"reference.period = {r.period} must be > 0 s")
+    _require(bool(np.all(_per_output(r.period, len(p.outputs), "reference.period") > 0)),
+             f"reference.period = {r.period} must be > 0 s")
+    _per_output(r.amplitude, len(p.outputs), "reference.amplitude")
     _require(r.blend_time > 0, f"reference.blend_time = {r.blend_time} must be > 0 s")
+    if r.kind == "csv":
+        _require(bool(r.file), "reference.kind = \"csv\" needs reference.file, a CSV with header time,<output names>")
+        read_reference_csv(r.file, p.outputs, p.stop_time)
     _require(law.name in LAW_NAMES, f"law.name = {law.name!r} must be one of {', '.join(LAW_NAMES)}")
     _require(law.angle in ANGLE_REALISATIONS, f"law.angle = {law.angle!r} must be one of {', '.join(ANGLE_REALISATIONS)}")
     _require(law.lead_samples >= 0, f"law.lead_samples = {law.lead_samples} must be >= 0")
@@ -159,10 +271,12 @@ def validate(config: RunConfig) -> RunConfig:
              "(0 = no Q filter)")
     _require(law.norm_optimal_weight > 0, f"law.norm_optimal_weight = {law.norm_optimal_weight} must be > 0")
     _require(config.trials >= 1, f"trials = {config.trials} must be >= 1")
-    _require(config.divergence_bound > 0, f"divergence_bound = {config.divergence_bound} must be > 0 rad")
-    _require(config.noise_std >= 0, f"noise_std = {config.noise_std} must be >= 0 rad")
+    _require(config.divergence_bound > 0,
+             f"divergence_bound = {config.divergence_bound} must be > 0 (in the tracked outputs' unit)")
+    _require(config.noise_std >= 0, f"noise_std = {config.noise_std} must be >= 0 (in the tracked outputs' unit)")
+    gains = {k: gain_matrix(getattr(law, k), len(p.inputs), len(p.outputs), f"law.{k}") for k in GAIN_KEYS}
     used = PD_LAW_GAINS.get(law.name, ())
-    _require(not used or any(getattr(law, k) for k in used),
+    _require(not used or any(np.any(gains[k] != 0) for k in used),
              f"law {law.name!r} uses {', '.join(used)}, all 0: it would not learn; set "
              + " or ".join(f"law.{k}" for k in used))
     return config
@@ -170,18 +284,19 @@ def validate(config: RunConfig) -> RunConfig:
 
 def from_dict(data: dict[str, Any]) -> RunConfig:
     """Build and validate a RunConfig from nested dictionaries. The law's
-    keys that ``data`` leaves out take that law's defaults (``LAW_DEFAULTS``)."""
+    keys that ``data`` leaves out take that law's defaults (``LAW_DEFAULTS``),
+    ``law.feedback_outputs`` defaults to ``plant.outputs``."""
     sections = {"plant": PlantConfig, "reference": ReferenceConfig, "law": LawConfig}
-    top = {k: v for k, v in data.items() if k not in sections}
-    config = _check_section("", RunConfig, top)
+    top = _check_section("", RunConfig, {k: v for k, v in data.items() if k not in sections})
+    built = {}
     for name, cls in sections.items():
         values = data.get(name, {})
         if not isinstance(values, dict):
             raise ConfigError(f"[{name}] must be a table")
         if name == "law":
             values = {**LAW_DEFAULTS.get(values.get("name", LawConfig.name), {}), **values}
-        setattr(config, name, _check_section(name, cls, values))
-    return validate(config)
+        built[name] = cls(**_check_section(name, cls, values))
+    return validate(RunConfig(**built, **top))
 
 
 def for_law(data: dict[str, Any], name: str) -> RunConfig:
@@ -229,6 +344,8 @@ def to_toml(config: RunConfig) -> str:
             return "true" if v else "false"
         if isinstance(v, dict):
             return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
         return repr(v)
 
     d = config.to_dict()

@@ -1,8 +1,10 @@
 """Learning laws on plain numpy arrays; nothing here knows FMI.
 
 Notation (``shared/design.md`` section 3): trials i = 0, 1, ...; samples
-k = 0..N on t_k = k h; ``e_i = y_d - y_i`` with y the measured output;
-``u_i`` the total input applied in trial i (feed-forward plus feedback).
+k = 0..N on t_k = k h; ``e_i = y_d - y_i`` with y the p tracked outputs;
+``u_i`` the total input applied in trial i (feed-forward plus feedback), m
+inputs. Signals are arrays of shape (N+1, channels); gains are m-by-p
+matrices, so ``psi2 e_i`` is ``e_i[k] -> psi2 @ e_i[k]`` at every sample.
 
 The open-closed-loop PD law of the paper (eq. 14) is
 
@@ -43,50 +45,72 @@ ANGLE_REALISATIONS = ("latest", "none")
 """
 
 
+def as_columns(x: np.ndarray) -> np.ndarray:
+    """A signal as an (N+1, channels) array; a 1-D array is one channel."""
+    x = np.asarray(x, dtype=float)
+    return x[:, None] if x.ndim == 1 else x
+
+
+def apply_gain(gain: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``gain @ x[k]`` at every sample k: x (N+1, p) to (N+1, m). A 1-by-1
+    gain scales every column of x alike (so one-channel signals may be
+    stacked as columns, as the analysis does)."""
+    return gain[0, 0] * x if gain.shape == (1, 1) else x @ gain.T
+
+
 @dataclass
 class TrialData:
-    """What a law sees of a finished trial (arrays of length N+1)."""
+    """What a law sees of a finished trial: ``u`` (N+1, m), ``y`` and ``e``
+    (N+1, p); 1-D arrays are taken as one channel."""
 
     u: np.ndarray
     y: np.ndarray
     e: np.ndarray
 
+    def __post_init__(self) -> None:
+        self.u, self.y, self.e = as_columns(self.u), as_columns(self.y), as_columns(self.e)
+
 
 class PDFeedback:
     """Closed-loop term inside a trial:
     ``u_fb[k] = factor (psi e[k] + phi (e[k] - e[k-1]) / h)``, with
-    ``e[k] = reference[k] - outputs[output_index]``.
+    ``e[k] = reference[k] - outputs[output_indices]`` and no derivative at
+    the first sample.
 
     Parameters
     ----------
-    reference : ndarray
-        Reference of the fed-back output, rad.
-    output_index : int
-        Column of the plant outputs that is fed back.
-    psi, phi : float
-        Proportional (N.m/rad) and derivative (N.m.s/rad) gains.
+    reference : ndarray, shape (N+1, p) or (N+1,)
+        Reference of the fed-back outputs (one column each).
+    output_indices : list[int] or int
+        Columns of the plant's recorded outputs that are fed back, p of them.
+    psi, phi : ndarray, shape (m, p), or float for one channel
+        Proportional and derivative gains (input unit per output unit, and
+        per output unit per second).
     step_size : float
         h, s.
     factor : float
         Angle factor 1 + cos b multiplying both gains.
     """
 
-    def __init__(self, reference: np.ndarray, output_index: int, psi: float, phi: float,
+    def __init__(self, reference: np.ndarray, output_indices: list[int] | int, psi, phi,
                  step_size: float, factor: float = 1.0):
-        self.reference = np.asarray(reference, dtype=float)
-        self.output_index = output_index
-        self.kp = factor * psi
-        self.kd = factor * phi / step_size
-        self._previous: float | None = None
+        self.reference = as_columns(reference)
+        self.output_indices = [output_indices] if isinstance(output_indices, int) else list(output_indices)
+        self.kp = factor * np.atleast_2d(np.asarray(psi, dtype=float))
+        self.kd = factor * np.atleast_2d(np.asarray(phi, dtype=float)) / step_size
+        self._previous: np.ndarray | None = None
 
     def reset(self) -> None:
         self._previous = None
 
-    def __call__(self, k: int, outputs: np.ndarray) -> float:
-        e = self.reference[k] - outputs[self.output_index]
-        de = 0.0 if self._previous is None else e - self._previous
+    def __call__(self, k: int, outputs: np.ndarray) -> np.ndarray:
+        e = self.reference[k] - outputs[self.output_indices]
+        if self._previous is None:
+            u = self.kp @ e
+        else:
+            u = self.kp @ e + self.kd @ (e - self._previous)
         self._previous = e
-        return self.kp * e + self.kd * de
+        return u
 
 
 @dataclass
@@ -111,10 +135,11 @@ class LearningLaw:
     def factors(self, history: list[TrialData]) -> Factors:
         return Factors()
 
-    def feedforward(self, history: list[TrialData], n: int) -> np.ndarray:
-        """Feed-forward input of trial len(history) (zeros for the first)."""
+    def feedforward(self, history: list[TrialData], n: int, inputs: int = 1) -> np.ndarray:
+        """Feed-forward input of trial len(history), shape (n, inputs)
+        (zeros for the first)."""
         if not history:
-            return np.zeros(n)
+            return np.zeros((n, inputs))
         u = self.learning_update(history)
         return self.q_filter(u) if self.q_filter is not None else u
 
@@ -127,16 +152,42 @@ class LearningLaw:
 
 @dataclass
 class PDGains:
-    """Gains of the open-closed-loop PD law (the paper's names).
+    """Gains of the open-closed-loop PD law (the paper's names), each an
+    m-by-p matrix (a number is a 1-by-1 matrix, for one input and one output).
 
-    psi1, phi1 : feedback P (N.m/rad) and D (N.m.s/rad) gains, trial i+1.
-    psi2, phi2 : learning P (N.m/rad) and D (N.m.s/rad) gains, from trial i.
+    psi1, phi1 : feedback P and D gains, trial i+1 (for the arm N.m/rad and N.m.s/rad).
+    psi2, phi2 : learning P and D gains, from trial i.
     """
 
-    psi1: float = 0.0
-    phi1: float = 0.0
-    psi2: float = 0.0
-    phi2: float = 0.0
+    psi1: np.ndarray | float = 0.0
+    phi1: np.ndarray | float = 0.0
+    psi2: np.ndarray | float = 0.0
+    phi2: np.ndarray | float = 0.0
+
+    def __post_init__(self) -> None:
+        shapes = set()
+        for key in ("psi1", "phi1", "psi2", "phi2"):
+            value = np.atleast_2d(np.asarray(getattr(self, key), dtype=float))
+            setattr(self, key, value)
+            shapes.add(value.shape)
+        if len(shapes - {(1, 1)}) > 1:
+            raise ValueError(f"the gains have different shapes {sorted(shapes)}")
+        if len(shapes) > 1:  # a number beside matrices: zero of the matrices' shape only
+            shape = next(iter(shapes - {(1, 1)}))
+            for key in ("psi1", "phi1", "psi2", "phi2"):
+                value = getattr(self, key)
+                if value.shape == (1, 1):
+                    if value[0, 0] != 0:
+                        raise ValueError(f"{key} = {value[0, 0]} is a number beside {shape[0]}-by-{shape[1]} gains")
+                    setattr(self, key, np.zeros(shape))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(m, p): inputs by outputs."""
+        return self.psi1.shape
+
+    def used(self, key: str) -> bool:
+        return bool(np.any(getattr(self, key) != 0))
 
 
 class PDLaw(LearningLaw):
@@ -153,14 +204,16 @@ class PDLaw(LearningLaw):
         Feed-forward term uses e_i[k + lead_samples] (>= 0).
     angle : str
         One of ``ANGLE_REALISATIONS``.
-    feedback_index : int
-        Output column fed back (and taken as y for the error).
+    feedback_indices : list[int] or int
+        Columns of the plant's recorded outputs fed back, one per tracked
+        output (the reference of tracked output j is used for the j-th).
     q_filter : ZeroPhaseLowPass, optional
         Applied to u_i + learning term.
     """
 
     def __init__(self, name: str, gains: PDGains, step_size: float, lead_samples: int = 0,
-                 angle: str = "none", feedback_index: int = 0, q_filter: ZeroPhaseLowPass | None = None):
+                 angle: str = "none", feedback_indices: list[int] | int = 0,
+                 q_filter: ZeroPhaseLowPass | None = None):
         super().__init__(step_size, q_filter)
         if angle not in ANGLE_REALISATIONS:
             raise ValueError(f"angle = {angle!r} is not one of {ANGLE_REALISATIONS}")
@@ -170,7 +223,7 @@ class PDLaw(LearningLaw):
         self.gains = gains
         self.lead_samples = lead_samples
         self.angle = angle
-        self.feedback_index = feedback_index
+        self.feedback_indices = [feedback_indices] if isinstance(feedback_indices, int) else list(feedback_indices)
 
     def factors(self, history: list[TrialData]) -> Factors:
         if self.angle == "none" or len(history) < 2:
@@ -183,18 +236,18 @@ class PDLaw(LearningLaw):
         g = self.gains
         last = history[-1]
         f = self.factors(history).feedforward
-        term = np.zeros_like(last.e)
-        if g.psi2:
-            term += g.psi2 * last.e
-        if g.phi2:
-            term += g.phi2 * derivative(last.e, self.step_size)
+        term = np.zeros_like(last.u)
+        if g.used("psi2"):
+            term += apply_gain(g.psi2, last.e)
+        if g.used("phi2"):
+            term += apply_gain(g.phi2, derivative(last.e, self.step_size))
         return last.u + f * lead(term, self.lead_samples)
 
     def feedback(self, history: list[TrialData], reference: np.ndarray) -> PDFeedback | None:
         g = self.gains
-        if not (g.psi1 or g.phi1):
+        if not (g.used("psi1") or g.used("phi1")):
             return None
-        return PDFeedback(reference, self.feedback_index, g.psi1, g.phi1, self.step_size,
+        return PDFeedback(reference, self.feedback_indices, g.psi1, g.phi1, self.step_size,
                           self.factors(history).feedback)
 
 
@@ -203,14 +256,23 @@ class NormOptimalLaw(LearningLaw):
     ``|e_{i+1}|^2 + w |u_{i+1} - u_i|^2`` for the model ``y[1:] = G u[:-1]``,
     i.e. ``u_{i+1} = u_i + (G^T G + w I)^-1 G^T e_i``, with
     ``w = weight * |G|_2^2`` (relative, so the solve stays well conditioned).
+    For m inputs and p outputs G is the block matrix of the p-by-m pulse
+    responses (blocks lower-triangular Toeplitz), the norms over all channels.
 
     Parameters
     ----------
-    pulse_response : ndarray, shape (N+1,)
-        Output at t_k to a unit input held over [t_0, t_1) (g[0] = 0).
+    pulse_response : ndarray, shape (N+1,) or (N+1, p, m)
+        Output at t_k to a unit input held over [t_0, t_1) (g[0] = 0);
+        ``[k, o, i]`` is output o's response to input i.
     weight : float
         Input-change weight relative to the largest squared singular value
         of G; smaller learns faster where the plant's gain is small.
+
+    Notes
+    -----
+    One channel: G^T G in O(N^2) (``toeplitz_gram``). Several: the block
+    Gram matrix by a matrix product, O((m N)^3) operations and (p N) x (m N)
+    doubles for G: meant for horizons of a few thousand samples.
     """
 
     name = "norm-optimal"
@@ -220,11 +282,23 @@ class NormOptimalLaw(LearningLaw):
         super().__init__(step_size, q_filter)
         if not weight > 0:
             raise ValueError(f"weight = {weight} must be > 0")
-        g = np.asarray(pulse_response, dtype=float)[1:]
+        g = np.asarray(pulse_response, dtype=float)
+        if g.ndim == 1:
+            g = g[:, None, None]
+        if g.ndim != 3:
+            raise ValueError(f"pulse response has shape {g.shape}; expected (N+1,) or (N+1, p, m)")
         if not np.isfinite(g).all():
             raise ValueError("pulse response is not finite")
-        self.G = toeplitz(g, np.zeros_like(g))
-        gram = toeplitz_gram(g)  # regularised and factored in place: no copies of N^2 doubles
+        n, self.outputs, self.inputs = g.shape[0] - 1, g.shape[1], g.shape[2]
+        self.samples = n
+        if g.shape[1:] == (1, 1):
+            column = g[1:, 0, 0]
+            self.G = toeplitz(column, np.zeros_like(column))
+            gram = toeplitz_gram(column)  # regularised and factored in place: no copies of N^2 doubles
+        else:
+            self.G = np.block([[toeplitz(g[1:, o, i], np.zeros(n)) for i in range(self.inputs)]
+                               for o in range(self.outputs)])
+            gram = self.G.T @ self.G
         self.weight = weight * largest_eigenvalue(gram)
         gram[np.diag_indices_from(gram)] += self.weight
         self._factor = cho_factor(gram, overwrite_a=True, check_finite=False)
@@ -233,9 +307,10 @@ class NormOptimalLaw(LearningLaw):
         last = history[-1]
         # unchecked: a non-finite error gives a non-finite input, which the plant refuses
         # and a prediction shows as NaN
-        du = cho_solve(self._factor, self.G.T @ last.e[1:], check_finite=False)
+        e = last.e[1:].T.ravel()  # output-major, as G's block rows
+        du = cho_solve(self._factor, self.G.T @ e, check_finite=False)
         u = last.u.copy()
-        u[:-1] += du
+        u[:-1] += du.reshape(self.inputs, self.samples).T
         u[-1] = u[-2]
         return u
 
@@ -271,7 +346,7 @@ def largest_eigenvalue(symmetric: np.ndarray, iterations: int = 100) -> float:
 
 
 def make_pd_law(name: str, gains: PDGains, step_size: float, lead_samples: int = 1,
-                angle: str | None = None, feedback_index: int = 0,
+                angle: str | None = None, feedback_indices: list[int] | int = 0,
                 q_filter: ZeroPhaseLowPass | None = None) -> PDLaw:
     """The named PD-family law: which gains it uses and its angle realisation.
 
@@ -282,12 +357,13 @@ def make_pd_law(name: str, gains: PDGains, step_size: float, lead_samples: int =
     if name not in PD_LAW_GAINS:
         raise ValueError(f"law {name!r} is not one of {', '.join(PD_LAW_NAMES)}")
     used = PD_LAW_GAINS[name]
-    kept = PDGains(**{k: (getattr(gains, k) if k in used else 0.0) for k in ("psi1", "phi1", "psi2", "phi2")})
-    if not any(getattr(kept, k) for k in used):
+    kept = PDGains(**{k: (getattr(gains, k) if k in used else np.zeros(gains.shape))
+                      for k in ("psi1", "phi1", "psi2", "phi2")})
+    if not any(kept.used(k) for k in used):
         raise ValueError(f"law {name!r} uses {', '.join(used)}, all 0: it would not learn; set "
                          + " or ".join(f"law.{k}" for k in used))
     if name != "ocl-pd-beta":
         angle = "none"
     elif angle is None:
         angle = "latest"
-    return PDLaw(name, kept, step_size, lead_samples, angle, feedback_index, q_filter)
+    return PDLaw(name, kept, step_size, lead_samples, angle, feedback_indices, q_filter)

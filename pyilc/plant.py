@@ -37,17 +37,18 @@ class Feedback(Protocol):
     def reset(self) -> None:
         """Called before the first step of a trial."""
 
-    def __call__(self, k: int, outputs: np.ndarray) -> float:
-        """Input (added to the feed-forward) for step k, given the outputs
-        measured at t_k (in the order of ``FmuPlant.output_names``)."""
+    def __call__(self, k: int, outputs: np.ndarray) -> np.ndarray:
+        """Inputs (added to the feed-forward, one per plant input) for step
+        k, given the outputs measured at t_k (in the order of
+        ``PlantOptions.outputs``)."""
 
 
 @dataclass
 class Trial:
     """Signals of one trial on the grid t_k = k h, k = 0..N.
 
-    ``u[k]`` is the total input held over [t_k, t_k+1) (``u[N]`` repeats
-    ``u[N-1]``); ``outputs[:, j]`` is output j measured at t_k. ``wall_s``
+    ``u[k, i]`` is input i held over [t_k, t_k+1) (``u[N]`` repeats
+    ``u[N-1]``); ``outputs[k, j]`` is output j measured at t_k. ``wall_s``
     is the trial's wall time including the rewind, ``rewind_s`` the rewind's.
     """
 
@@ -59,7 +60,12 @@ class Trial:
     rewind_s: float = 0.0
 
     def output(self, name: str) -> np.ndarray:
+        """One output's samples, shape (N+1,)."""
         return self.outputs[:, self.output_names.index(name)]
+
+    def columns(self, names: tuple[str, ...] | list[str]) -> np.ndarray:
+        """The outputs ``names`` as columns, shape (N+1, len(names))."""
+        return self.outputs[:, [self.output_names.index(n) for n in names]]
 
 
 @dataclass
@@ -73,11 +79,14 @@ class PlantOptions:
     stop_time : float
         Trial length T, s; N = round(T/h) steps.
     parameters : dict
-        FMU parameter values set before initialisation (SI units).
-    input_name, disturbance_name : str
-        FMU inputs for the control torque and the disturbance torque.
-    output_names : tuple[str, ...]
-        Outputs recorded at every communication point.
+        FMU parameter values set before initialisation (in the units the
+        FMU declares).
+    inputs : tuple[str, ...]
+        FMU inputs driven by the trial's input, m of them (real variables).
+    outputs : tuple[str, ...]
+        Outputs recorded at every communication point (real variables).
+    disturbance : str or None
+        FMU input for an additive disturbance signal, or None.
     rewind : str
         ``"auto"`` (FMU state if the FMU can, else reset), ``"state"`` or
         ``"reset"``.
@@ -86,9 +95,9 @@ class PlantOptions:
     step_size: float = 1e-3
     stop_time: float = 6.0
     parameters: dict[str, float] = field(default_factory=dict)
-    input_name: str = "tau"
-    disturbance_name: str | None = "tau_dist"
-    output_names: tuple[str, ...] = ("tip_angle", "hub_angle")
+    inputs: tuple[str, ...] = ("tau",)
+    outputs: tuple[str, ...] = ("tip_angle", "hub_angle")
+    disturbance: str | None = None
     rewind: str = "auto"
 
     @property
@@ -157,15 +166,7 @@ class FmuPlant:
         variables = {v.name: v for v in md.modelVariables}
         self._variables = variables
         opts = self.options
-        for name in (opts.input_name, *opts.output_names):
-            if name not in variables:
-                raise PlantError(f"{self.fmu} has no variable {name!r}")
-        if opts.disturbance_name is not None and opts.disturbance_name not in variables:
-            opts.disturbance_name = None
-        for name in opts.parameters:
-            if name not in variables:
-                raise PlantError(f"{self.fmu} has no parameter {name!r}; known: "
-                                 + ", ".join(v.name for v in md.modelVariables if v.causality == "parameter"))
+        self._check_variables()
         if not (opts.step_size > 0 and opts.stop_time > 0 and opts.n_steps >= 2):
             raise PlantError(f"step_size = {opts.step_size} s and stop_time = {opts.stop_time} s "
                              "must be positive with at least 2 steps")
@@ -199,6 +200,47 @@ class FmuPlant:
                     raise
                 self.rewind_method = "reset"  # the FMU claims the capability but refused: fall back
         self._prepare_loop()
+
+    def _check_variables(self) -> None:
+        """Every name the options give exists with the right causality and type."""
+        opts, variables = self.options, self._variables
+        real = ("Real", "Float64")
+
+        def known(causality: str) -> str:
+            names = [v.name for v in variables.values() if v.causality == causality]
+            return ", ".join(names[:20]) + (" ..." if len(names) > 20 else "") if names else "none"
+
+        def check(name: str, what: str, causalities: tuple[str, ...]) -> None:
+            v = variables.get(name)
+            if v is None:
+                raise PlantError(f"{self.fmu} has no {what} {name!r}; its {causalities[0]}s: {known(causalities[0])}")
+            if getattr(v, "dimensions", None):
+                raise PlantError(f"{self.fmu}: {what} {name!r} is an array variable (FMI 3 dimensions "
+                                 f"{[d.start for d in v.dimensions]}); pyilc drives and reads scalar variables only")
+            if v.causality not in causalities:
+                raise PlantError(f"{self.fmu}: {name!r} has causality {v.causality}, not {' or '.join(causalities)}")
+            if v.type not in real:
+                raise PlantError(f"{self.fmu}: {what} {name!r} is of type {v.type}; pyilc needs a real variable")
+
+        for name in opts.inputs:
+            check(name, "input", ("input",))
+        if opts.disturbance is not None:
+            check(opts.disturbance, "input", ("input",))
+        for name in opts.outputs:
+            check(name, "output", ("output", "local", "calculatedParameter"))
+        for name, value in opts.parameters.items():
+            v = variables.get(name)
+            if v is None or v.causality != "parameter":
+                raise PlantError(f"{self.fmu} has no parameter {name!r}; known: {known('parameter')}")
+            if v.type not in (*real, "Integer", "Int32"):
+                raise PlantError(f"{self.fmu}: parameter {name!r} is of type {v.type}; pyilc sets real and "
+                                 "integer parameters only")
+
+    def unit(self, name: str) -> str:
+        """The unit the FMU declares for variable ``name`` ("" if none)."""
+        v = self._variables[name]
+        unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+        return unit or ""
 
     def _log2(self, env, instance_name, status, category, message) -> None:
         self.messages.append(message.decode(errors="replace"))
@@ -242,14 +284,15 @@ class FmuPlant:
         f = self._slave._functions
         v = self._variables
         self._component = self._slave.component
-        self._vr_in = (ctypes.c_uint32 * 1)(v[opts.input_name].valueReference)
-        self._val_in = (ctypes.c_double * 1)()
-        n_out = len(opts.output_names)
-        self._vr_out = (ctypes.c_uint32 * n_out)(*[v[n].valueReference for n in opts.output_names])
+        m = len(opts.inputs)
+        self._vr_in = (ctypes.c_uint32 * m)(*[v[n].valueReference for n in opts.inputs])
+        self._val_in = (ctypes.c_double * m)()
+        n_out = len(opts.outputs)
+        self._vr_out = (ctypes.c_uint32 * n_out)(*[v[n].valueReference for n in opts.outputs])
         self._val_out = (ctypes.c_double * n_out)()
         self._vr_dist = None
-        if opts.disturbance_name is not None:
-            self._vr_dist = (ctypes.c_uint32 * 1)(v[opts.disturbance_name].valueReference)
+        if opts.disturbance is not None:
+            self._vr_dist = (ctypes.c_uint32 * 1)(v[opts.disturbance].valueReference)
         if self.fmi_version == 2:
             self._set = f["fmi2SetReal"]
             self._step = f["fmi2DoStep"]
@@ -299,31 +342,38 @@ class FmuPlant:
 
         Parameters
         ----------
-        u_ff : ndarray, shape (N+1,)
-            Feed-forward input, N.m; ``u_ff[k]`` is held over [t_k, t_k+1).
+        u_ff : ndarray, shape (N+1, m) or (N+1,) for one input
+            Feed-forward input in the inputs' units; ``u_ff[k]`` is held
+            over [t_k, t_k+1).
         feedback : Feedback, optional
             Added to the input at every step from the outputs just measured.
         disturbance : ndarray, shape (N+1,), optional
-            Disturbance torque on ``disturbance_name``, N.m.
+            Disturbance on ``PlantOptions.disturbance``.
 
         Returns
         -------
         Trial
+            ``u`` of shape (N+1, m).
         """
         opts = self.options
         n = opts.n_steps
+        m = len(opts.inputs)
         u_ff = np.asarray(u_ff, dtype=float)
-        if u_ff.shape != (n + 1,):
-            raise PlantError(f"u_ff has shape {u_ff.shape}, expected ({n + 1},)")
+        if u_ff.ndim == 1 and m == 1:
+            u_ff = u_ff[:, None]
+        if u_ff.shape != (n + 1, m):
+            raise PlantError(f"u_ff has shape {u_ff.shape}, expected ({n + 1}, {m}): N+1 samples of "
+                             f"{', '.join(opts.inputs)}")
         if disturbance is not None:
             disturbance = np.asarray(disturbance, dtype=float)
             if disturbance.shape != (n + 1,) or self._vr_dist is None:
-                raise PlantError("disturbance needs shape (N+1,) and an FMU disturbance input")
+                raise PlantError(f"the disturbance needs shape ({n + 1},) and an FMU input for it "
+                                 "(PlantOptions.disturbance)")
         start = time.perf_counter()
         self.rewind()
         rewind_s = time.perf_counter() - start
         h = opts.step_size
-        n_out = len(opts.output_names)
+        n_out = len(opts.outputs)
         # outputs are read straight into one buffer (no copy per step); the
         # feedback gets a view of the row just read
         buffer = (ctypes.c_double * ((n + 1) * n_out))()
@@ -336,11 +386,11 @@ class FmuPlant:
             flags = tuple(ctypes.byref(x) for x in self._flags) + (ctypes.byref(self._last_time),)
         if feedback is not None:
             feedback.reset()
-        ff = u_ff.tolist()
         dist = disturbance.tolist() if disturbance is not None else None
         dist_val = (ctypes.c_double * 1)()
         vr_dist = self._vr_dist
-        u = [0.0] * (n + 1)
+        u = np.empty((n + 1, m))
+        inputs = ", ".join(opts.inputs)
 
         base = ctypes.addressof(buffer)
 
@@ -352,12 +402,13 @@ class FmuPlant:
         if status > 1:
             raise self._fail("reading the outputs", 0, status)
         for k in range(n):
-            uk = ff[k] + feedback(k, outputs[k]) if feedback is not None else ff[k]
+            uk = u_ff[k] + feedback(k, outputs[k]) if feedback is not None else u_ff[k]
             u[k] = uk
-            val_in[0] = uk
-            status = set_(comp, vr_in, 1, val_in, 1) if fmi3 else set_(comp, vr_in, 1, val_in)
+            for j in range(m):
+                val_in[j] = uk[j]
+            status = set_(comp, vr_in, m, val_in, m) if fmi3 else set_(comp, vr_in, m, val_in)
             if status > 1:
-                raise self._fail(f"setting {opts.input_name} = {uk!r}", k, status)
+                raise self._fail(f"setting {inputs} = {uk.tolist()!r}", k, status)
             if dist is not None:
                 dist_val[0] = dist[k]
                 status = set_(comp, vr_dist, 1, dist_val, 1) if fmi3 else set_(comp, vr_dist, 1, dist_val)
@@ -370,7 +421,7 @@ class FmuPlant:
             if status > 1:
                 raise self._fail("reading the outputs", k + 1, status)
         u[n] = u[n - 1]
-        return Trial(opts.time_grid(), np.array(u), outputs, tuple(opts.output_names),
+        return Trial(opts.time_grid(), u, outputs, tuple(opts.outputs),
                      time.perf_counter() - start, rewind_s)
 
     def close(self) -> None:

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 
 
 def _pyplot():
@@ -23,8 +22,13 @@ def save(fig, path: Path) -> None:
     plt.close(fig)
 
 
-def plot_convergence(runs: dict, path: Path) -> None:
-    """``runs`` maps a law name to its list of TrialMetrics."""
+def _with_unit(label: str, unit: str) -> str:
+    return f"{label} / {unit}" if unit else label
+
+
+def plot_convergence(runs: dict, path: Path, unit: str = "") -> None:
+    """``runs`` maps a law name to its list of TrialMetrics; ``unit`` is the
+    tracked outputs' unit (their errors are pooled over all of them)."""
     plt = _pyplot()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
     for name, metrics in runs.items():
@@ -36,30 +40,36 @@ def plot_convergence(runs: dict, path: Path) -> None:
     ax2.set_title("RMS error per trial (dotted: after the first 0.5 s)")
     for ax in (ax1, ax2):
         ax.set_xlabel("trial")
-        ax.set_ylabel("tip error / rad")
+        ax.set_ylabel(_with_unit("tracking error", unit))
         ax.grid(True, which="both", alpha=0.3)
     ax1.legend(fontsize=8)
     save(fig, path)
 
 
-def plot_tracking(trials_dir: Path, trials: list[int], path: Path) -> None:
-    """Reference and tip angle for the first, a middle and the last trial."""
+def plot_tracking(folder, trials: list[int], path: Path, units: dict[str, str]) -> None:
+    """Reference and tracked outputs, and their errors, for the first, a
+    middle and the last trial of the run folder ``folder``; ``units`` maps
+    each tracked output to its unit."""
     plt = _pyplot()
     picks = sorted({trials[0], trials[len(trials) // 2], trials[-1]}) if trials else []
-    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(9, 6))
+    names = list(units)
+    fig, axes = plt.subplots(2, len(names), sharex=True, figsize=(9 if len(names) == 1 else 5 * len(names), 6),
+                             squeeze=False)
     z = None
     for i in picks:
-        z = np.load(Path(trials_dir) / f"trial_{i:04d}.npz")
-        ax1.plot(z["time"], z["y"], label=f"tip angle, trial {i + 1}")
-        ax2.plot(z["time"], z["reference"] - z["y"], label=f"trial {i + 1}")
-    if z is not None:
-        ax1.plot(z["time"], z["reference"], "k--", lw=1, label="reference")
-    ax1.set_ylabel("angle / rad")
-    ax2.set_ylabel("tip error / rad")
-    ax2.set_xlabel("time / s")
-    for ax in (ax1, ax2):
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
+        z = folder.load_trial(i)
+        for j, name in enumerate(names):
+            axes[0][j].plot(z["time"], z["y"][:, j], label=f"{name}, trial {i + 1}")
+            axes[1][j].plot(z["time"], z["reference"][:, j] - z["y"][:, j], label=f"trial {i + 1}")
+    for j, name in enumerate(names):
+        if z is not None:
+            axes[0][j].plot(z["time"], z["reference"][:, j], "k--", lw=1, label="reference")
+        axes[0][j].set_ylabel(_with_unit(name, units[name]))
+        axes[1][j].set_ylabel(_with_unit(f"error of {name}", units[name]))
+        axes[1][j].set_xlabel("time / s")
+        for ax in (axes[0][j], axes[1][j]):
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=8)
     save(fig, path)
 
 

@@ -33,7 +33,7 @@ DEFAULT_STEP_SIZES = (0.5e-3, 1e-3, 2e-3, 5e-3)
 DEFAULT_N_MODES = (1, 2, 3, 4, 5)
 DEFAULT_REFERENCES = ("sine", "smooth-sine")
 ROW_FIELDS = ("variant", "dimension", "value", "step_size", "n_modes", "reference", "lead_samples",
-              "markov_tip", "markov_tip_estimated", "markov_hub", "rho1", "rho2", "spectral_radius", "two_norm",
+              "markov", "markov_estimated", "markov_hub", "rho1", "rho2", "spectral_radius", "two_norm",
               "max_frequency_gain", "failing_frequencies", "error_map_two_norm", "rms_first", "rms_final", "max_abs_final",
               "rms_after_0.5s_final", "rms_min", "trial_of_min", "rises_after_trial_3", "largest_rise_after_trial_3",
               "floor_rms", "floor_rms_after_0.5s")
@@ -81,9 +81,11 @@ def at_step_size(base: RunConfig, h: float) -> RunConfig:
 
 
 def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAULT_N_MODES,
-                  references=DEFAULT_REFERENCES) -> list[Variant]:
+                  references=DEFAULT_REFERENCES, notes: list[str] | None = None) -> list[Variant]:
     """The nominal variant, then one per value of each dimension that differs
-    from the base (the nominal row stands for the base's own value).
+    from the base (the nominal row stands for the base's own value). The
+    number of modes is varied only on an FMU with a parameter ``n_modes``
+    (the arm); otherwise it is left out with a line in ``notes``.
 
     Raises
     ------
@@ -103,9 +105,11 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
     for h in step_sizes:
         if abs(h - h0) > 1e-12 * h0:
             variants.append(Variant("step_size", f"{h:g}", at_step_size(base, h), nominal))
+    if n_modes and variable is None:
+        if notes is not None:
+            notes.append(f"FMU {base.plant.fmu} has no parameter n_modes: the number of modes is not varied")
+        n_modes = ()
     if n_modes:
-        if variable is None:
-            raise ConfigError(f"FMU {base.plant.fmu} has no parameter n_modes to vary")
         low = -math.inf if variable.min is None else variable.min
         high = math.inf if variable.max is None else variable.max
         for n in n_modes:
@@ -128,7 +132,7 @@ def summarize(variant: Variant, analysis: dict) -> dict[str, Any]:
     """One row of the report from a variant's ``analyze`` result. For the
     angle-corrected law the trial-map figures are the worst over its frozen
     factors; fields that do not apply to the law are None."""
-    from .runner import HUB, TIP
+    output = variant.config.plant.outputs[0]
     rms = analysis["predicted_rms"]
     maps = analysis.get("trial_map", [])
     floor = analysis["norm_optimal_floor"]
@@ -139,9 +143,9 @@ def summarize(variant: Variant, analysis: dict) -> dict[str, Any]:
         "variant": variant.name, "dimension": variant.dimension, "value": variant.value,
         "step_size": config.plant.step_size, "n_modes": variant.n_modes, "reference": config.reference.kind,
         "lead_samples": config.law.lead_samples,
-        "markov_tip": analysis["markov_parameter_velocity"][TIP],
-        "markov_tip_estimated": analysis["markov_parameter_estimated"][TIP],
-        "markov_hub": analysis["markov_parameter_velocity"][HUB],
+        "markov": analysis["markov_parameter_velocity"].get(output),
+        "markov_estimated": analysis["markov_parameter_estimated"].get(output),
+        "markov_hub": analysis["markov_parameter_velocity"].get("hub_angle"),
         "rho1": worst("rho1"), "rho2": worst("rho2"),
         "spectral_radius": worst("spectral_radius"), "two_norm": worst("two_norm"),
         "max_frequency_gain": max(max(m["frequency_check"]["gain"]) for m in maps) if maps else None,
@@ -217,8 +221,7 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
     """The report's main columns as a Markdown table; the final RMS also as a
     ratio to the nominal variant's."""
     nominal = next(r for r in rows if r["dimension"] == "nominal")
-    columns = [("variant", "variant"), ("markov_tip", "tip CB / (rad/s^2)/(N.m)"),
-               ("markov_tip_estimated", "2 g[1]/h^2"), ("rho2", "paper rho2"),
+    columns = [("variant", "variant"), ("markov", "CB"), ("markov_estimated", "2 g[1]/h^2"), ("rho2", "paper rho2"),
                ("spectral_radius", "spectral radius"), ("two_norm", "2-norm"),
                ("max_frequency_gain", r"max \|T(f)\|"), ("rms_first", "RMS trial 1 / rad"),
                ("rms_final", "RMS final / rad"), ("ratio", "final / nominal"),

@@ -50,7 +50,10 @@ class ZeroPhaseLowPass:
 
 
 def cos_angle(error: np.ndarray, output_change: np.ndarray) -> float:
-    """cos b = <e_i, y_i+1 - y_i> / (|e_i| |y_i+1 - y_i|), 0 if a norm is zero."""
+    """cos b = <e_i, y_i+1 - y_i> / (|e_i| |y_i+1 - y_i|), 0 if a norm is
+    zero; for several outputs the inner product and the norms run over all
+    samples of all channels (the stacked vectors)."""
+    error, output_change = np.ravel(error), np.ravel(output_change)
     denominator = float(np.linalg.norm(error) * np.linalg.norm(output_change))
     if denominator == 0.0 or not np.isfinite(denominator):
         return 0.0
@@ -64,8 +67,9 @@ paper's sine (non-zero velocity at t = 0) cannot be followed from rest."""
 
 @dataclass
 class ErrorMeasures:
-    """Size of one trial's error, rad: over the whole trial and from
-    ``SETTLED_AFTER_S`` on (NaN for a trial that ends before)."""
+    """Size of one trial's error, in the outputs' unit (rad for the arm):
+    over the whole trial and from ``SETTLED_AFTER_S`` on (NaN for a trial
+    that ends before); for several outputs over all samples of all of them."""
 
     rms: float
     max_abs: float
@@ -74,7 +78,8 @@ class ErrorMeasures:
 
 
 def error_measures(e: np.ndarray, time: np.ndarray) -> ErrorMeasures:
-    """RMS and max |e| of the error e on the time grid, whole and settled."""
+    """RMS and max |e| of the error e (N+1,) or (N+1, p) on the time grid,
+    whole and settled."""
     settled = e[np.asarray(time) >= SETTLED_AFTER_S]
     return ErrorMeasures(float(np.sqrt(np.mean(e ** 2))), float(np.abs(e).max()),
                          float(np.sqrt(np.mean(settled ** 2))) if settled.size else float("nan"),

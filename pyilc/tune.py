@@ -16,15 +16,11 @@ import itertools
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from .config import RunConfig, to_toml, validate
 from .convergence import no_rise_after_trial_3
-from .laws import TrialData
-from .plant import FmuPlant
-from .reference import reference_signal
-from .runner import TIP, build_law, plant_options
-from .signals import error_measures
+from .errors import DivergenceError
+from .experiment import build_law, open_plant, reference
+from .learning import run_trials
 
 _OPEN_CLOSED_GRID = {
     "feedback": [(0.5, 0.02), (1.0, 0.05)],
@@ -67,23 +63,17 @@ class Candidate:
 
 
 def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
-    """Tip RMS error of each trial of ``config``'s law (stops early past the divergence bound)."""
-    options = plant_options(config)
-    time_grid = options.time_grid()
-    y_d = reference_signal(config.reference, time_grid)
-    out = []
-    with FmuPlant(Path(config.plant.fmu), options) as plant:
+    """RMS error (over the tracked outputs) of each trial of ``config``'s law;
+    stops early past the divergence bound."""
+    rms: list[float] = []
+    with open_plant(config) as plant:
         law = build_law(config, plant)
-        history: list[TrialData] = []
-        for _ in range(trials):
-            trial = plant.run_trial(law.feedforward(history, len(y_d)), law.feedback(history, y_d))
-            y = trial.output(TIP)
-            e = y_d - y
-            out.append(error_measures(e, time_grid).rms)
-            if not np.isfinite(out[-1]) or np.abs(e).max() > config.divergence_bound:
-                break
-            history.append(TrialData(trial.u, y, e))
-    return out
+        try:
+            run_trials(plant, law, reference(config), config.plant.outputs, trials,
+                       divergence_bound=config.divergence_bound, on_trial=lambda o: rms.append(o.size.rms))
+        except DivergenceError:
+            pass
+    return rms
 
 
 def tune(config: RunConfig, variations: list[dict[str, float]], grid: dict | None = None,

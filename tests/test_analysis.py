@@ -16,8 +16,8 @@ from pyilc.config import RunConfig
 from pyilc.errors import DivergenceError
 from pyilc.laws import NormOptimalLaw, PDGains, make_pd_law
 from pyilc.plant import FmuPlant
-from pyilc.reference import reference_signal
-from pyilc.runner import IlcRun, build_law, plant_options
+from pyilc.experiment import build_law, plant_options, reference
+from pyilc.runner import IlcRun
 
 H = 0.01
 N = 200
@@ -73,7 +73,7 @@ def test_markov_parameter_of_the_double_integrator_is_one():
 
 
 def test_norm_optimal_error_map_is_a_contraction():
-    law = NormOptimalLaw(double_integrator().responses["tip_angle"], H, weight=1e-6)
+    law = NormOptimalLaw(double_integrator().pulse("tip_angle"), H, weight=1e-6)
     norm = an.norm_optimal_error_norm(law)
     E = np.eye(N) - law.G @ np.linalg.solve(law.G.T @ law.G + law.weight * np.eye(N), law.G.T)
     assert norm == pytest.approx(np.linalg.norm(E, 2), rel=1e-6)
@@ -91,7 +91,7 @@ def short(fmu, **law) -> RunConfig:
 
 
 @pytest.mark.parametrize("law", [dict(name="ocl-pd"), dict(name="pd"), dict(name="norm-optimal"),
-                                 dict(name="ocl-pd", feedback_output="hub_angle", psi1=10.0, phi1=2.0),
+                                 dict(name="ocl-pd", feedback_outputs=["hub_angle"], psi1=10.0, phi1=2.0),
                                  dict(name="ocl-pd-beta")],
                          ids=["ocl-pd", "pd", "norm-optimal", "ocl-pd-hub", "ocl-pd-beta"])
 def test_prediction_matches_an_actual_run_on_the_fmu(fmus, tmp_path, law):
@@ -100,8 +100,7 @@ def test_prediction_matches_an_actual_run_on_the_fmu(fmus, tmp_path, law):
     with FmuPlant(fmus[2], options) as plant:
         lifted = an.identify(plant)
         learning = build_law(config, plant)
-    reference = reference_signal(config.reference, options.time_grid())
-    predicted = an.LiftedRun(lifted, reference, "tip_angle", options.output_names).run(learning, config.trials)
+    predicted = an.LiftedRun(lifted, reference(config), "tip_angle", options.outputs).run(learning, config.trials)
     actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
     np.testing.assert_allclose([m.rms_error for m in actual], predicted.rms, rtol=1e-6)
     np.testing.assert_allclose([m.max_abs_error for m in actual], predicted.max_abs, rtol=1e-6)

@@ -30,8 +30,14 @@ Y = [np.array([0.0, 0.2, 0.9, 1.4, 0.3, -0.5, 0.1, 0.6]),
      np.array([0.0, 0.9, 1.5, 1.1, 0.2, -0.3, -0.2, 0.7])]
 HISTORY = [TrialData(u, y, YD - y) for u, y in zip(U, Y)]
 E = [YD - y for y in Y]
-GAINS = PDGains(psi1=2.0, phi1=0.5, psi2=3.0, phi2=0.25)
+PSI1, PHI1, PSI2, PHI2 = 2.0, 0.5, 3.0, 0.25
+GAINS = PDGains(psi1=PSI1, phi1=PHI1, psi2=PSI2, phi2=PHI2)
 
+
+
+def feedforward(law, history, n):
+    """The law's feed-forward of one input as a 1-D array."""
+    return law.feedforward(history, n).ravel()
 
 def cos(a: np.ndarray, b: np.ndarray) -> float:
     return float(a @ b / np.sqrt((a @ a) * (b @ b)))
@@ -74,18 +80,18 @@ def test_ocl_pd_beta_update_with_lead_on_three_trials():
     lead = 2
     law = make_pd_law("ocl-pd-beta", GAINS, H, lead_samples=lead)
     factor = 1 + cos(E[1], Y[2] - Y[1])
-    term = GAINS.psi2 * E[2] + GAINS.phi2 * central_difference(E[2])
+    term = PSI2 * E[2] + PHI2 * central_difference(E[2])
     right = U[2] + factor * shifted(term, lead)
     backward = np.array([term[max(k - lead, 0)] for k in range(len(term))])
     slips = {"lead backwards": U[2] + factor * backward,
              "no lead": U[2] + factor * term,
-             "error of trial i-1": U[2] + factor * shifted(GAINS.psi2 * E[1] + GAINS.phi2 * central_difference(E[1]),
+             "error of trial i-1": U[2] + factor * shifted(PSI2 * E[1] + PHI2 * central_difference(E[1]),
                                                          lead),
              "input of trial i-1": U[1] + factor * shifted(term, lead),
              "factor 1": U[2] + shifted(term, lead),
              "backward-difference derivative": U[2] + factor * shifted(
-                 GAINS.psi2 * E[2] + GAINS.phi2 * np.r_[0.0, np.diff(E[2]) / H], lead)}
-    assert_right_not_slips(law.feedforward(HISTORY, len(YD)), right, slips)
+                 PSI2 * E[2] + PHI2 * np.r_[0.0, np.diff(E[2]) / H], lead)}
+    assert_right_not_slips(feedforward(law, HISTORY, len(YD)), right, slips)
 
 
 def test_q_filter_acts_on_the_input_plus_the_learning_term():
@@ -102,7 +108,7 @@ def test_q_filter_acts_on_the_input_plus_the_learning_term():
     term = shifted(2.0 * e + 0.05 * np.gradient(e, h), 3)
     right = sosfiltfilt(sos, u[1] + term)
     slips = {"Q on the learning term alone": u[1] + sosfiltfilt(sos, term), "no Q": u[1] + term}
-    assert_right_not_slips(law.feedforward(history, n), right, slips)
+    assert_right_not_slips(feedforward(law, history, n), right, slips)
 
 
 def test_feedback_inside_a_trial_has_no_derivative_at_the_first_sample():
@@ -113,17 +119,17 @@ def test_feedback_inside_a_trial_has_no_derivative_at_the_first_sample():
     fb = law.feedback(HISTORY, reference)
     fb.reset()
     e = reference - np.array([m[0] for m in measured])
-    kp, kd = factor * GAINS.psi1, factor * GAINS.phi1 / H
+    kp, kd = factor * PSI1, factor * PHI1 / H
     right = [kp * e[0]] + [kp * e[k] + kd * (e[k] - e[k - 1]) for k in range(1, 4)]
     slips = {"derivative from e[0] at the first sample": [kp * e[0] + kd * e[0]] + right[1:],
-             "factor 1 on the feedback": [GAINS.psi1 * e[0]] + right[1:]}
-    assert_right_not_slips([fb(k, m) for k, m in enumerate(measured)], right, slips)
+             "factor 1 on the feedback": [PSI1 * e[0]] + right[1:]}
+    assert_right_not_slips([fb(k, m).item() for k, m in enumerate(measured)], right, slips)
     fb.reset()  # a new trial starts with no previous error again
-    assert fb(0, measured[0]) == pytest.approx(right[0], rel=1e-12)
+    assert fb(0, measured[0]).item() == pytest.approx(right[0], rel=1e-12)
 
 
 def test_the_traditional_law_takes_factor_one_on_the_same_signals():
     law = make_pd_law("ocl-pd", GAINS, H, lead_samples=1)
-    term = GAINS.psi2 * E[2] + GAINS.phi2 * central_difference(E[2])
-    np.testing.assert_allclose(law.feedforward(HISTORY, len(YD)), U[2] + shifted(term, 1), rtol=1e-12)
-    assert law.feedback(HISTORY, YD).kp == GAINS.psi1
+    term = PSI2 * E[2] + PHI2 * central_difference(E[2])
+    np.testing.assert_allclose(feedforward(law, HISTORY, len(YD)), U[2] + shifted(term, 1), rtol=1e-12)
+    assert law.feedback(HISTORY, YD).kp == PSI1

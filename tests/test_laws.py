@@ -10,8 +10,14 @@ from pyilc.laws import LAW_NAMES, NormOptimalLaw, PDFeedback, PDGains, TrialData
 from pyilc.signals import ZeroPhaseLowPass, cos_angle, derivative, lead
 
 H = 0.1
-GAINS = PDGains(psi1=2.0, phi1=0.5, psi2=3.0, phi2=0.25)
+PSI1, PHI1, PSI2, PHI2 = 2.0, 0.5, 3.0, 0.25
+GAINS = PDGains(psi1=PSI1, phi1=PHI1, psi2=PSI2, phi2=PHI2)
 
+
+
+def feedforward(law, history, n):
+    """The law's feed-forward of one input as a 1-D array."""
+    return law.feedforward(history, n).ravel()
 
 def trial(u, y, yd):
     u, y = np.asarray(u, float), np.asarray(y, float)
@@ -21,7 +27,7 @@ def trial(u, y, yd):
 def test_p_type_update_is_u_plus_psi2_e():
     law = make_pd_law("p", GAINS, H, lead_samples=0)
     t0 = trial([1, 2, 3, 4], [0, 1, 1, 2], [0, 2, 3, 3])
-    np.testing.assert_allclose(law.feedforward([t0], 4), [1, 2, 3, 4] + 3.0 * np.array([0, 1, 2, 1]))
+    np.testing.assert_allclose(feedforward(law, [t0], 4), [1, 2, 3, 4] + 3.0 * np.array([0, 1, 2, 1]))
     assert law.feedback([t0], np.zeros(4)) is None
 
 
@@ -31,7 +37,7 @@ def test_d_type_uses_central_differences_and_the_lead():
     t0 = TrialData(np.zeros(4), -e, e)
     de = np.array([10.0, 20.0, 40.0, 50.0])  # central differences inside, one-sided at the ends
     np.testing.assert_allclose(derivative(e, H), de)
-    np.testing.assert_allclose(law.feedforward([t0], 4), 0.25 * np.array([20.0, 40.0, 50.0, 50.0]))
+    np.testing.assert_allclose(feedforward(law, [t0], 4), 0.25 * np.array([20.0, 40.0, 50.0, 50.0]))
 
 
 def test_pd_type_combines_both_terms():
@@ -39,18 +45,18 @@ def test_pd_type_combines_both_terms():
     e = np.array([1.0, 2.0, 2.0])
     t0 = TrialData(np.array([0.5, 0.5, 0.5]), -e, e)
     expected = 0.5 + 3.0 * e + 0.25 * np.gradient(e, H)
-    np.testing.assert_allclose(law.feedforward([t0], 3), expected)
+    np.testing.assert_allclose(feedforward(law, [t0], 3), expected)
 
 
 def test_first_trial_has_zero_feedforward_for_every_law():
     for name in LAW_NAMES[:-1]:
-        assert np.all(make_pd_law(name, GAINS, H).feedforward([], 5) == 0.0), name
+        assert np.all(feedforward(make_pd_law(name, GAINS, H), [], 5) == 0.0), name
 
 
 def test_cl_pd_keeps_only_the_feedback_and_absorbs_the_total_input():
     law = make_pd_law("cl-pd", GAINS, H)
     t0 = trial([1.0, -1.0, 2.0], [0, 0, 0], [1, 1, 1])
-    np.testing.assert_array_equal(law.feedforward([t0], 3), [1.0, -1.0, 2.0])
+    np.testing.assert_array_equal(feedforward(law, [t0], 3), [1.0, -1.0, 2.0])
     fb = law.feedback([t0], np.array([1.0, 2.0, 4.0]))
     fb.reset()
     # e = 1 - 0.5; then e = 2 - 1.0 (de = 0.5); then e = 4 - 1.0 (de = 2.0)
@@ -63,8 +69,8 @@ def test_ocl_pd_has_factor_one_and_both_terms():
     law = make_pd_law("ocl-pd", GAINS, H, lead_samples=0)
     t0, t1 = trial([0, 0, 0], [0, 1, 2], [1, 2, 3]), trial([1, 1, 1], [1, 1, 1], [1, 2, 3])
     assert law.factors([t0, t1]).feedforward == 1.0
-    e = t1.e
-    np.testing.assert_allclose(law.feedforward([t0, t1], 3), 1.0 + 3.0 * e + 0.25 * np.gradient(e, H))
+    e = t1.e.ravel()
+    np.testing.assert_allclose(feedforward(law, [t0, t1], 3), 1.0 + 3.0 * e + 0.25 * np.gradient(e, H))
     fb = law.feedback([t0, t1], np.zeros(3))
     assert fb.kp == 2.0 and fb.kd == pytest.approx(0.5 / H)
 
@@ -76,11 +82,11 @@ def test_ocl_pd_beta_scales_both_terms_by_one_plus_cos_beta_of_the_latest_pair()
     t1 = trial([1, 1, 1], [0.5, 0.5, 0.5], yd)   # y1 - y0 parallel to e0: cos = 1
     f = law.factors([t0, t1])
     assert f.cos_beta == pytest.approx(1.0) and f.feedforward == pytest.approx(2.0)
-    np.testing.assert_allclose(law.feedforward([t0, t1], 3), 1.0 + 2.0 * 3.0 * t1.e)
+    np.testing.assert_allclose(feedforward(law, [t0, t1], 3), 1.0 + 2.0 * 3.0 * t1.e.ravel())
     assert law.feedback([t0, t1], yd).kp == pytest.approx(4.0)
     t2 = trial([1, 1, 1], [0.0, 0.0, 0.0], yd)   # went back: cos = -1, factor 0
     assert law.factors([t1, t2]).feedforward == pytest.approx(0.0)
-    np.testing.assert_allclose(law.feedforward([t1, t2], 3), t2.u)
+    np.testing.assert_allclose(feedforward(law, [t1, t2], 3), t2.u.ravel())
 
 
 def test_angle_factor_edge_cases():
@@ -137,7 +143,7 @@ def test_norm_optimal_on_a_first_order_plant_matches_the_closed_form():
     expected = u.copy()
     expected[:-1] += du
     expected[-1] = expected[-2]
-    np.testing.assert_allclose(law.feedforward([TrialData(u, -e, e)], n), expected)
+    np.testing.assert_allclose(feedforward(law, [TrialData(u, -e, e)], n), expected)
 
 
 def test_norm_optimal_converges_monotonically_on_its_own_model():
@@ -151,7 +157,7 @@ def test_norm_optimal_converges_monotonically_on_its_own_model():
         y = np.r_[0.0, law.G @ u[:-1]]
         history.append(TrialData(u, y, yd - y))
         norms.append(np.linalg.norm((yd - y)[1:]))
-        u = law.feedforward(history, n)
+        u = feedforward(law, history, n)
     assert all(b < a for a, b in zip(norms, norms[1:]))
     assert norms[-1] < 1e-3 * norms[0]
 

@@ -56,7 +56,7 @@ def test_u_final_replays_the_last_trial_in_fmpy_simulate(fmus, tmp_path):
     last = np.load(out / "trials" / "trial_0003.npz")
     replay = simulate_fmu(str(fmus[2]), stop_time=1.0, output_interval=2e-3,
                           input=read_csv(str(out / "u_final.csv")), output=["tip_angle"])
-    np.testing.assert_allclose(replay["tip_angle"], last["y"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(replay["tip_angle"], last["y"][:, 0], rtol=0, atol=1e-9)
 
 
 def test_resume_after_interrupt_continues_identically(fmus, tmp_path):

@@ -71,7 +71,7 @@ def test_each_row_is_the_analysis_of_its_variant(report):
 def test_the_reference_moves_the_predictions_but_not_the_trial_map(report):
     rows = rows_by_name(report)
     nominal, smooth = rows["nominal"], rows["reference=smooth-sine"]
-    for key in ("markov_tip", "markov_hub", "rho1", "rho2", "spectral_radius", "two_norm", "max_frequency_gain"):
+    for key in ("markov", "markov_hub", "rho1", "rho2", "spectral_radius", "two_norm", "max_frequency_gain"):
         assert smooth[key] == pytest.approx(nominal[key], rel=1e-9), key
     assert abs(smooth["rms_first"] - nominal["rms_first"]) > 1e-3 * nominal["rms_first"]
     assert smooth["floor_rms"] < nominal["floor_rms"]  # a start from rest can be followed
@@ -87,13 +87,13 @@ def test_markov_parameters_follow_the_physics(report, fmus):
     for name in ("nominal", "step_size=0.002", "step_size=0.004"):
         assert rows[name]["markov_hub"] == pytest.approx(1 / j_hub, rel=1e-3), name
     # the tip's changes sign with the number of modes (1: rigid-like, 2: non-minimum-phase)
-    assert rows["n_modes=1"]["markov_tip"] > 0 > rows["n_modes=2"]["markov_tip"]
+    assert rows["n_modes=1"]["markov"] > 0 > rows["n_modes=2"]["markov"]
     # the FMU's exact CB (modal data; 1.546 and 0.0529 for 1 and 3 modes), the same at every step,
     # beside the sampled estimate 2 g[1] / h^2, which is not
-    assert rows["n_modes=1"]["markov_tip"] == pytest.approx(1.546, rel=1e-3)
-    assert rows["nominal"]["markov_tip"] == pytest.approx(0.0529, rel=1e-3)
-    assert rows["step_size=0.004"]["markov_tip"] == rows["nominal"]["markov_tip"]
-    assert rows["step_size=0.004"]["markov_tip_estimated"] != pytest.approx(rows["nominal"]["markov_tip_estimated"],
+    assert rows["n_modes=1"]["markov"] == pytest.approx(1.546, rel=1e-3)
+    assert rows["nominal"]["markov"] == pytest.approx(0.0529, rel=1e-3)
+    assert rows["step_size=0.004"]["markov"] == rows["nominal"]["markov"]
+    assert rows["step_size=0.004"]["markov_estimated"] != pytest.approx(rows["nominal"]["markov_estimated"],
                                                                             rel=1e-3)
 
 

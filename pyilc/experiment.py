@@ -1,0 +1,73 @@
+"""An experiment as every command sets it up from its configuration: the
+plant with the configured signals, the reference on the time grid, and the
+law (norm-optimal ILC identified on the plant itself)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .config import GAIN_KEYS, RunConfig, gain_matrix
+from .errors import ConfigError
+from .laws import LearningLaw, NormOptimalLaw, PDGains, make_pd_law
+from .learning import Disturbance, MeasurementNoise
+from .lifted import identify
+from .plant import FmuPlant, PlantOptions
+from .reference import reference_signal
+from .signals import ZeroPhaseLowPass
+
+
+def plant_options(config: RunConfig) -> PlantOptions:
+    """The plant's options: the configured inputs, every recorded output
+    (tracked, fed back, then ``plant.record``), the disturbance input when
+    the run has a disturbance."""
+    p = config.plant
+    return PlantOptions(step_size=p.step_size, stop_time=p.stop_time, parameters=dict(p.parameters),
+                        inputs=tuple(p.inputs), outputs=tuple(config.recorded_outputs),
+                        disturbance=(p.disturbance or None) if config.disturbance_amplitude != 0 else None,
+                        rewind=p.rewind)
+
+
+def open_plant(config: RunConfig) -> FmuPlant:
+    """The configuration's FMU, instantiated with its signals (PlantError
+    for a name the FMU lacks)."""
+    return FmuPlant(Path(config.plant.fmu), plant_options(config))
+
+
+def reference(config: RunConfig) -> np.ndarray:
+    """y_d of the tracked outputs on the time grid, shape (N+1, p)."""
+    return reference_signal(config.reference, config.plant.outputs, plant_options(config).time_grid(),
+                            config.plant.stop_time)
+
+
+def disturbance(config: RunConfig) -> Disturbance:
+    return Disturbance(config.disturbance_amplitude, config.seed)
+
+
+def noise(config: RunConfig) -> MeasurementNoise:
+    return MeasurementNoise(config.noise_std, config.seed)
+
+
+def pd_gains(config: RunConfig) -> PDGains:
+    """The law's gains as m-by-p matrices."""
+    m, p = len(config.plant.inputs), len(config.plant.outputs)
+    return PDGains(**{k: gain_matrix(getattr(config.law, k), m, p, f"law.{k}") for k in GAIN_KEYS})
+
+
+def build_law(config: RunConfig, plant, cache_dir: Path | None = None) -> LearningLaw:
+    """The configured law for ``plant`` (its recorded outputs give the
+    feedback's columns; norm-optimal ILC identifies its lifted model on it)."""
+    law = config.law
+    h = config.plant.step_size
+    cutoff = law.norm_optimal_q_cutoff_hz if law.name == "norm-optimal" else law.q_cutoff_hz
+    q = ZeroPhaseLowPass(cutoff, h, law.q_order) if cutoff > 0 else None
+    if law.name == "norm-optimal":
+        lifted = identify(plant, cache_dir)
+        block = lifted.block(config.plant.outputs)
+        return NormOptimalLaw(block[:, 0, 0] if block.shape[1:] == (1, 1) else block, h, law.norm_optimal_weight, q)
+    indices = [plant.options.outputs.index(name) for name in law.feedback_outputs]
+    try:
+        return make_pd_law(law.name, pd_gains(config), h, law.lead_samples, law.angle, indices, q)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None

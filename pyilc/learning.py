@@ -1,0 +1,155 @@
+"""The one trial loop: a law's trials on a plant (an ``FmuPlant``, or the
+lifted model's ``LiftedTrials``), with the iteration-varying disturbance and
+the measurement noise of the run, the error measured on the tracked outputs,
+and a callback for every finished trial. ``pyilc run``, the gain search and
+the analysis's predictions all run it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import DivergenceError
+from .laws import Factors, LearningLaw, TrialData
+from .plant import Trial
+from .signals import ErrorMeasures, error_measures
+
+
+class Disturbance:
+    """Iteration-varying additive disturbance on the plant's disturbance
+    input, in its unit: trial i gets A (1 + 0.2 r_i) sin(2 pi t / 2 s + p_i)
+    + 0.2 A r'_i with r_i, r'_i standard normal and p_i uniform, drawn from a
+    generator seeded per trial."""
+
+    def __init__(self, amplitude: float, seed: int):
+        self.amplitude, self.seed = amplitude, seed
+
+    def __call__(self, trial: int, time_grid: np.ndarray) -> np.ndarray | None:
+        if self.amplitude == 0:
+            return None
+        rng = np.random.default_rng([self.seed, trial, 1])
+        r, offset, phase = rng.standard_normal(), rng.standard_normal(), rng.uniform(0, 2 * np.pi)
+        return self.amplitude * ((1 + 0.2 * r) * np.sin(np.pi * time_grid + phase) + 0.2 * offset)
+
+
+class MeasurementNoise:
+    """Gaussian noise of standard deviation ``std`` (the outputs' unit) on
+    every recorded output, drawn once per trial from a generator seeded per
+    trial."""
+
+    def __init__(self, std: float, seed: int):
+        self.std, self.seed = std, seed
+
+    def __call__(self, trial: int, shape: tuple[int, int]) -> np.ndarray | None:
+        if self.std == 0:
+            return None
+        return np.random.default_rng([self.seed, trial, 2]).normal(0, self.std, shape)
+
+
+class NoisyFeedback:
+    """Adds the trial's measurement noise to the outputs a feedback sees."""
+
+    def __init__(self, inner, noise: np.ndarray):
+        self.inner, self.noise = inner, noise
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def __call__(self, k: int, outputs: np.ndarray) -> np.ndarray:
+        return self.inner(k, outputs + self.noise[k])
+
+
+@dataclass
+class TrialOutcome:
+    """One finished trial.
+
+    ``y`` and ``e`` are the tracked outputs and their error (N+1, p) as the
+    plant produced them, ``y_measured`` and ``e_measured`` with the
+    measurement noise (what the law learns from); ``size`` measures ``e``
+    over all tracked outputs, ``per_output`` each one.
+    """
+
+    index: int
+    trial: Trial
+    u_ff: np.ndarray
+    y: np.ndarray
+    y_measured: np.ndarray
+    e: np.ndarray
+    e_measured: np.ndarray
+    factors: Factors
+    size: ErrorMeasures
+    per_output: list[ErrorMeasures]
+
+
+def tracking_error(trial: Trial, reference: np.ndarray, outputs: tuple[str, ...] | list[str]) -> np.ndarray:
+    """reference - the tracked outputs of ``trial``, shape (N+1, p)."""
+    return reference - trial.columns(outputs)
+
+
+def zero_input_error(plant, reference: np.ndarray, outputs: tuple[str, ...] | list[str]) -> ErrorMeasures:
+    """The error with no input at all (no feed-forward, feedback or
+    disturbance): the baseline a learning law must beat."""
+    n, m = plant.options.n_steps + 1, len(plant.options.inputs)
+    trial = plant.run_trial(np.zeros((n, m)))
+    return error_measures(tracking_error(trial, reference, outputs), trial.time)
+
+
+def run_trials(plant, law: LearningLaw, reference: np.ndarray, outputs: tuple[str, ...] | list[str], trials: int,
+               history: list[TrialData] | None = None, disturbance: Disturbance | None = None,
+               noise: MeasurementNoise | None = None, divergence_bound: float = np.inf,
+               on_trial: Callable[[TrialOutcome], None] | None = None, unit: str = "") -> list[TrialData]:
+    """Run trials ``len(history)`` to ``trials - 1`` of ``law``.
+
+    Parameters
+    ----------
+    plant : FmuPlant or LiftedTrials
+    law : LearningLaw
+    reference : ndarray, shape (N+1, p)
+        y_d of the tracked ``outputs`` (names among the plant's recorded outputs).
+    trials : int
+        Total number of trials, finished ones included.
+    history : list[TrialData], optional
+        The finished trials (a resumed run); extended in place.
+    disturbance, noise : optional
+        The run's iteration-varying disturbance and measurement noise.
+    divergence_bound : float
+        A trial whose max |e| exceeds it, or whose outputs are not finite,
+        ends the run with a DivergenceError after ``on_trial`` has seen it.
+    on_trial : callable, optional
+        Called with every finished trial's ``TrialOutcome``.
+    unit : str
+        The tracked outputs' unit, for the divergence message.
+
+    Returns
+    -------
+    list[TrialData]
+        The history, every trial's (u, y_measured, e_measured).
+    """
+    history = [] if history is None else history
+    options = plant.options
+    n, m = options.n_steps + 1, len(options.inputs)
+    time_grid = options.time_grid()
+    columns = [options.outputs.index(name) for name in outputs]
+    for i in range(len(history), trials):
+        factors = law.factors(history)
+        u_ff = law.feedforward(history, n, m)
+        trial_noise = noise(i, (n, len(options.outputs))) if noise is not None else None
+        fb = law.feedback(history, reference)
+        if fb is not None and trial_noise is not None:
+            fb = NoisyFeedback(fb, trial_noise)
+        trial = plant.run_trial(u_ff, fb, disturbance(i, time_grid) if disturbance is not None else None)
+        y = trial.outputs[:, columns]
+        y_measured = y + trial_noise[:, columns] if trial_noise is not None else y
+        e, e_measured = reference - y, reference - y_measured
+        outcome = TrialOutcome(i, trial, u_ff, y, y_measured, e, e_measured, factors, error_measures(e, time_grid),
+                               [error_measures(e[:, [j]], time_grid) for j in range(e.shape[1])])
+        history.append(TrialData(trial.u, y_measured, e_measured))
+        if on_trial is not None:
+            on_trial(outcome)
+        if not np.all(np.isfinite(trial.outputs)) or outcome.size.max_abs > divergence_bound:
+            u = f" {unit}" if unit else ""
+            raise DivergenceError(f"trial {i}: max |e| = {outcome.size.max_abs:.4g}{u} exceeds divergence_bound = "
+                                  f"{divergence_bound:g}{u}")
+    return history

@@ -1,0 +1,206 @@
+"""The lifted (trial-domain) model of a plant, identified on the plant itself:
+its pulse responses, one experiment per input, and a stand-in for the plant
+that runs trials on them.
+
+The plant is taken as linear and at rest at t_0: a trial is
+``y[k] = sum_{j<k} g[k-j] u[j]`` with g[k] the (p, m) matrix of the outputs'
+responses at t_k to a unit input held over [t_0, t_1).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import lfilter
+
+from .plant import Trial
+
+
+@dataclass
+class LiftedPlant:
+    """Pulse responses of the recorded outputs.
+
+    Parameters
+    ----------
+    step_size : float
+        h, s.
+    responses : dict[str, ndarray]
+        Output name to its responses, shape (N+1, m): column i is the
+        output at t_k to a unit input i held over [t_0, t_1) (output unit
+        per input unit); a 1-D array is one input.
+    """
+
+    step_size: float
+    responses: dict[str, np.ndarray]
+
+    def __post_init__(self) -> None:
+        self.responses = {name: (g[:, None] if np.ndim(g) == 1 else np.asarray(g))
+                          for name, g in self.responses.items()}
+        for name, g in self.responses.items():
+            if np.any(g[0] != 0.0):
+                raise ValueError(f"pulse response of {name} starts at {g[0].tolist()!r}, not 0: the plant must "
+                                 "start at rest, with outputs at t_0 that do not depend on the input")
+
+    @property
+    def n(self) -> int:
+        """Number of samples N + 1."""
+        return len(next(iter(self.responses.values())))
+
+    @property
+    def inputs(self) -> int:
+        """Number of inputs m."""
+        return next(iter(self.responses.values())).shape[1]
+
+    def pulse(self, output: str, input_index: int = 0) -> np.ndarray:
+        """Response of ``output`` to a pulse on input ``input_index``, shape (N+1,)."""
+        return self.responses[output][:, input_index]
+
+    def block(self, outputs: list[str] | tuple[str, ...]) -> np.ndarray:
+        """The responses of ``outputs`` as g[k, o, i], shape (N+1, p, m)."""
+        return np.stack([self.responses[name] for name in outputs], axis=1)
+
+    def matrix(self, output: str, input_index: int = 0) -> np.ndarray:
+        """The (N+1) x (N+1) lifted matrix of ``output`` from one input."""
+        from scipy.linalg import toeplitz
+        g = self.pulse(output, input_index)
+        return toeplitz(g, np.zeros_like(g))
+
+    def markov_parameter(self, output: str, input_index: int = 0) -> float:
+        """First Markov parameter of the output's velocity, ``C A B`` of the
+        continuous system, estimated as 2 g[1] / h^2 (output unit per s^2
+        per input unit). The estimate is CB + O(h): for the arm's tip at 1 ms
+        it is off by half of CB with 6 modes and has the wrong sign with 8
+        (the arm FMU's exact value: ``analysis.MARKOV_VARIABLES``)."""
+        return 2.0 * self.pulse(output, input_index)[1] / self.step_size ** 2
+
+    def save(self, path: Path) -> None:
+        np.savez(path, step_size=self.step_size, **{f"g_{k}": v for k, v in self.responses.items()})
+
+    @classmethod
+    def load(cls, path: Path) -> "LiftedPlant":
+        z = np.load(path)
+        return cls(float(z["step_size"]), {k[2:]: z[k] for k in z.files if k.startswith("g_")})
+
+
+def identify(plant, cache_dir: Path | None = None) -> LiftedPlant:
+    """Pulse responses of every recorded output of ``plant`` (an
+    ``FmuPlant``), from one trial per input with a unit pulse over the first
+    step and no feedback. With ``cache_dir``, reuses an identification of
+    the same FMU file, parameters, signals, step size and horizon."""
+    options = plant.options
+    key = None
+    if cache_dir is not None:
+        description = json.dumps([hashlib.sha256(Path(plant.fmu).read_bytes()).hexdigest(),
+                                  sorted(options.parameters.items()), options.step_size, options.n_steps,
+                                  list(options.inputs), list(options.outputs)])
+        key = Path(cache_dir) / f"lifted_{hashlib.sha256(description.encode()).hexdigest()[:16]}.npz"
+        if key.exists():
+            return LiftedPlant.load(key)
+    m = len(options.inputs)
+    responses = {name: np.empty((options.n_steps + 1, m)) for name in options.outputs}
+    for i in range(m):
+        u = np.zeros((options.n_steps + 1, m))
+        u[0, i] = 1.0
+        trial = plant.run_trial(u)
+        for name in options.outputs:
+            responses[name][:, i] = trial.output(name)
+    lifted = LiftedPlant(options.step_size, responses)
+    if key is not None:
+        key.parent.mkdir(parents=True, exist_ok=True)
+        lifted.save(key)
+    return lifted
+
+
+class LiftedTrials:
+    """Runs trials on the lifted model instead of the FMU: the same
+    ``run_trial`` as ``FmuPlant``, so a law's own loop runs unchanged on it.
+
+    Parameters
+    ----------
+    lifted : LiftedPlant
+    options : PlantOptions
+        The plant's options (inputs and recorded outputs; the responses of
+        ``options.outputs`` must all be in ``lifted``).
+    """
+
+    def __init__(self, lifted: LiftedPlant, options):
+        self.lifted = lifted
+        self.options = options
+        missing = [name for name in options.outputs if name not in lifted.responses]
+        if missing:
+            raise ValueError(f"the lifted model has no response of {', '.join(missing)}")
+        self._g = lifted.block(options.outputs)  # (N+1, outputs, m)
+
+    def outputs_of(self, u: np.ndarray) -> np.ndarray:
+        """All recorded outputs for the input u (N+1, m): y[k] = sum_{j<k} g[k-j] u[j]."""
+        g = self._g
+        n, p, m = g.shape
+        y = np.zeros((n, p))
+        for o in range(p):
+            for i in range(m):
+                y[:, o] += lfilter(g[:, o, i], [1.0], u[:, i])
+        return y
+
+    def run_trial(self, u_ff: np.ndarray, feedback=None, disturbance: np.ndarray | None = None) -> Trial:
+        """A trial on the lifted model (no disturbance input: the model has none)."""
+        if disturbance is not None:
+            raise ValueError("the lifted model takes no disturbance")
+        start = time.perf_counter()
+        u_ff = np.asarray(u_ff, dtype=float)
+        u_ff = u_ff[:, None] if u_ff.ndim == 1 else u_ff
+        n = self.lifted.n
+        if feedback is None:
+            u = u_ff.copy()
+        else:
+            u = self._closed_loop(u_ff, feedback)
+        u[-1] = u[-2]  # as the plant records it: the last sample repeats the last step's input
+        return Trial(np.arange(n) * self.lifted.step_size, u, self.outputs_of(u), tuple(self.options.outputs),
+                     time.perf_counter() - start)
+
+    def _closed_loop(self, u_ff: np.ndarray, feedback) -> np.ndarray:
+        """The input with the feedback acting at every step. A one-channel PD
+        feedback is solved as a causal filter (``closed_loop_filter``);
+        any other is stepped in time: the outputs at t_k depend on u[0..k-1]."""
+        from .laws import PDFeedback
+        if isinstance(feedback, PDFeedback) and feedback.kp.shape == (1, 1) and len(feedback.output_indices) == 1:
+            g = self._g[:, feedback.output_indices[0], 0]
+            m = closed_loop_filter(feedback, g)
+            return lfilter([1.0], m, u_ff + apply_pd(feedback, feedback.reference[:, 0])[:, None], axis=0)
+        g = self._g
+        n, p, m = g.shape
+        u = np.zeros((n, m))
+        feedback.reset()
+        reversed_g = g[::-1]  # reversed_g[n-1-d] = g[d]
+        for k in range(n):
+            # y[k] = sum_{j<k} g[k-j] u[j]: g[k] .. g[1] are reversed_g[n-1-k .. n-2]
+            y = np.einsum("jpm,jm->p", reversed_g[n - 1 - k:n - 1], u[:k]) if k else np.zeros(p)
+            u[k] = u_ff[k] + feedback(k, y)
+        return u
+
+
+def apply_pd(fb, x: np.ndarray) -> np.ndarray:
+    """C x for a one-channel PD feedback C = kp I + kd (I - shift), zero
+    derivative at k = 0."""
+    kp, kd = float(fb.kp[0, 0]), float(fb.kd[0, 0])
+    out = (kp + kd) * x
+    out[1:] -= kd * x[:-1]
+    out[0] -= kd * x[0]
+    return out
+
+
+def closed_loop_filter(fb, g: np.ndarray) -> np.ndarray:
+    """First column m of M = I + C G_o for a one-channel PD feedback C on the
+    output with pulse response g: the feedback ``u_fb = C (r - G_o u)`` solved
+    for u. G_o's first row is zero (the output at t_0 does not depend on the
+    input), so M is lower-triangular Toeplitz and M u = b is the causal
+    filter ``m * u = b``, O(N^2) operations and no matrix."""
+    m = apply_pd(fb, g)
+    m[0] += 1.0
+    if not np.isfinite(m).all():
+        raise ValueError(f"closed loop with feedback gains kp = {fb.kp.tolist()}, kd = {fb.kd.tolist()} is not finite")
+    return m
