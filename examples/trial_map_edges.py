@@ -11,7 +11,7 @@ import numpy as np
 
 from pyilc.analysis import LiftedRun, identify, with_factor
 from pyilc.config import RunConfig
-from pyilc.experiment import build_law, open_plant, reference
+from pyilc.experiment import build_law, open_plant, reference_trajectory
 from pyilc.sensitivity import at_step_size
 
 
@@ -27,7 +27,7 @@ def main() -> None:
         config = at_step_size(base, h)
         with open_plant(config) as plant:
             lifted, law, recorded = identify(plant), build_law(config, plant), plant.options.outputs
-        run = LiftedRun(lifted, reference(config), tuple(config.plant.outputs), recorded)
+        run = LiftedRun(lifted, reference_trajectory(config), tuple(config.plant.outputs), recorded)
         T = run.trial_map(with_factor(law, args.factor))
         _, s, vt = np.linalg.svd(T @ np.eye(T.shape[0]))
         print(f"{h:g} | {T.shape[0]} | {s[0]:.3g}, {s[1]:.3g}, {s[2]:.3g} | {np.sum(vt[0, :20] ** 2):.3f}")

@@ -24,7 +24,8 @@ from scipy.linalg import solve_triangular, toeplitz
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, svds
 
 from .errors import ConfigError
-from .laws import LearningLaw, PDGains, PDLaw, TrialData
+from .experiment import build_law, open_plant, reference_trajectory
+from .laws import LearningLaw, NormOptimalLaw, PDGains, PDLaw, TrialData
 from .learning import TrialOutcome, run_trials
 from .lifted import LiftedPlant, LiftedTrials, closed_loop_filter, identify
 from .plant import PlantOptions
@@ -262,9 +263,6 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     they are left out. For norm-optimal ILC itself, the 2-norm of its error
     map (below 1: the error falls monotonically).
     """
-    from .experiment import build_law, open_plant, reference
-    from .laws import NormOptimalLaw
-
     if not factors or not all(0.0 <= f <= 2.0 for f in factors):
         raise ConfigError(f"angle factors {list(factors)} must be one or more values of 1 + cos b, in [0, 2]")
     trials = trials or config.trials
@@ -275,7 +273,7 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
         law = build_law(config, plant, cache_dir)
         exact = plant.real_values([MARKOV_VARIABLES[n] for n in options.outputs if n in MARKOV_VARIABLES])
         units = {name: plant.unit(name) for name in [*outputs, *options.inputs]}
-    lifted_run = LiftedRun(lifted, reference(config), outputs, options.outputs)
+    lifted_run = LiftedRun(lifted, reference_trajectory(config), outputs, options.outputs)
     prediction = lifted_run.run(law, trials)
     one_channel = lifted.inputs == 1 and len(outputs) == 1
     notes = []

@@ -12,7 +12,8 @@ from . import __version__
 from .config import RunConfig, for_law, from_dict, read_toml, with_settings
 from .errors import ConfigError, DivergenceError, PyilcError
 from .laws import LAW_NAMES, PD_LAW_NAMES
-from .runner import IlcRun, RunResult, common_unit
+from .runner import IlcRun, RunResult
+from .signals import common_unit
 
 
 def _parse_param(text: str) -> tuple[str, float]:
@@ -99,8 +100,8 @@ def _config(args: argparse.Namespace) -> RunConfig:
 
 def _report(result: RunResult, outputs: list[str]) -> None:
     m0, mN = result.metrics[0], result.metrics[-1]
-    units = {result.units.get(name, "") for name in outputs}
-    u = f" {units.pop()}" if len(units) == 1 and "" not in units else ""
+    u = common_unit(result.units, outputs)
+    u = f" {u}" if u else ""
     print(f"{result.out_dir}: {len(result.metrics)} trials; RMS error {m0.rms_error:.4g} -> {mN.rms_error:.4g}{u} "
           f"({m0.rms_error / mN.rms_error:.3g}x; {result.zero_input.rms / mN.rms_error:.3g}x against "
           f"{result.zero_input.rms:.4g}{u} with no input), max |e| {m0.max_abs_error:.4g} -> "
@@ -191,8 +192,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
               + (f", from {min(fails):.3g} to {max(fails):.3g} Hz" if fails else ""))
     rms = result["predicted_rms"]
     floor = result["norm_optimal_floor"]
-    unit = {result["units"].get(name, "") for name in result["outputs"]}
-    unit = f" {unit.pop()}" if len(unit) == 1 else ""
+    unit = common_unit(result["units"], result["outputs"])
+    unit = f" {unit}" if unit else ""
     print(f"predicted RMS error: trial 1 {rms[0]:.4g}{unit}, trial {len(rms)} {rms[-1]:.4g}{unit}; "
           f"norm-optimal floor {floor['rms']:.4g}{unit}")
     print(f"wrote {args.out / 'analysis.json'} and {args.out / 'analysis.png'}")
@@ -223,22 +224,23 @@ def _parse_variation(text: str) -> tuple[str, list[float]]:
     except ValueError:
         parsed = []
     if not sep or not name or not parsed:
-        raise argparse.ArgumentTypeError(f"--vary {text!r} must look like NAME=V1,V2,..., e.g. m_tip=0.1,0.3")
+        raise argparse.ArgumentTypeError(f"{text!r} must look like NAME=V1,V2,..., e.g. m_tip=0.1,0.3")
     return name, parsed
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
     import itertools
 
-    from .tune import tune, write_results
+    from .tune import LAW_GRIDS, grid_with, tune, write_results
     config = _config(args)
     names = [name for name, _ in args.vary]
     variations = [dict(zip(names, values)) for values in itertools.product(*[v for _, v in args.vary])]
-    candidates = tune(config, variations)
+    grid = grid_with(LAW_GRIDS[config.law.name], dict(args.grid)) if args.grid else None
+    candidates = tune(config, variations, grid)
     path = write_results(candidates, config, args.out)
     best = candidates[0]
     verdict = "no rise after trial 3 on every variation" if best.monotone else "NO candidate avoids a rise"
-    print(f"best: {best.law_values()}; worst final RMS {best.worst_final_rms:.4g} rad, "
+    print(f"best: {best.law_values()}; worst final RMS {best.worst_final_rms:.4g}, "
           f"smallest reduction {best.reduction:.3g}x ({verdict}) over {len(variations) or 1} plant variation(s)")
     print(f"wrote {args.out / 'tune.csv'} and {path} (use: pyilc run --config {path})")
     return 0
@@ -249,7 +251,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     spec = load_sweep(args.config)
     summary = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
     for law, best in summary["laws"].items():
-        print(f"{law}: best gains {best['best_gains']}, worst final RMS {best['worst_final_rms']:.4g} rad "
+        print(f"{law}: best gains {best['best_gains']}, worst final RMS {best['worst_final_rms']:.4g} "
               f"at {best['worst_case_plant'] or 'the nominal plant'}")
     if summary["failed"]:
         print(f"{len(summary['failed'])} point(s) failed; see {args.out / 'results.csv'}", file=sys.stderr)
@@ -320,6 +322,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="PD-family law to tune (default from the config)")
     tune.add_argument("--vary", type=_parse_variation, action="append", default=[], metavar="NAME=V1,V2",
                       help="FMU parameter values to be robust over; repeat for several (all combinations)")
+    tune.add_argument("--grid", type=_parse_variation, action="append", default=[], metavar="KEY=V1,V2",
+                      help="values of a law key to search instead of the law's default grid (psi1, phi1, psi2, "
+                           "phi2, lead_samples, q_cutoff_hz); repeat for several")
     tune.add_argument("--out", type=Path, default=Path("out/tune"), help="output folder (default: %(default)s)")
     tune.set_defaults(func=cmd_tune)
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .laws import ANGLE_REALISATIONS, LAW_NAMES, PD_LAW_GAINS
+from .reference import read_reference_csv
 
 REFERENCES = ("sine", "smooth-sine", "csv")
 
@@ -26,13 +27,15 @@ LAW_DEFAULTS: dict[str, dict[str, float | int]] = {
     "cl-pd": {"psi1": 5.0, "phi1": 0.1, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.5},
     "ocl-pd": {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
     "ocl-pd-beta": {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
+    "norm-optimal": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.0},
 }
 """Each PD-family law's own defaults for the keys of ``LAW_PER_LAW_KEYS``,
 from ``pyilc tune --law NAME --vary m_tip=0.1,0.3`` on the default
 experiment (README, "Each law's defaults"). A key the configuration leaves
 out takes the value of its law; a key it sets applies to whichever law runs.
 ``ocl-pd`` shares ``ocl-pd-beta``'s gains, so the two differ only by the
-angle factors."""
+angle factors; ``norm-optimal`` uses none of these keys (its own are
+``norm_optimal_weight`` and ``norm_optimal_q_cutoff_hz``)."""
 
 LAW_PER_LAW_KEYS = ("psi1", "phi1", "psi2", "phi2", "lead_samples", "q_cutoff_hz")
 
@@ -233,7 +236,6 @@ def _per_output(value: float | list[float], p: int, where: str) -> np.ndarray:
 def validate(config: RunConfig) -> RunConfig:
     """Range and shape checks across the whole configuration (a CSV
     reference is read and checked too); returns it unchanged."""
-    from .reference import read_reference_csv
     p, r, law = config.plant, config.reference, config.law
     _require(bool(p.inputs), "plant.inputs is empty: name the FMU inputs the law drives")
     _require(bool(p.outputs), "plant.outputs is empty: name the FMU outputs that track the reference")

@@ -11,7 +11,7 @@ import numpy as np
 from .config import GAIN_KEYS, RunConfig, gain_matrix
 from .errors import ConfigError
 from .laws import LearningLaw, NormOptimalLaw, PDGains, make_pd_law
-from .learning import Disturbance, MeasurementNoise
+from .learning import Disturbance, MeasurementNoise, TrialOutcome, run_trials
 from .lifted import identify
 from .plant import FmuPlant, PlantOptions
 from .reference import reference_signal
@@ -35,7 +35,7 @@ def open_plant(config: RunConfig) -> FmuPlant:
     return FmuPlant(Path(config.plant.fmu), plant_options(config))
 
 
-def reference(config: RunConfig) -> np.ndarray:
+def reference_trajectory(config: RunConfig) -> np.ndarray:
     """y_d of the tracked outputs on the time grid, shape (N+1, p)."""
     return reference_signal(config.reference, config.plant.outputs, plant_options(config).time_grid(),
                             config.plant.stop_time)
@@ -71,3 +71,22 @@ def build_law(config: RunConfig, plant, cache_dir: Path | None = None) -> Learni
         return make_pd_law(law.name, pd_gains(config), h, law.lead_samples, law.angle, indices, q)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
+
+
+def learn(config: RunConfig, trials: int | None = None) -> list[TrialOutcome]:
+    """Run the configured experiment in memory, without a run folder: every
+    trial's ``TrialOutcome`` (signals, errors, factors), in order.
+
+    Raises
+    ------
+    DivergenceError
+        A trial passed ``divergence_bound``; the trials run so far are lost
+        with it (use ``IlcRun`` to keep every finished trial on disk).
+    """
+    outcomes: list[TrialOutcome] = []
+    with open_plant(config) as plant:
+        law = build_law(config, plant)
+        run_trials(plant, law, reference_trajectory(config), config.plant.outputs, trials or config.trials,
+                   disturbance=disturbance(config), noise=noise(config), divergence_bound=config.divergence_bound,
+                   on_trial=outcomes.append)
+    return outcomes

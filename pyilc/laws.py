@@ -98,6 +98,11 @@ class PDFeedback:
         self.output_indices = [output_indices] if isinstance(output_indices, int) else list(output_indices)
         self.kp = factor * np.atleast_2d(np.asarray(psi, dtype=float))
         self.kd = factor * np.atleast_2d(np.asarray(phi, dtype=float)) / step_size
+        p = self.reference.shape[1]
+        if len(self.output_indices) != p or self.kp.shape[1] != p or self.kd.shape != self.kp.shape:
+            raise ValueError(f"feedback of {len(self.output_indices)} output(s) with a reference of {p} column(s) "
+                             f"and gains of shape {self.kp.shape}, {self.kd.shape}: expected {p} outputs and m-by-{p} "
+                             "gains")
         self._previous: np.ndarray | None = None
 
     def reset(self) -> None:
@@ -204,15 +209,16 @@ class PDLaw(LearningLaw):
         Feed-forward term uses e_i[k + lead_samples] (>= 0).
     angle : str
         One of ``ANGLE_REALISATIONS``.
-    feedback_indices : list[int] or int
+    feedback_indices : list[int] or int, optional
         Columns of the plant's recorded outputs fed back, one per tracked
-        output (the reference of tracked output j is used for the j-th).
+        output (the reference of tracked output j is used for the j-th);
+        default the first p columns.
     q_filter : ZeroPhaseLowPass, optional
         Applied to u_i + learning term.
     """
 
     def __init__(self, name: str, gains: PDGains, step_size: float, lead_samples: int = 0,
-                 angle: str = "none", feedback_indices: list[int] | int = 0,
+                 angle: str = "none", feedback_indices: list[int] | int | None = None,
                  q_filter: ZeroPhaseLowPass | None = None):
         super().__init__(step_size, q_filter)
         if angle not in ANGLE_REALISATIONS:
@@ -223,6 +229,8 @@ class PDLaw(LearningLaw):
         self.gains = gains
         self.lead_samples = lead_samples
         self.angle = angle
+        if feedback_indices is None:
+            feedback_indices = list(range(gains.shape[1]))
         self.feedback_indices = [feedback_indices] if isinstance(feedback_indices, int) else list(feedback_indices)
 
     def factors(self, history: list[TrialData]) -> Factors:
@@ -346,7 +354,7 @@ def largest_eigenvalue(symmetric: np.ndarray, iterations: int = 100) -> float:
 
 
 def make_pd_law(name: str, gains: PDGains, step_size: float, lead_samples: int = 1,
-                angle: str | None = None, feedback_indices: list[int] | int = 0,
+                angle: str | None = None, feedback_indices: list[int] | int | None = None,
                 q_filter: ZeroPhaseLowPass | None = None) -> PDLaw:
     """The named PD-family law: which gains it uses and its angle realisation.
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import lfilter
 
+from .laws import PDFeedback
 from .plant import Trial
 
 
@@ -166,7 +167,6 @@ class LiftedTrials:
         """The input with the feedback acting at every step. A one-channel PD
         feedback is solved as a causal filter (``closed_loop_filter``);
         any other is stepped in time: the outputs at t_k depend on u[0..k-1]."""
-        from .laws import PDFeedback
         if isinstance(feedback, PDFeedback) and feedback.kp.shape == (1, 1) and len(feedback.output_indices) == 1:
             g = self._g[:, feedback.output_indices[0], 0]
             m = closed_loop_filter(feedback, g)

@@ -3,7 +3,12 @@ Fig. 7) and tracking (reference vs tip angle for selected trials, Fig. 6)."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+
+import numpy as np
+
+from .signals import common_unit
 
 
 
@@ -84,7 +89,7 @@ def plot_analysis(result: dict, path: Path) -> None:
     floor = result["norm_optimal_floor"]
     ax.axhline(floor["rms"], color="k", ls="--", lw=1, label=f"norm-optimal floor (RMS, {floor['trials']} trials)")
     ax.set_xlabel("trial")
-    ax.set_ylabel("tip error / rad")
+    ax.set_ylabel(_with_unit("tracking error", common_unit(result["units"], result["outputs"])))
     ax.set_title(f"{result['law']}: lifted-model prediction")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
@@ -119,7 +124,66 @@ def plot_sensitivity(report: dict, path: Path) -> None:
         bottom.set_xlabel("trial")
         for ax in (top, bottom):
             ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].set_ylabel("predicted tip RMS error / rad")
+    axes[0][0].set_ylabel(_with_unit("predicted RMS error", report.get("unit", "")))
     axes[1][0].set_ylabel("RMS error / nominal's")
     fig.suptitle(f"{report['law']}: sensitivity of the prediction (dotted: norm-optimal floor)", fontsize=10)
     save(fig, path)
+
+
+def plot_sweep(rows: list[dict], path: Path) -> None:
+    """Robustness: final RMS against the first swept plant parameter (else
+    the first swept key), one line per law and setting of the other keys;
+    ``rows`` are the finished points of a sweep's ``results.csv``."""
+    keys = sorted({k for r in rows for k in json.loads(r["settings"])})
+    x_key = next((k for k in keys if k.startswith("plant.")), keys[0] if keys else None)
+    lines: dict[str, list[tuple[float, float]]] = {}
+    for r in rows:
+        settings = json.loads(r["settings"])
+        x = float(settings.pop(x_key)) if x_key in settings else 0.0
+        label = r["law"] + "".join(f", {k.split('.')[-1]} = {v:g}" for k, v in sorted(settings.items()))
+        lines.setdefault(label, []).append((x, float(r["rms_final"])))
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    for label, points in sorted(lines.items()):
+        points.sort()
+        ax.semilogy([p[0] for p in points], [p[1] for p in points], marker="o", ms=4, label=label)
+    ax.set_xlabel(x_key.split(".")[-1] if x_key else "point")
+    ax.set_ylabel("final RMS error")
+    ax.set_title("sweep: final error of every finished point")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    save(fig, path)
+
+
+def plot_heatmap(rows: list[dict], path: Path) -> bool:
+    """Final RMS over the first two swept keys, one panel per law (the mean
+    over any other keys), from the finished points ``rows``. Returns False
+    (and writes nothing) with fewer than two swept keys."""
+    keys = sorted({k for r in rows for k in json.loads(r["settings"])})
+    if len(keys) < 2:
+        return False
+    kx, ky = keys[0], keys[1]
+    laws = sorted({r["law"] for r in rows})
+    xs = sorted({float(json.loads(r["settings"])[kx]) for r in rows})
+    ys = sorted({float(json.loads(r["settings"])[ky]) for r in rows})
+    finals = [float(r["rms_final"]) for r in rows]
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(laws), figsize=(4.2 * len(laws), 3.8), squeeze=False)
+    for ax, law in zip(axes[0], laws):  # one colour scale for all panels
+        grid = np.full((len(ys), len(xs)), np.nan)
+        cells: dict[tuple[int, int], list[float]] = {}
+        for r in rows:
+            if r["law"] == law:
+                s = json.loads(r["settings"])
+                cells.setdefault((ys.index(float(s[ky])), xs.index(float(s[kx]))), []).append(float(r["rms_final"]))
+        for (i, j), values in cells.items():
+            grid[i, j] = np.mean(values)
+        image = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis", vmin=min(finals), vmax=max(finals))
+        ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
+        ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys])
+        ax.set_xlabel(kx.split(".")[-1])
+        ax.set_ylabel(ky.split(".")[-1])
+        ax.set_title(law)
+        fig.colorbar(image, ax=ax, label="final RMS")
+    save(fig, path)
+    return True

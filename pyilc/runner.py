@@ -14,10 +14,11 @@ from . import __version__
 from .config import RunConfig
 from .convergence import LearningSummary, summarise
 from .errors import DivergenceError
-from .experiment import build_law, disturbance, noise, open_plant, reference
+from .experiment import build_law, disturbance, noise, open_plant, reference_trajectory
 from .learning import TrialOutcome, run_trials, zero_input_error
+from .plots import plot_convergence, plot_tracking
 from .rundir import RunFolder, TrialMetrics
-from .signals import ErrorMeasures
+from .signals import ErrorMeasures, common_unit
 
 
 @dataclass
@@ -77,7 +78,7 @@ class IlcRun:
         outputs = cfg.plant.outputs
         result = RunResult(self.out_dir)
         with open_plant(cfg) as plant:
-            y_d = reference(cfg)
+            y_d = reference_trajectory(cfg)
             law = build_law(cfg, plant)
             result.units = {name: plant.unit(name) for name in [*outputs, *cfg.plant.inputs]}
             self.folder.check_or_write_config(cfg)
@@ -110,7 +111,6 @@ class IlcRun:
         return result
 
     def _write_products(self, result: RunResult) -> None:
-        from .plots import plot_convergence, plot_tracking
         if not result.metrics:
             return
         cfg = self.config
@@ -138,12 +138,6 @@ class IlcRun:
         plot_convergence({cfg.law.name: result.metrics}, self.out_dir / "convergence.png", unit)
         plot_tracking(self.folder, [m.trial for m in result.metrics], self.out_dir / "tracking.png",
                       {name: result.units.get(name, "") for name in cfg.plant.outputs})
-
-
-def common_unit(units: dict[str, str], names: list[str]) -> str:
-    """The unit of all ``names`` if they share one, else ""."""
-    found = {units.get(name, "") for name in names}
-    return found.pop() if len(found) == 1 else ""
 
 
 def _package_versions() -> dict[str, str]:

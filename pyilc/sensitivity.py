@@ -24,10 +24,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from .analysis import analyze
 from .config import RunConfig, from_dict, validate, with_settings
 from .convergence import largest_rise_after_trial_3, no_rise_after_trial_3
 from .errors import ConfigError
 from .plant import fmu_file, parameter_info
+from .plots import plot_sensitivity
+from .signals import common_unit
 
 DEFAULT_STEP_SIZES = (0.5e-3, 1e-3, 2e-3, 5e-3)
 DEFAULT_N_MODES = (1, 2, 3, 4, 5)
@@ -165,7 +168,6 @@ def _analysis_of(variant: Variant, out: Path, trials: int, factors: tuple[float,
     """The variant's analysis, from ``out/variants`` when a previous run
     analysed the same configuration and FMU file with the same trials and
     factors."""
-    from .analysis import analyze
     fmu = hashlib.sha256(fmu_file(variant.config.plant.fmu).read_bytes()).hexdigest()
     key = {"config": variant.config.to_dict(), "fmu_sha256": fmu, "trials": trials, "factors": list(factors)}
     path = out / "variants" / f"{variant.name}.json"
@@ -185,14 +187,14 @@ def run_sensitivity(variants: list[Variant], out: Path, trials: int, factors: tu
     ``sensitivity.json``, ``sensitivity.md`` and ``sensitivity.png``.
     Returns the JSON-ready report: the rows and the predicted RMS per trial
     of every variant."""
-    from .plots import plot_sensitivity
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    rows, curves = [], {}
+    rows, curves, analyses = [], {}, []
     for variant in variants:
         if report:
             report(f"analysing {variant.name}")
         analysis = _analysis_of(variant, out, trials, factors)
+        analyses.append(analysis)
         rows.append(summarize(variant, analysis))
         curves[variant.name] = analysis["predicted_rms"]
     with (out / "sensitivity.csv").open("w", newline="") as f:
@@ -200,9 +202,9 @@ def run_sensitivity(variants: list[Variant], out: Path, trials: int, factors: tu
         writer.writeheader()
         writer.writerows(rows)
     result = {"law": variants[0].config.law.name, "trials": trials, "factors": list(factors), "rows": rows,
-              "predicted_rms": curves}
+              "predicted_rms": curves, "unit": common_unit(analyses[0]["units"], analyses[0]["outputs"])}
     (out / "sensitivity.json").write_text(json.dumps(result, indent=2))
-    (out / "sensitivity.md").write_text(markdown_table(rows))
+    (out / "sensitivity.md").write_text(markdown_table(rows, result["unit"]))
     plot_sensitivity(result, out / "sensitivity.png")
     return result
 
@@ -217,17 +219,18 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
-def markdown_table(rows: list[dict[str, Any]]) -> str:
+def markdown_table(rows: list[dict[str, Any]], unit: str = "") -> str:
     """The report's main columns as a Markdown table; the final RMS also as a
-    ratio to the nominal variant's."""
+    ratio to the nominal variant's; ``unit`` is the tracked outputs'."""
     nominal = next(r for r in rows if r["dimension"] == "nominal")
+    unit = f" / {unit}" if unit else ""
     columns = [("variant", "variant"), ("markov", "CB"), ("markov_estimated", "2 g[1]/h^2"), ("rho2", "paper rho2"),
                ("spectral_radius", "spectral radius"), ("two_norm", "2-norm"),
-               ("max_frequency_gain", r"max \|T(f)\|"), ("rms_first", "RMS trial 1 / rad"),
-               ("rms_final", "RMS final / rad"), ("ratio", "final / nominal"),
-               ("rms_after_0.5s_final", "final RMS after 0.5 s / rad"),
+               ("max_frequency_gain", r"max \|T(f)\|"), ("rms_first", f"RMS trial 1{unit}"),
+               ("rms_final", f"RMS final{unit}"), ("ratio", "final / nominal"),
+               ("rms_after_0.5s_final", f"final RMS after 0.5 s{unit}"),
                ("largest_rise_after_trial_3", "largest rise after trial 3"),
-               ("floor_rms", "norm-optimal floor / rad")]
+               ("floor_rms", f"norm-optimal floor{unit}")]
     percent = {"largest_rise_after_trial_3"}
     lines = ["| " + " | ".join(title for _, title in columns) + " |", "|" + " --- |" * len(columns)]
     for row in rows:

@@ -84,3 +84,10 @@ def error_measures(e: np.ndarray, time: np.ndarray) -> ErrorMeasures:
     return ErrorMeasures(float(np.sqrt(np.mean(e ** 2))), float(np.abs(e).max()),
                          float(np.sqrt(np.mean(settled ** 2))) if settled.size else float("nan"),
                          float(np.abs(settled).max()) if settled.size else float("nan"))
+
+
+def common_unit(units: dict[str, str], names: list[str] | tuple[str, ...]) -> str:
+    """The unit of all ``names`` (in ``units``, name to unit) if they share
+    one, else "" (errors pooled over outputs of different units have none)."""
+    found = {units.get(name, "") for name in names}
+    return found.pop() if len(found) == 1 else ""

@@ -26,6 +26,8 @@ from typing import Any
 import numpy as np
 
 from .config import ConfigError, RunConfig, from_dict, read_toml, with_settings
+from .plots import plot_heatmap, plot_sweep
+from .runner import IlcRun
 
 RESULT_FIELDS = ("point", "status", "law", "settings", "rms_first", "rms_final", "reduction", "max_abs_final",
                  "rms_after_0.5s_final", "trials", "error")
@@ -90,7 +92,6 @@ def point_id(point: dict[str, Any]) -> str:
 def run_point(base: dict[str, Any], point: dict[str, Any], out_dir: str) -> dict[str, Any]:
     """One point: a full ILC run in this (worker) process. Never raises: a
     failure comes back as a row with its error."""
-    from .runner import IlcRun
     row = {"point": point_id(point), "law": point["law.name"],
            "settings": json.dumps({k: v for k, v in point.items() if k != "law.name"}, sort_keys=True)}
     try:
@@ -154,8 +155,9 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler:
             cluster.close()
     summary = summarise(results)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    plot_sweep(results, out / "sweep.png")
-    plot_heatmap(results, out / "heatmap.png")
+    rows = [r for r in _rows(results) if r["status"] == "ok"]
+    plot_sweep(rows, out / "sweep.png")
+    plot_heatmap(rows, out / "heatmap.png")
     return summary
 
 
@@ -187,65 +189,3 @@ def summarise(results: Path) -> dict[str, Any]:
             "worst_case_plant": {k: v for k, v in json.loads(worst["settings"]).items() if k.startswith("plant.")},
         }
     return summary
-
-
-def plot_sweep(results: Path, path: Path) -> None:
-    """Robustness: final RMS against the first swept plant parameter (else
-    the first swept key), one line per law and setting of the other keys."""
-    from .plots import _pyplot, save
-    rows = [r for r in _rows(results) if r["status"] == "ok"]
-    keys = sorted({k for r in rows for k in json.loads(r["settings"])})
-    x_key = next((k for k in keys if k.startswith("plant.")), keys[0] if keys else None)
-    lines: dict[str, list[tuple[float, float]]] = {}
-    for r in rows:
-        settings = json.loads(r["settings"])
-        x = float(settings.pop(x_key)) if x_key in settings else 0.0
-        label = r["law"] + "".join(f", {k.split('.')[-1]} = {v:g}" for k, v in sorted(settings.items()))
-        lines.setdefault(label, []).append((x, float(r["rms_final"])))
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
-    for label, points in sorted(lines.items()):
-        points.sort()
-        ax.semilogy([p[0] for p in points], [p[1] for p in points], marker="o", ms=4, label=label)
-    ax.set_xlabel(x_key.split(".")[-1] if x_key else "point")
-    ax.set_ylabel("final tip RMS error / rad")
-    ax.set_title("sweep: final error of every finished point")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    save(fig, path)
-
-
-def plot_heatmap(results: Path, path: Path) -> bool:
-    """Final RMS over the first two swept keys, one panel per law (the mean
-    over any other keys). Returns False (and writes nothing) with fewer than
-    two swept keys."""
-    from .plots import _pyplot, save
-    rows = [r for r in _rows(results) if r["status"] == "ok"]
-    keys = sorted({k for r in rows for k in json.loads(r["settings"])})
-    if len(keys) < 2:
-        return False
-    kx, ky = keys[0], keys[1]
-    laws = sorted({r["law"] for r in rows})
-    xs = sorted({float(json.loads(r["settings"])[kx]) for r in rows})
-    ys = sorted({float(json.loads(r["settings"])[ky]) for r in rows})
-    finals = [float(r["rms_final"]) for r in rows]
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, len(laws), figsize=(4.2 * len(laws), 3.8), squeeze=False)
-    for ax, law in zip(axes[0], laws):  # one colour scale for all panels
-        grid = np.full((len(ys), len(xs)), np.nan)
-        cells: dict[tuple[int, int], list[float]] = {}
-        for r in rows:
-            if r["law"] == law:
-                s = json.loads(r["settings"])
-                cells.setdefault((ys.index(float(s[ky])), xs.index(float(s[kx]))), []).append(float(r["rms_final"]))
-        for (i, j), values in cells.items():
-            grid[i, j] = np.mean(values)
-        image = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis", vmin=min(finals), vmax=max(finals))
-        ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
-        ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys])
-        ax.set_xlabel(kx.split(".")[-1])
-        ax.set_ylabel(ky.split(".")[-1])
-        ax.set_title(law)
-        fig.colorbar(image, ax=ax, label="final RMS / rad")
-    save(fig, path)
-    return True

@@ -18,8 +18,8 @@ from pathlib import Path
 
 from .config import RunConfig, to_toml, validate
 from .convergence import no_rise_after_trial_3
-from .errors import DivergenceError
-from .experiment import build_law, open_plant, reference
+from .errors import ConfigError, DivergenceError
+from .experiment import build_law, open_plant, reference_trajectory
 from .learning import run_trials
 
 _OPEN_CLOSED_GRID = {
@@ -43,7 +43,33 @@ LAW_GRIDS = {
     "ocl-pd-beta": _OPEN_CLOSED_GRID,
 }
 """Per PD-family law: the (psi1, phi1) pairs and the values of the other law
-keys searched by default (the gains a law does not use are 0)."""
+keys searched by default (the gains a law does not use are 0). Tuned on the
+arm: on another FMU give the grid with ``grid_with``."""
+
+GRID_KEYS = ("psi1", "phi1", "psi2", "phi2", "lead_samples", "q_cutoff_hz")
+
+
+def grid_with(base: dict, values: dict[str, list[float]]) -> dict:
+    """``base`` with the listed values of some keys of ``GRID_KEYS``; psi1 or
+    phi1 replaces the feedback pairs by the product of the two lists (the
+    other list taken from the base pairs' values)."""
+    unknown = sorted(set(values) - set(GRID_KEYS))
+    if unknown:
+        raise ConfigError(f"grid keys {', '.join(unknown)} are not among {', '.join(GRID_KEYS)}")
+    grid = {k: list(v) for k, v in base.items()}
+    for key in ("psi2", "phi2", "q_cutoff_hz"):
+        if key in values:
+            grid[key] = [float(v) for v in values[key]]
+    if "lead_samples" in values:
+        leads = [int(v) for v in values["lead_samples"]]
+        if any(lead != v for lead, v in zip(leads, values["lead_samples"])):
+            raise ConfigError(f"grid lead_samples = {values['lead_samples']} must be whole numbers of samples")
+        grid["lead_samples"] = leads
+    if "psi1" in values or "phi1" in values:
+        psi1 = values.get("psi1", sorted({a for a, _ in base["feedback"]}))
+        phi1 = values.get("phi1", sorted({b for _, b in base["feedback"]}))
+        grid["feedback"] = [(float(a), float(b)) for a in psi1 for b in phi1]
+    return grid
 
 
 @dataclass
@@ -69,7 +95,7 @@ def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
     with open_plant(config) as plant:
         law = build_law(config, plant)
         try:
-            run_trials(plant, law, reference(config), config.plant.outputs, trials,
+            run_trials(plant, law, reference_trajectory(config), config.plant.outputs, trials,
                        divergence_bound=config.divergence_bound, on_trial=lambda o: rms.append(o.size.rms))
         except DivergenceError:
             pass
@@ -83,16 +109,23 @@ def tune(config: RunConfig, variations: list[dict[str, float]], grid: dict | Non
     ``grid`` defaults to the law's own in ``LAW_GRIDS``."""
     grid = grid or LAW_GRIDS[config.law.name]
     trials = trials or config.trials
-    candidates = []
+    points = []  # every point's configurations, all checked before the first run
     for (psi1, phi1), psi2, phi2, lead, fc in itertools.product(grid["feedback"], grid["psi2"], grid["phi2"],
                                                                 grid["lead_samples"], grid["q_cutoff_hz"]):
         c = Candidate(psi1, phi1, psi2, phi2, lead, fc)
-        finals, reductions, monotone = [], [], True
-        for variation in variations or [{}]:
-            trial_config = dataclasses.replace(
+        try:
+            configs = [validate(dataclasses.replace(
                 config, law=dataclasses.replace(config.law, **c.law_values()),
-                plant=dataclasses.replace(config.plant, parameters={**config.plant.parameters, **variation}))
-            rms = rms_per_trial(validate(trial_config), trials)
+                plant=dataclasses.replace(config.plant, parameters={**config.plant.parameters, **variation})))
+                for variation in variations or [{}]]
+        except ConfigError as exc:
+            raise ConfigError(f"grid point {c.law_values()}: {exc} (set the grid with --grid NAME=V1,V2)") from None
+        points.append((c, configs))
+    candidates = []
+    for c, configs in points:
+        finals, reductions, monotone = [], [], True
+        for trial_config in configs:
+            rms = rms_per_trial(trial_config, trials)
             if len(rms) < trials:
                 monotone, finals = False, [float("inf")]
                 break

@@ -30,3 +30,17 @@ def fmus(fmu_dir) -> dict[int, Path]:
 def fmu(request, fmus) -> Path:
     """Each test using this runs once per FMI version."""
     return fmus[request.param]
+
+
+@pytest.fixture(scope="session")
+def foreign_fmus(tmp_path_factory) -> dict[str, Path]:
+    """FMUs that are not ours, built once per session with pythonfmu:
+    ``msd`` (mass-spring-damper, input F, outputs x and v) and ``tanks``
+    (two inputs q1, q2, two outputs h1, h2)."""
+    import subprocess
+    out = tmp_path_factory.mktemp("foreign")
+    plants = Path(__file__).parent.parent / "examples" / "plants"
+    for script in ("mass_spring_damper.py", "coupled_tanks.py"):
+        subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(plants / script), "--dest", str(out)],
+                       check=True, capture_output=True)
+    return {"msd": out / "MassSpringDamper.fmu", "tanks": out / "CoupledTanks.fmu"}

@@ -16,7 +16,7 @@ from pyilc.config import RunConfig
 from pyilc.errors import DivergenceError
 from pyilc.laws import NormOptimalLaw, PDGains, make_pd_law
 from pyilc.plant import FmuPlant
-from pyilc.experiment import build_law, plant_options, reference
+from pyilc.experiment import build_law, plant_options, reference_trajectory
 from pyilc.runner import IlcRun
 
 H = 0.01
@@ -100,7 +100,7 @@ def test_prediction_matches_an_actual_run_on_the_fmu(fmus, tmp_path, law):
     with FmuPlant(fmus[2], options) as plant:
         lifted = an.identify(plant)
         learning = build_law(config, plant)
-    predicted = an.LiftedRun(lifted, reference(config), "tip_angle", options.outputs).run(learning, config.trials)
+    predicted = an.LiftedRun(lifted, reference_trajectory(config), "tip_angle", options.outputs).run(learning, config.trials)
     actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
     np.testing.assert_allclose([m.rms_error for m in actual], predicted.rms, rtol=1e-6)
     np.testing.assert_allclose([m.max_abs_error for m in actual], predicted.max_abs, rtol=1e-6)

@@ -178,3 +178,52 @@ def test_toeplitz_gram_equals_the_matrix_product():
         g = rng.standard_normal(n)
         G = toeplitz(g, np.zeros(n))
         np.testing.assert_allclose(toeplitz_gram(g), G.T @ G, rtol=0, atol=1e-12 * max(1.0, (g @ g)))
+
+
+def test_mimo_pd_law_applies_the_gain_matrices_at_every_sample():
+    # two inputs, two outputs; psi2 = [[1, 2], [0, -1]], phi2 = [[0, 0.5], [1, 0]] by hand
+    psi2, phi2 = np.array([[1.0, 2.0], [0.0, -1.0]]), np.array([[0.0, 0.5], [1.0, 0.0]])
+    law = make_pd_law("pd", PDGains(psi2=psi2, phi2=phi2), H, lead_samples=0)
+    u = np.array([[0.1, 0.2], [0.3, 0.4], [0.5, 0.6]])
+    e = np.array([[1.0, 0.0], [2.0, 1.0], [0.0, 3.0]])
+    de = np.array([[10.0, 10.0], [-5.0, 15.0], [-20.0, 20.0]])  # central inside, one-sided at the ends
+    expected = np.array([[u[k, 0] + e[k, 0] + 2 * e[k, 1] + 0.5 * de[k, 1],
+                          u[k, 1] - e[k, 1] + de[k, 0]] for k in range(3)])
+    np.testing.assert_allclose(law.feedforward([TrialData(u, -e, e)], 3, 2), expected, rtol=1e-12)
+    fb = make_pd_law("cl-pd", PDGains(psi1=psi2, phi1=phi2), H).feedback([], np.array([[1.0, 1.0], [2.0, 0.0]]))
+    fb.reset()
+    first = fb(0, np.array([0.5, 0.0]))       # e = (0.5, 1): psi1 e, no derivative
+    np.testing.assert_allclose(first, [0.5 + 2.0, -1.0])
+    second = fb(1, np.array([1.0, 1.0]))      # e = (1, -1), de = (0.5, -2)
+    np.testing.assert_allclose(second, [1.0 - 2.0 + 0.5 * -2.0 / H, 1.0 + 0.5 / H])
+
+
+def test_cos_angle_runs_over_the_stacked_outputs():
+    e = np.array([[1.0, 0.0], [0.0, 2.0]])
+    dy = np.array([[1.0, 1.0], [0.0, 1.0]])
+    # <e, dy> = 1 + 2 = 3 over all samples and channels; |e| = sqrt(5), |dy| = sqrt(3)
+    assert cos_angle(e, dy) == pytest.approx(3 / np.sqrt(15))
+
+
+def test_mimo_norm_optimal_update_is_the_block_least_squares_step():
+    rng = np.random.default_rng(7)
+    n, p, m = 5, 2, 2
+    g = np.zeros((n + 1, p, m))
+    g[1:] = rng.standard_normal((n, p, m))
+    law = NormOptimalLaw(g, 1.0, weight=0.05)
+    # G by hand: y_o[k] = sum_i sum_{j<k} g[k-j, o, i] u_i[j], rows (o, k = 1..n), columns (i, j = 0..n-1)
+    G = np.zeros((p * n, m * n))
+    for o in range(p):
+        for i in range(m):
+            for k in range(1, n + 1):
+                for j in range(k):
+                    G[o * n + k - 1, i * n + j] = g[k - j, o, i]
+    w = 0.05 * np.linalg.eigvalsh(G.T @ G).max()
+    assert law.weight == pytest.approx(w, rel=1e-9)
+    u = rng.standard_normal((n + 1, m))
+    e = rng.standard_normal((n + 1, p))
+    du = np.linalg.solve(G.T @ G + w * np.eye(m * n), G.T @ e[1:].T.ravel())
+    expected = u.copy()
+    expected[:-1] += du.reshape(m, n).T
+    expected[-1] = expected[-2]
+    np.testing.assert_allclose(law.feedforward([TrialData(u, -e, e)], n + 1, m), expected, rtol=1e-10)

@@ -120,7 +120,7 @@ def test_a_rerun_reuses_every_finished_variant(report, monkeypatch):
 
     def must_not_run(*args, **kwargs):
         raise AssertionError("re-analysed a finished variant")
-    monkeypatch.setattr(an, "analyze", must_not_run)
+    monkeypatch.setattr(sens, "analyze", must_not_run)
     again = sens.run_sensitivity(variants, out, trials=6, factors=(1.0,))
     assert again["rows"] == result["rows"]
     with pytest.raises(AssertionError, match="re-analysed"):  # other trials: not the same analysis
