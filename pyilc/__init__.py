@@ -18,7 +18,7 @@ matrices (m inputs, p tracked outputs); units are the FMU's.
 
 __version__ = "0.1.0"
 
-from .analysis import analyze
+from .analysis import Analysis, analyze
 from .config import LAW_DEFAULTS, RunConfig, for_law, from_dict, load, to_toml
 from .convergence import LearningSummary, summarise
 from .errors import ConfigError, DivergenceError, PlantError, PyilcError
@@ -35,7 +35,7 @@ __all__ = [
     "__version__",
     # configured experiments
     "RunConfig", "from_dict", "for_law", "load", "to_toml", "LAW_DEFAULTS",
-    "IlcRun", "RunResult", "learn", "analyze",
+    "IlcRun", "RunResult", "learn", "analyze", "Analysis",
     "open_plant", "plant_options", "reference_trajectory", "build_law",
     # the pieces
     "FmuPlant", "PlantOptions", "Trial",

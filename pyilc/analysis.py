@@ -30,7 +30,8 @@ from .learning import TrialOutcome, run_trials
 from .lifted import LiftedPlant, LiftedTrials, closed_loop_filter, identify
 from .plant import PlantOptions
 
-__all__ = ["LiftedPlant", "LiftedRun", "Prediction", "analyze", "identify", "spectral_radius", "two_norm"]
+__all__ = ["Analysis", "FrequencyCheck", "LiftedPlant", "LiftedRun", "NormOptimalFloor", "Prediction", "TrialMap",
+           "analyze", "identify", "spectral_radius", "two_norm"]
 
 
 @dataclass
@@ -152,14 +153,134 @@ def frequency_gains(T: LinearOperator, step_size: float, frequencies_hz: np.ndar
     return np.array(gains)
 
 
-def frequency_check(T: LinearOperator, step_size: float, points: int = 40) -> dict:
+@dataclass
+class FrequencyCheck:
+    """|T(f)| per frequency (Hz) and the frequencies where it is not below 1."""
+
+    frequencies_hz: list[float]
+    gain: list[float]
+    fails_at_hz: list[float]
+
+
+def frequency_check(T: LinearOperator, step_size: float, points: int = 40) -> FrequencyCheck:
     """|T(f)| on a log grid from 4 periods per horizon to a quarter of the
     sample rate, and the frequencies where it is not below 1."""
     horizon = T.shape[0] * step_size
     frequencies = np.geomspace(4.0 / horizon, 0.25 / step_size, points)
     gains = frequency_gains(T, step_size, frequencies)
-    return {"frequencies_hz": [float(f) for f in frequencies], "gain": [float(g) for g in gains],
-            "fails_at_hz": [float(f) for f, g in zip(frequencies, gains) if g >= 1.0]}
+    return FrequencyCheck([float(f) for f in frequencies], [float(g) for g in gains],
+                          [float(f) for f, g in zip(frequencies, gains) if g >= 1.0])
+
+
+@dataclass
+class TrialMap:
+    """The trial-to-trial map of the input at one frozen angle factor: its
+    spectral radius (asymptotic convergence below 1) and 2-norm (monotone
+    convergence of the input below 1), the paper's rho1 and rho2 (eq. 19,
+    read for the velocity) and the frequency check."""
+
+    factor: float
+    spectral_radius: float
+    two_norm: float
+    converges: bool
+    monotone_in_input: bool
+    rho1: float
+    rho2: float
+    frequency_check: FrequencyCheck
+
+
+@dataclass
+class NormOptimalFloor:
+    """The error norm-optimal ILC reaches on the same plant after ``trials``
+    trials with relative weight ``weight`` (the tracked outputs' unit)."""
+
+    trials: int
+    weight: float
+    rms: float
+    max_abs_error: float
+    rms_after_half_s: float
+
+
+@dataclass
+class Analysis:
+    """What ``analyze`` finds for a configuration's law on its plant.
+
+    ``predicted`` is the error of every trial on the lifted model (exact for
+    a linear plant when ``prediction_exact``); ``trial_maps`` one per frozen
+    factor (empty for a law without them, or with more than one channel:
+    see ``notes``); ``error_map_two_norm`` for norm-optimal ILC without a Q
+    filter; Markov parameters per recorded output (``markov_parameter_velocity``
+    is the exact one where the FMU has it, else the estimate).
+    ``to_dict`` is ``analysis.json``.
+    """
+
+    law: str
+    step_size: float
+    samples: int
+    inputs: list[str]
+    outputs: list[str]
+    units: dict[str, str]
+    markov_parameter_velocity: dict[str, float]
+    markov_parameter_estimated: dict[str, float]
+    markov_parameter_exact: dict[str, float]
+    predicted: Prediction
+    prediction_exact: bool
+    notes: list[str]
+    norm_optimal_floor: NormOptimalFloor
+    trial_maps: list[TrialMap] = dataclasses.field(default_factory=list)
+    error_map_two_norm: float | None = None
+
+    @property
+    def worst_spectral_radius(self) -> float | None:
+        return max((m.spectral_radius for m in self.trial_maps), default=None)
+
+    @property
+    def worst_two_norm(self) -> float | None:
+        return max((m.two_norm for m in self.trial_maps), default=None)
+
+    @property
+    def monotone_in_error(self) -> bool | None:
+        """|e| never grows (norm-optimal ILC: strictly < 1 in exact arithmetic)."""
+        return None if self.error_map_two_norm is None else self.error_map_two_norm <= 1.0 + 1e-12
+
+    def to_dict(self) -> dict:
+        """The JSON form, ``analysis.json``."""
+        out = {
+            "law": self.law, "step_size": self.step_size, "samples": self.samples, "inputs": self.inputs,
+            "outputs": self.outputs, "units": self.units,
+            "markov_parameter_velocity": self.markov_parameter_velocity,
+            "markov_parameter_estimated": self.markov_parameter_estimated,
+            "markov_parameter_exact": self.markov_parameter_exact,
+            "predicted": as_dict(self.predicted),
+            "predicted_rms": [float(x) for x in self.predicted.rms],
+            "predicted_max_abs_error": [float(x) for x in self.predicted.max_abs],
+            "prediction_exact": self.prediction_exact, "notes": self.notes,
+            "norm_optimal_floor": {"trials": self.norm_optimal_floor.trials, "weight": self.norm_optimal_floor.weight,
+                                   "rms": self.norm_optimal_floor.rms,
+                                   "max_abs_error": self.norm_optimal_floor.max_abs_error,
+                                   "rms_after_0.5s": self.norm_optimal_floor.rms_after_half_s},
+        }
+        if self.trial_maps:
+            out["trial_map"] = [dataclasses.asdict(m) for m in self.trial_maps]
+            out["worst_spectral_radius"] = self.worst_spectral_radius
+            out["worst_two_norm"] = self.worst_two_norm
+        if self.error_map_two_norm is not None:
+            out["error_map_two_norm"] = self.error_map_two_norm
+            out["monotone_in_error"] = self.monotone_in_error
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Analysis":
+        """The analysis ``to_dict`` wrote."""
+        floor = d["norm_optimal_floor"]
+        maps = [TrialMap(**{**m, "frequency_check": FrequencyCheck(**m["frequency_check"])})
+                for m in d.get("trial_map", [])]
+        return cls(d["law"], d["step_size"], d["samples"], d["inputs"], d["outputs"], d["units"],
+                   d["markov_parameter_velocity"], d["markov_parameter_estimated"], d["markov_parameter_exact"],
+                   Prediction(**{k: np.array(v) for k, v in d["predicted"].items()}), d["prediction_exact"],
+                   d["notes"], NormOptimalFloor(floor["trials"], floor["weight"], floor["rms"],
+                                                floor["max_abs_error"], floor["rms_after_0.5s"]),
+                   maps, d.get("error_map_two_norm"))
 
 
 MARKOV_VARIABLES = {"tip_angle": "tip_accel_per_torque", "hub_angle": "hub_accel_per_torque"}
@@ -249,8 +370,8 @@ def as_dict(prediction: Prediction) -> dict[str, list[float]]:
 
 
 def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5, 1.0, 2.0),
-            cache_dir: Path | None = None) -> dict:
-    """The analysis of ``config``'s law on its plant, as a JSON-ready dict.
+            cache_dir: Path | None = None) -> Analysis:
+    """The analysis of ``config``'s law on its plant.
 
     Predicted errors per trial (the law's own code on the lifted model: exact
     for a linear plant and a fixed-factor law) and the floor norm-optimal
@@ -281,50 +402,31 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     markov_exact = {name: exact[MARKOV_VARIABLES[name]] for name in options.outputs
                     if MARKOV_VARIABLES.get(name) in exact}
     markov = {**estimated, **markov_exact}  # the exact value where the FMU has it
-    result = {
-        "law": config.law.name,
-        "step_size": options.step_size,
-        "samples": lifted.n,
-        "inputs": list(options.inputs),
-        "outputs": list(outputs),
-        "units": units,
-        "markov_parameter_velocity": markov,
-        "markov_parameter_estimated": estimated,
-        "markov_parameter_exact": markov_exact,
-        "predicted": as_dict(prediction),
-        "predicted_rms": [float(x) for x in prediction.rms],
-        "predicted_max_abs_error": [float(x) for x in prediction.max_abs],
-        "prediction_exact": not (isinstance(law, PDLaw) and law.angle != "none"),
-        "notes": notes,
-    }
+    maps: list[TrialMap] = []
     if isinstance(law, PDLaw) and one_channel:
         frozen = factors if law.angle != "none" else (1.0,)
-        maps = []
         for f in frozen:
             T = lifted_run.trial_map(with_factor(law, f))
             rho, norm = spectral_radius(T), two_norm(T)
-            maps.append({"factor": f, "spectral_radius": rho, "two_norm": norm,
-                         "converges": rho < 1, "monotone_in_input": norm < 1,
-                         **paper_rho(law, markov[outputs[0]], f),
-                         "frequency_check": frequency_check(T, options.step_size)})
+            paper = paper_rho(law, markov[outputs[0]], f)
+            maps.append(TrialMap(f, rho, norm, rho < 1, norm < 1, paper["rho1"], paper["rho2"],
+                                 frequency_check(T, options.step_size)))
             del T  # (N+1)^2 doubles a few times over: free before the next factor's map is built
-        result["trial_map"] = maps
-        result["worst_spectral_radius"] = max(m["spectral_radius"] for m in maps)
-        result["worst_two_norm"] = max(m["two_norm"] for m in maps)
     elif isinstance(law, PDLaw):
         notes.append(f"trial map, rho1/rho2 and frequency check left out: they are built for one input and one "
                      f"tracked output, this plant has {lifted.inputs} and {len(outputs)}")
     if not markov_exact and one_channel:
         notes.append("the FMU has no exact first Markov parameter; rho1/rho2 use the estimate 2 g[1] / h^2")
+    error_map = None
     if isinstance(law, NormOptimalLaw) and law.q_filter is None:
-        norm = norm_optimal_error_norm(law)
-        result["error_map_two_norm"] = norm
-        result["monotone_in_error"] = norm <= 1.0 + 1e-12  # |e| never grows (strictly < 1 in exact arithmetic)
+        error_map = norm_optimal_error_norm(law)
         floor_law = law  # the floor's own law: its Gram matrix is factored already
     else:
         floor_law = NormOptimalLaw(lifted.block(outputs), options.step_size, config.law.norm_optimal_weight)
     floor = lifted_run.run(floor_law, 100)
-    result["norm_optimal_floor"] = {"trials": 100, "weight": config.law.norm_optimal_weight,
-                                    "rms": float(floor.rms[-1]), "max_abs_error": float(floor.max_abs[-1]),
-                                    "rms_after_0.5s": float(floor.rms_after_half_s[-1])}
-    return result
+    return Analysis(config.law.name, options.step_size, lifted.n, list(options.inputs), list(outputs), units,
+                    markov, estimated, markov_exact, prediction,
+                    not (isinstance(law, PDLaw) and law.angle != "none"), notes,
+                    NormOptimalFloor(100, config.law.norm_optimal_weight, float(floor.rms[-1]),
+                                     float(floor.max_abs[-1]), float(floor.rms_after_half_s[-1])),
+                    maps, error_map)

@@ -178,24 +178,23 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     config = _config(args)
     result = analyze(config, factors=tuple(args.factors), cache_dir=args.out / "cache")
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "analysis.json").write_text(json.dumps(result, indent=2))
+    (args.out / "analysis.json").write_text(json.dumps(result.to_dict(), indent=2))
     plot_analysis(result, args.out / "analysis.png")
-    for note in result["notes"]:
+    for note in result.notes:
         print(f"note: {note}")
-    for m in result.get("trial_map", []):
-        print(f"factor {m['factor']:g}: spectral radius {m['spectral_radius']:.4g} "
-              f"({'converges' if m['converges'] else 'DIVERGES'}), 2-norm {m['two_norm']:.4g} "
-              f"({'monotone' if m['monotone_in_input'] else 'not monotone'}); paper rho1 {m['rho1']:.4g}, "
-              f"rho2 {m['rho2']:.4g}")
-        fails = m["frequency_check"]["fails_at_hz"]
-        print(f"  |T(f)| >= 1 at {len(fails)} of {len(m['frequency_check']['gain'])} frequencies"
+    for m in result.trial_maps:
+        print(f"factor {m.factor:g}: spectral radius {m.spectral_radius:.4g} "
+              f"({'converges' if m.converges else 'DIVERGES'}), 2-norm {m.two_norm:.4g} "
+              f"({'monotone' if m.monotone_in_input else 'not monotone'}); paper rho1 {m.rho1:.4g}, "
+              f"rho2 {m.rho2:.4g}")
+        fails = m.frequency_check.fails_at_hz
+        print(f"  |T(f)| >= 1 at {len(fails)} of {len(m.frequency_check.gain)} frequencies"
               + (f", from {min(fails):.3g} to {max(fails):.3g} Hz" if fails else ""))
-    rms = result["predicted_rms"]
-    floor = result["norm_optimal_floor"]
-    unit = common_unit(result["units"], result["outputs"])
+    rms = result.predicted.rms
+    unit = common_unit(result.units, result.outputs)
     unit = f" {unit}" if unit else ""
     print(f"predicted RMS error: trial 1 {rms[0]:.4g}{unit}, trial {len(rms)} {rms[-1]:.4g}{unit}; "
-          f"norm-optimal floor {floor['rms']:.4g}{unit}")
+          f"norm-optimal floor {result.norm_optimal_floor.rms:.4g}{unit}")
     print(f"wrote {args.out / 'analysis.json'} and {args.out / 'analysis.png'}")
     return 0
 

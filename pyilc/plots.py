@@ -78,19 +78,20 @@ def plot_tracking(folder, trials: list[int], path: Path, units: dict[str, str]) 
     save(fig, path)
 
 
-def plot_analysis(result: dict, path: Path) -> None:
-    """Predicted RMS and max |e| per trial, with the norm-optimal floor."""
+def plot_analysis(result, path: Path) -> None:
+    """Predicted RMS and max |e| per trial of an ``Analysis``, with the
+    norm-optimal floor."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
-    rms, mx = result["predicted_rms"], result["predicted_max_abs_error"]
+    rms, mx = result.predicted.rms, result.predicted.max_abs
     trials = range(1, len(rms) + 1)
     ax.semilogy(trials, rms, marker="o", ms=3, label="predicted RMS")
     ax.semilogy(trials, mx, marker="s", ms=3, label="predicted max |e|")
-    floor = result["norm_optimal_floor"]
-    ax.axhline(floor["rms"], color="k", ls="--", lw=1, label=f"norm-optimal floor (RMS, {floor['trials']} trials)")
+    floor = result.norm_optimal_floor
+    ax.axhline(floor.rms, color="k", ls="--", lw=1, label=f"norm-optimal floor (RMS, {floor.trials} trials)")
     ax.set_xlabel("trial")
-    ax.set_ylabel(_with_unit("tracking error", common_unit(result["units"], result["outputs"])))
-    ax.set_title(f"{result['law']}: lifted-model prediction")
+    ax.set_ylabel(_with_unit("tracking error", common_unit(result.units, result.outputs)))
+    ax.set_title(f"{result.law}: lifted-model prediction")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     save(fig, path)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from .analysis import analyze
+from .analysis import Analysis, analyze
 from .config import RunConfig, from_dict, validate, with_settings
 from .convergence import largest_rise_after_trial_3, no_rise_after_trial_3
 from .errors import ConfigError
@@ -131,40 +131,41 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
     return variants
 
 
-def summarize(variant: Variant, analysis: dict) -> dict[str, Any]:
-    """One row of the report from a variant's ``analyze`` result. For the
+def summarize(variant: Variant, analysis: Analysis) -> dict[str, Any]:
+    """One row of the report from a variant's ``Analysis``. For the
     angle-corrected law the trial-map figures are the worst over its frozen
     factors; fields that do not apply to the law are None."""
     output = variant.config.plant.outputs[0]
-    rms = analysis["predicted_rms"]
-    maps = analysis.get("trial_map", [])
-    floor = analysis["norm_optimal_floor"]
-    worst = (lambda key: max(m[key] for m in maps)) if maps else (lambda key: None)
+    predicted = analysis.predicted
+    rms = [float(x) for x in predicted.rms]
+    maps = analysis.trial_maps
+    floor = analysis.norm_optimal_floor
+    worst = (lambda key: max(getattr(m, key) for m in maps)) if maps else (lambda key: None)
     trial_of_min = min(range(len(rms)), key=rms.__getitem__)
     config = variant.config
     return {
         "variant": variant.name, "dimension": variant.dimension, "value": variant.value,
         "step_size": config.plant.step_size, "n_modes": variant.n_modes, "reference": config.reference.kind,
         "lead_samples": config.law.lead_samples,
-        "markov": analysis["markov_parameter_velocity"].get(output),
-        "markov_estimated": analysis["markov_parameter_estimated"].get(output),
-        "markov_hub": analysis["markov_parameter_velocity"].get("hub_angle"),
+        "markov": analysis.markov_parameter_velocity.get(output),
+        "markov_estimated": analysis.markov_parameter_estimated.get(output),
+        "markov_hub": analysis.markov_parameter_velocity.get("hub_angle"),
         "rho1": worst("rho1"), "rho2": worst("rho2"),
         "spectral_radius": worst("spectral_radius"), "two_norm": worst("two_norm"),
-        "max_frequency_gain": max(max(m["frequency_check"]["gain"]) for m in maps) if maps else None,
-        "failing_frequencies": sum(len(m["frequency_check"]["fails_at_hz"]) for m in maps) if maps else None,
-        "error_map_two_norm": analysis.get("error_map_two_norm"),
+        "max_frequency_gain": max(max(m.frequency_check.gain) for m in maps) if maps else None,
+        "failing_frequencies": sum(len(m.frequency_check.fails_at_hz) for m in maps) if maps else None,
+        "error_map_two_norm": analysis.error_map_two_norm,
         "rms_first": rms[0], "rms_final": rms[-1],
-        "max_abs_final": analysis["predicted_max_abs_error"][-1],
-        "rms_after_0.5s_final": analysis["predicted"]["rms_after_half_s"][-1],
+        "max_abs_final": float(predicted.max_abs[-1]),
+        "rms_after_0.5s_final": float(predicted.rms_after_half_s[-1]),
         "rms_min": rms[trial_of_min], "trial_of_min": trial_of_min + 1,
         "rises_after_trial_3": not no_rise_after_trial_3(rms),
         "largest_rise_after_trial_3": largest_rise_after_trial_3(rms),
-        "floor_rms": floor["rms"], "floor_rms_after_0.5s": floor["rms_after_0.5s"],
+        "floor_rms": floor.rms, "floor_rms_after_0.5s": floor.rms_after_half_s,
     }
 
 
-def _analysis_of(variant: Variant, out: Path, trials: int, factors: tuple[float, ...]) -> dict:
+def _analysis_of(variant: Variant, out: Path, trials: int, factors: tuple[float, ...]) -> Analysis:
     """The variant's analysis, from ``out/variants`` when a previous run
     analysed the same configuration and FMU file with the same trials and
     factors."""
@@ -174,10 +175,10 @@ def _analysis_of(variant: Variant, out: Path, trials: int, factors: tuple[float,
     if path.exists():
         kept = json.loads(path.read_text())
         if kept.get("key") == json.loads(json.dumps(key)):
-            return kept["analysis"]
+            return Analysis.from_dict(kept["analysis"])
     analysis = analyze(variant.config, trials=trials, factors=factors, cache_dir=out / "cache")
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"key": key, "analysis": analysis}, indent=1))
+    path.write_text(json.dumps({"key": key, "analysis": analysis.to_dict()}, indent=1))
     return analysis
 
 
@@ -196,13 +197,13 @@ def run_sensitivity(variants: list[Variant], out: Path, trials: int, factors: tu
         analysis = _analysis_of(variant, out, trials, factors)
         analyses.append(analysis)
         rows.append(summarize(variant, analysis))
-        curves[variant.name] = analysis["predicted_rms"]
+        curves[variant.name] = [float(x) for x in analysis.predicted.rms]
     with (out / "sensitivity.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, ROW_FIELDS)
         writer.writeheader()
         writer.writerows(rows)
     result = {"law": variants[0].config.law.name, "trials": trials, "factors": list(factors), "rows": rows,
-              "predicted_rms": curves, "unit": common_unit(analyses[0]["units"], analyses[0]["outputs"])}
+              "predicted_rms": curves, "unit": common_unit(analyses[0].units, analyses[0].outputs)}
     (out / "sensitivity.json").write_text(json.dumps(result, indent=2))
     (out / "sensitivity.md").write_text(markdown_table(rows, result["unit"]))
     plot_sensitivity(result, out / "sensitivity.png")

@@ -124,12 +124,13 @@ def test_a_divergent_verdict_diverges_and_a_monotone_one_does_not_rise(fmus, tmp
     divergent = short(fmus[2], name="pd", psi2=500.0, phi2=0.0, q_cutoff_hz=0.0)
     divergent.divergence_bound = 10.0
     report = an.analyze(divergent)
-    assert report["trial_map"][0]["spectral_radius"] > 1 and not report["trial_map"][0]["converges"]
+    assert report.trial_maps[0].spectral_radius > 1 and not report.trial_maps[0].converges
     with pytest.raises(DivergenceError):
         IlcRun(divergent, tmp_path / "d").run(progress=False)
     monotone = short(fmus[2], name="norm-optimal")
     report = an.analyze(monotone)
-    assert report["monotone_in_error"]
+    assert report.monotone_in_error
+    assert an.Analysis.from_dict(report.to_dict()).to_dict() == report.to_dict()  # what a cache keeps
     rms = [m.rms_error for m in IlcRun(monotone, tmp_path / "m").run(progress=False).metrics]
     assert all(b <= a for a, b in zip(rms, rms[1:]))
 
@@ -177,4 +178,4 @@ def test_frequency_check_matches_the_symbol_of_p_type_learning_on_a_first_order_
     symbol = np.abs(1 - psi * b / (1 - a * np.exp(-2j * np.pi * f * H)))
     np.testing.assert_allclose(an.frequency_gains(T, H, f), symbol, rtol=1e-6)
     check = an.frequency_check(T, H)
-    assert check["fails_at_hz"] == [x for x, g in zip(check["frequencies_hz"], check["gain"]) if g >= 1]
+    assert check.fails_at_hz == [x for x, g in zip(check.frequencies_hz, check.gain) if g >= 1]

@@ -107,13 +107,13 @@ def test_the_analysis_predicts_runs_on_foreign_plants(foreign_fmus, reference_cs
     siso = for_law({**msd_data(foreign_fmus, reference_csv), "trials": 6}, "ocl-pd")
     report = analyze(siso)
     run = IlcRun(siso, tmp_path / "siso").run(progress=False)
-    np.testing.assert_allclose(report["predicted_rms"], rms(run), rtol=1e-6)
-    assert report["trial_map"][0]["spectral_radius"] > 0 and report["notes"]  # no exact Markov parameter
+    np.testing.assert_allclose(report.predicted.rms, rms(run), rtol=1e-6)
+    assert report.trial_maps[0].spectral_radius > 0 and report.notes  # no exact Markov parameter
     mimo = for_law({**tanks_data(foreign_fmus), "trials": 6}, "ocl-pd")
     report = analyze(mimo)
     run = IlcRun(mimo, tmp_path / "mimo").run(progress=False)
-    np.testing.assert_allclose(report["predicted_rms"], rms(run), rtol=1e-6)
-    assert "trial_map" not in report and "one input and one tracked output" in report["notes"][0]
+    np.testing.assert_allclose(report.predicted.rms, rms(run), rtol=1e-6)
+    assert not report.trial_maps and "one input and one tracked output" in report.notes[0]
 
 
 BAD = [
@@ -196,3 +196,28 @@ def test_compare_tune_and_sensitivity_run_on_a_foreign_fmu(foreign_fmus, referen
     assert sensitivity.returncode == 0, sensitivity.stderr
     assert "no parameter n_modes: the number of modes is not varied" in sensitivity.stderr
     assert len((tmp_path / "s" / "sensitivity.md").read_text().splitlines()) == 2 + 3
+
+
+def test_an_fmi3_array_variable_is_refused_by_name(fmus, tmp_path):
+    """FMI 3 arrays are refused with an error naming the variable (pyilc
+    drives and reads scalars): the arm's FMI 3 FMU with tip_angle declared
+    as an array of 3."""
+    import zipfile
+
+    from lxml import etree
+
+    from pyilc.plant import FmuPlant, PlantOptions
+    array_fmu = tmp_path / "ArrayArm.fmu"
+    with zipfile.ZipFile(fmus[3]) as src, zipfile.ZipFile(array_fmu, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                root = etree.fromstring(data)
+                variable = root.find(".//ModelVariables/*[@name='tip_angle']")
+                etree.SubElement(variable, "Dimension", start="3")
+                data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+            dst.writestr(item, data)
+    with pytest.raises(PlantError, match=r"output 'tip_angle' is an array variable \(FMI 3 dimensions \[3\]\)"):
+        FmuPlant(array_fmu, PlantOptions(stop_time=0.1, outputs=("tip_angle",)))
+    with FmuPlant(array_fmu, PlantOptions(stop_time=0.1, outputs=("hub_angle",))) as plant:  # scalars still work
+        assert plant.run_trial(np.zeros(101)).outputs.shape == (101, 1)
