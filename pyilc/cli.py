@@ -253,8 +253,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"{law}: best gains {best['best_gains']}, worst final RMS {best['worst_final_rms']:.4g} "
               f"at {best['worst_case_plant'] or 'the nominal plant'}")
     if summary["failed"]:
-        print(f"{len(summary['failed'])} point(s) failed; see {args.out / 'results.csv'}", file=sys.stderr)
+        print(f"{len(summary['failed'])} point(s) failed or were lost; see {args.out / 'results.csv'}",
+              file=sys.stderr)
     print(f"wrote {args.out / 'results.csv'}, {args.out / 'summary.json'} and {args.out / 'sweep.png'}")
+    if summary["points"] and not summary["ok"]:
+        first = summary["failed"][0]
+        print(f"pyilc: error: every one of the {summary['points']} points failed (the first: {first['error']})",
+              file=sys.stderr)
+        return 1
     return 0
 
 

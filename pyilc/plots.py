@@ -27,6 +27,16 @@ def save(fig, path: Path) -> None:
     plt.close(fig)
 
 
+def _no_data(path: Path, title: str) -> None:
+    """A figure that says "no data", where there is nothing to plot."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    ax.text(0.5, 0.5, "no data", ha="center", va="center", fontsize=16, transform=ax.transAxes)
+    ax.set_title(title)
+    ax.set_axis_off()
+    save(fig, path)
+
+
 def _with_unit(label: str, unit: str) -> str:
     return f"{label} / {unit}" if unit else label
 
@@ -135,6 +145,9 @@ def plot_sweep(rows: list[dict], path: Path) -> None:
     """Robustness: final RMS against the first swept plant parameter (else
     the first swept key), one line per law and setting of the other keys;
     ``rows`` are the finished points of a sweep's ``results.csv``."""
+    if not rows:
+        _no_data(path, "sweep: no finished point")
+        return
     keys = sorted({k for r in rows for k in json.loads(r["settings"])})
     x_key = next((k for k in keys if k.startswith("plant.")), keys[0] if keys else None)
     lines: dict[str, list[tuple[float, float]]] = {}
@@ -160,6 +173,9 @@ def plot_heatmap(rows: list[dict], path: Path) -> bool:
     """Final RMS over the first two swept keys, one panel per law (the mean
     over any other keys), from the finished points ``rows``. Returns False
     (and writes nothing) with fewer than two swept keys."""
+    if not rows:
+        _no_data(path, "sweep: no finished point")
+        return True
     keys = sorted({k for r in rows for k in json.loads(r["settings"])})
     if len(keys) < 2:
         return False

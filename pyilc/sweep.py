@@ -4,10 +4,20 @@ gains and plant parameters, for one or several laws) on Dask.
 Each point is a full ``pyilc run`` in its own worker process with its own
 FMU instance. Locally by default (a ``LocalCluster`` on all cores), or on any
 Dask cluster given its scheduler address: the same code, Dask's own
-scheduler and workers. Every point's row is appended to ``results.csv`` the
-moment it finishes, so a re-run skips every point already recorded; a point
-that fails is recorded with its error and the sweep goes on (delete its row
-to try it again).
+scheduler and workers, which share nothing with the client but the
+installed environment. The client ships what a point needs (the FMU and a
+CSV reference: their bytes, content-hashed, so each worker stores each file
+once in its local directory) and brings back what a point makes (its
+``history.csv``, ``u_final.csv`` and ``summary.json`` land in the client's
+``points/<id>/``; the trial files are removed on the worker with its
+temporary run folder: 30 trials of the arm are about 8 MB a point).
+
+Every point's row is appended to ``results.csv`` the moment it finishes, so
+a re-run skips every point already recorded. A point that fails in itself
+(a bad parameter, a divergence, ...) is recorded as ``failed`` with its
+error and the sweep goes on (delete its row to try it again); a point whose
+workers died under it more often than Dask retries is recorded as ``lost``
+with the reason and is run again by the next run of the sweep.
 """
 
 from __future__ import annotations
@@ -19,13 +29,16 @@ import itertools
 import json
 import os
 import sys
+import tempfile
+from importlib.metadata import version as package_version
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .config import ConfigError, RunConfig, from_dict, read_toml, with_settings
+from . import __version__
+from .config import ConfigError, PlantConfig, RunConfig, from_dict, read_toml, with_settings
 from .plots import plot_heatmap, plot_sweep
 from .runner import IlcRun
 
@@ -89,14 +102,74 @@ def point_id(point: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(point, sort_keys=True).encode()).hexdigest()[:12]
 
 
-def run_point(base: dict[str, Any], point: dict[str, Any], out_dir: str) -> dict[str, Any]:
-    """One point: a full ILC run in this (worker) process. Never raises: a
-    failure comes back as a row with its error."""
+POINT_FILES = ("history.csv", "u_final.csv", "summary.json")
+"""What a point brings back from its worker into ``points/<id>/``."""
+
+
+@dataclass(frozen=True)
+class ShippedFile:
+    """A file a point needs, as the client names it: its path in the
+    configuration, its content hash and suffix (its bytes travel beside it,
+    keyed by the hash, as Dask data)."""
+
+    path: str
+    sha256: str
+    suffix: str
+
+
+def needed_files(config: RunConfig) -> list[str]:
+    """The files a configuration names: the FMU, and a CSV reference."""
+    files = [config.plant.fmu]
+    if config.reference.kind == "csv":
+        files.append(config.reference.file)
+    return files
+
+
+def _stored(directory: Path, shipped: ShippedFile, data: bytes) -> Path:
+    """The shipped file in ``directory``, written once per content hash (by
+    a rename, so a concurrent point never sees half a file)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / f"{shipped.sha256}{shipped.suffix}"
+    if not path.exists():
+        handle, temporary = tempfile.mkstemp(dir=directory, suffix=".part")
+        with os.fdopen(handle, "wb") as f:
+            f.write(data)
+        os.replace(temporary, path)
+    return path
+
+
+def _local_directory() -> Path:
+    """This worker's local directory (the system's temporary folder outside a worker)."""
+    try:
+        from distributed import get_worker
+        return Path(get_worker().local_directory)
+    except (ImportError, ValueError):
+        return Path(tempfile.gettempdir())
+
+
+def run_point(base: dict[str, Any], point: dict[str, Any], shipped: list[ShippedFile],
+              contents: dict[str, bytes]) -> dict[str, Any]:
+    """One point: a full ILC run in this (worker) process, on local copies
+    of the shipped files (``contents`` maps each hash to the bytes), in a
+    temporary run folder; the row carries the
+    texts of ``POINT_FILES`` back. Never raises: a failure comes back as a
+    row with its error."""
     row = {"point": point_id(point), "law": point["law.name"],
            "settings": json.dumps({k: v for k, v in point.items() if k != "law.name"}, sort_keys=True)}
     try:
-        config = from_dict(with_settings(base, point))
-        metrics = IlcRun(config, Path(out_dir) / row["point"]).run(progress=False).metrics
+        local = _local_directory()
+        copies = {f.path: str(_stored(local / "pyilc-files", f, contents[f.sha256])) for f in shipped}
+        data = with_settings(base, point)
+        named = {"plant.fmu": data.get("plant", {}).get("fmu", PlantConfig.fmu),
+                 "reference.file": data.get("reference", {}).get("file", "")}
+        config = from_dict(with_settings(data, {key: copies[path] for key, path in named.items() if path in copies}))
+        with tempfile.TemporaryDirectory(dir=local, prefix="pyilc-point-") as folder:
+            try:
+                result = IlcRun(config, Path(folder) / "run").run(progress=False)
+            finally:
+                row["files"] = {name: (Path(folder) / "run" / name).read_text()
+                                for name in POINT_FILES if (Path(folder) / "run" / name).exists()}
+        metrics = result.metrics
         first, last = metrics[0], metrics[-1]
         row.update(status="ok", rms_first=first.rms_error, rms_final=last.rms_error,
                    reduction=first.rms_error / last.rms_error, max_abs_final=last.max_abs_error,
@@ -108,11 +181,10 @@ def run_point(base: dict[str, Any], point: dict[str, Any], out_dir: str) -> dict
 
 
 def finished_points(results: Path) -> set[str]:
-    """Points already recorded in ``results`` (finished or failed)."""
-    if not results.exists():
-        return set()
-    with results.open() as f:
-        return {row["point"] for row in csv.DictReader(f)}
+    """Points whose latest row in ``results`` is ``ok`` or ``failed``
+    (``lost`` points are run again)."""
+    latest = {row["point"]: row["status"] for row in _rows(results)} if results.exists() else {}
+    return {point for point, status in latest.items() if status in ("ok", "failed")}
 
 
 def _append(results: Path, row: dict[str, Any]) -> None:
@@ -124,15 +196,64 @@ def _append(results: Path, row: dict[str, Any]) -> None:
         writer.writerow({k: row.get(k, "") for k in RESULT_FIELDS})
 
 
+def _keep_point_files(out: Path, row: dict[str, Any], originals: dict[str, str]) -> None:
+    """Write a point's returned files into ``out/points/<id>/``; its
+    summary's configuration names the client's files, not the worker's copies."""
+    files = row.pop("files", {})
+    if not files:
+        return
+    folder = out / "points" / row["point"]
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        if name == "summary.json":
+            summary = json.loads(text)
+            plant, reference = summary["config"]["plant"], summary["config"]["reference"]
+            plant["fmu"] = originals.get("fmu", plant["fmu"])
+            if reference.get("kind") == "csv":
+                reference["file"] = originals.get("reference", reference["file"])
+            text = json.dumps(summary, indent=2)
+        (folder / name).write_text(text)
+
+
+def software_versions() -> dict[str, str]:
+    """The pyilc and fmpy versions of this process (the client's, or a worker's)."""
+    return {"pyilc": __version__, "fmpy": package_version("fmpy")}
+
+
+def check_worker_versions(client) -> None:
+    """Refuse workers that run another pyilc or fmpy than the client."""
+    mine = software_versions()
+    theirs = client.run(software_versions)
+    other = {worker: v for worker, v in theirs.items() if v != mine}
+    if other:
+        listed = "; ".join(f"{worker}: pyilc {v['pyilc']}, fmpy {v['fmpy']}" for worker, v in sorted(other.items()))
+        raise ConfigError(f"the Dask workers must run the client's pyilc {mine['pyilc']} and fmpy {mine['fmpy']}; "
+                          f"these do not: {listed}")
+
+
 def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler: str | None = None,
-              progress: bool = True) -> dict[str, Any]:
-    """Run every point not yet finished in ``out``; returns the summary."""
+              progress: bool = True, worker_timeout_s: float = 60.0) -> dict[str, Any]:
+    """Run every point not yet finished in ``out``; returns the summary.
+
+    With ``scheduler`` (a Dask scheduler's address) at least one worker
+    must join within ``worker_timeout_s``; every worker must run the
+    client's pyilc and fmpy versions (ConfigError naming both otherwise).
+    """
     from distributed import Client, LocalCluster, as_completed
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     results = out / "results.csv"
     done = finished_points(results)
     todo = [p for p in spec.points() if point_id(p) not in done]
+    refused, files, configs = {}, {}, {}
+    for p in todo:  # each point's files, read here on the client; a configuration refused here is not shipped
+        try:
+            config = from_dict(with_settings(spec.base, p))
+            for path in needed_files(config):
+                files[path] = Path(path).read_bytes()
+            configs[point_id(p)] = config
+        except (ConfigError, OSError) as exc:
+            refused[point_id(p)] = f"{type(exc).__name__}: {exc}"
+    out.mkdir(parents=True, exist_ok=True)
     if scheduler:
         client, cluster = Client(scheduler), None
     else:
@@ -140,25 +261,67 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler:
                                dashboard_address=None)
         client = Client(cluster)
     try:
-        futures = [client.submit(run_point, spec.base, p, str(out / "points"), pure=False) for p in todo]
-        for n, future in enumerate(as_completed(futures), start=1):
-            row = future.result()
+        if todo:
+            try:
+                client.wait_for_workers(1, timeout=worker_timeout_s)
+            except TimeoutError:
+                raise ConfigError(f"no Dask worker joined the scheduler at {scheduler} within "
+                                  f"{worker_timeout_s:g} s (start them with: dask worker {scheduler})") from None
+            check_worker_versions(client)
+        shipped = {path: ShippedFile(path, hashlib.sha256(data).hexdigest(), Path(path).suffix)
+                   for path, data in files.items()}
+        scattered = {shipped[path].sha256: client.scatter(data, broadcast=True) for path, data in files.items()}
+        futures, originals = {}, {}
+        for p in todo:
+            pid = point_id(p)
+            row = {"point": pid, "law": p["law.name"],
+                   "settings": json.dumps({k: v for k, v in p.items() if k != "law.name"}, sort_keys=True)}
+            if pid in refused:
+                _append(results, {**row, "status": "failed", "error": refused[pid]})
+                continue
+            config = configs[pid]
+            originals[pid] = {"fmu": config.plant.fmu, "reference": config.reference.file}
+            needed = [shipped[path] for path in needed_files(config)]
+            contents = {f.sha256: scattered[f.sha256] for f in needed}
+            futures[client.submit(run_point, spec.base, p, needed, contents, pure=False)] = row
+        bar = _progress_line(len(futures), len(done), progress)
+        for future in as_completed(list(futures)):
+            try:
+                row = future.result()
+            except Exception as exc:  # the point's workers died under it (Dask retried it already)
+                row = {**futures[future], "status": "lost", "error": f"{type(exc).__name__}: {exc}"}
+            _keep_point_files(out, row, originals.get(row["point"], {}))
             _append(results, row)
-            if progress and sys.stderr.isatty():
-                sys.stderr.write(f"\r{n}/{len(todo)} points ({len(done)} done before)")
-                sys.stderr.flush()
-        if progress and sys.stderr.isatty() and todo:
-            sys.stderr.write("\n")
+            bar.update()
+        bar.close()
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
     summary = summarise(results)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    rows = [r for r in _rows(results) if r["status"] == "ok"]
+    rows = [r for r in latest_rows(results) if r["status"] == "ok"]
     plot_sweep(rows, out / "sweep.png")
     plot_heatmap(rows, out / "heatmap.png")
     return summary
+
+
+class _progress_line:
+    """``n/total points`` on stderr (silent when not a terminal or off)."""
+
+    def __init__(self, total: int, before: int, enabled: bool):
+        self.total, self.before, self.done = total, before, 0
+        self.enabled = enabled and sys.stderr.isatty() and total > 0
+
+    def update(self) -> None:
+        self.done += 1
+        if self.enabled:
+            sys.stderr.write(f"\r{self.done}/{self.total} points ({self.before} done before)")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
 
 
 def _rows(results: Path) -> list[dict[str, Any]]:
@@ -166,11 +329,20 @@ def _rows(results: Path) -> list[dict[str, Any]]:
         return list(csv.DictReader(f))
 
 
+def latest_rows(results: Path) -> list[dict[str, Any]]:
+    """Each point's latest row (a re-run appends a new row for a lost point)."""
+    latest: dict[str, dict[str, Any]] = {}
+    for row in _rows(results) if results.exists() else []:
+        latest[row["point"]] = row
+    return list(latest.values())
+
+
 def summarise(results: Path) -> dict[str, Any]:
     """Per law: the gains whose worst final RMS over the plant settings is the
     smallest, and the plant setting where those gains do worst."""
-    rows = _rows(results)
-    summary: dict[str, Any] = {"points": len(rows), "failed": [r for r in rows if r["status"] != "ok"], "laws": {}}
+    rows = latest_rows(results)
+    summary: dict[str, Any] = {"points": len(rows), "ok": sum(r["status"] == "ok" for r in rows),
+                               "failed": [r for r in rows if r["status"] != "ok"], "laws": {}}
     for law in sorted({r["law"] for r in rows}):
         groups: dict[str, list[dict]] = {}
         for r in rows:
