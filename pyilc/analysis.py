@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy.linalg import solve_triangular, toeplitz
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, svds
+from tqdm import tqdm
 
 from .errors import ConfigError
 from .experiment import build_law, open_plant, reference_trajectory
@@ -370,7 +371,7 @@ def as_dict(prediction: Prediction) -> dict[str, list[float]]:
 
 
 def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5, 1.0, 2.0),
-            cache_dir: Path | None = None) -> Analysis:
+            cache_dir: Path | None = None, progress: bool = False) -> Analysis:
     """The analysis of ``config``'s law on its plant.
 
     Predicted errors per trial (the law's own code on the lifted model: exact
@@ -382,20 +383,24 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     of the input (for ``ocl-pd-beta`` at each frozen factor in ``factors``,
     the range of 1 + cos b being [0, 2]); with more channels ``notes`` says
     they are left out. For norm-optimal ILC itself, the 2-norm of its error
-    map (below 1: the error falls monotonically).
+    map (below 1: the error falls monotonically). ``progress`` shows a
+    progress bar of the stages on a terminal.
     """
     if not factors or not all(0.0 <= f <= 2.0 for f in factors):
         raise ConfigError(f"angle factors {list(factors)} must be one or more values of 1 + cos b, in [0, 2]")
     trials = trials or config.trials
     outputs = tuple(config.plant.outputs)
+    bar = tqdm(total=3 + len(factors), unit="stage", desc="analyze", leave=False, disable=not progress or None)
     with open_plant(config) as plant:
         options = plant.options
         lifted = identify(plant, cache_dir)
         law = build_law(config, plant, cache_dir)
         exact = plant.real_values([MARKOV_VARIABLES[n] for n in options.outputs if n in MARKOV_VARIABLES])
         units = {name: plant.unit(name) for name in [*outputs, *options.inputs]}
+    bar.update()  # identified
     lifted_run = LiftedRun(lifted, reference_trajectory(config), outputs, options.outputs)
     prediction = lifted_run.run(law, trials)
+    bar.update()  # predicted
     one_channel = lifted.inputs == 1 and len(outputs) == 1
     notes = []
     estimated = {name: lifted.markov_parameter(name) for name in options.outputs} if lifted.inputs == 1 else {}
@@ -412,6 +417,7 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
             maps.append(TrialMap(f, rho, norm, rho < 1, norm < 1, paper["rho1"], paper["rho2"],
                                  frequency_check(T, options.step_size)))
             del T  # (N+1)^2 doubles a few times over: free before the next factor's map is built
+            bar.update()
     elif isinstance(law, PDLaw):
         notes.append(f"trial map, rho1/rho2 and frequency check left out: they are built for one input and one "
                      f"tracked output, this plant has {lifted.inputs} and {len(outputs)}")
@@ -424,6 +430,7 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     else:
         floor_law = NormOptimalLaw(lifted.block(outputs), options.step_size, config.law.norm_optimal_weight)
     floor = lifted_run.run(floor_law, 100)
+    bar.close()
     return Analysis(config.law.name, options.step_size, lifted.n, list(options.inputs), list(outputs), units,
                     markov, estimated, markov_exact, prediction,
                     not (isinstance(law, PDLaw) and law.angle != "none"), notes,

@@ -176,7 +176,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from .analysis import analyze
     from .plots import plot_analysis
     config = _config(args)
-    result = analyze(config, factors=tuple(args.factors), cache_dir=args.out / "cache")
+    result = analyze(config, factors=tuple(args.factors), cache_dir=args.out / "cache", progress=not args.quiet)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "analysis.json").write_text(json.dumps(result.to_dict(), indent=2))
     plot_analysis(result, args.out / "analysis.png")
@@ -208,8 +208,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     variants = one_at_a_time(config, args.step_sizes, args.n_modes, references, notes)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
-    report = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
-    result = run_sensitivity(variants, args.out, config.trials, tuple(args.factors), report)
+    result = run_sensitivity(variants, args.out, config.trials, tuple(args.factors), progress=not args.quiet)
     print((args.out / "sensitivity.md").read_text(), end="")
     print(f"wrote {args.out / 'sensitivity.csv'}, {args.out / 'sensitivity.json'}, "
           f"{args.out / 'sensitivity.md'} and {args.out / 'sensitivity.png'} ({len(result['rows'])} variants)")
@@ -235,7 +234,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     names = [name for name, _ in args.vary]
     variations = [dict(zip(names, values)) for values in itertools.product(*[v for _, v in args.vary])]
     grid = grid_with(LAW_GRIDS[config.law.name], dict(args.grid)) if args.grid else None
-    candidates = tune(config, variations, grid)
+    candidates = tune(config, variations, grid, progress=not args.quiet)
     path = write_results(candidates, config, args.out)
     best = candidates[0]
     verdict = "no rise after trial 3 on every variation" if best.monotone else "NO candidate avoids a rise"

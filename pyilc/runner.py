@@ -10,6 +10,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tqdm import tqdm
+
 from . import __version__
 from .config import RunConfig
 from .convergence import LearningSummary, summarise
@@ -84,7 +86,8 @@ class IlcRun:
             self.folder.check_or_write_config(cfg)
             history, result.metrics = self.folder.load_finished(outputs)
             result.zero_input = zero_input_error(plant, y_d, outputs)
-            bar = _progress(cfg.trials, len(history), progress)
+            bar = tqdm(total=cfg.trials, initial=len(history), unit="trial", desc=cfg.law.name, leave=False,
+                       disable=not progress or None)
 
             def save(outcome: TrialOutcome) -> None:
                 self.folder.save_trial(outcome.index, time=outcome.trial.time, u=outcome.trial.u, u_ff=outcome.u_ff,
@@ -95,7 +98,8 @@ class IlcRun:
                 m = metrics_of(outcome, outputs)
                 self.folder.append_history(m)
                 result.metrics.append(m)
-                bar.update(m)
+                bar.set_postfix(rms=f"{m.rms_error:.3e}", max=f"{m.max_abs_error:.3e}", refresh=False)
+                bar.update()
 
             try:
                 run_trials(plant, law, y_d, outputs, cfg.trials, history, disturbance(cfg), noise(cfg),
@@ -149,24 +153,3 @@ def _package_versions() -> dict[str, str]:
         except PackageNotFoundError:
             pass
     return out
-
-
-class _progress:
-    """A one-line progress bar on stderr (silent when not a terminal or off)."""
-
-    def __init__(self, total: int, done: int, enabled: bool):
-        self.total, self.done = total, done
-        self.enabled = enabled and sys.stderr.isatty()
-
-    def update(self, m: TrialMetrics) -> None:
-        self.done += 1
-        if self.enabled:
-            width = 30
-            filled = int(width * self.done / self.total)
-            sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] trial {self.done}/{self.total} "
-                             f"rms {m.rms_error:.3e}  max {m.max_abs_error:.3e}")
-            sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")

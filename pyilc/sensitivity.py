@@ -22,7 +22,9 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+
+from tqdm import tqdm
 
 from .analysis import Analysis, analyze
 from .config import RunConfig, from_dict, validate, with_settings
@@ -183,17 +185,17 @@ def _analysis_of(variant: Variant, out: Path, trials: int, factors: tuple[float,
 
 
 def run_sensitivity(variants: list[Variant], out: Path, trials: int, factors: tuple[float, ...] = (0.5, 1.0, 2.0),
-                    report: Callable[[str], None] | None = None) -> dict:
+                    progress: bool = False) -> dict:
     """Analyse every variant and write ``out/sensitivity.csv``,
     ``sensitivity.json``, ``sensitivity.md`` and ``sensitivity.png``.
     Returns the JSON-ready report: the rows and the predicted RMS per trial
-    of every variant."""
+    of every variant; ``progress`` shows a progress bar on a terminal."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows, curves, analyses = [], {}, []
-    for variant in variants:
-        if report:
-            report(f"analysing {variant.name}")
+    bar = tqdm(variants, unit="variant", desc="sensitivity", leave=False, disable=not progress or None)
+    for variant in bar:
+        bar.set_postfix_str(variant.name)
         analysis = _analysis_of(variant, out, trials, factors)
         analyses.append(analysis)
         rows.append(summarize(variant, analysis))

@@ -28,7 +28,6 @@ import hashlib
 import itertools
 import json
 import os
-import sys
 import tempfile
 from importlib.metadata import version as package_version
 from dataclasses import dataclass, field
@@ -36,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from . import __version__
 from .config import ConfigError, PlantConfig, RunConfig, from_dict, read_toml, with_settings
@@ -284,7 +284,8 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler:
             needed = [shipped[path] for path in needed_files(config)]
             contents = {f.sha256: scattered[f.sha256] for f in needed}
             futures[client.submit(run_point, spec.base, p, needed, contents, pure=False)] = row
-        bar = _progress_line(len(futures), len(done), progress)
+        bar = tqdm(total=len(futures), unit="point", desc=f"sweep ({len(done)} done before)", leave=False,
+                   disable=not progress or None)
         for future in as_completed(list(futures)):
             try:
                 row = future.result()
@@ -304,24 +305,6 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler:
     plot_sweep(rows, out / "sweep.png")
     plot_heatmap(rows, out / "heatmap.png")
     return summary
-
-
-class _progress_line:
-    """``n/total points`` on stderr (silent when not a terminal or off)."""
-
-    def __init__(self, total: int, before: int, enabled: bool):
-        self.total, self.before, self.done = total, before, 0
-        self.enabled = enabled and sys.stderr.isatty() and total > 0
-
-    def update(self) -> None:
-        self.done += 1
-        if self.enabled:
-            sys.stderr.write(f"\r{self.done}/{self.total} points ({self.before} done before)")
-            sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
 
 
 def _rows(results: Path) -> list[dict[str, Any]]:

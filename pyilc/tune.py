@@ -16,6 +16,8 @@ import itertools
 from dataclasses import dataclass
 from pathlib import Path
 
+from tqdm import tqdm
+
 from .config import RunConfig, to_toml, validate
 from .convergence import no_rise_after_trial_3
 from .errors import ConfigError, DivergenceError
@@ -103,10 +105,11 @@ def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
 
 
 def tune(config: RunConfig, variations: list[dict[str, float]], grid: dict | None = None,
-         trials: int | None = None) -> list[Candidate]:
+         trials: int | None = None, progress: bool = False) -> list[Candidate]:
     """Evaluate every grid point on every plant variation (FMU parameters on
     top of ``config.plant.parameters``); returns the candidates, best first.
-    ``grid`` defaults to the law's own in ``LAW_GRIDS``."""
+    ``grid`` defaults to the law's own in ``LAW_GRIDS``; ``progress`` shows a
+    progress bar on a terminal."""
     grid = grid or LAW_GRIDS[config.law.name]
     trials = trials or config.trials
     points = []  # every point's configurations, all checked before the first run
@@ -122,7 +125,7 @@ def tune(config: RunConfig, variations: list[dict[str, float]], grid: dict | Non
             raise ConfigError(f"grid point {c.law_values()}: {exc} (set the grid with --grid NAME=V1,V2)") from None
         points.append((c, configs))
     candidates = []
-    for c, configs in points:
+    for c, configs in tqdm(points, unit="point", desc="tune", leave=False, disable=not progress or None):
         finals, reductions, monotone = [], [], True
         for trial_config in configs:
             rms = rms_per_trial(trial_config, trials)
