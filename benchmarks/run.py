@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import dataclasses
 import json
 import platform
 import shutil
@@ -32,12 +33,17 @@ from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from fmu_build.builder import build_all  # noqa: E402
 from fmu_build.compiler import fmi_headers_dir, find_compiler  # noqa: E402
 from fmu_build.flexible_arm import FLEXIBLE_ARM  # noqa: E402
-from pyilc.config import RunConfig  # noqa: E402
+from pyilc.config import RunConfig, validate  # noqa: E402
+from pyilc.experiment import build_law, plant_options, reference_trajectory  # noqa: E402
 from pyilc.laws import PDFeedback  # noqa: E402
+from pyilc.learning import run_trials  # noqa: E402
 from pyilc.plant import FmuPlant, PlantOptions  # noqa: E402
+from pyilc.rundir import RunFolder  # noqa: E402
 from pyilc.runner import IlcRun  # noqa: E402
 
 TARGETS = {
+    "compiled_vs_c": 2.0,         # compiled loop with the PD feedback within 2x of a C master with it (goal 1.3x)
+    "compiled_run_speedup": 5.0,  # the default 30-trial run at least 5x faster in process than with the Python loop
     "pyilc_vs_raw": 1.3,          # pyilc per-step cost within 1.3x of the raw ctypes floor
     "pythonfmu_vs_pyilc": 5.0,    # at least 5x faster than the pythonfmu arm
     "reinstantiate_vs_state": 100.0,  # state restore at least 100x faster than re-instantiation
@@ -58,7 +64,7 @@ def best_of(fn, repeat: int) -> float:
 def c_step_costs(fmus: dict[int, Path], steps: int, modes: list[int], work: Path) -> dict:
     driver = work / "step_driver"
     subprocess.run([find_compiler(), "-O2", "-Wall", "-Wextra", "-Werror", f"-I{fmi_headers_dir()}",
-                    "-o", str(driver), str(Path(__file__).parent / "step_driver.c"), "-ldl"], check=True)
+                    "-o", str(driver), str(Path(__file__).parent / "step_driver.c"), "-ldl", "-lm"], check=True)
     out = {}
     for version, fmu in fmus.items():
         unzip = work / f"c{version}"
@@ -72,6 +78,10 @@ def c_step_costs(fmus: dict[int, Path], steps: int, modes: list[int], work: Path
                                    str(vr["n_modes"]), str(n), str(steps)],
                                   capture_output=True, text=True, check=True).stdout.split()
             out[f"fmi{version}_modes{n}"] = float(line[0])
+        line = subprocess.run([str(driver), str(version), str(library), md.guid, str(vr["tau"]), str(vr["tip_angle"]),
+                               str(vr["n_modes"]), "3", str(steps), "1"],
+                              capture_output=True, text=True, check=True).stdout.split()
+        out[f"fmi{version}_modes3_with_feedback"] = float(line[0])
     return out
 
 
@@ -133,13 +143,16 @@ def per_step_costs(fmu: Path, python_fmu: Path, stop_time: float, repeat: int) -
     n = options.n_steps
     u = np.where(np.arange(n + 1) < 100, 1.0, 0.0)
     result = {}
-    with FmuPlant(fmu, options) as plant:
+    python, compiled = (FmuPlant(fmu, dataclasses.replace(options, loop=loop)) for loop in ("python", "compiled"))
+    with python, compiled:
         reference = np.sin(np.pi * options.time_grid() / 3)
         fb = PDFeedback(reference, 0, 0.5, 0.02, h)
-        loops = {"raw_ctypes": lambda: raw_ctypes_loop(plant, u), "pyilc_plant": lambda: plant.run_trial(u),
-                 "pyilc_plant_with_feedback": lambda: plant.run_trial(u, fb)}
+        loops = {"raw_ctypes": lambda: raw_ctypes_loop(python, u), "pyilc_plant": lambda: python.run_trial(u),
+                 "pyilc_plant_with_feedback": lambda: python.run_trial(u, fb),
+                 "compiled_plant": lambda: compiled.run_trial(u),
+                 "compiled_plant_with_feedback": lambda: compiled.run_trial(u, fb)}
         best = {name: float("inf") for name in loops}
-        for _ in range(3 * repeat):  # interleaved, so a noisy moment hits all three alike
+        for _ in range(3 * repeat):  # interleaved, so a noisy moment hits all of them alike
             for name, fn in loops.items():
                 best[name] = min(best[name], best_of(fn, 1))
         result.update({name: t / n for name, t in best.items()})
@@ -185,18 +198,41 @@ def rewind_costs(fmu: Path, repeat: int) -> dict:
     return out
 
 
-def default_run(fmu: Path, work: Path, trials: int, stop_time: float) -> dict:
+def default_run(fmu: Path, work: Path, trials: int, stop_time: float, loop: str = "auto") -> dict:
+    """A whole default run in this process with the given trial loop: its
+    wall time, the trials' own (rewind plus stepping) and what the rest of
+    a trial costs (law, Q filter, cos b, files, plots)."""
     config = RunConfig()
     config.plant.fmu = str(fmu)
     config.plant.stop_time = stop_time
     config.law.lead_samples = min(config.law.lead_samples, int(round(stop_time / config.plant.step_size)) // 2)
     config.trials = trials
+    config.plant.loop = loop
+    plant = FmuPlant(fmu, plant_options(validate(config)))
+    with plant:
+        law, y_d = build_law(config, plant), reference_trajectory(config)
+        folder = RunFolder(work / f"run_{loop}")
+        folder.check_or_write_config(config)
+        parts = {"plant": 0.0, "save": 0.0}
+
+        def save(outcome):
+            start = time.perf_counter()
+            folder.save_trial(outcome.index, u=outcome.trial.u, y=outcome.y, e_measured=outcome.e_measured)
+            parts["save"] += time.perf_counter() - start
+            parts["plant"] += outcome.trial.wall_s
+
+        start = time.perf_counter()
+        run_trials(plant, law, y_d, config.plant.outputs, trials, on_trial=save)
+        loop_wall = time.perf_counter() - start
     start = time.perf_counter()
-    result = IlcRun(config, work / "run").run(progress=False)
-    wall = time.perf_counter() - start
-    per_trial = [m.wall_s for m in result.metrics]
-    return {"trials": trials, "wall_s": wall, "per_trial_mean_s": float(np.mean(per_trial)),
-            "per_trial_min_s": float(np.min(per_trial)), "per_trial_max_s": float(np.max(per_trial))}
+    whole = IlcRun(config, work / f"whole_{loop}").run(progress=False)  # the same, files and plots included
+    whole_wall = time.perf_counter() - start
+    per_trial = [m.wall_s for m in whole.metrics]
+    return {"trials": trials, "loop": loop, "wall_s": whole_wall, "trials_wall_s": loop_wall,
+            "plant_s": parts["plant"], "saving_s": parts["save"],
+            "law_and_rest_s": loop_wall - parts["plant"] - parts["save"],
+            "per_trial_mean_s": float(np.mean(per_trial)), "per_trial_min_s": float(np.min(per_trial)),
+            "per_trial_max_s": float(np.max(per_trial))}
 
 
 def accuracy_vs_cost(fmu: Path, step_sizes: list[float], stop_time: float) -> list[dict]:
@@ -230,22 +266,29 @@ def markdown(results: dict) -> str:
               "| --- | " + " | ".join("---" for _ in results["modes"]) + " |"]
     for v in (2, 3):
         lines.append(f"| FMI {v} | " + " | ".join(f"{c[f'fmi{v}_modes{n}']:.0f}" for n in results["modes"]) + " |")
+    lines += ["", "With pyilc's default PD feedback of the tip computed in the same C loop (3 modes): "
+              + ", ".join(f"FMI {v} {c[f'fmi{v}_modes3_with_feedback']:.0f} ns" for v in (2, 3))
+              + " per step: the floor of the compiled loop."]
     p = results["per_step_us"]
     raw = p["raw_ctypes"]
     lines += ["", f"## 2. Cost per step through Python, one {results['trial_s']:g} s trial at 1 ms", "",
               "| loop | us per step | ratio to the raw ctypes floor |", "| --- | --- | --- |"]
-    for name in ("raw_ctypes", "pyilc_plant", "pyilc_plant_with_feedback", "plain_fmpy_loop", "fmpy_simulate_fmu",
-                 "pythonfmu_arm"):
+    for name in ("compiled_plant", "compiled_plant_with_feedback", "raw_ctypes", "pyilc_plant",
+                 "pyilc_plant_with_feedback", "plain_fmpy_loop", "fmpy_simulate_fmu", "pythonfmu_arm"):
         lines.append(f"| {name} | {p[name] * 1e6:.2f} | {p[name] / raw:.2f} |")
     r = results["rewind_s"]
     lines += ["", "## 3. Rewinding to t = 0 between trials", "", "| method | us | ratio to state restore |",
               "| --- | --- | --- |"]
     for name in ("state_restore", "reset_and_initialise", "free_instantiate_initialise"):
         lines.append(f"| {name} | {r[name] * 1e6:.1f} | {r[name] / r['state_restore']:.0f} |")
-    d = results["default_run"]
-    lines += ["", f"## 4. A whole default ILC run ({d['trials']} trials)", "",
-              f"wall time {d['wall_s']:.2f} s; per trial (from history.csv) mean {d['per_trial_mean_s'] * 1e3:.1f} ms, "
-              f"min {d['per_trial_min_s'] * 1e3:.1f} ms, max {d['per_trial_max_s'] * 1e3:.1f} ms", "",
+    lines += ["", f"## 4. A whole default ILC run ({results['default_run']['trials']} trials, in this process)", "",
+              "| trial loop | whole run (files, plots) / s | the trials / s | in the plant / s | saving trials / s | "
+              "law, Q filter, cos b, rest / s | per trial (history.csv wall_s) mean / ms |",
+              "| --- | --- | --- | --- | --- | --- | --- |"]
+    for d in (results["default_run_python"], results["default_run"]):
+        lines.append(f"| {d['loop']} | {d['wall_s']:.2f} | {d['trials_wall_s']:.3f} | {d['plant_s']:.3f} | "
+                     f"{d['saving_s']:.3f} | {d['law_and_rest_s']:.3f} | {d['per_trial_mean_s'] * 1e3:.2f} |")
+    lines += ["",
               "## 5. Accuracy vs cost (input 0.5 sin(3t) sampled and held; error against solve_ivp, rtol 1e-12)", "",
               "| step / ms | max tip error / rad | us per step |", "| --- | --- | --- |"]
     for row in results["accuracy"]:
@@ -259,14 +302,34 @@ def markdown(results: dict) -> str:
 
 def targets(results: dict) -> list[dict]:
     p, r, d = results["per_step_us"], results["rewind_s"], results["default_run"]
+    c = results["c_step_ns"]
     rows = []
+    floor = min(c["fmi2_modes3_with_feedback"], c["fmi3_modes3_with_feedback"]) * 1e-9  # the faster C master
+    ratio = p["compiled_plant_with_feedback"] / floor
+    rows.append({"target": "compiled loop with the PD feedback within 2x of a C master with it (goal 1.3x)",
+                 "measured": f"{ratio:.2f}x", "met": ratio <= TARGETS["compiled_vs_c"],
+                 "why": f"{ratio:.2f}x: the trial's set-up (arrays, rewind) is counted per step too"})
+    python_run = results["default_run_python"]
+    speedup = python_run["trials_wall_s"] / d["trials_wall_s"]
+    rows.append({"target": "default 30-trial run at least 5x faster in process than with the Python loop (the trials)",
+                 "measured": f"{speedup:.1f}x ({python_run['trials_wall_s']:.2f} s -> {d['trials_wall_s']:.2f} s)",
+                 "met": speedup >= TARGETS["compiled_run_speedup"],
+                 "why": f"{speedup:.1f}x: the law's update, the Q filter and saving each trial remain"})
+    whole = python_run["wall_s"] / d["wall_s"]
+    rows.append({"target": "the whole default run with its files and plots at least 5x faster",
+                 "measured": f"{whole:.1f}x ({python_run['wall_s']:.2f} s -> {d['wall_s']:.2f} s)",
+                 "met": whole >= TARGETS["compiled_run_speedup"],
+                 "why": f"{whole:.1f}x: once the trials take {d['trials_wall_s']:.2f} s, the end of the run "
+                        f"(the two plots with matplotlib, summary.json) takes most of the "
+                        f"{d['wall_s']:.2f} s"})
     ratio = p["pyilc_plant"] / p["raw_ctypes"]
     rows.append({"target": "pyilc per step within 1.3x of raw ctypes", "measured": f"{ratio:.2f}x",
                  "met": ratio <= TARGETS["pyilc_vs_raw"],
                  "why": f"{(ratio / TARGETS['pyilc_vs_raw'] - 1) * 100:.0f}% over: the loop also stores outputs and inputs"})
-    speed = p["pythonfmu_arm"] / p["pyilc_plant"]
+    speed = p["pythonfmu_arm"] / p["compiled_plant"]
     python_part = (p["pythonfmu_arm"] - p["plain_fmpy_loop"]) * 1e6
-    rows.append({"target": "at least 5x faster than the pythonfmu arm", "measured": f"{speed:.1f}x",
+    rows.append({"target": "at least 5x faster than the pythonfmu arm (pyilc's default, compiled loop)",
+                 "measured": f"{speed:.1f}x (the Python loop: {p['pythonfmu_arm'] / p['pyilc_plant']:.1f}x)",
                  "met": speed >= TARGETS["pythonfmu_vs_pyilc"],
                  "why": f"{speed:.1f}x, {(1 - speed / TARGETS['pythonfmu_vs_pyilc']) * 100:.0f}% short: the Python arm "
                         f"costs only {python_part:.1f} us per step more than fmpy's own call path (a numpy mat-vec of "
@@ -300,7 +363,8 @@ def main(argv: list[str] | None = None) -> int:
             "c_step_ns": c_step_costs(fmus, 2000 if tiny else 200_000, modes, work),
             "per_step_us": per_step_costs(fmus[2], python_fmu, trial_s, 1 if tiny else 5),
             "rewind_s": rewind_costs(fmus[2], 1 if tiny else 20),
-            "default_run": default_run(fmus[2], work, 2 if tiny else 30, trial_s),
+            "default_run": default_run(fmus[2], work, 2 if tiny else 30, trial_s, "compiled"),
+            "default_run_python": default_run(fmus[2], work, 2 if tiny else 30, trial_s, "python"),
             "accuracy": accuracy_vs_cost(fmus[2], [1e-3, 1e-2] if tiny else [1e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2],
                                          0.5 if tiny else 6.0),
         }

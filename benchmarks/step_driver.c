@@ -1,8 +1,13 @@
 /* Steps an FMU's shared library directly and prints the cost of one doStep.
  *
- *   step_driver FMI_VERSION LIBRARY TOKEN VR_TAU VR_TIP VR_N_MODES N_MODES STEPS
+ *   step_driver FMI_VERSION LIBRARY TOKEN VR_TAU VR_TIP VR_N_MODES N_MODES STEPS [FEEDBACK]
  *
- * prints one line: "<ns per doStep> <tip_angle at the end>". */
+ * prints one line: "<ns per step> <tip_angle at the end>". A step is setting
+ * tau, doStep and reading tip_angle; with FEEDBACK = 1 tau also gets pyilc's
+ * default PD feedback of the tip angle (0.5 N.m/rad, 0.02 N.m.s/rad at 1 ms,
+ * no derivative at the first step) against sin(pi t/3): the floor for a
+ * master with the same feedback. */
+#include <math.h>
 #include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -35,8 +40,9 @@ static double now(void)
 
 int main(int argc, char **argv)
 {
-    if (argc != 9) {
-        fprintf(stderr, "usage: %s FMI_VERSION LIBRARY TOKEN VR_TAU VR_TIP VR_N_MODES N_MODES STEPS\n", argv[0]);
+    if (argc != 9 && argc != 10) {
+        fprintf(stderr, "usage: %s FMI_VERSION LIBRARY TOKEN VR_TAU VR_TIP VR_N_MODES N_MODES STEPS [FEEDBACK]\n",
+                argv[0]);
         return 2;
     }
     int version = atoi(argv[1]);
@@ -46,6 +52,10 @@ int main(int argc, char **argv)
     int n_modes = atoi(argv[7]);
     long steps = atol(argv[8]);
     const double h = 1e-3;
+    const int feedback = argc == 10 && atoi(argv[9]) != 0;
+    double *reference = malloc((size_t)steps * sizeof(double)), e_previous = 0.0;
+    if (!reference) return 2;
+    for (long k = 0; k < steps; k++) reference[k] = sin(3.14159265358979323846 * (double)k * h / 3.0);
     void *lib = dlopen(argv[2], RTLD_NOW | RTLD_LOCAL);
     if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 2; }
     double start, stop, tip = 0.0;
@@ -70,6 +80,11 @@ int main(int argc, char **argv)
         start = now();
         for (long k = 0; k < steps; k++) {
             fmi2Real u = k < 100 ? 1.0 : 0.0;
+            if (feedback) {
+                double e = reference[k] - tip;
+                u += 0.5 * e + (k ? 20.0 * (e - e_previous) : 0.0);
+                e_previous = e;
+            }
             fmi2SetReal(c, &vr_tau, 1, &u);
             if (fmi2DoStep(c, k * h, h, fmi2True) != fmi2OK) return 4;
             fmi2GetReal(c, &vr_tip, 1, &tip);
@@ -97,6 +112,11 @@ int main(int argc, char **argv)
         start = now();
         for (long k = 0; k < steps; k++) {
             fmi3Float64 u = k < 100 ? 1.0 : 0.0;
+            if (feedback) {
+                double e = reference[k] - tip;
+                u += 0.5 * e + (k ? 20.0 * (e - e_previous) : 0.0);
+                e_previous = e;
+            }
             fmi3SetFloat64(c, &vr_tau, 1, &u, 1);
             if (fmi3DoStep(c, k * h, h, fmi3True, &event, &terminate, &early, &last) != fmi3OK) return 4;
             fmi3GetFloat64(c, &vr_tip, 1, &tip, 1);
@@ -104,6 +124,7 @@ int main(int argc, char **argv)
         stop = now();
         fmi3FreeInstance(c);
     }
+    free(reference);
     printf("%.3f %.17g\n", 1e9 * (stop - start) / (double)steps, tip);
     dlclose(lib);
     return 0;

@@ -353,6 +353,11 @@ def main(argv: list[str] | None = None) -> int:
     except PyilcError as exc:
         print(f"pyilc: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        out = getattr(args, "out", None)
+        kept = f"; every finished trial is kept in {out} (run the same command again to resume)" if out else ""
+        print(f"pyilc: interrupted{kept}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

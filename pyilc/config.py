@@ -53,7 +53,8 @@ class PlantConfig:
     ``inputs`` are the m inputs the law drives; ``outputs`` the p outputs
     that track the reference; ``record`` more outputs kept every trial;
     ``disturbance`` the input that takes the iteration-varying disturbance
-    (``""`` for none, and then ``disturbance_amplitude`` must be 0).
+    (``""`` for none, and then ``disturbance_amplitude`` must be 0);
+    ``loop`` the trial loop (``PlantOptions.loop``: auto, compiled, python).
     """
 
     fmu: str = "build/fmi2/FlexibleArm.fmu"
@@ -65,6 +66,7 @@ class PlantConfig:
     stop_time: float = 6.0
     parameters: dict[str, float] = field(default_factory=dict)
     rewind: str = "auto"
+    loop: str = "auto"
 
 
 @dataclass
@@ -250,6 +252,7 @@ def validate(config: RunConfig) -> RunConfig:
     _require(p.step_size > 0, f"plant.step_size = {p.step_size} must be > 0 s")
     _require(p.stop_time >= 2 * p.step_size, f"plant.stop_time = {p.stop_time} must be >= 2 * plant.step_size")
     _require(p.rewind in ("auto", "state", "reset"), f"plant.rewind = {p.rewind!r} must be auto, state or reset")
+    _require(p.loop in ("auto", "compiled", "python"), f"plant.loop = {p.loop!r} must be auto, compiled or python")
     _require(r.kind in REFERENCES, f"reference.kind = {r.kind!r} must be one of {', '.join(REFERENCES)}")
     _require(bool(np.all(_per_output(r.period, len(p.outputs), "reference.period") > 0)),
              f"reference.period = {r.period} must be > 0 s")

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, toeplitz
 
+from .feedback import LinearPD
 from .signals import ZeroPhaseLowPass, cos_angle, derivative, lead
 
 PD_LAW_GAINS = {"p": ("psi2",), "d": ("phi2",), "pd": ("psi2", "phi2"), "cl-pd": ("psi1", "phi1"),
@@ -99,6 +100,10 @@ class PDFeedback:
         self.kp = factor * np.atleast_2d(np.asarray(psi, dtype=float))
         self.kd = factor * np.atleast_2d(np.asarray(phi, dtype=float)) / step_size
         p = self.reference.shape[1]
+        self._one_channel = self.kp.shape == (1, 1) and p == 1
+        if self._one_channel:
+            self._reference_list, self._index = self.reference[:, 0].tolist(), self.output_indices[0]
+            self._kp, self._kd = float(self.kp[0, 0]), float(self.kd[0, 0])
         if len(self.output_indices) != p or self.kp.shape[1] != p or self.kd.shape != self.kp.shape:
             raise ValueError(f"feedback of {len(self.output_indices)} output(s) with a reference of {p} column(s) "
                              f"and gains of shape {self.kp.shape}, {self.kd.shape}: expected {p} outputs and m-by-{p} "
@@ -108,7 +113,16 @@ class PDFeedback:
     def reset(self) -> None:
         self._previous = None
 
-    def __call__(self, k: int, outputs: np.ndarray) -> np.ndarray:
+    def linear_pd(self):
+        """This feedback as the plant's ``LinearPD`` (for its compiled loop)."""
+        return LinearPD(self.reference, list(self.output_indices), self.kp, self.kd)
+
+    def __call__(self, k: int, outputs: np.ndarray):
+        if self._one_channel:  # the same operations on Python floats: several times faster per step
+            e = self._reference_list[k] - float(outputs[self._index])
+            u = self._kp * e if self._previous is None else self._kp * e + self._kd * (e - self._previous)
+            self._previous = e
+            return (u,)
         e = self.reference[k] - outputs[self.output_indices]
         if self._previous is None:
             u = self.kp @ e

@@ -6,6 +6,7 @@ the analysis's predictions all run it."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -56,6 +57,14 @@ class NoisyFeedback:
 
     def reset(self) -> None:
         self.inner.reset()
+
+    def linear_pd(self):
+        """The inner feedback's ``LinearPD`` with this noise, if it has one."""
+        offer = getattr(self.inner, "linear_pd", None)
+        if offer is None:
+            return None
+        form = offer()
+        return None if form is None else dataclasses.replace(form, noise=self.noise)
 
     def __call__(self, k: int, outputs: np.ndarray) -> np.ndarray:
         return self.inner(k, outputs + self.noise[k])

@@ -16,7 +16,7 @@ import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Protocol
+from typing import Callable
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -26,21 +26,11 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 from fmpy.logging import addLoggerProxy
 
+from . import compiled as compiled_loop
 from .errors import PlantError
+from .feedback import Feedback, LinearPD
 
 DEFAULT_FMU = Path("build/fmi2/FlexibleArm.fmu")
-
-
-class Feedback(Protocol):
-    """A controller called at every communication point of a trial."""
-
-    def reset(self) -> None:
-        """Called before the first step of a trial."""
-
-    def __call__(self, k: int, outputs: np.ndarray) -> np.ndarray:
-        """Inputs (added to the feed-forward, one per plant input) for step
-        k, given the outputs measured at t_k (in the order of
-        ``PlantOptions.outputs``)."""
 
 
 @dataclass
@@ -90,6 +80,11 @@ class PlantOptions:
     rewind : str
         ``"auto"`` (FMU state if the FMU can, else reset), ``"state"`` or
         ``"reset"``.
+    loop : str
+        ``"auto"`` (the compiled loop when it can be built and the feedback
+        is none or a ``LinearPD``, else the Python loop), ``"compiled"``
+        (refuse what it cannot run) or ``"python"`` (the reference
+        implementation).
     """
 
     step_size: float = 1e-3
@@ -99,6 +94,7 @@ class PlantOptions:
     outputs: tuple[str, ...] = ("tip_angle", "hub_angle")
     disturbance: str | None = None
     rewind: str = "auto"
+    loop: str = "auto"
 
     @property
     def n_steps(self) -> int:
@@ -369,9 +365,14 @@ class FmuPlant:
             if disturbance.shape != (n + 1,) or self._vr_dist is None:
                 raise PlantError(f"the disturbance needs shape ({n + 1},) and an FMU input for it "
                                  "(PlantOptions.disturbance)")
+        form = self._linear_pd(feedback)
+        compiled = self._compiled_loop(feedback, form)
         start = time.perf_counter()
         self.rewind()
         rewind_s = time.perf_counter() - start
+        if compiled is not None:
+            u, outputs = self._run_compiled(compiled, u_ff, form, disturbance)
+            return Trial(opts.time_grid(), u, outputs, tuple(opts.outputs), time.perf_counter() - start, rewind_s)
         h = opts.step_size
         n_out = len(opts.outputs)
         # outputs are read straight into one buffer (no copy per step); the
@@ -401,14 +402,15 @@ class FmuPlant:
         status = read(0)
         if status > 1:
             raise self._fail("reading the outputs", 0, status)
+        ff = u_ff.tolist()  # Python floats: per-step numpy indexing costs more than the FMU's step
         for k in range(n):
-            uk = u_ff[k] + feedback(k, outputs[k]) if feedback is not None else u_ff[k]
-            u[k] = uk
+            uk = [a + b for a, b in zip(ff[k], feedback(k, outputs[k]))] if feedback is not None else ff[k]
             for j in range(m):
                 val_in[j] = uk[j]
+            u[k] = uk
             status = set_(comp, vr_in, m, val_in, m) if fmi3 else set_(comp, vr_in, m, val_in)
             if status > 1:
-                raise self._fail(f"setting {inputs} = {uk.tolist()!r}", k, status)
+                raise self._fail(f"setting {inputs} = {[float(x) for x in uk]!r}", k, status)
             if dist is not None:
                 dist_val[0] = dist[k]
                 status = set_(comp, vr_dist, 1, dist_val, 1) if fmi3 else set_(comp, vr_dist, 1, dist_val)
@@ -421,8 +423,88 @@ class FmuPlant:
             if status > 1:
                 raise self._fail("reading the outputs", k + 1, status)
         u[n] = u[n - 1]
+        finite = np.isfinite(outputs)
+        if not finite.all():  # the compiled loop stops at the first one; the same message here
+            k, j = np.argwhere(~finite)[0]
+            raise PlantError(f"output {opts.outputs[j]} is not finite ({float(outputs[k, j])!r}) at step {k} "
+                             f"(t = {k * opts.step_size:g} s)")
         return Trial(opts.time_grid(), u, outputs, tuple(opts.outputs),
                      time.perf_counter() - start, rewind_s)
+
+    def _linear_pd(self, feedback) -> LinearPD | None:
+        offer = getattr(feedback, "linear_pd", None)
+        return offer() if offer is not None else None
+
+    def _compiled_loop(self, feedback, form: LinearPD | None):
+        """The compiled loop's module for this trial, or None for the Python loop."""
+        loop = self.options.loop
+        if loop not in ("auto", "compiled", "python"):
+            raise PlantError(f"loop = {loop!r} is not one of auto, compiled, python")
+        if loop == "python":
+            return None
+        runnable = feedback is None or (form is not None and len(form.indices) <= compiled_loop.MAX_FEEDBACK_CHANNELS)
+        module = compiled_loop.load() if runnable else None
+        if module is None and loop == "compiled":
+            reason = (compiled_loop.build_error() if runnable else
+                      f"the feedback {type(feedback).__name__} is not a linear PD law (no linear_pd())")
+            raise PlantError(f"the compiled trial loop cannot run this trial: {reason}")
+        return module
+
+    def _run_compiled(self, module, u_ff: np.ndarray, form: LinearPD | None, disturbance: np.ndarray | None):
+        """One trial in the compiled loop (the FMU already rewound)."""
+        opts, ffi, lib = self.options, module.ffi, module.lib
+        n, m, n_out = opts.n_steps, len(opts.inputs), len(opts.outputs)
+        f = self._slave._functions
+        prefix = "fmi2" if self.fmi_version == 2 else "fmi3"
+        names = ("SetReal", "GetReal", "DoStep") if self.fmi_version == 2 else ("SetFloat64", "GetFloat64", "DoStep")
+        address = [ctypes.cast(f[prefix + name], ctypes.c_void_p).value for name in names]
+        u = np.zeros((n + 1, m))
+        y = np.zeros((n + 1, n_out))
+        keep = []  # every array the C side points into stays alive until it returns
+
+        def doubles(array):
+            array = np.ascontiguousarray(array, dtype=np.float64)
+            keep.append(array)
+            return ffi.from_buffer("double[]", array)
+
+        def uints(values):
+            array = np.ascontiguousarray(values, dtype=np.uint32)
+            keep.append(array)
+            return ffi.from_buffer("unsigned int[]", array)
+
+        t = ffi.new("pyilc_trial *")
+        t.fmi3 = int(self.fmi_version == 3)
+        t.component = ffi.cast("void *", self._component if isinstance(self._component, int)
+                               else ctypes.cast(self._component, ctypes.c_void_p).value)
+        t.set_real, t.get_real, t.do_step = (ffi.cast("void *", a) for a in address)
+        t.vr_in, t.m = uints([self._variables[name].valueReference for name in opts.inputs]), m
+        t.vr_out, t.n_out = uints([self._variables[name].valueReference for name in opts.outputs]), n_out
+        t.vr_dist = uints([self._variables[opts.disturbance].valueReference]) if disturbance is not None else ffi.NULL
+        t.n, t.h = n, opts.step_size
+        t.u_ff = doubles(u_ff)
+        t.dist = doubles(disturbance) if disturbance is not None else ffi.NULL
+        t.u, t.y = ffi.from_buffer("double[]", u), ffi.from_buffer("double[]", y)
+        if form is not None:
+            p = len(form.indices)
+            t.p = p
+            t.reference = doubles(form.reference)
+            indices = np.ascontiguousarray(form.indices, dtype=np.intc)
+            keep.append(indices)
+            t.fb_index = ffi.from_buffer("int[]", indices)
+            t.kp, t.kd = doubles(form.kp), doubles(form.kd)
+            t.noise = doubles(form.noise) if form.noise is not None else ffi.NULL
+            t.e_previous = doubles(np.zeros(p))
+        if lib.pyilc_run_trial(t) != 0:
+            k, what = t.fail_step, t.fail_what
+            if what == 5:
+                name = opts.outputs[t.fail_index]
+                raise PlantError(f"output {name} is not finite ({float(y[k, t.fail_index])!r}) at step {k} "
+                                 f"(t = {k * opts.step_size:g} s)")
+            label = compiled_loop.FAIL_MESSAGES[what]
+            if what == 1:
+                label = f"setting {', '.join(opts.inputs)} = {u[k].tolist()!r}"
+            raise self._fail(label, k, t.fail_status)
+        return u, y
 
     def close(self) -> None:
         """Free the instance and the extracted files."""

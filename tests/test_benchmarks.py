@@ -14,9 +14,12 @@ def test_benchmarks_run_on_a_tiny_case(tmp_path):
                           capture_output=True, text=True, cwd=root, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     results = json.loads((tmp_path / "results.json").read_text())
-    assert set(results["c_step_ns"]) == {"fmi2_modes1", "fmi2_modes3", "fmi3_modes1", "fmi3_modes3"}
+    assert set(results["c_step_ns"]) == {"fmi2_modes1", "fmi2_modes3", "fmi3_modes1", "fmi3_modes3",
+                                         "fmi2_modes3_with_feedback", "fmi3_modes3_with_feedback"}
     assert all(v > 0 for v in results["c_step_ns"].values())
-    assert {"raw_ctypes", "pyilc_plant", "plain_fmpy_loop", "fmpy_simulate_fmu", "pythonfmu_arm"} <= set(results["per_step_us"])
+    assert {"raw_ctypes", "pyilc_plant", "plain_fmpy_loop", "fmpy_simulate_fmu", "pythonfmu_arm", "compiled_plant",
+            "compiled_plant_with_feedback"} <= set(results["per_step_us"])
+    assert results["default_run"]["loop"] == "compiled" and results["default_run_python"]["loop"] == "python"
     assert results["rewind_s"]["state_restore"] > 0 and len(results["accuracy"]) == 2
     # the accuracy rows are physics, not timing: sample-and-hold error grows with the step
     assert results["accuracy"][0]["max_abs_error_rad"] < results["accuracy"][1]["max_abs_error_rad"]

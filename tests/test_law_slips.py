@@ -123,9 +123,9 @@ def test_feedback_inside_a_trial_has_no_derivative_at_the_first_sample():
     right = [kp * e[0]] + [kp * e[k] + kd * (e[k] - e[k - 1]) for k in range(1, 4)]
     slips = {"derivative from e[0] at the first sample": [kp * e[0] + kd * e[0]] + right[1:],
              "factor 1 on the feedback": [PSI1 * e[0]] + right[1:]}
-    assert_right_not_slips([fb(k, m).item() for k, m in enumerate(measured)], right, slips)
+    assert_right_not_slips([fb(k, m)[0] for k, m in enumerate(measured)], right, slips)
     fb.reset()  # a new trial starts with no previous error again
-    assert fb(0, measured[0]).item() == pytest.approx(right[0], rel=1e-12)
+    assert fb(0, measured[0])[0] == pytest.approx(right[0], rel=1e-12)
 
 
 def test_the_traditional_law_takes_factor_one_on_the_same_signals():

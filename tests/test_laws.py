@@ -60,9 +60,9 @@ def test_cl_pd_keeps_only_the_feedback_and_absorbs_the_total_input():
     fb = law.feedback([t0], np.array([1.0, 2.0, 4.0]))
     fb.reset()
     # e = 1 - 0.5; then e = 2 - 1.0 (de = 0.5); then e = 4 - 1.0 (de = 2.0)
-    assert fb(0, np.array([0.5])) == pytest.approx(2.0 * 0.5)
-    assert fb(1, np.array([1.0])) == pytest.approx(2.0 * 1.0 + 0.5 * 0.5 / H)
-    assert fb(2, np.array([1.0])) == pytest.approx(2.0 * 3.0 + 0.5 * 2.0 / H)
+    assert fb(0, np.array([0.5]))[0] == pytest.approx(2.0 * 0.5)
+    assert fb(1, np.array([1.0]))[0] == pytest.approx(2.0 * 1.0 + 0.5 * 0.5 / H)
+    assert fb(2, np.array([1.0]))[0] == pytest.approx(2.0 * 3.0 + 0.5 * 2.0 / H)
 
 
 def test_ocl_pd_has_factor_one_and_both_terms():

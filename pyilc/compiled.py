@@ -1,0 +1,187 @@
+"""The compiled trial loop: one trial of an FMU stepped in C, calling the
+FMU's own FMI functions (FMI 2 or 3) through the addresses fmpy loaded,
+with the feed-forward, an optional linear PD feedback (m-by-p gains, the
+backward-difference derivative, the measurement noise on what it reads) and
+the disturbance computed inside the loop, and the inputs and outputs
+written straight into numpy arrays.
+
+Built with cffi (API mode) and the system C compiler the FMU builder needs
+anyway, once per machine, into a cache folder (``$PYILC_CACHE`` or
+``~/.cache/pyilc``) keyed by the hash of the C source. Only ``plant.py``
+uses it; it knows FMI's calling conventions and nothing of learning.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+import threading
+from pathlib import Path
+
+C_DECLARATIONS = """
+typedef struct {
+    int fmi3;                      /* 0: FMI 2, 1: FMI 3 */
+    void *component;
+    void *set_real, *get_real, *do_step;
+    const unsigned int *vr_in; int m;
+    const unsigned int *vr_out; int n_out;
+    const unsigned int *vr_dist;   /* NULL: no disturbance */
+    int n; double h;
+    const double *u_ff;            /* (n+1, m) */
+    const double *dist;            /* (n+1,) or NULL */
+    int p;                         /* 0: no feedback */
+    const double *reference;       /* (n+1, p) */
+    const int *fb_index;           /* p columns of the outputs */
+    const double *kp, *kd;         /* (m, p) */
+    const double *noise;           /* (n+1, n_out) or NULL */
+    double *u;                     /* (n+1, m), written */
+    double *y;                     /* (n+1, n_out), written */
+    double *e_previous;            /* (p,), scratch */
+    int fail_step, fail_status, fail_what, fail_index;
+} pyilc_trial;
+
+int pyilc_run_trial(pyilc_trial *t);
+"""
+
+C_SOURCE = r"""
+#include <math.h>
+#include <stdbool.h>
+#include <stddef.h>
+
+typedef int (*fmi2_set_real)(void *, const unsigned int *, size_t, const double *);
+typedef int (*fmi2_get_real)(void *, const unsigned int *, size_t, double *);
+typedef int (*fmi2_do_step)(void *, double, double, int);
+typedef int (*fmi3_set_float64)(void *, const unsigned int *, size_t, const double *, size_t);
+typedef int (*fmi3_get_float64)(void *, const unsigned int *, size_t, double *, size_t);
+typedef int (*fmi3_do_step)(void *, double, double, bool, bool *, bool *, bool *, double *);
+
+enum { FAIL_SET_INPUT = 1, FAIL_SET_DISTURBANCE = 2, FAIL_DO_STEP = 3, FAIL_GET_OUTPUTS = 4, FAIL_NOT_FINITE = 5 };
+
+static int set_real(const pyilc_trial *t, const unsigned int *vr, size_t count, const double *values)
+{
+    return t->fmi3 ? ((fmi3_set_float64)t->set_real)(t->component, vr, count, values, count)
+                   : ((fmi2_set_real)t->set_real)(t->component, vr, count, values);
+}
+
+static int get_outputs(pyilc_trial *t, int k)
+{
+    double *row = t->y + (size_t)k * t->n_out;
+    int status = t->fmi3 ? ((fmi3_get_float64)t->get_real)(t->component, t->vr_out, t->n_out, row, t->n_out)
+                         : ((fmi2_get_real)t->get_real)(t->component, t->vr_out, t->n_out, row);
+    if (status > 1) {
+        t->fail_what = FAIL_GET_OUTPUTS;
+        return status;
+    }
+    for (int j = 0; j < t->n_out; j++) {
+        if (!isfinite(row[j])) {
+            t->fail_what = FAIL_NOT_FINITE;
+            t->fail_index = j;
+            return 3;
+        }
+    }
+    return 0;
+}
+
+int pyilc_run_trial(pyilc_trial *t)
+{
+    const int m = t->m, p = t->p, n_out = t->n_out;
+    bool event = false, terminate = false, early = false;
+    double last_time = 0.0;
+    int status = get_outputs(t, 0);
+    if (status) {
+        t->fail_step = 0;
+        t->fail_status = status;
+        return 1;
+    }
+    for (int k = 0; k < t->n; k++) {
+        double *u = t->u + (size_t)k * m;
+        const double *y = t->y + (size_t)k * n_out;
+        for (int i = 0; i < m; i++) u[i] = t->u_ff[(size_t)k * m + i];
+        if (p > 0) {
+            /* u_fb = kp e + kd (e - e_previous), no derivative at k = 0, as laws.PDFeedback */
+            double e[64];
+            for (int j = 0; j < p; j++) {
+                double measured = y[t->fb_index[j]];
+                if (t->noise) measured = measured + t->noise[(size_t)k * n_out + t->fb_index[j]];
+                e[j] = t->reference[(size_t)k * p + j] - measured;
+            }
+            for (int i = 0; i < m; i++) {
+                double proportional = 0.0, derivative = 0.0;
+                for (int j = 0; j < p; j++) proportional += t->kp[i * p + j] * e[j];
+                if (k > 0) {
+                    for (int j = 0; j < p; j++) derivative += t->kd[i * p + j] * (e[j] - t->e_previous[j]);
+                    u[i] = u[i] + (proportional + derivative);
+                } else {
+                    u[i] = u[i] + proportional;
+                }
+            }
+            for (int j = 0; j < p; j++) t->e_previous[j] = e[j];
+        }
+        status = set_real(t, t->vr_in, (size_t)m, u);
+        if (status > 1) { t->fail_what = FAIL_SET_INPUT; t->fail_step = k; t->fail_status = status; return 1; }
+        if (t->vr_dist) {
+            status = set_real(t, t->vr_dist, 1, t->dist + k);
+            if (status > 1) { t->fail_what = FAIL_SET_DISTURBANCE; t->fail_step = k; t->fail_status = status; return 1; }
+        }
+        double time = (double)k * t->h;
+        status = t->fmi3 ? ((fmi3_do_step)t->do_step)(t->component, time, t->h, true, &event, &terminate, &early,
+                                                      &last_time)
+                         : ((fmi2_do_step)t->do_step)(t->component, time, t->h, 1);
+        if (status > 1) { t->fail_what = FAIL_DO_STEP; t->fail_step = k; t->fail_status = status; return 1; }
+        status = get_outputs(t, k + 1);
+        if (status) { t->fail_step = k + 1; t->fail_status = status; return 1; }
+    }
+    for (int i = 0; i < m; i++) t->u[(size_t)t->n * m + i] = t->u[(size_t)(t->n - 1) * m + i];
+    return 0;
+}
+"""
+
+MAX_FEEDBACK_CHANNELS = 64
+"""Largest number of fed-back outputs the compiled loop takes (its scratch array)."""
+
+FAIL_MESSAGES = {1: "setting the inputs", 2: "setting the disturbance", 3: "doStep", 4: "reading the outputs",
+                 5: "an output is not finite"}
+
+_lock = threading.Lock()
+_module = None
+_error: str | None = None
+
+
+def cache_folder() -> Path:
+    return Path(os.environ.get("PYILC_CACHE", Path.home() / ".cache" / "pyilc"))
+
+
+def load():
+    """The compiled loop's cffi module, built on first use (None, with the
+    reason in ``build_error()``, when it cannot be built here)."""
+    global _module, _error
+    with _lock:
+        if _module is not None or _error is not None:
+            return _module
+        digest = hashlib.sha256((C_DECLARATIONS + C_SOURCE + sys.version).encode()).hexdigest()[:16]
+        name = f"_pyilc_loop_{digest}"
+        folder = cache_folder() / name
+        try:
+            built = next(iter(folder.glob(f"{name}*.so")), None) if folder.exists() else None
+            if built is None:
+                import cffi
+                ffi = cffi.FFI()
+                ffi.cdef(C_DECLARATIONS)
+                ffi.set_source(name, C_DECLARATIONS + C_SOURCE, extra_compile_args=["-O2", "-std=c99"],
+                               libraries=["m"])
+                folder.mkdir(parents=True, exist_ok=True)
+                built = Path(ffi.compile(tmpdir=str(folder), verbose=False))
+            spec = importlib.util.spec_from_file_location(name, built)
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+            _module = module
+        except Exception as exc:  # no compiler, no cffi: the plant falls back to its Python loop
+            _error = f"{type(exc).__name__}: {exc}"
+        return _module
+
+
+def build_error() -> str | None:
+    """Why the compiled loop could not be built (None if it was, or was not tried)."""
+    return _error
