@@ -17,6 +17,7 @@ import hashlib
 import importlib.util
 import os
 import sys
+import tempfile
 import threading
 from pathlib import Path
 
@@ -164,15 +165,16 @@ def load():
         name = f"_pyilc_loop_{digest}"
         folder = cache_folder() / name
         try:
-            built = next(iter(folder.glob(f"{name}*.so")), None) if folder.exists() else None
-            if built is None:
+            built = folder / f"{name}.so"
+            if not built.exists():  # built in a folder of its own, then renamed: processes may race here
                 import cffi
                 ffi = cffi.FFI()
                 ffi.cdef(C_DECLARATIONS)
                 ffi.set_source(name, C_DECLARATIONS + C_SOURCE, extra_compile_args=["-O2", "-std=c99"],
                                libraries=["m"])
                 folder.mkdir(parents=True, exist_ok=True)
-                built = Path(ffi.compile(tmpdir=str(folder), verbose=False))
+                with tempfile.TemporaryDirectory(dir=folder) as scratch:
+                    os.replace(ffi.compile(tmpdir=scratch, verbose=False), built)
             spec = importlib.util.spec_from_file_location(name, built)
             module = importlib.util.module_from_spec(spec)
             spec.loader.exec_module(module)
