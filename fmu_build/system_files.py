@@ -19,6 +19,10 @@ SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
+OMS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+"""OpenModelica's OMSimulator reads a system's type only from its vendor
+annotation (``shared/design.md`` section 5): without it, ``[NewSystem]
+internal error``. Vendor annotations are legal SSP 1.0."""
 
 SYSTEM = "FlexibleArmPD"
 ARM, CONTROLLER = "arm", "controller"
@@ -53,8 +57,9 @@ def parameter_values(parameters: dict[str, float | int], prefix: str) -> bytes:
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
 
 
-def system_structure(arm: ModelSpec, controller: ModelSpec, stop_time: float) -> bytes:
-    """``SystemStructure.ssd``: both components, the loop, the parameter set."""
+def system_structure(arm: ModelSpec, controller: ModelSpec, stop_time: float, step_size: float) -> bytes:
+    """``SystemStructure.ssd``: both components, the loop, the parameter set,
+    and OMSimulator's annotation (a fixed-step master at ``step_size``)."""
     root = etree.Element(f"{{{SSD}}}SystemStructureDescription", nsmap={"ssd": SSD, "ssc": SSC, "ssv": SSV},
                          version="1.0", name=SYSTEM)
     system = etree.SubElement(root, f"{{{SSD}}}System", name=SYSTEM)
@@ -67,6 +72,12 @@ def system_structure(arm: ModelSpec, controller: ModelSpec, stop_time: float) ->
     for a, av, b, bv in CONNECTIONS:
         etree.SubElement(connections, f"{{{SSD}}}Connection", startElement=a, startConnector=av,
                          endElement=b, endConnector=bv)
+    annotation = etree.SubElement(etree.SubElement(system, f"{{{SSD}}}Annotations"), f"{{{SSC}}}Annotation",
+                                  type="org.openmodelica")
+    information = etree.SubElement(etree.SubElement(annotation, f"{{{OMS}}}Annotations", nsmap={"oms": OMS}),
+                                   f"{{{OMS}}}SimulationInformation")
+    etree.SubElement(information, f"{{{OMS}}}FixedStepMaster", description="oms-ma",
+                     stepSize=_number(step_size), absoluteTolerance="1e-4", relativeTolerance="1e-4")
     etree.SubElement(root, f"{{{SSD}}}DefaultExperiment", startTime="0", stopTime=_number(stop_time))
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
 
@@ -74,7 +85,8 @@ def system_structure(arm: ModelSpec, controller: ModelSpec, stop_time: float) ->
 def write_ssp(output: Path, arm_fmu: Path, controller_fmu: Path, controller: ModelSpec) -> Path:
     """``output`` (.ssp): the two FMI 2 FMUs, the SSD and Table 1 as an SSV."""
     files = {
-        "SystemStructure.ssd": system_structure(FLEXIBLE_ARM, controller, FLEXIBLE_ARM.default_experiment.stop_time),
+        "SystemStructure.ssd": system_structure(FLEXIBLE_ARM, controller, FLEXIBLE_ARM.default_experiment.stop_time,
+                                                FLEXIBLE_ARM.default_experiment.step_size),
         f"resources/{FLEXIBLE_ARM.model_identifier}.fmu": Path(arm_fmu).read_bytes(),
         f"resources/{controller.model_identifier}.fmu": Path(controller_fmu).read_bytes(),
         "resources/Table1.ssv": parameter_values(table1_parameters(), ARM),

@@ -83,3 +83,22 @@ def test_osp_runs_in_libcosim_and_equals_the_master_loop(fmus, systems):
         assert execution.step()
         tips.append(observer.last_real_values(arm, [vr["tip_angle"]])[0])
     np.testing.assert_allclose(tips, master_loop(fmus[2], systems["controllers"][2], steps), rtol=0, atol=1e-9)
+
+
+def test_the_ssp_carries_the_annotation_omsimulator_reads_its_system_type_from(systems):
+    """OMSimulator refuses a system without its vendor annotation
+    ([NewSystem] internal error); the SSD stays schema-valid for fmpy."""
+    import zipfile
+
+    from lxml import etree
+    with zipfile.ZipFile(systems["ssp"]) as z:
+        root = etree.fromstring(z.read("SystemStructure.ssd"))
+    oms = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon", "oms": oms}
+    master = root.findall("ssd:System/ssd:Annotations/ssc:Annotation[@type='org.openmodelica']/oms:Annotations/"
+                          "oms:SimulationInformation/oms:FixedStepMaster", ns)
+    assert len(master) == 1
+    assert dict(master[0].attrib) == {"description": "oms-ma", "stepSize": "0.001", "absoluteTolerance": "1e-4",
+                                      "relativeTolerance": "1e-4"}
+    assert read_ssd(str(systems["ssp"])).system.name == "FlexibleArmPD"  # fmpy validates it against the schema
