@@ -350,7 +350,8 @@ def with_factor(law: PDLaw, factor: float) -> PDLaw:
     """The law with its angle factor frozen at ``factor`` (both terms)."""
     g = law.gains
     gains = PDGains(factor * g.psi1, factor * g.phi1, factor * g.psi2, factor * g.phi2)
-    return PDLaw(law.name, gains, law.step_size, law.lead_samples, "none", law.feedback_indices, law.q_filter)
+    return PDLaw(law.name, gains, law.step_size, law.lead_samples, "none", law.feedback_indices, law.q_filter,
+                 law.feedback_delay)
 
 
 def paper_rho(law: PDLaw, markov: float, factor: float) -> dict[str, float]:

@@ -33,6 +33,7 @@ typedef struct {
     const double *u_ff;            /* (n+1, m) */
     const double *dist;            /* (n+1,) or NULL */
     int p;                         /* 0: no feedback */
+    int delay;                     /* samples from a measurement to the command using it */
     const double *reference;       /* (n+1, p) */
     const int *fb_index;           /* p columns of the outputs */
     const double *kp, *kd;         /* (m, p) */
@@ -98,27 +99,35 @@ int pyilc_run_trial(pyilc_trial *t)
     }
     for (int k = 0; k < t->n; k++) {
         double *u = t->u + (size_t)k * m;
-        const double *y = t->y + (size_t)k * n_out;
         for (int i = 0; i < m; i++) u[i] = t->u_ff[(size_t)k * m + i];
         if (p > 0) {
-            /* u_fb = kp e + kd (e - e_previous), no derivative at k = 0, as laws.PDFeedback */
+            /* u_fb = kp e[j] + kd (e[j] - e[j-1]), j = k - delay: no derivative at j = 0, none while
+             * j < 0; as laws.PDFeedback */
+            const int j = k - t->delay;
             double e[64];
-            for (int j = 0; j < p; j++) {
-                double measured = y[t->fb_index[j]];
-                if (t->noise) measured = measured + t->noise[(size_t)k * n_out + t->fb_index[j]];
-                e[j] = t->reference[(size_t)k * p + j] - measured;
+            if (j >= 0) {
+                const double *measured_row = t->y + (size_t)j * n_out;
+                for (int c = 0; c < p; c++) {
+                    double measured = measured_row[t->fb_index[c]];
+                    if (t->noise) measured = measured + t->noise[(size_t)j * n_out + t->fb_index[c]];
+                    e[c] = t->reference[(size_t)j * p + c] - measured;
+                }
             }
             for (int i = 0; i < m; i++) {
+                if (j < 0) {
+                    u[i] = u[i] + 0.0;
+                    continue;
+                }
                 double proportional = 0.0, derivative = 0.0;
-                for (int j = 0; j < p; j++) proportional += t->kp[i * p + j] * e[j];
-                if (k > 0) {
-                    for (int j = 0; j < p; j++) derivative += t->kd[i * p + j] * (e[j] - t->e_previous[j]);
+                for (int c = 0; c < p; c++) proportional += t->kp[i * p + c] * e[c];
+                if (j > 0) {
+                    for (int c = 0; c < p; c++) derivative += t->kd[i * p + c] * (e[c] - t->e_previous[c]);
                     u[i] = u[i] + (proportional + derivative);
                 } else {
                     u[i] = u[i] + proportional;
                 }
             }
-            for (int j = 0; j < p; j++) t->e_previous[j] = e[j];
+            if (j >= 0) for (int c = 0; c < p; c++) t->e_previous[c] = e[c];
         }
         status = set_real(t, t->vr_in, (size_t)m, u);
         if (status > 1) { t->fail_what = FAIL_SET_INPUT; t->fail_step = k; t->fail_status = status; return 1; }

@@ -93,7 +93,10 @@ class LawConfig:
     gives every other law its own (``LAW_DEFAULTS``) for the keys a
     configuration leaves out. ``feedback_outputs`` are the outputs the
     closed-loop term reads, one per tracked output (its reference is that
-    output's; default: ``plant.outputs``). ``q_cutoff_hz`` is the Q filter of
+    output's; default: ``plant.outputs``); ``feedback_delay_samples``
+    the samples from a measurement to the feedback command that uses it (0:
+    the command for step k uses the measurement at t_k; 1: at t_(k-1), as a
+    digital controller with one sample of computation delay). ``q_cutoff_hz`` is the Q filter of
     the PD-family laws, ``norm_optimal_q_cutoff_hz`` that of norm-optimal ILC
     (0 = none); ``norm_optimal_weight`` is relative to |G|_2^2."""
 
@@ -105,6 +108,7 @@ class LawConfig:
     lead_samples: int = 450
     angle: str = "latest"
     feedback_outputs: list[str] = field(default_factory=list)
+    feedback_delay_samples: int = 0
     q_cutoff_hz: float = 1.5
     q_order: int = 2
     norm_optimal_weight: float = 1e-10
@@ -267,6 +271,8 @@ def validate(config: RunConfig) -> RunConfig:
     n_steps = int(round(p.stop_time / p.step_size))
     _require(law.lead_samples < n_steps, f"law.lead_samples = {law.lead_samples} must be below the number of "
              f"steps {n_steps} (plant.stop_time / plant.step_size)")
+    _require(0 <= law.feedback_delay_samples < n_steps,
+             f"law.feedback_delay_samples = {law.feedback_delay_samples} must be in [0, {n_steps}) samples")
     _require(law.q_order >= 1, f"law.q_order = {law.q_order} must be >= 1")
     nyquist = 0.5 / p.step_size
     _require(0 <= law.q_cutoff_hz < nyquist,

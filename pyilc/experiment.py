@@ -68,7 +68,8 @@ def build_law(config: RunConfig, plant, cache_dir: Path | None = None) -> Learni
         return NormOptimalLaw(block[:, 0, 0] if block.shape[1:] == (1, 1) else block, h, law.norm_optimal_weight, q)
     indices = [plant.options.outputs.index(name) for name in law.feedback_outputs]
     try:
-        return make_pd_law(law.name, pd_gains(config), h, law.lead_samples, law.angle, indices, q)
+        return make_pd_law(law.name, pd_gains(config), h, law.lead_samples, law.angle, indices, q,
+                           law.feedback_delay_samples)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
 

@@ -14,8 +14,9 @@ import numpy as np
 @dataclass
 class LinearPD:
     """A feedback the plant can run inside its compiled loop:
-    ``u_fb[k] = kp e[k] + kd (e[k] - e[k-1])`` (no derivative at k = 0) with
-    ``e[k] = reference[k] - (outputs[k, indices] + noise[k, indices])``.
+    ``u_fb[k] = kp e[j] + kd (e[j] - e[j-1])`` with ``j = k - delay`` (no
+    derivative at j = 0, no feedback while j < 0) and
+    ``e[j] = reference[j] - (outputs[j, indices] + noise[j, indices])``.
 
     Parameters
     ----------
@@ -26,6 +27,8 @@ class LinearPD:
         Gains per unit error and per unit error change (per step, not per second).
     noise : ndarray, shape (N+1, len(outputs)), optional
         Added to the outputs the feedback reads.
+    delay : int
+        Samples between a measurement and the command that uses it.
     """
 
     reference: np.ndarray
@@ -33,6 +36,7 @@ class LinearPD:
     kp: np.ndarray
     kd: np.ndarray
     noise: np.ndarray | None = None
+    delay: int = 0
 
 
 class Feedback(Protocol):

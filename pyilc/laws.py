@@ -74,9 +74,11 @@ class TrialData:
 
 class PDFeedback:
     """Closed-loop term inside a trial:
-    ``u_fb[k] = factor (psi e[k] + phi (e[k] - e[k-1]) / h)``, with
-    ``e[k] = reference[k] - outputs[output_indices]`` and no derivative at
-    the first sample.
+    ``u_fb[k] = factor (psi e[j] + phi (e[j] - e[j-1]) / h)`` with
+    ``j = k - delay``, ``e[j] = reference[j] - outputs[j, output_indices]``,
+    no derivative at j = 0 and no feedback while j < 0 (``delay`` samples
+    of computation delay: with 1, the command for step k uses the
+    measurement at t_(k-1), as a digital controller's).
 
     Parameters
     ----------
@@ -91,10 +93,15 @@ class PDFeedback:
         h, s.
     factor : float
         Angle factor 1 + cos b multiplying both gains.
+    delay : int
+        Samples between a measurement and the command that uses it (>= 0).
     """
 
     def __init__(self, reference: np.ndarray, output_indices: list[int] | int, psi, phi,
-                 step_size: float, factor: float = 1.0):
+                 step_size: float, factor: float = 1.0, delay: int = 0):
+        if delay < 0:
+            raise ValueError(f"delay = {delay} must be >= 0 samples")
+        self.delay = int(delay)
         self.reference = as_columns(reference)
         self.output_indices = [output_indices] if isinstance(output_indices, int) else list(output_indices)
         self.kp = factor * np.atleast_2d(np.asarray(psi, dtype=float))
@@ -108,28 +115,28 @@ class PDFeedback:
             raise ValueError(f"feedback of {len(self.output_indices)} output(s) with a reference of {p} column(s) "
                              f"and gains of shape {self.kp.shape}, {self.kd.shape}: expected {p} outputs and m-by-{p} "
                              "gains")
-        self._previous: np.ndarray | None = None
+        self._errors: list = []
 
     def reset(self) -> None:
-        self._previous = None
+        self._errors = []
 
     def linear_pd(self):
         """This feedback as the plant's ``LinearPD`` (for its compiled loop)."""
-        return LinearPD(self.reference, list(self.output_indices), self.kp, self.kd)
+        return LinearPD(self.reference, list(self.output_indices), self.kp, self.kd, delay=self.delay)
 
     def __call__(self, k: int, outputs: np.ndarray):
+        errors, j = self._errors, k - self.delay
         if self._one_channel:  # the same operations on Python floats: several times faster per step
-            e = self._reference_list[k] - float(outputs[self._index])
-            u = self._kp * e if self._previous is None else self._kp * e + self._kd * (e - self._previous)
-            self._previous = e
-            return (u,)
-        e = self.reference[k] - outputs[self.output_indices]
-        if self._previous is None:
-            u = self.kp @ e
-        else:
-            u = self.kp @ e + self.kd @ (e - self._previous)
-        self._previous = e
-        return u
+            errors.append(self._reference_list[k] - float(outputs[self._index]))
+            if j < 0:
+                return (0.0,)
+            e = errors[j]
+            return (self._kp * e if j == 0 else self._kp * e + self._kd * (e - errors[j - 1]),)
+        errors.append(self.reference[k] - outputs[self.output_indices])
+        if j < 0:
+            return np.zeros(self.kp.shape[0])
+        e = errors[j]
+        return self.kp @ e if j == 0 else self.kp @ e + self.kd @ (e - errors[j - 1])
 
 
 @dataclass
@@ -229,11 +236,13 @@ class PDLaw(LearningLaw):
         default the first p columns.
     q_filter : ZeroPhaseLowPass, optional
         Applied to u_i + learning term.
+    feedback_delay : int
+        Samples between a measurement and the feedback command that uses it.
     """
 
     def __init__(self, name: str, gains: PDGains, step_size: float, lead_samples: int = 0,
                  angle: str = "none", feedback_indices: list[int] | int | None = None,
-                 q_filter: ZeroPhaseLowPass | None = None):
+                 q_filter: ZeroPhaseLowPass | None = None, feedback_delay: int = 0):
         super().__init__(step_size, q_filter)
         if angle not in ANGLE_REALISATIONS:
             raise ValueError(f"angle = {angle!r} is not one of {ANGLE_REALISATIONS}")
@@ -241,6 +250,7 @@ class PDLaw(LearningLaw):
             raise ValueError(f"lead_samples = {lead_samples} must be >= 0")
         self.name = name
         self.gains = gains
+        self.feedback_delay = feedback_delay
         self.lead_samples = lead_samples
         self.angle = angle
         if feedback_indices is None:
@@ -270,7 +280,7 @@ class PDLaw(LearningLaw):
         if not (g.used("psi1") or g.used("phi1")):
             return None
         return PDFeedback(reference, self.feedback_indices, g.psi1, g.phi1, self.step_size,
-                          self.factors(history).feedback)
+                          self.factors(history).feedback, self.feedback_delay)
 
 
 class NormOptimalLaw(LearningLaw):
@@ -369,7 +379,7 @@ def largest_eigenvalue(symmetric: np.ndarray, iterations: int = 100) -> float:
 
 def make_pd_law(name: str, gains: PDGains, step_size: float, lead_samples: int = 1,
                 angle: str | None = None, feedback_indices: list[int] | int | None = None,
-                q_filter: ZeroPhaseLowPass | None = None) -> PDLaw:
+                q_filter: ZeroPhaseLowPass | None = None, feedback_delay: int = 0) -> PDLaw:
     """The named PD-family law: which gains it uses and its angle realisation.
 
     ``p``: psi2; ``d``: phi2; ``pd``: psi2, phi2 (Arimoto, feed-forward
@@ -388,4 +398,4 @@ def make_pd_law(name: str, gains: PDGains, step_size: float, lead_samples: int =
         angle = "none"
     elif angle is None:
         angle = "latest"
-    return PDLaw(name, kept, step_size, lead_samples, angle, feedback_indices, q_filter)
+    return PDLaw(name, kept, step_size, lead_samples, angle, feedback_indices, q_filter, feedback_delay)

@@ -184,12 +184,14 @@ class LiftedTrials:
 
 
 def apply_pd(fb, x: np.ndarray) -> np.ndarray:
-    """C x for a one-channel PD feedback C = kp I + kd (I - shift), zero
-    derivative at k = 0."""
+    """C x for a one-channel PD feedback C = D (kp I + kd (I - shift)), zero
+    derivative at its first sample, D the delay by ``fb.delay`` samples."""
     kp, kd = float(fb.kp[0, 0]), float(fb.kd[0, 0])
     out = (kp + kd) * x
     out[1:] -= kd * x[:-1]
     out[0] -= kd * x[0]
+    if fb.delay:
+        out = np.r_[np.zeros(fb.delay), out[:-fb.delay]]
     return out
 
 

@@ -494,6 +494,7 @@ class FmuPlant:
             t.kp, t.kd = doubles(form.kp), doubles(form.kd)
             t.noise = doubles(form.noise) if form.noise is not None else ffi.NULL
             t.e_previous = doubles(np.zeros(p))
+            t.delay = int(form.delay)
         if lib.pyilc_run_trial(t) != 0:
             k, what = t.fail_step, t.fail_what
             if what == 5:

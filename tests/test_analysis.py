@@ -179,3 +179,15 @@ def test_frequency_check_matches_the_symbol_of_p_type_learning_on_a_first_order_
     np.testing.assert_allclose(an.frequency_gains(T, H, f), symbol, rtol=1e-6)
     check = an.frequency_check(T, H)
     assert check.fails_at_hz == [x for x, g in zip(check.frequencies_hz, check.gain) if g >= 1]
+
+
+@pytest.mark.parametrize("delay", [1, 2])
+def test_prediction_matches_a_run_with_a_delayed_feedback(fmus, tmp_path, delay):
+    config = short(fmus[2], name="ocl-pd", feedback_delay_samples=delay)
+    report = an.analyze(config, factors=(1.0,))
+    actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
+    np.testing.assert_allclose([m.rms_error for m in actual], report.predicted.rms, rtol=1e-6)
+    undelayed = an.analyze(short(fmus[2], name="ocl-pd"), factors=(1.0,))
+    assert abs(report.predicted.rms[-1] - undelayed.predicted.rms[-1]) > 1e-6  # the delay changes the run
+    with pytest.raises(cfgmod.ConfigError, match=r"law.feedback_delay_samples = -1 must be in \[0, 500\)"):
+        short(fmus[2], feedback_delay_samples=-1)

@@ -114,6 +114,9 @@ def test_the_analysis_predicts_runs_on_foreign_plants(foreign_fmus, reference_cs
     run = IlcRun(mimo, tmp_path / "mimo").run(progress=False)
     np.testing.assert_allclose(report.predicted.rms, rms(run), rtol=1e-6)
     assert not report.trial_maps and "one input and one tracked output" in report.notes[0]
+    delayed = for_law({**tanks_data(foreign_fmus, feedback_delay_samples=1), "trials": 4}, "ocl-pd")
+    np.testing.assert_allclose(analyze(delayed).predicted.rms, rms(IlcRun(delayed, tmp_path / "d").run(progress=False)),
+                               rtol=1e-6)
 
 
 BAD = [

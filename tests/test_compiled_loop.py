@@ -163,3 +163,15 @@ def test_ctrl_c_during_a_run_keeps_every_finished_trial(fmus, tmp_path):
     assert resumed.returncode == 0, resumed.stderr
     with (out / "history.csv").open() as f:
         assert [int(r["trial"]) for r in csv.DictReader(f)] == list(range(len(rows) + 2))
+
+
+@pytest.mark.parametrize("delay", [1, 3])
+def test_a_delayed_feedback_is_the_same_in_both_loops(fmus, delay):
+    options = PlantOptions(stop_time=1.0)
+    t = options.time_grid()
+    noise = np.random.default_rng(2).normal(0, 1e-3, (len(t), 2))
+    feedback = NoisyFeedback(PDFeedback(np.sin(t), [0], 0.5, 0.02, 1e-3, delay=delay), noise)
+    fast, slow = both_loops(fmus[2], options, 0.1 * np.cos(t), feedback)
+    np.testing.assert_array_equal(fast.u, slow.u)
+    np.testing.assert_array_equal(fast.outputs, slow.outputs)
+    assert np.all(fast.u[:delay, 0] == 0.1 * np.cos(t[:delay]))  # no feedback before the first measurement

@@ -227,3 +227,15 @@ def test_mimo_norm_optimal_update_is_the_block_least_squares_step():
     expected[:-1] += du.reshape(m, n).T
     expected[-1] = expected[-2]
     np.testing.assert_allclose(law.feedforward([TrialData(u, -e, e)], n + 1, m), expected, rtol=1e-10)
+
+
+def test_feedback_delay_uses_the_measurement_of_the_sample_before():
+    fb = PDFeedback(np.array([1.0, 2.0, 4.0, 3.0]), 0, 2.0, 0.5, H, delay=1)
+    fb.reset()
+    e = [1.0 - 0.5, 2.0 - 1.0, 4.0 - 1.0]  # the errors measured at t_0, t_1, t_2
+    assert fb(0, np.array([0.5]))[0] == 0.0                       # nothing measured before t_0
+    assert fb(1, np.array([1.0]))[0] == pytest.approx(2.0 * e[0])  # e[0], no derivative yet
+    assert fb(2, np.array([1.0]))[0] == pytest.approx(2.0 * e[1] + 0.5 * (e[1] - e[0]) / H)
+    assert fb(3, np.array([0.0]))[0] == pytest.approx(2.0 * e[2] + 0.5 * (e[2] - e[1]) / H)
+    with pytest.raises(ValueError, match="delay = -1 must be >= 0"):
+        PDFeedback(np.ones(3), 0, 1.0, 0.0, H, delay=-1)
