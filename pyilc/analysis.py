@@ -395,7 +395,7 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     with open_plant(config) as plant:
         options = plant.options
         lifted = identify(plant, cache_dir)
-        law = build_law(config, plant, cache_dir)
+        law = build_law(config, plant, lifted=lifted)
         exact = plant.real_values([MARKOV_VARIABLES[n] for n in options.outputs if n in MARKOV_VARIABLES])
         units = {name: plant.unit(name) for name in [*outputs, *options.inputs]}
     bar.update()  # identified

@@ -12,7 +12,7 @@ from .config import GAIN_KEYS, RunConfig, gain_matrix
 from .errors import ConfigError
 from .laws import LearningLaw, NormOptimalLaw, PDGains, make_pd_law
 from .learning import Disturbance, MeasurementNoise, TrialOutcome, run_trials
-from .lifted import identify
+from .lifted import LiftedPlant, identify
 from .plant import FmuPlant, PlantOptions
 from .reference import reference_signal
 from .signals import ZeroPhaseLowPass
@@ -55,15 +55,16 @@ def pd_gains(config: RunConfig) -> PDGains:
     return PDGains(**{k: gain_matrix(getattr(config.law, k), m, p, f"law.{k}") for k in GAIN_KEYS})
 
 
-def build_law(config: RunConfig, plant, cache_dir: Path | None = None) -> LearningLaw:
+def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: LiftedPlant | None = None) -> LearningLaw:
     """The configured law for ``plant`` (its recorded outputs give the
-    feedback's columns; norm-optimal ILC identifies its lifted model on it)."""
+    feedback's columns; norm-optimal ILC identifies its lifted model on it,
+    or takes ``lifted``, one identified already)."""
     law = config.law
     h = config.plant.step_size
     cutoff = law.norm_optimal_q_cutoff_hz if law.name == "norm-optimal" else law.q_cutoff_hz
     q = ZeroPhaseLowPass(cutoff, h, law.q_order) if cutoff > 0 else None
     if law.name == "norm-optimal":
-        lifted = identify(plant, cache_dir)
+        lifted = lifted or identify(plant, cache_dir)
         block = lifted.block(config.plant.outputs)
         return NormOptimalLaw(block[:, 0, 0] if block.shape[1:] == (1, 1) else block, h, law.norm_optimal_weight, q)
     indices = [plant.options.outputs.index(name) for name in law.feedback_outputs]
