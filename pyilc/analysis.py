@@ -425,7 +425,7 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     if not markov_exact and one_channel:
         notes.append("the FMU has no exact first Markov parameter; rho1/rho2 use the estimate 2 g[1] / h^2")
     error_map = None
-    if isinstance(law, NormOptimalLaw) and law.q_filter is None:
+    if isinstance(law, NormOptimalLaw) and law.q_filter is None and law.G is not None:
         error_map = norm_optimal_error_norm(law)
         floor_law = law  # the floor's own law: its Gram matrix is factored already
     else:

@@ -113,6 +113,7 @@ class LawConfig:
     q_order: int = 2
     norm_optimal_weight: float = 1e-10
     norm_optimal_q_cutoff_hz: float = 0.0
+    norm_optimal_solver: str = "dense"
 
 
 GAIN_KEYS = ("psi1", "phi1", "psi2", "phi2")
@@ -281,6 +282,8 @@ def validate(config: RunConfig) -> RunConfig:
              f"law.norm_optimal_q_cutoff_hz = {law.norm_optimal_q_cutoff_hz} must be in [0, {nyquist:g}) Hz "
              "(0 = no Q filter)")
     _require(law.norm_optimal_weight > 0, f"law.norm_optimal_weight = {law.norm_optimal_weight} must be > 0")
+    _require(law.norm_optimal_solver in ("dense", "riccati"),
+             f"law.norm_optimal_solver = {law.norm_optimal_solver!r} must be dense or riccati")
     _require(config.trials >= 1, f"trials = {config.trials} must be >= 1")
     _require(config.divergence_bound > 0,
              f"divergence_bound = {config.divergence_bound} must be > 0 (in the tracked outputs' unit)")

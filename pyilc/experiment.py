@@ -66,7 +66,10 @@ def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: L
     if law.name == "norm-optimal":
         lifted = lifted or identify(plant, cache_dir)
         block = lifted.block(config.plant.outputs)
-        return NormOptimalLaw(block[:, 0, 0] if block.shape[1:] == (1, 1) else block, h, law.norm_optimal_weight, q)
+        try:
+            return NormOptimalLaw(block, h, law.norm_optimal_weight, q, law.norm_optimal_solver)
+        except ValueError as exc:
+            raise ConfigError(f"law.norm_optimal_solver = {law.norm_optimal_solver!r}: {exc}") from None
     indices = [plant.options.outputs.index(name) for name in law.feedback_outputs]
     try:
         return make_pd_law(law.name, pd_gains(config), h, law.lead_samples, law.angle, indices, q,

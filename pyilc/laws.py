@@ -25,6 +25,7 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve, toeplitz
 
 from .feedback import LinearPD
+from .realization import lifted_gain_squared, norm_optimal_step, realize_best
 from .signals import ZeroPhaseLowPass, cos_angle, derivative, lead
 
 PD_LAW_GAINS = {"p": ("psi2",), "d": ("phi2",), "pd": ("psi2", "phi2"), "cl-pd": ("psi1", "phi1"),
@@ -299,21 +300,30 @@ class NormOptimalLaw(LearningLaw):
     weight : float
         Input-change weight relative to the largest squared singular value
         of G; smaller learns faster where the plant's gain is small.
+    solver : str
+        ``"dense"``: the lifted matrices (below); ``"riccati"``: the same
+        update by a Riccati recursion on a state-space realisation of the
+        pulse responses (``realization``), O(N n^2) operations and O(N n m)
+        memory, refused when the realisation misses the pulse response by
+        more than 1e-6 of its largest value.
 
     Notes
     -----
-    One channel: G^T G in O(N^2) (``toeplitz_gram``). Several: the block
-    Gram matrix by a matrix product, O((m N)^3) operations and (p N) x (m N)
-    doubles for G: meant for horizons of a few thousand samples.
+    Dense, one channel: G^T G in O(N^2) (``toeplitz_gram``) and N^2 doubles
+    several times over; several channels: the block Gram matrix by a matrix
+    product, O((m N)^3) operations: horizons of a few thousand samples.
     """
 
     name = "norm-optimal"
 
     def __init__(self, pulse_response: np.ndarray, step_size: float, weight: float = 1e-6,
-                 q_filter: ZeroPhaseLowPass | None = None):
+                 q_filter: ZeroPhaseLowPass | None = None, solver: str = "dense"):
         super().__init__(step_size, q_filter)
         if not weight > 0:
             raise ValueError(f"weight = {weight} must be > 0")
+        if solver not in ("dense", "riccati"):
+            raise ValueError(f"solver = {solver!r} is not dense or riccati")
+        self.solver = solver
         g = np.asarray(pulse_response, dtype=float)
         if g.ndim == 1:
             g = g[:, None, None]
@@ -323,6 +333,14 @@ class NormOptimalLaw(LearningLaw):
             raise ValueError("pulse response is not finite")
         n, self.outputs, self.inputs = g.shape[0] - 1, g.shape[1], g.shape[2]
         self.samples = n
+        if solver == "riccati":
+            self.G = None
+            self.system = realize_best(g)
+            if self.system.pulse_error > 1e-6:
+                raise ValueError(f"the order-{self.system.order} realisation misses the pulse response by "
+                                 f"{self.system.pulse_error:.2g} of its largest value (limit 1e-6): use the dense solver")
+            self.weight = weight * lifted_gain_squared(g)
+            return
         if g.shape[1:] == (1, 1):
             column = g[1:, 0, 0]
             self.G = toeplitz(column, np.zeros_like(column))
@@ -339,9 +357,13 @@ class NormOptimalLaw(LearningLaw):
         last = history[-1]
         # unchecked: a non-finite error gives a non-finite input, which the plant refuses
         # and a prediction shows as NaN
+        u = last.u.copy()
+        if self.solver == "riccati":
+            u[:-1] += norm_optimal_step(self.system, self.weight, last.e[1:])
+            u[-1] = u[-2]
+            return u
         e = last.e[1:].T.ravel()  # output-major, as G's block rows
         du = cho_solve(self._factor, self.G.T @ e, check_finite=False)
-        u = last.u.copy()
         u[:-1] += du.reshape(self.inputs, self.samples).T
         u[-1] = u[-2]
         return u
