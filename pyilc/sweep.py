@@ -102,6 +102,12 @@ def point_id(point: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(point, sort_keys=True).encode()).hexdigest()[:12]
 
 
+def point_row(point: dict[str, Any]) -> dict[str, Any]:
+    """The columns of ``results.csv`` that name a point: its id, law and other settings."""
+    return {"point": point_id(point), "law": point["law.name"],
+            "settings": json.dumps({k: v for k, v in point.items() if k != "law.name"}, sort_keys=True)}
+
+
 POINT_FILES = ("history.csv", "u_final.csv", "summary.json")
 """What a point brings back from its worker into ``points/<id>/``."""
 
@@ -154,8 +160,7 @@ def run_point(base: dict[str, Any], point: dict[str, Any], shipped: list[Shipped
     temporary run folder; the row carries the
     texts of ``POINT_FILES`` back. Never raises: a failure comes back as a
     row with its error."""
-    row = {"point": point_id(point), "law": point["law.name"],
-           "settings": json.dumps({k: v for k, v in point.items() if k != "law.name"}, sort_keys=True)}
+    row = point_row(point)
     try:
         local = _local_directory()
         copies = {f.path: str(_stored(local / "pyilc-files", f, contents[f.sha256])) for f in shipped}
@@ -274,8 +279,7 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler:
         futures, originals = {}, {}
         for p in todo:
             pid = point_id(p)
-            row = {"point": pid, "law": p["law.name"],
-                   "settings": json.dumps({k: v for k, v in p.items() if k != "law.name"}, sort_keys=True)}
+            row = point_row(p)
             if pid in refused:
                 _append(results, {**row, "status": "failed", "error": refused[pid]})
                 continue
