@@ -297,6 +297,7 @@ class FmuPlant:
             self._set = f["fmi3SetFloat64"]
             self._step = f["fmi3DoStep"]
             get, extra = f["fmi3GetFloat64"], (ctypes.c_size_t,)
+        self._fmi_addresses = [ctypes.cast(fn, ctypes.c_void_p).value for fn in (self._set, get, self._step)]
         # the getter once more, taking the values' address as an integer, so a
         # trial reads each step's outputs straight into its row of one buffer
         prototype = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
@@ -454,10 +455,6 @@ class FmuPlant:
         """One trial in the compiled loop (the FMU already rewound)."""
         opts, ffi, lib = self.options, module.ffi, module.lib
         n, m, n_out = opts.n_steps, len(opts.inputs), len(opts.outputs)
-        f = self._slave._functions
-        prefix = "fmi2" if self.fmi_version == 2 else "fmi3"
-        names = ("SetReal", "GetReal", "DoStep") if self.fmi_version == 2 else ("SetFloat64", "GetFloat64", "DoStep")
-        address = [ctypes.cast(f[prefix + name], ctypes.c_void_p).value for name in names]
         u = np.zeros((n + 1, m))
         y = np.zeros((n + 1, n_out))
         keep = []  # every array the C side points into stays alive until it returns
@@ -467,19 +464,15 @@ class FmuPlant:
             keep.append(array)
             return ffi.from_buffer("double[]", array)
 
-        def uints(values):
-            array = np.ascontiguousarray(values, dtype=np.uint32)
-            keep.append(array)
-            return ffi.from_buffer("unsigned int[]", array)
-
         t = ffi.new("pyilc_trial *")
         t.fmi3 = int(self.fmi_version == 3)
         t.component = ffi.cast("void *", self._component if isinstance(self._component, int)
                                else ctypes.cast(self._component, ctypes.c_void_p).value)
-        t.set_real, t.get_real, t.do_step = (ffi.cast("void *", a) for a in address)
-        t.vr_in, t.m = uints([self._variables[name].valueReference for name in opts.inputs]), m
-        t.vr_out, t.n_out = uints([self._variables[name].valueReference for name in opts.outputs]), n_out
-        t.vr_dist = uints([self._variables[opts.disturbance].valueReference]) if disturbance is not None else ffi.NULL
+        t.set_real, t.get_real, t.do_step = (ffi.cast("void *", a) for a in self._fmi_addresses)
+        # the value references _prepare_loop laid out for the Python loop serve here too
+        t.vr_in, t.m = ffi.from_buffer("unsigned int[]", self._vr_in), m
+        t.vr_out, t.n_out = ffi.from_buffer("unsigned int[]", self._vr_out), n_out
+        t.vr_dist = ffi.from_buffer("unsigned int[]", self._vr_dist) if disturbance is not None else ffi.NULL
         t.n, t.h = n, opts.step_size
         t.u_ff = doubles(u_ff)
         t.dist = doubles(disturbance) if disturbance is not None else ffi.NULL
