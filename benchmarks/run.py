@@ -257,6 +257,39 @@ def accuracy_vs_cost(fmu: Path, step_sizes: list[float], stop_time: float) -> li
     return rows
 
 
+def horizon_scaling(fmu: Path, step_sizes: list[float], stop_time: float, dense_steps: list[float]) -> dict:
+    """Long horizons (``benchmarks.horizon``, a process per point so that the
+    peak memory is its own): a 5-trial norm-optimal run (the default solver,
+    and the dense one at ``dense_steps``) and ``analyze --trials 5`` per
+    step size, and the exponent of a power law fitted to wall time against
+    the samples N."""
+    def measure(*args) -> dict:
+        proc = subprocess.run([sys.executable, "-m", "benchmarks.horizon", *map(str, args)], cwd=ROOT,
+                              capture_output=True, text=True, check=True)
+        return json.loads(proc.stdout.splitlines()[-1])
+
+    rows = []
+    for h in step_sizes:
+        row = {"step_size_ms": h * 1e3, "run": measure("run", fmu, h, stop_time),
+               "analyze": measure("analyze", fmu, h, stop_time)}
+        if h in dense_steps:
+            row["run_dense"] = measure("run", fmu, h, stop_time, "--solver", "dense")
+        rows.append(row)
+    samples = np.array([r["run"]["samples"] for r in rows], dtype=float)
+
+    def exponent(key: str, stage: str) -> float:
+        return float(np.polyfit(np.log(samples), np.log([r[key][stage] for r in rows]), 1)[0])
+
+    return {"stop_time_s": stop_time, "rows": rows, "samples": samples.tolist(), "exponent_run": exponent("run", "wall_s"),
+            "exponent_run_setup": exponent("run", "setup_s"), "exponent_analyze": exponent("analyze", "wall_s")}
+
+
+def nlogn_exponent(samples: list[float]) -> float:
+    """The power k of N that N log N looks like over these N (a fit on log-log axes)."""
+    n = np.asarray(samples, dtype=float)
+    return float(np.polyfit(np.log(n), np.log(n * np.log(n)), 1)[0])
+
+
 def markdown(results: dict) -> str:
     lines = ["# Benchmarks", "", f"Measured {results['when']} on {results['machine']}; "
              "timings are ratios within this one run (machines here are noisy).", ""]
@@ -294,7 +327,25 @@ def markdown(results: dict) -> str:
     for row in results["accuracy"]:
         lines.append(f"| {row['step_size_ms']:g} | {row['max_abs_error_rad']:.3g} | {row['us_per_step']:.2f} |")
     lines += ["", "The FMU's step is exact for an input held over the step; the error here is the input's "
-              "sample-and-hold, O(h).", "", "## Targets", "", "| target | measured | met |", "| --- | --- | --- |"]
+              "sample-and-hold, O(h)."]
+    z = results["horizon"]
+    lines += ["", f"## 6. Long horizons ({z['stop_time_s']:g} s trials; each point a process of its own)", "",
+              "5-trial norm-optimal run (solver `auto`, in memory: identification, set-up, trials) and "
+              "`analyze --trials 5` of the default law (its lead kept in seconds):", "",
+              "| step / ms | N + 1 | run: solver | identify / s | set-up / s | 5 trials / s | peak / MB | final RMS / rad "
+              "| analyze / s | analyze peak / MB | dense solver: set-up / s, peak / MB |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for row in z["rows"]:
+        r, a = row["run"], row["analyze"]
+        dense = row.get("run_dense")
+        dense_text = f"{dense['setup_s']:.2f}, {dense['peak_mb']:.0f}" if dense else "(not run)"
+        lines.append(f"| {row['step_size_ms']:g} | {r['samples']} | {r['solver']} | {r['identify_s']:.2f} | "
+                     f"{r['setup_s']:.2f} | {r['trials_s']:.2f} | {r['peak_mb']:.0f} | {r['final_rms_rad']:.3g} | "
+                     f"{a['wall_s']:.2f} | {a['peak_mb']:.0f} | {dense_text} |")
+    lines += ["", f"Fitted power of N (wall time ~ N^k): the run k = {z['exponent_run']:.2f} (its set-up "
+              f"{z['exponent_run_setup']:.2f}), analyze k = {z['exponent_analyze']:.2f}; N log N over this range "
+              f"is k = {nlogn_exponent(z['samples']):.2f}.",
+              "", "## Targets", "", "| target | measured | met |", "| --- | --- | --- |"]
     for row in results["targets"]:
         lines.append(f"| {row['target']} | {row['measured']} | {'yes' if row['met'] else 'no: ' + row['why']} |")
     return "\n".join(lines) + "\n"
@@ -337,9 +388,50 @@ def targets(results: dict) -> list[dict]:
     rewind = r["free_instantiate_initialise"] / r["state_restore"]
     rows.append({"target": "state restore 100x faster than re-instantiation", "measured": f"{rewind:.0f}x",
                  "met": rewind >= TARGETS["reinstantiate_vs_state"], "why": f"only {rewind:.0f}x"})
+    rows += horizon_targets(results["horizon"])
     rows.append({"target": "30-trial default run under 5 s", "measured": f"{d['wall_s']:.2f} s",
                  "met": d["trials"] == 30 and d["wall_s"] < TARGETS["default_run_s"],
                  "why": "not a 30-trial run (tiny mode)" if d["trials"] != 30 else f"{d['wall_s'] - 5:.2f} s over"})
+    return rows
+
+
+DENSE_ANALYZE_1MS_S = 56.3
+"""``pyilc analyze`` of the default experiment at 1 ms with the dense trial
+map (before the matrix-free analysis), measured on this machine type on
+2026-12-15 (the issue that asked for it measured 58-80 s)."""
+
+
+def horizon_targets(z: dict) -> list[dict]:
+    by_step = {round(row["step_size_ms"], 6): row for row in z["rows"]}
+    rows = []
+    fine = by_step.get(0.1)
+    if fine is None:
+        return [{"target": "long horizons at 0.1 ms", "measured": "not run (tiny mode)", "met": False,
+                 "why": "tiny mode"}]
+    r, a = fine["run"], fine["analyze"]
+    rows.append({"target": "0.1 ms (N = 60,000): 5-trial norm-optimal run within 2 GB and a few minutes, "
+                           "to 5e-3 rad RMS or better",
+                 "measured": f"{r['wall_s']:.1f} s, {r['peak_mb']:.0f} MB, {r['final_rms_rad']:.3g} rad",
+                 "met": r["peak_mb"] <= 2048 and r["wall_s"] <= 300 and r["final_rms_rad"] <= 5e-3,
+                 "why": "over a limit"})
+    rows.append({"target": "0.1 ms: analyze --trials 5 within 4 GB",
+                 "measured": f"{a['wall_s']:.1f} s, {a['peak_mb']:.0f} MB", "met": a["peak_mb"] <= 4096,
+                 "why": "over 4 GB"})
+    one = by_step[1.0]
+    speedup = DENSE_ANALYZE_1MS_S / one["analyze"]["wall_s"]
+    rows.append({"target": f"1 ms: analyze at least 10x faster than with the dense map ({DENSE_ANALYZE_1MS_S:g} s "
+                           "measured before)",
+                 "measured": f"{speedup:.1f}x ({one['analyze']['wall_s']:.2f} s)", "met": speedup >= 10,
+                 "why": f"only {speedup:.1f}x"})
+    setup = one["run_dense"]["setup_s"] / one["run"]["setup_s"]
+    rows.append({"target": "1 ms: norm-optimal set-up at least 10x faster than the dense solver's (this run)",
+                 "measured": f"{setup:.1f}x ({one['run_dense']['setup_s']:.2f} s -> {one['run']['setup_s']:.2f} s)",
+                 "met": setup >= 10, "why": f"only {setup:.1f}x"})
+    reference = nlogn_exponent(z["samples"])
+    for name, key in (("norm-optimal run", "exponent_run"), ("analyze", "exponent_analyze")):
+        rows.append({"target": f"{name}: cost growth close to N log N (k = {reference:.2f} here)",
+                     "measured": f"k = {z[key]:.2f}", "met": z[key] <= reference + 0.15,
+                     "why": f"k = {z[key]:.2f}"})
     return rows
 
 
@@ -367,6 +459,8 @@ def main(argv: list[str] | None = None) -> int:
             "default_run_python": default_run(fmus[2], work, 2 if tiny else 30, trial_s, "python"),
             "accuracy": accuracy_vs_cost(fmus[2], [1e-3, 1e-2] if tiny else [1e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2],
                                          0.5 if tiny else 6.0),
+            "horizon": horizon_scaling(fmus[2], [4e-3, 2e-3] if tiny else [4e-3, 2e-3, 1e-3, 5e-4, 2e-4, 1e-4],
+                                       1.0 if tiny else 6.0, [4e-3] if tiny else [4e-3, 2e-3, 1e-3]),
         }
         results["targets"] = targets(results)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.linalg import solve_triangular, toeplitz
-from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, svds
+from scipy.linalg import toeplitz
+from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, eigsh, svds
 from tqdm import tqdm
 
 from .errors import ConfigError
@@ -30,6 +30,8 @@ from .laws import LearningLaw, NormOptimalLaw, PDGains, PDLaw, TrialData
 from .learning import TrialOutcome, run_trials
 from .lifted import LiftedPlant, LiftedTrials, closed_loop_filter, identify
 from .plant import PlantOptions
+from .signals import block_convolution, block_convolution_transpose, causal_convolution, \
+    causal_convolution_transpose, causal_inverse
 
 __all__ = ["Analysis", "FrequencyCheck", "LiftedPlant", "LiftedRun", "NormOptimalFloor", "Prediction", "TrialMap",
            "analyze", "identify", "spectral_radius", "two_norm"]
@@ -86,53 +88,42 @@ class LiftedRun:
     def trial_map(self, law: PDLaw) -> LinearOperator:
         """The linear part T of ``u_{i+1} = T u_i + b`` for a fixed-factor PD law
         (angle ``none``) on the inputs u[0..N-1], as an operator with its
-        transpose; one input and one tracked output."""
+        transpose, never stored: one input and one tracked output.
+
+        With the feedback solved for the input (M u = ff + C r, M = I + C G_o
+        the closed-loop filter) and F(u, e) the law's feed-forward,
+        T = M^-1 F(I, -G_t): a product is the law's own ``feedforward`` on one
+        trial, G_t and M^-1 as FFT convolutions (M^-1 by its pulse
+        response, ``causal_inverse``), O(N log N); the transpose uses the
+        law's ``feedforward_transpose``."""
         if self.lifted.inputs != 1 or len(self.outputs) != 1:
             raise ValueError(f"the trial map is built for one input and one tracked output, not "
                              f"{self.lifted.inputs} and {len(self.outputs)}")
         n = self.lifted.n
-        G_t = self.lifted.matrix(self.outputs[0])
-        ff_u, ff_e = np.empty((n, n)), np.empty((n, n))
-        for start in range(0, n, OPERATOR_BLOCK):
-            # the feed-forward operator on (u, e): the law's own code applied to unit
-            # columns, a block at a time to bound the temporaries of its filters (for
-            # one channel the law is linear and acts on each column alike)
-            width = min(OPERATOR_BLOCK, n - start)
-            unit, zero = np.zeros((n, width)), np.zeros((n, width))
-            unit[start + np.arange(width), np.arange(width)] = 1.0
-            ff_u[:, start:start + width] = _columnwise(law, unit, zero)
-            ff_e[:, start:start + width] = _columnwise(law, zero, unit)
-        # u_i -> feed-forward of trial i+1 is A = ff_u - ff_e G_t, applied factor by factor
+        g = self.lifted.pulse(self.outputs[0])
         fb = law.feedback([], self.reference)
-        m = None if fb is None else closed_loop_filter(fb, self.lifted.pulse(self.output_names[fb.output_indices[0]]))
-        # applied hundreds of times by the eigen- and singular-value solvers: as a
-        # matrix, a triangular solve is three times faster than the filter
-        M = None if m is None else toeplitz(m, np.zeros_like(m))
+        inverse = None if fb is None else causal_inverse(
+            closed_loop_filter(fb, self.lifted.pulse(self.output_names[fb.output_indices[0]])), n)
 
         # The last sample of u never acts on an output and the plant records it as
         # a copy of the one before, so the map acts on u[0..N-1]:
         # T = R T_full E, E extending by that copy, R dropping the last sample.
-        def matvec(v):
-            v = np.ravel(v)
-            x = np.r_[v, v[-1]]
-            ff = ff_u @ x - ff_e @ (G_t @ x)
-            u = ff if M is None else solve_triangular(M, ff, lower=True, check_finite=False)
+        def matmat(v):
+            x = np.vstack([v, v[-1:]])
+            ff = law.feedforward([TrialData(x, np.zeros_like(x), -causal_convolution(g, x))], n, x.shape[1])
+            u = ff if inverse is None else causal_convolution(inverse, ff)
             return u[:-1]
 
         def rmatvec(w):
             x = np.r_[np.ravel(w), 0.0]
-            x = x if M is None else solve_triangular(M, x, lower=True, trans="T", check_finite=False)
-            y = ff_u.T @ x - G_t.T @ (ff_e.T @ x)
+            x = x if inverse is None else causal_convolution_transpose(inverse, x)
+            on_u, on_e = law.feedforward_transpose(x)
+            y = on_u - causal_convolution_transpose(g, on_e)
             y[-2] += y[-1]
             return y[:-1]
 
-        return LinearOperator((n - 1, n - 1), matvec=matvec, rmatvec=rmatvec, dtype=float)
-
-
-def _columnwise(law: PDLaw, u: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """The one-channel law's feed-forward for each column of (u, e) as a
-    trial of its own (its 1-by-1 gains act on every column alike)."""
-    return law.feedforward([TrialData(u, np.zeros_like(e), e)], len(u), u.shape[1])
+        return LinearOperator((n - 1, n - 1), matvec=lambda v: matmat(np.reshape(v, (-1, 1)))[:, 0],
+                              matmat=matmat, rmatvec=rmatvec, dtype=float)
 
 
 def frequency_gains(T: LinearOperator, step_size: float, frequencies_hz: np.ndarray) -> np.ndarray:
@@ -288,9 +279,6 @@ MARKOV_VARIABLES = {"tip_angle": "tip_accel_per_torque", "hub_angle": "hub_accel
 """The arm FMU's calculated parameters holding the exact first Markov
 parameter of each output's velocity (from its modal data)."""
 
-OPERATOR_BLOCK = 500
-"""Columns of the feed-forward operator built at once by ``trial_map``."""
-
 EXPLICIT_LIMIT = 2500
 """Largest horizon (samples) for which the trial map is built as a matrix."""
 
@@ -331,18 +319,26 @@ def two_norm(T: LinearOperator) -> float:
     return float(svds(T, k=1, return_singular_vectors=False, tol=1e-8)[0])
 
 
-def norm_optimal_error_norm(law) -> float:
+def norm_optimal_error_norm(law: NormOptimalLaw) -> float:
     """2-norm of the error map e_{i+1} = E e_i of norm-optimal ILC without a Q
     filter on samples 1..N: E = I - G (G^T G + w I)^-1 G^T = w (G G^T + w I)^-1,
-    so |E| = w / (s_min^2 + w) < 1 (s_min the smallest singular value of G)."""
-    G = law.G
-    if G.shape[0] <= EXPLICIT_LIMIT:
+    so |E| = w / (s_min^2 + w) < 1 (s_min the smallest singular value of G).
+    Up to ``EXPLICIT_LIMIT`` lifted samples from G^T G as a matrix; beyond,
+    by ARPACK on w_top I - G^T G with G^T G applied by FFT convolutions."""
+    g = law.pulse[1:]
+    size = law.inputs * law.samples
+    if size <= EXPLICIT_LIMIT:
+        G = law.G if law.G is not None else np.block(
+            [[toeplitz(g[:, o, i], np.zeros(law.samples)) for i in range(law.inputs)] for o in range(law.outputs)])
         s_min_squared = max(float(np.linalg.eigvalsh(G.T @ G)[0]), 0.0)
     else:  # smallest eigenvalue of G^T G from the largest of its shifted complement
-        gram = LinearOperator(G.shape, matvec=lambda v: G.T @ (G @ np.ravel(v)), dtype=float)
-        top = float(eigs(gram, k=1, which="LM", return_eigenvectors=False)[0].real)
-        shifted = LinearOperator(G.shape, matvec=lambda v: top * np.ravel(v) - gram @ np.ravel(v), dtype=float)
-        s_min_squared = max(top - float(eigs(shifted, k=1, which="LM", return_eigenvectors=False)[0].real), 0.0)
+        def gram(v):
+            return block_convolution_transpose(g, block_convolution(g, np.reshape(v, (law.samples, law.inputs)))).ravel()
+
+        gram_operator = LinearOperator((size, size), matvec=gram, dtype=float)
+        top = float(eigsh(gram_operator, k=1, which="LA", return_eigenvectors=False)[0])
+        shifted = LinearOperator((size, size), matvec=lambda v: top * np.ravel(v) - gram(v), dtype=float)
+        s_min_squared = max(top - float(eigsh(shifted, k=1, which="LA", return_eigenvectors=False)[0]), 0.0)
     return law.weight / (s_min_squared + law.weight)
 
 
@@ -395,11 +391,11 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     with open_plant(config) as plant:
         options = plant.options
         lifted = identify(plant, cache_dir)
-        law = build_law(config, plant, lifted=lifted)
+        lifted_run = LiftedRun(lifted, reference_trajectory(config), outputs, options.outputs)
+        law = build_law(config, plant, lifted=lifted, experiment_plant=lifted_run.plant)
         exact = plant.real_values([MARKOV_VARIABLES[n] for n in options.outputs if n in MARKOV_VARIABLES])
         units = {name: plant.unit(name) for name in [*outputs, *options.inputs]}
     bar.update()  # identified
-    lifted_run = LiftedRun(lifted, reference_trajectory(config), outputs, options.outputs)
     prediction = lifted_run.run(law, trials)
     bar.update()  # predicted
     one_channel = lifted.inputs == 1 and len(outputs) == 1
@@ -425,11 +421,12 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     if not markov_exact and one_channel:
         notes.append("the FMU has no exact first Markov parameter; rho1/rho2 use the estimate 2 g[1] / h^2")
     error_map = None
-    if isinstance(law, NormOptimalLaw) and law.q_filter is None and law.G is not None:
+    if isinstance(law, NormOptimalLaw) and law.q_filter is None:
         error_map = norm_optimal_error_norm(law)
-        floor_law = law  # the floor's own law: its Gram matrix is factored already
+        floor_law = law  # the floor's own law, set up already
     else:
-        floor_law = NormOptimalLaw(lifted.block(outputs), options.step_size, config.law.norm_optimal_weight)
+        floor_law = NormOptimalLaw(lifted.block(outputs), options.step_size, config.law.norm_optimal_weight,
+                                   solver=config.law.norm_optimal_solver)
     floor = lifted_run.run(floor_law, 100)
     bar.close()
     return Analysis(config.law.name, options.step_size, lifted.n, list(options.inputs), list(outputs), units,

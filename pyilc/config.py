@@ -15,10 +15,15 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
-from .laws import ANGLE_REALISATIONS, LAW_NAMES, PD_LAW_GAINS
+from .laws import ANGLE_REALISATIONS, GRADIENT_LAW_NAMES, LAW_NAMES, NORM_OPTIMAL_SOLVERS, PD_LAW_GAINS
 from .reference import read_reference_csv
 
 REFERENCES = ("sine", "smooth-sine", "csv")
+
+GRADIENT_ADJOINTS = ("auto", "plant", "model")
+"""Where the gradient laws get G^T e: ``plant``, a time-reversed experiment
+on the plant (one input and one output); ``model``, the identified pulse
+responses; ``auto``, plant where it applies, else model."""
 
 LAW_DEFAULTS: dict[str, dict[str, float | int]] = {
     "p": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.1, "phi2": 0.0, "lead_samples": 1200, "q_cutoff_hz": 1.5},
@@ -28,6 +33,8 @@ LAW_DEFAULTS: dict[str, dict[str, float | int]] = {
     "ocl-pd": {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
     "ocl-pd-beta": {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
     "norm-optimal": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.0},
+    "gradient": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.0},
+    "gradient-cg": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.0},
 }
 """Each PD-family law's own defaults for the keys of ``LAW_PER_LAW_KEYS``,
 from ``pyilc tune --law NAME --vary m_tip=0.1,0.3`` on the default
@@ -35,7 +42,8 @@ experiment (README, "Each law's defaults"). A key the configuration leaves
 out takes the value of its law; a key it sets applies to whichever law runs.
 ``ocl-pd`` shares ``ocl-pd-beta``'s gains, so the two differ only by the
 angle factors; ``norm-optimal`` uses none of these keys (its own are
-``norm_optimal_weight`` and ``norm_optimal_q_cutoff_hz``)."""
+``norm_optimal_weight`` and ``norm_optimal_q_cutoff_hz``), nor do the
+gradient laws (theirs: ``gradient_step`` and ``gradient_adjoint``)."""
 
 LAW_PER_LAW_KEYS = ("psi1", "phi1", "psi2", "phi2", "lead_samples", "q_cutoff_hz")
 
@@ -98,7 +106,10 @@ class LawConfig:
     the command for step k uses the measurement at t_k; 1: at t_(k-1), as a
     digital controller with one sample of computation delay). ``q_cutoff_hz`` is the Q filter of
     the PD-family laws, ``norm_optimal_q_cutoff_hz`` that of norm-optimal ILC
-    (0 = none); ``norm_optimal_weight`` is relative to |G|_2^2."""
+    (0 = none); ``norm_optimal_weight`` is relative to |G|_2^2.
+    ``gradient_step`` is the ``gradient`` law's step times 1 / |G|_2^2 and
+    ``gradient_adjoint`` where the gradient laws get G^T e
+    (``GRADIENT_ADJOINTS``)."""
 
     name: str = "ocl-pd-beta"
     psi1: Gain = 0.5
@@ -113,7 +124,9 @@ class LawConfig:
     q_order: int = 2
     norm_optimal_weight: float = 1e-10
     norm_optimal_q_cutoff_hz: float = 0.0
-    norm_optimal_solver: str = "dense"
+    norm_optimal_solver: str = "auto"
+    gradient_step: float = 1.0
+    gradient_adjoint: str = "auto"
 
 
 GAIN_KEYS = ("psi1", "phi1", "psi2", "phi2")
@@ -282,8 +295,16 @@ def validate(config: RunConfig) -> RunConfig:
              f"law.norm_optimal_q_cutoff_hz = {law.norm_optimal_q_cutoff_hz} must be in [0, {nyquist:g}) Hz "
              "(0 = no Q filter)")
     _require(law.norm_optimal_weight > 0, f"law.norm_optimal_weight = {law.norm_optimal_weight} must be > 0")
-    _require(law.norm_optimal_solver in ("dense", "riccati"),
-             f"law.norm_optimal_solver = {law.norm_optimal_solver!r} must be dense or riccati")
+    _require(law.norm_optimal_solver in NORM_OPTIMAL_SOLVERS,
+             f"law.norm_optimal_solver = {law.norm_optimal_solver!r} must be one of {', '.join(NORM_OPTIMAL_SOLVERS)}")
+    _require(0 < law.gradient_step < 2, f"law.gradient_step = {law.gradient_step} must be in (0, 2) (times 1 / |G|^2; "
+             "from 2 on the error grows along the plant's largest singular value)")
+    _require(law.gradient_adjoint in GRADIENT_ADJOINTS,
+             f"law.gradient_adjoint = {law.gradient_adjoint!r} must be one of {', '.join(GRADIENT_ADJOINTS)}")
+    _require(not (law.name in GRADIENT_LAW_NAMES and law.gradient_adjoint == "plant"
+                  and (len(p.inputs), len(p.outputs)) != (1, 1)),
+             f"law.gradient_adjoint = \"plant\" (a time-reversed experiment) is for one input and one tracked "
+             f"output, not {len(p.inputs)} and {len(p.outputs)}: use \"model\"")
     _require(config.trials >= 1, f"trials = {config.trials} must be >= 1")
     _require(config.divergence_bound > 0,
              f"divergence_bound = {config.divergence_bound} must be > 0 (in the tracked outputs' unit)")

@@ -1,6 +1,6 @@
 """An experiment as every command sets it up from its configuration: the
 plant with the configured signals, the reference on the time grid, and the
-law (norm-optimal ILC identified on the plant itself)."""
+law (norm-optimal and gradient ILC identified on the plant itself)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,10 @@ import numpy as np
 
 from .config import GAIN_KEYS, RunConfig, gain_matrix
 from .errors import ConfigError
-from .laws import LearningLaw, NormOptimalLaw, PDGains, make_pd_law
+from .laws import GRADIENT_LAW_NAMES, GradientLaw, LearningLaw, NormOptimalLaw, PDGains, PulseModel, make_pd_law
 from .learning import Disturbance, MeasurementNoise, TrialOutcome, run_trials
-from .lifted import LiftedPlant, identify
+from .lifted import LiftedPlant, PlantExperiments, identify
+from .realization import lifted_gain_squared
 from .plant import FmuPlant, PlantOptions
 from .reference import reference_signal
 from .signals import ZeroPhaseLowPass
@@ -55,14 +56,29 @@ def pd_gains(config: RunConfig) -> PDGains:
     return PDGains(**{k: gain_matrix(getattr(config.law, k), m, p, f"law.{k}") for k in GAIN_KEYS})
 
 
-def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: LiftedPlant | None = None) -> LearningLaw:
+def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: LiftedPlant | None = None,
+              experiment_plant=None) -> LearningLaw:
     """The configured law for ``plant`` (its recorded outputs give the
-    feedback's columns; norm-optimal ILC identifies its lifted model on it,
-    or takes ``lifted``, one identified already)."""
+    feedback's columns; norm-optimal and gradient ILC identify the lifted
+    model on it, or take ``lifted``, one identified already; the gradient
+    laws' experiments run on ``experiment_plant``, default ``plant``)."""
     law = config.law
     h = config.plant.step_size
     cutoff = law.norm_optimal_q_cutoff_hz if law.name == "norm-optimal" else law.q_cutoff_hz
     q = ZeroPhaseLowPass(cutoff, h, law.q_order) if cutoff > 0 else None
+    if law.name in GRADIENT_LAW_NAMES:
+        one_channel = (len(config.plant.inputs), len(config.plant.outputs)) == (1, 1)
+        on_plant = law.gradient_adjoint == "plant" or (law.gradient_adjoint == "auto" and one_channel)
+        block = None
+        if law.name == "gradient" or not on_plant:  # |G|^2 for the fixed step, or the model itself
+            block = (lifted or identify(plant, cache_dir)).block(config.plant.outputs)
+        experiments = (PlantExperiments(experiment_plant or plant, config.plant.outputs) if on_plant
+                       else PulseModel(block))
+        try:
+            return GradientLaw(law.name, experiments, h, law.gradient_step,
+                               lifted_gain_squared(block) if law.name == "gradient" else None)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
     if law.name == "norm-optimal":
         lifted = lifted or identify(plant, cache_dir)
         block = lifted.block(config.plant.outputs)

@@ -25,15 +25,17 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve, toeplitz
 
 from .feedback import LinearPD
-from .realization import lifted_gain_squared, norm_optimal_step, realize_best
-from .signals import ZeroPhaseLowPass, cos_angle, derivative, lead
+from .realization import RiccatiTracker, lifted_gain_squared, realize_best
+from .signals import (ZeroPhaseLowPass, block_convolution, block_convolution_transpose, cos_angle, derivative,
+                      derivative_transpose, lead, lead_transpose)
 
 PD_LAW_GAINS = {"p": ("psi2",), "d": ("phi2",), "pd": ("psi2", "phi2"), "cl-pd": ("psi1", "phi1"),
                 "ocl-pd": ("psi1", "phi1", "psi2", "phi2"), "ocl-pd-beta": ("psi1", "phi1", "psi2", "phi2")}
 """The PD-family laws and the gains each uses (see ``make_pd_law``)."""
 
 PD_LAW_NAMES = tuple(PD_LAW_GAINS)
-LAW_NAMES = PD_LAW_NAMES + ("norm-optimal",)
+GRADIENT_LAW_NAMES = ("gradient", "gradient-cg")
+LAW_NAMES = PD_LAW_NAMES + ("norm-optimal",) + GRADIENT_LAW_NAMES
 
 ANGLE_REALISATIONS = ("latest", "none")
 """Causal realisations of the angle factors of eq. (14):
@@ -176,6 +178,11 @@ class LearningLaw:
     def feedback(self, history: list[TrialData], reference: np.ndarray) -> PDFeedback | None:
         return None
 
+    @property
+    def experiments_run(self) -> int:
+        """Plant experiments the law has run besides the trials (0 for most laws)."""
+        return 0
+
 
 @dataclass
 class PDGains:
@@ -276,6 +283,25 @@ class PDLaw(LearningLaw):
             term += apply_gain(g.phi2, derivative(last.e, self.step_size))
         return last.u + f * lead(term, self.lead_samples)
 
+    def feedforward_transpose(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The transpose of the feed-forward as a linear map of the last
+        trial's (u, e), one channel and the angle factor fixed (``"none"``):
+        the feed-forward is F(u, e) = Q (u + L (psi2 e + phi2 D e)), L the
+        lead and D the derivative, and this returns (F_u^T w, F_e^T w) for
+        w (N+1,), so that <F(u, e), w> = <u, F_u^T w> + <e, F_e^T w>.
+        What the trial map's adjoint uses; the law's own ``feedforward`` is
+        what runs."""
+        if self.angle != "none" or self.gains.shape != (1, 1):
+            raise ValueError(f"the feed-forward's transpose is for one channel and a fixed factor, not gains of shape "
+                             f"{self.gains.shape} and angle {self.angle!r}")
+        g = self.gains
+        w = np.asarray(w, dtype=float)
+        through_q = self.q_filter.transpose(w) if self.q_filter is not None else w.copy()
+        before_lead = lead_transpose(through_q, self.lead_samples)
+        on_e = float(g.psi2[0, 0]) * before_lead + float(g.phi2[0, 0]) * derivative_transpose(before_lead,
+                                                                                              self.step_size)
+        return through_q, on_e
+
     def feedback(self, history: list[TrialData], reference: np.ndarray) -> PDFeedback | None:
         g = self.gains
         if not (g.used("psi1") or g.used("phi1")):
@@ -305,7 +331,10 @@ class NormOptimalLaw(LearningLaw):
         update by a Riccati recursion on a state-space realisation of the
         pulse responses (``realization``), O(N n^2) operations and O(N n m)
         memory, refused when the realisation misses the pulse response by
-        more than 1e-6 of its largest value.
+        more than ``REALISATION_LIMIT`` of its largest value; ``"auto"``:
+        riccati where the realisation is good enough, else dense up to
+        ``DENSE_LIMIT`` lifted samples (m N), else refused. ``solver_used``
+        says which one runs.
 
     Notes
     -----
@@ -317,13 +346,12 @@ class NormOptimalLaw(LearningLaw):
     name = "norm-optimal"
 
     def __init__(self, pulse_response: np.ndarray, step_size: float, weight: float = 1e-6,
-                 q_filter: ZeroPhaseLowPass | None = None, solver: str = "dense"):
+                 q_filter: ZeroPhaseLowPass | None = None, solver: str = "auto"):
         super().__init__(step_size, q_filter)
         if not weight > 0:
             raise ValueError(f"weight = {weight} must be > 0")
-        if solver not in ("dense", "riccati"):
-            raise ValueError(f"solver = {solver!r} is not dense or riccati")
-        self.solver = solver
+        if solver not in NORM_OPTIMAL_SOLVERS:
+            raise ValueError(f"solver = {solver!r} is not one of {', '.join(NORM_OPTIMAL_SOLVERS)}")
         g = np.asarray(pulse_response, dtype=float)
         if g.ndim == 1:
             g = g[:, None, None]
@@ -333,18 +361,33 @@ class NormOptimalLaw(LearningLaw):
             raise ValueError("pulse response is not finite")
         n, self.outputs, self.inputs = g.shape[0] - 1, g.shape[1], g.shape[2]
         self.samples = n
-        if solver == "riccati":
-            self.G = None
-            self.system = realize_best(g)
-            if self.system.pulse_error > 1e-6:
-                raise ValueError(f"the order-{self.system.order} realisation misses the pulse response by "
-                                 f"{self.system.pulse_error:.2g} of its largest value (limit 1e-6): use the dense solver")
-            self.weight = weight * lifted_gain_squared(g)
-            return
+        self.pulse = g
+        self.G = None
+        self.system = None
+        if solver in ("riccati", "auto"):
+            try:
+                self.system = realize_best(g)
+            except ValueError:
+                if solver == "riccati":
+                    raise
+            missed = self.system is None or self.system.pulse_error > REALISATION_LIMIT
+            if missed and (solver == "riccati" or self.inputs * n > DENSE_LIMIT):
+                found = ("no realisation was found" if self.system is None else
+                         f"the order-{self.system.order} realisation misses the pulse response by "
+                         f"{self.system.pulse_error:.2g} of its largest value (limit {REALISATION_LIMIT:g})")
+                advice = ("use the dense solver" if self.inputs * n <= DENSE_LIMIT else
+                          f"the dense solver is limited to {DENSE_LIMIT} lifted samples (m N), not {self.inputs * n}")
+                raise ValueError(f"{found}: {advice}")
+            if not missed:
+                self.solver_used = "riccati"
+                self.weight = weight * lifted_gain_squared(g)
+                self._tracker = RiccatiTracker(self.system, self.weight, n)
+                return
+        self.solver_used = "dense"
         if g.shape[1:] == (1, 1):
             column = g[1:, 0, 0]
             self.G = toeplitz(column, np.zeros_like(column))
-            gram = toeplitz_gram(column)  # regularised and factored in place: no copies of N^2 doubles
+            gram = toeplitz_gram(column)  # regularised and factored in place
         else:
             self.G = np.block([[toeplitz(g[1:, o, i], np.zeros(n)) for i in range(self.inputs)]
                                for o in range(self.outputs)])
@@ -358,13 +401,123 @@ class NormOptimalLaw(LearningLaw):
         # unchecked: a non-finite error gives a non-finite input, which the plant refuses
         # and a prediction shows as NaN
         u = last.u.copy()
-        if self.solver == "riccati":
-            u[:-1] += norm_optimal_step(self.system, self.weight, last.e[1:])
+        if self.solver_used == "riccati":
+            u[:-1] += self._tracker.step(last.e[1:])
             u[-1] = u[-2]
             return u
         e = last.e[1:].T.ravel()  # output-major, as G's block rows
         du = cho_solve(self._factor, self.G.T @ e, check_finite=False)
         u[:-1] += du.reshape(self.inputs, self.samples).T
+        u[-1] = u[-2]
+        return u
+
+
+NORM_OPTIMAL_SOLVERS = ("auto", "dense", "riccati")
+
+REALISATION_LIMIT = 1e-6
+"""Largest error of a realisation's pulse response, relative to the largest
+identified value, that the Riccati solver accepts."""
+
+DENSE_LIMIT = 8000
+"""Largest lifted size m N of the dense solver: its three (m N)^2 matrices
+take 1.5 GB there (and its factorisation O((m N)^3) time)."""
+
+
+class LinearExperiments:
+    """What a gradient law needs of the plant's lifted map y[1:] = G u[:-1]
+    (from rest, inputs (N, m), outputs (N, p)): ``forward(v) = G v``,
+    ``adjoint(w) = G^T w`` and ``runs``, the plant experiments these have
+    cost so far. ``lifted.PlantExperiments`` runs them on the plant itself;
+    ``PulseModel`` computes them from identified pulse responses."""
+
+    runs: int = 0
+
+    def forward(self, v: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def adjoint(self, w: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class PulseModel(LinearExperiments):
+    """G and G^T from pulse responses g (N+1, p, m), g[0] = 0, by FFT
+    convolutions; no experiments."""
+
+    def __init__(self, pulse_response: np.ndarray):
+        self.g = np.asarray(pulse_response, dtype=float)[1:]
+        self.runs = 0
+
+    def forward(self, v: np.ndarray) -> np.ndarray:
+        return block_convolution(self.g, v)
+
+    def adjoint(self, w: np.ndarray) -> np.ndarray:
+        return block_convolution_transpose(self.g, w)
+
+
+class GradientLaw(LearningLaw):
+    """Gradient ILC on the error's squared norm, feed-forward only.
+
+    ``gradient``: u_{i+1} = u_i + gamma G^T e_i with gamma = step / |G|_2^2
+    (for 0 < step < 2 the error norm falls every trial on a linear plant);
+    ``gradient-cg``: conjugate gradients across trials (CGLS on
+    min |e|^2): the direction p_i = s_i + (|s_i|^2 / |s_(i-1)|^2) p_(i-1),
+    s_i = G^T e_i, and the step alpha = <s_i, p_i> / |G p_i|^2, exact for a
+    linear plant. Per trial ``gradient`` needs one experiment for G^T e
+    and ``gradient-cg`` two (G^T e and G p); ``experiments_run`` counts
+    them. The conjugate directions restart when the history is not the
+    one this law has seen (a resumed run).
+
+    Parameters
+    ----------
+    name : str
+        One of ``GRADIENT_LAW_NAMES``.
+    experiments : LinearExperiments
+    step_size : float
+        h, s.
+    step : float
+        ``gradient``'s step relative to 1 / |G|_2^2, in (0, 2).
+    gain_squared : float, optional
+        |G|_2^2 (output unit squared per input unit squared), which
+        ``gradient`` needs (``gradient-cg`` finds its steps itself).
+    """
+
+    def __init__(self, name: str, experiments: LinearExperiments, step_size: float, step: float = 1.0,
+                 gain_squared: float | None = None):
+        super().__init__(step_size)
+        if name not in GRADIENT_LAW_NAMES:
+            raise ValueError(f"law {name!r} is not one of {', '.join(GRADIENT_LAW_NAMES)}")
+        if not 0 < step < 2:
+            raise ValueError(f"gradient step = {step} must be in (0, 2) (times 1 / |G|^2)")
+        if name == "gradient" and not (gain_squared is not None and gain_squared > 0):
+            raise ValueError(f"|G|^2 = {gain_squared}: the plant does not respond to its inputs")
+        self.name, self.experiments, self.gain_squared, self.step = name, experiments, gain_squared, step
+        self._seen = -1  # len(history) at the last update
+        self._gradient: np.ndarray | None = None
+        self._direction: np.ndarray | None = None
+
+    @property
+    def experiments_run(self) -> int:
+        return self.experiments.runs
+
+    def learning_update(self, history: list[TrialData]) -> np.ndarray:
+        last = history[-1]
+        gradient = self.experiments.adjoint(last.e[1:])  # G^T e_i, (N, m)
+        if self.name == "gradient":
+            change = (self.step / self.gain_squared) * gradient
+        else:
+            if self._seen == len(history) - 1 and self._direction is not None:
+                ratio = float(np.sum(gradient ** 2) / np.sum(self._gradient ** 2)) if np.any(self._gradient) else 0.0
+                direction = gradient + ratio * self._direction
+            else:
+                direction = gradient
+            along = self.experiments.forward(direction)  # G p_i
+            norm = float(np.sum(along ** 2))
+            alpha = float(np.sum(gradient * direction)) / norm if norm > 0 else 0.0
+            change = alpha * direction
+            self._gradient, self._direction = gradient, direction
+        self._seen = len(history)
+        u = last.u.copy()
+        u[:-1] += change
         u[-1] = u[-2]
         return u
 

@@ -77,7 +77,9 @@ class TrialOutcome:
     ``y`` and ``e`` are the tracked outputs and their error (N+1, p) as the
     plant produced them, ``y_measured`` and ``e_measured`` with the
     measurement noise (what the law learns from); ``size`` measures ``e``
-    over all tracked outputs, ``per_output`` each one.
+    over all tracked outputs, ``per_output`` each one; ``experiments`` is
+    the plant experiments this trial cost: itself and those the law ran to
+    compute its input (a gradient law's).
     """
 
     index: int
@@ -90,6 +92,7 @@ class TrialOutcome:
     factors: Factors
     size: ErrorMeasures
     per_output: list[ErrorMeasures]
+    experiments: int = 1
 
 
 def tracking_error(trial: Trial, reference: np.ndarray, outputs: tuple[str, ...] | list[str]) -> np.ndarray:
@@ -143,7 +146,9 @@ def run_trials(plant, law: LearningLaw, reference: np.ndarray, outputs: tuple[st
     columns = [options.outputs.index(name) for name in outputs]
     for i in range(len(history), trials):
         factors = law.factors(history)
+        before = law.experiments_run
         u_ff = law.feedforward(history, n, m)
+        experiments = 1 + law.experiments_run - before
         trial_noise = noise(i, (n, len(options.outputs))) if noise is not None else None
         fb = law.feedback(history, reference)
         if fb is not None and trial_noise is not None:
@@ -153,7 +158,7 @@ def run_trials(plant, law: LearningLaw, reference: np.ndarray, outputs: tuple[st
         y_measured = y + trial_noise[:, columns] if trial_noise is not None else y
         e, e_measured = reference - y, reference - y_measured
         outcome = TrialOutcome(i, trial, u_ff, y, y_measured, e, e_measured, factors, error_measures(e, time_grid),
-                               [error_measures(e[:, [j]], time_grid) for j in range(e.shape[1])])
+                               [error_measures(e[:, [j]], time_grid) for j in range(e.shape[1])], experiments)
         history.append(TrialData(trial.u, y_measured, e_measured))
         if on_trial is not None:
             on_trial(outcome)

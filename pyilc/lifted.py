@@ -16,10 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import lfilter
 
-from .laws import PDFeedback
+from .laws import LinearExperiments, PDFeedback
 from .plant import Trial
+from .signals import block_convolution, causal_convolution, causal_inverse
 
 
 @dataclass
@@ -64,12 +64,6 @@ class LiftedPlant:
     def block(self, outputs: list[str] | tuple[str, ...]) -> np.ndarray:
         """The responses of ``outputs`` as g[k, o, i], shape (N+1, p, m)."""
         return np.stack([self.responses[name] for name in outputs], axis=1)
-
-    def matrix(self, output: str, input_index: int = 0) -> np.ndarray:
-        """The (N+1) x (N+1) lifted matrix of ``output`` from one input."""
-        from scipy.linalg import toeplitz
-        g = self.pulse(output, input_index)
-        return toeplitz(g, np.zeros_like(g))
 
     def markov_parameter(self, output: str, input_index: int = 0) -> float:
         """First Markov parameter of the output's velocity, ``C A B`` of the
@@ -117,6 +111,46 @@ def identify(plant, cache_dir: Path | None = None) -> LiftedPlant:
     return lifted
 
 
+class PlantExperiments(LinearExperiments):
+    """G v and G^T w from experiments on the plant itself (an ``FmuPlant``
+    or ``LiftedTrials``), from rest, without feedback, disturbance or noise,
+    minus the plant's response to no input (one experiment, run once).
+
+    ``forward`` is one experiment. ``adjoint`` is one time-reversed
+    experiment, G^T = R G R with R the reversal in time, which holds
+    because G is Toeplitz with one input and one output: no model is needed.
+
+    Parameters
+    ----------
+    plant : FmuPlant or LiftedTrials
+    outputs : list[str]
+        The tracked outputs, among the plant's recorded ones.
+    """
+
+    def __init__(self, plant, outputs: list[str] | tuple[str, ...]):
+        self.plant = plant
+        self.columns = [plant.options.outputs.index(name) for name in outputs]
+        self.runs = 0
+        self._free: np.ndarray | None = None
+
+    def _outputs(self, u: np.ndarray) -> np.ndarray:
+        self.runs += 1
+        return self.plant.run_trial(u).outputs[1:, self.columns]
+
+    def forward(self, v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, dtype=float)
+        if self._free is None:
+            self._free = self._outputs(np.zeros((len(v) + 1, v.shape[1])))
+        return self._outputs(np.vstack([v, v[-1:]])) - self._free
+
+    def adjoint(self, w: np.ndarray) -> np.ndarray:
+        w = np.asarray(w, dtype=float)
+        if w.shape[1] != 1 or len(self.plant.options.inputs) != 1:
+            raise ValueError(f"the time-reversed experiment gives G^T for one input and one output, not "
+                             f"{len(self.plant.options.inputs)} and {w.shape[1]}: use the identified model")
+        return self.forward(w[::-1])[::-1]
+
+
 class LiftedTrials:
     """Runs trials on the lifted model instead of the FMU: the same
     ``run_trial`` as ``FmuPlant``, so a law's own loop runs unchanged on it.
@@ -138,14 +172,9 @@ class LiftedTrials:
         self._g = lifted.block(options.outputs)  # (N+1, outputs, m)
 
     def outputs_of(self, u: np.ndarray) -> np.ndarray:
-        """All recorded outputs for the input u (N+1, m): y[k] = sum_{j<k} g[k-j] u[j]."""
-        g = self._g
-        n, p, m = g.shape
-        y = np.zeros((n, p))
-        for o in range(p):
-            for i in range(m):
-                y[:, o] += lfilter(g[:, o, i], [1.0], u[:, i])
-        return y
+        """All recorded outputs for the input u (N+1, m): y[k] = sum_{j<k} g[k-j] u[j]
+        (g[0] = 0), by FFT convolution."""
+        return block_convolution(self._g, u)
 
     def run_trial(self, u_ff: np.ndarray, feedback=None, disturbance: np.ndarray | None = None) -> Trial:
         """A trial on the lifted model (no disturbance input: the model has none)."""
@@ -169,8 +198,8 @@ class LiftedTrials:
         any other is stepped in time: the outputs at t_k depend on u[0..k-1]."""
         if isinstance(feedback, PDFeedback) and feedback.kp.shape == (1, 1) and len(feedback.output_indices) == 1:
             g = self._g[:, feedback.output_indices[0], 0]
-            m = closed_loop_filter(feedback, g)
-            return lfilter([1.0], m, u_ff + apply_pd(feedback, feedback.reference[:, 0])[:, None], axis=0)
+            inverse = causal_inverse(closed_loop_filter(feedback, g), len(g))
+            return causal_convolution(inverse, u_ff + apply_pd(feedback, feedback.reference[:, 0])[:, None])
         g = self._g
         n, p, m = g.shape
         u = np.zeros((n, m))
@@ -200,7 +229,8 @@ def closed_loop_filter(fb, g: np.ndarray) -> np.ndarray:
     output with pulse response g: the feedback ``u_fb = C (r - G_o u)`` solved
     for u. G_o's first row is zero (the output at t_0 does not depend on the
     input), so M is lower-triangular Toeplitz and M u = b is the causal
-    filter ``m * u = b``, O(N^2) operations and no matrix."""
+    filter ``m * u = b``: u = causal_convolution(causal_inverse(m, N+1), b),
+    O(N log N) operations and no matrix."""
     m = apply_pd(fb, g)
     m[0] += 1.0
     if not np.isfinite(m).all():

@@ -18,7 +18,7 @@ from .errors import ConfigError
 from .laws import TrialData
 
 HISTORY_FIELDS = ("trial", "max_abs_error", "rms_error", "rms_error_after_0.5s", "max_abs_error_after_0.5s",
-                  "cos_beta", "factor", "wall_s")
+                  "cos_beta", "factor", "wall_s", "experiments")
 """The columns of ``history.csv`` before the per-output ones
 (``rms_error:<name>``, ``max_abs_error:<name>`` for every tracked output)."""
 
@@ -28,7 +28,8 @@ class TrialMetrics:
     """One row of ``history.csv``: errors over all tracked outputs (their
     unit), the angle factor applied in the trial and its wall time (rewind
     plus stepping), s; ``per_output`` maps each tracked output to its
-    (RMS, max |e|)."""
+    (RMS, max |e|); ``experiments`` the plant experiments the trial cost
+    (itself and a gradient law's)."""
 
     trial: int
     max_abs_error: float
@@ -39,13 +40,13 @@ class TrialMetrics:
     factor: float
     wall_s: float
     per_output: dict[str, tuple[float, float]] = field(default_factory=dict)
+    experiments: int = 1
 
     def row(self) -> list:
         values = [self.max_abs_error, self.rms_error, self.rms_error_after_half_s, self.max_abs_error_after_half_s,
                   self.cos_beta, self.factor, self.wall_s]
-        for rms, max_abs in self.per_output.values():
-            values += [rms, max_abs]
-        return [self.trial] + [repr(float(x)) for x in values]
+        per_output = [repr(float(x)) for pair in self.per_output.values() for x in pair]
+        return [self.trial] + [repr(float(x)) for x in values] + [self.experiments] + per_output
 
 
 def history_fields(outputs: list[str]) -> list[str]:
@@ -107,7 +108,7 @@ class RunFolder:
             metrics.append(TrialMetrics(i, float(row["max_abs_error"]), float(row["rms_error"]),
                                         float(row["rms_error_after_0.5s"]), float(row["max_abs_error_after_0.5s"]),
                                         float(row["cos_beta"]), float(row["factor"]), float(row["wall_s"]),
-                                        per_output))
+                                        per_output, int(row.get("experiments") or 1)))
         return data, metrics
 
     def append_history(self, m: TrialMetrics) -> None:

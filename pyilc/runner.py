@@ -50,7 +50,8 @@ def metrics_of(outcome: TrialOutcome, outputs: list[str]) -> TrialMetrics:
     s = outcome.size
     return TrialMetrics(outcome.index, s.max_abs, s.rms, s.rms_after_half_s, s.max_abs_after_half_s,
                         outcome.factors.cos_beta, outcome.factors.feedforward, outcome.trial.wall_s,
-                        {name: (m.rms, m.max_abs) for name, m in zip(outputs, outcome.per_output)})
+                        {name: (m.rms, m.max_abs) for name, m in zip(outputs, outcome.per_output)},
+                        outcome.experiments)
 
 
 class IlcRun:
@@ -136,6 +137,7 @@ class IlcRun:
                                          if mN.rms_error_after_half_s > 0 else None),
             "learning": dataclasses.asdict(result.summary()),
             "wall_s_total": sum(m.wall_s for m in result.metrics),
+            "experiments_total": sum(m.experiments for m in result.metrics),
             "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         })
         unit = common_unit(result.units, cfg.plant.outputs)

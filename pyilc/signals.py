@@ -6,13 +6,30 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import butter, sosfiltfilt
+from scipy.signal import butter, fftconvolve, sosfilt, sosfilt_zi, sosfiltfilt
 
 
 def derivative(x: np.ndarray, h: float) -> np.ndarray:
     """Non-causal derivative along the first axis (central differences,
     one-sided at the ends), 1/s."""
     return np.gradient(x, h, axis=0)
+
+
+def derivative_transpose(w: np.ndarray, h: float) -> np.ndarray:
+    """The transpose of ``derivative`` applied to w (N+1,): for the trial
+    map's adjoint, <derivative(x), w> = <x, derivative_transpose(w)>."""
+    w = np.asarray(w, dtype=float)
+    out = np.zeros_like(w)
+    if len(w) < 2:
+        return out
+    interior = w[1:-1] / (2.0 * h)  # row k: (x[k+1] - x[k-1]) / 2h
+    out[2:] += interior
+    out[:-2] -= interior
+    out[0] -= w[0] / h  # row 0: (x[1] - x[0]) / h
+    out[1] += w[0] / h
+    out[-1] += w[-1] / h  # row N: (x[N] - x[N-1]) / h
+    out[-2] -= w[-1] / h
+    return out
 
 
 def lead(x: np.ndarray, samples: int) -> np.ndarray:
@@ -22,6 +39,20 @@ def lead(x: np.ndarray, samples: int) -> np.ndarray:
         return x.copy()
     samples = min(samples, len(x))
     return np.concatenate([x[samples:], np.repeat(x[-1:], samples, axis=0)])
+
+
+def lead_transpose(w: np.ndarray, samples: int) -> np.ndarray:
+    """The transpose of ``lead`` applied to w (N+1,): out[j] = w[j - samples]
+    (0 for j < samples), and the last sample collects every w[k] that
+    ``lead`` filled with x[N]."""
+    w = np.asarray(w, dtype=float)
+    if samples == 0:
+        return w.copy()
+    samples = min(samples, len(w) - 1)  # from N samples on, every out[k] is x[N]
+    out = np.zeros_like(w)
+    out[samples:-1] = w[:len(w) - samples - 1]
+    out[-1] = w[len(w) - samples - 1:].sum()
+    return out
 
 
 class ZeroPhaseLowPass:
@@ -43,10 +74,98 @@ class ZeroPhaseLowPass:
             raise ValueError(f"Q-filter cutoff {cutoff_hz} Hz must be in (0, {nyquist:g}) Hz (Nyquist)")
         self.cutoff_hz, self.order = cutoff_hz, order
         self._sos = butter(order, cutoff_hz / nyquist, output="sos")
+        # samples of odd extension at each end (scipy's default for these sections, stated here
+        # because ``transpose`` depends on it)
+        taps = 2 * len(self._sos) + 1 - min(int((self._sos[:, 2] == 0).sum()), int((self._sos[:, 5] == 0).sum()))
+        self.padlen = 3 * taps
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Filter along the first axis (columns of a matrix independently)."""
-        return sosfiltfilt(self._sos, x, axis=0)
+        return sosfiltfilt(self._sos, x, axis=0, padtype="odd", padlen=self.padlen)
+
+    def transpose(self, w: np.ndarray) -> np.ndarray:
+        """The transpose of the filter (as a matrix on one column) applied to w
+        (N+1,): <Q x, w> = <x, Q^T w>, for the trial map's adjoint.
+
+        The filter is: odd extension E by ``padlen`` samples at each end, a
+        forward pass S started from the steady state of its first sample
+        (``y = S z + z[0] r`` with r the response to the unit steady state),
+        the same backward, and the trim of the extension; the transpose runs
+        these steps' transposes in reverse order. S is causal LTI, so S^T is
+        the same filter run backwards in time.
+        """
+        w = np.asarray(w, dtype=float)
+        pad, n = self.padlen, len(w)
+        if n <= pad:
+            raise ValueError(f"the Q filter needs more than {pad} samples, not {n}")
+        free = sosfilt_zi(self._sos)
+        r = sosfilt(self._sos, np.zeros(n + 2 * pad), zi=free)[0]  # the steady-state start's response
+
+        def pass_transpose(v):  # of z -> S z + z[0] r
+            out = sosfilt(self._sos, v[::-1])[::-1]
+            out[0] += r @ v
+            return out
+
+        v = np.zeros(n + 2 * pad)
+        v[pad:pad + n] = w[::-1]  # the trim and the final reversal
+        v = pass_transpose(v)[::-1]  # the backward pass and the reversal before it
+        v = pass_transpose(v)  # the forward pass
+        # the odd extension: z[:pad] = 2 x[0] - x[pad:0:-1], z[-pad:] = 2 x[-1] - x[-2:-pad-2:-1]
+        out = v[pad:pad + n].copy()
+        head, tail = v[:pad], v[pad + n:]
+        out[0] += 2.0 * head.sum()
+        out[pad:0:-1] -= head
+        out[-1] += 2.0 * tail.sum()
+        out[-2:-pad - 2:-1] -= tail
+        return out
+
+
+def causal_convolution(g: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """y[k] = sum_{j<=k} g[k-j] x[j] for k = 0..len(x)-1 along the first axis
+    (G x, G the lower-triangular Toeplitz matrix of g's first len(x)
+    samples), by FFT: O(N log N). x may have columns, each convolved."""
+    x = np.asarray(x, dtype=float)
+    n = len(x)
+    kernel = np.asarray(g, dtype=float)[:n]
+    kernel = kernel.reshape(kernel.shape + (1,) * (x.ndim - 1))
+    return fftconvolve(kernel, x, axes=0)[:n]
+
+
+def causal_convolution_transpose(g: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """G^T w for ``causal_convolution``'s G: out[j] = sum_{k>=j} g[k-j] w[k]."""
+    w = np.asarray(w, dtype=float)
+    return causal_convolution(g, w[::-1])[::-1]
+
+
+def block_convolution(g: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """y[k, o] = sum_i sum_{j<=k} g[k-j, o, i] x[j, i]: the block
+    lower-triangular Toeplitz map of g (N, p, m) on x (N, m), to (N, p)."""
+    return np.column_stack([sum(causal_convolution(g[:, o, i], x[:, i]) for i in range(g.shape[2]))
+                            for o in range(g.shape[1])])
+
+
+def block_convolution_transpose(g: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """The transpose of ``block_convolution`` on w (N, p), to (N, m)."""
+    return np.column_stack([sum(causal_convolution_transpose(g[:, o, i], w[:, o]) for o in range(g.shape[1]))
+                            for i in range(g.shape[2])])
+
+
+def causal_inverse(m: np.ndarray, n: int) -> np.ndarray:
+    """The first n samples of the pulse response of 1 / m(z): the first
+    column of M^-1, M the lower-triangular Toeplitz matrix of m (m[0] != 0),
+    so M^-1 x = causal_convolution(result, x). By Newton's iteration on power
+    series, h <- h (2 - m h) to twice as many terms each time, with FFT
+    products: O(N log N), against O(N^2) for filtering a pulse by 1 / m."""
+    m = np.asarray(m, dtype=float)
+    if m[0] == 0:
+        raise ValueError("m[0] = 0: the lower-triangular Toeplitz matrix of m is singular")
+    h = np.array([1.0 / m[0]])
+    while len(h) < n:
+        size = min(2 * len(h), n)
+        residual = causal_convolution(m[:size], np.r_[h, np.zeros(size - len(h))])  # m h, = 1 to len(h) terms
+        residual[0] -= 1.0
+        h = np.r_[h, np.zeros(size - len(h))] - causal_convolution(h, residual)
+    return h[:n]
 
 
 def cos_angle(error: np.ndarray, output_change: np.ndarray) -> float:

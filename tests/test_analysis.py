@@ -73,7 +73,7 @@ def test_markov_parameter_of_the_double_integrator_is_one():
 
 
 def test_norm_optimal_error_map_is_a_contraction():
-    law = NormOptimalLaw(double_integrator().pulse("tip_angle"), H, weight=1e-6)
+    law = NormOptimalLaw(double_integrator().pulse("tip_angle"), H, weight=1e-6, solver="dense")
     norm = an.norm_optimal_error_norm(law)
     E = np.eye(N) - law.G @ np.linalg.solve(law.G.T @ law.G + law.weight * np.eye(N), law.G.T)
     assert norm == pytest.approx(np.linalg.norm(E, 2), rel=1e-6)
@@ -191,3 +191,30 @@ def test_prediction_matches_a_run_with_a_delayed_feedback(fmus, tmp_path, delay)
     assert abs(report.predicted.rms[-1] - undelayed.predicted.rms[-1]) > 1e-6  # the delay changes the run
     with pytest.raises(cfgmod.ConfigError, match=r"law.feedback_delay_samples = -1 must be in \[0, 500\)"):
         short(fmus[2], feedback_delay_samples=-1)
+
+
+@pytest.mark.parametrize("step", [5e-3, 1e-3])
+@pytest.mark.parametrize("law", cfgmod.LAW_NAMES)
+def test_every_law_is_predicted_exactly_at_each_step_size(fmus, tmp_path, law, step):
+    """Each law with its own defaults (the lead kept at 0.45 s, the default's), 1 s trials."""
+    data = {"trials": 6, "plant": {"fmu": str(fmus[2]), "stop_time": 1.0, "step_size": step},
+            "law": {"lead_samples": round(0.45 / step)}}
+    config = cfgmod.for_law(data, law)
+    report = an.analyze(config, factors=(1.0,))
+    actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
+    np.testing.assert_allclose([m.rms_error for m in actual], report.predicted.rms, rtol=1e-6)
+    np.testing.assert_allclose([m.max_abs_error for m in actual], report.predicted.max_abs, rtol=1e-6)
+
+
+@pytest.mark.slow
+def test_a_long_horizon_analysis_predicts_its_run(fmus, tmp_path):
+    """0.1 ms over 6 s, 60,001 samples: matrix-free trial maps, the Riccati floor; the prediction equals the run."""
+    from pyilc.sensitivity import at_step_size
+    base = RunConfig()
+    base.plant.fmu, base.trials = str(fmus[2]), 5
+    config = at_step_size(cfgmod.validate(base), 1e-4)
+    report = an.analyze(config, factors=(1.0,))
+    assert report.samples == 60_001 and report.trial_maps[0].two_norm > 1
+    actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
+    np.testing.assert_allclose([m.rms_error for m in actual], report.predicted.rms, rtol=1e-6)
+    assert report.norm_optimal_floor.rms < 5e-3

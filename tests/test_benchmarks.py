@@ -23,4 +23,8 @@ def test_benchmarks_run_on_a_tiny_case(tmp_path):
     assert results["rewind_s"]["state_restore"] > 0 and len(results["accuracy"]) == 2
     # the accuracy rows are physics, not timing: sample-and-hold error grows with the step
     assert results["accuracy"][0]["max_abs_error_rad"] < results["accuracy"][1]["max_abs_error_rad"]
+    horizon = results["horizon"]
+    assert [row["run"]["samples"] for row in horizon["rows"]] == [251, 501]  # 1 s at 4 and 2 ms
+    assert horizon["rows"][0]["run_dense"]["solver"] == "dense" and horizon["rows"][1]["run"]["solver"] == "riccati"
+    assert all(row["analyze"]["peak_mb"] > 0 for row in horizon["rows"])
     assert "## Targets" in (tmp_path / "results.md").read_text()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.linalg import toeplitz
 
-from pyilc.laws import LAW_NAMES, NormOptimalLaw, PDFeedback, PDGains, TrialData, make_pd_law, toeplitz_gram
+from pyilc.laws import PD_LAW_NAMES, NormOptimalLaw, PDFeedback, PDGains, TrialData, make_pd_law, toeplitz_gram
 from pyilc.signals import ZeroPhaseLowPass, cos_angle, derivative, lead
 
 H = 0.1
@@ -49,7 +49,7 @@ def test_pd_type_combines_both_terms():
 
 
 def test_first_trial_has_zero_feedforward_for_every_law():
-    for name in LAW_NAMES[:-1]:
+    for name in PD_LAW_NAMES:
         assert np.all(feedforward(make_pd_law(name, GAINS, H), [], 5) == 0.0), name
 
 
@@ -132,7 +132,7 @@ def test_norm_optimal_on_a_first_order_plant_matches_the_closed_form():
     # y[k+1] = a y[k] + b u[k]: pulse response g[m] = b a^(m-1)
     a, b, n = 0.9, 0.5, 6
     g = np.r_[0.0, b * a ** np.arange(n - 1)]
-    law = NormOptimalLaw(g, 1.0, weight=0.1)
+    law = NormOptimalLaw(g, 1.0, weight=0.1, solver="dense")
     G = np.array([[g[i - j + 1] if i >= j else 0.0 for j in range(n - 1)] for i in range(n - 1)])
     np.testing.assert_allclose(law.G, G)
     w = 0.1 * np.linalg.eigvalsh(G.T @ G).max()
@@ -149,7 +149,7 @@ def test_norm_optimal_on_a_first_order_plant_matches_the_closed_form():
 def test_norm_optimal_converges_monotonically_on_its_own_model():
     a, b, n = 0.95, 0.2, 40
     g = np.r_[0.0, b * a ** np.arange(n - 1)]
-    law = NormOptimalLaw(g, 1.0, weight=1e-4)
+    law = NormOptimalLaw(g, 1.0, weight=1e-4, solver="dense")
     yd = np.sin(np.linspace(0, 3, n))
     u = np.zeros(n)
     history, norms = [], []
@@ -210,7 +210,7 @@ def test_mimo_norm_optimal_update_is_the_block_least_squares_step():
     n, p, m = 5, 2, 2
     g = np.zeros((n + 1, p, m))
     g[1:] = rng.standard_normal((n, p, m))
-    law = NormOptimalLaw(g, 1.0, weight=0.05)
+    law = NormOptimalLaw(g, 1.0, weight=0.05, solver="dense")
     # G by hand: y_o[k] = sum_i sum_{j<k} g[k-j, o, i] u_i[j], rows (o, k = 1..n), columns (i, j = 0..n-1)
     G = np.zeros((p * n, m * n))
     for o in range(p):

@@ -10,7 +10,7 @@ from pyilc.config import for_law, from_dict
 from pyilc.experiment import open_plant
 from pyilc.laws import NormOptimalLaw, TrialData
 from pyilc.lifted import identify
-from pyilc.realization import lifted_gain_squared, norm_optimal_step, pulse_response, realize
+from pyilc.realization import RiccatiTracker, lifted_gain_squared, pulse_response, realize
 from pyilc.runner import IlcRun
 
 
@@ -36,14 +36,14 @@ def test_a_known_system_is_realised_at_its_order():
 
 def test_the_lifted_gain_without_the_matrix(fmus):
     g = arm_pulses(fmus[2], 1.0)
-    law = NormOptimalLaw(g, 1e-3, weight=1.0)  # dense: weight = |G|^2 exactly (power iteration on G^T G)
+    law = NormOptimalLaw(g, 1e-3, weight=1.0, solver="dense")  # dense: weight = |G|^2 exactly (power iteration on G^T G)
     assert lifted_gain_squared(g) == pytest.approx(law.weight, rel=1e-9)
 
 
 @pytest.mark.parametrize("stop_time", [1.0, 4.0])
 def test_the_riccati_update_is_the_dense_one(fmus, stop_time):
     g = arm_pulses(fmus[2], stop_time)
-    dense = NormOptimalLaw(g, 1e-3, weight=1e-10)
+    dense = NormOptimalLaw(g, 1e-3, weight=1e-10, solver="dense")
     riccati = NormOptimalLaw(g, 1e-3, weight=1e-10, solver="riccati")
     assert riccati.system.order == 8 and riccati.system.pulse_error < 1e-8  # 3 modes: 8 states
     assert riccati.weight == pytest.approx(dense.weight, rel=1e-9)
@@ -68,8 +68,8 @@ def test_the_riccati_step_minimises_the_cost_on_a_two_by_two_plant():
     system = realize(g, hankel_blocks=25)
     assert system.order == 3
     target = rng.standard_normal((n, 2))
-    v = norm_optimal_step(system, 0.3, target)
-    dense = NormOptimalLaw(g, 1.0, weight=1.0)
+    v = RiccatiTracker(system, 0.3, n).step(target)
+    dense = NormOptimalLaw(g, 1.0, weight=1.0, solver="dense")
     G = dense.G  # output-major block rows, input-major block columns
     expected = np.linalg.solve(G.T @ G + 0.3 * np.eye(2 * n), G.T @ target.T.ravel()).reshape(2, n).T
     np.testing.assert_allclose(v, expected, rtol=1e-9, atol=1e-12)
@@ -87,5 +87,5 @@ def test_a_long_horizon_run_with_the_riccati_solver(fmus, tmp_path):
 def test_a_pulse_response_no_realisation_reproduces_is_refused():
     g = np.zeros((300, 1, 1))
     g[1:, 0, 0] = np.random.default_rng(6).standard_normal(299)  # white noise: no low order fits it
-    with pytest.raises(ValueError, match=r"realisation misses the pulse response by .* \(limit 1e-6\): use the dense"):
+    with pytest.raises(ValueError, match=r"realisation misses the pulse response by .* \(limit 1e-06\): use the dense"):
         NormOptimalLaw(g, 1.0, solver="riccati")

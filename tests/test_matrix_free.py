@@ -1,0 +1,156 @@
+"""The long-horizon machinery against explicit matrices: every operator the
+analysis applies without storing it (convolutions, the closed-loop inverse,
+the transposes of the law's pieces, the trial map and its adjoint) and the
+blocked closed-loop recursion of the Riccati update, on small horizons where
+the matrices are cheap."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_triangular, toeplitz
+from scipy.signal import lfilter
+
+from pyilc import analysis as an
+from pyilc.laws import PDGains, TrialData, make_pd_law
+from pyilc.lifted import apply_pd
+from pyilc.realization import closed_loop_states
+from pyilc.signals import (ZeroPhaseLowPass, block_convolution, block_convolution_transpose, causal_convolution,
+                           causal_convolution_transpose, causal_inverse, derivative, derivative_transpose, lead,
+                           lead_transpose)
+
+N = 240
+H = 0.01
+rng = np.random.default_rng(11)
+
+
+def as_matrix(operator, n: int = N) -> np.ndarray:
+    """The matrix of a linear map of one column, column by column."""
+    return np.column_stack([operator(column) for column in np.eye(n)])
+
+
+@pytest.mark.parametrize("name, forward, transpose", [
+    ("q filter", ZeroPhaseLowPass(3.0, H).__call__, ZeroPhaseLowPass(3.0, H).transpose),
+    ("q filter order 4", ZeroPhaseLowPass(10.0, H, order=4).__call__, ZeroPhaseLowPass(10.0, H, order=4).transpose),
+    ("derivative", lambda x: derivative(x, H), lambda w: derivative_transpose(w, H)),
+    ("lead 0", lambda x: lead(x, 0), lambda w: lead_transpose(w, 0)),
+    ("lead 7", lambda x: lead(x, 7), lambda w: lead_transpose(w, 7)),
+    ("lead past the end", lambda x: lead(x, N + 5), lambda w: lead_transpose(w, N + 5)),
+])
+def test_each_transpose_is_the_transpose_of_its_signal_operation(name, forward, transpose):
+    np.testing.assert_allclose(as_matrix(transpose), as_matrix(forward).T, rtol=0, atol=1e-13)
+
+
+def test_the_q_filter_transpose_refuses_a_signal_shorter_than_its_padding():
+    q = ZeroPhaseLowPass(3.0, H)
+    with pytest.raises(ValueError, match=f"more than {q.padlen} samples, not {q.padlen}"):
+        q.transpose(np.ones(q.padlen))
+
+
+def test_convolutions_are_the_toeplitz_products():
+    g, x, w = rng.standard_normal(N), rng.standard_normal(N), rng.standard_normal(N)
+    G = toeplitz(g, np.zeros(N))
+    np.testing.assert_allclose(causal_convolution(g, x), G @ x, atol=1e-12)
+    np.testing.assert_allclose(causal_convolution_transpose(g, w), G.T @ w, atol=1e-12)
+    blocks = rng.standard_normal((N, 2, 3))  # 2 outputs, 3 inputs
+    u = rng.standard_normal((N, 3))
+    expected = np.column_stack([sum(toeplitz(blocks[:, o, i], np.zeros(N)) @ u[:, i] for i in range(3))
+                                for o in range(2)])
+    np.testing.assert_allclose(block_convolution(blocks, u), expected, atol=1e-11)
+    v = rng.standard_normal((N, 2))
+    np.testing.assert_allclose(np.sum(block_convolution(blocks, u) * v), np.sum(u * block_convolution_transpose(blocks, v)),
+                               rtol=1e-12)
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 64, 1000, 5000])
+def test_the_causal_inverse_solves_the_triangular_toeplitz_system(n):
+    k = np.arange(n - 1)
+    # like 1 + C g of a PD loop on a lightly damped mode and a rigid-body mode: a tail that does not decay
+    m = np.r_[1.3, 0.4 * 0.97 ** k * np.cos(0.2 * k) + 1e-3 * (k + 1)]
+    b = rng.standard_normal(n)
+    pulse = np.zeros(n)
+    pulse[0] = 1.0
+    recursion = lfilter([1.0], m, pulse)  # the pulse response of 1/m by its O(n^2) recursion
+    # FFT products carry round-off of about eps |m|_1 |h|_1 (1.5e-10 at 5000 samples, where |h| does not decay);
+    # the recursion is direct summation
+    bound = 1e-15 * np.abs(m).sum() * np.abs(recursion).sum()
+    np.testing.assert_allclose(causal_inverse(m, n), recursion, rtol=0, atol=bound)
+    if n <= 1000:
+        M = toeplitz(m, np.zeros(n))
+        np.testing.assert_allclose(causal_convolution(causal_inverse(m, n), b), solve_triangular(M, b, lower=True),
+                                   rtol=1e-10, atol=1e-12)
+    with pytest.raises(ValueError, match="m\\[0\\] = 0"):
+        causal_inverse(np.r_[0.0, m[1:]], n)
+
+
+def plant() -> an.LiftedPlant:
+    """A lightly damped second-order mode on a rigid-body mode, sampled at H."""
+    k = np.arange(N)
+    g = np.r_[0.0, H ** 2 * (k + 0.5) + 0.02 * np.exp(-0.01 * k) * np.sin(0.3 * (k + 1))]
+    return an.LiftedPlant(H, {"tip_angle": g, "hub_angle": 1.5 * g})
+
+
+LAWS = {
+    "p": dict(name="p", gains=PDGains(psi2=0.8), lead_samples=1),
+    "pd, lead, q": dict(name="pd", gains=PDGains(psi2=0.5, phi2=0.05), lead_samples=4, q=ZeroPhaseLowPass(8.0, H)),
+    "ocl-pd, q": dict(name="ocl-pd", gains=PDGains(psi1=2.0, phi1=0.1, psi2=0.5, phi2=0.05), lead_samples=3,
+                      q=ZeroPhaseLowPass(8.0, H)),
+    "cl-pd on the hub, delay 2": dict(name="cl-pd", gains=PDGains(psi1=1.0, phi1=0.2), lead_samples=1, feedback=1,
+                                      delay=2),
+}
+
+
+def pd_law(name, gains, lead_samples, q=None, feedback=0, delay=0):
+    return make_pd_law(name, gains, H, lead_samples, None, feedback, q, delay)
+
+
+@pytest.mark.parametrize("case", list(LAWS))
+def test_the_trial_map_and_its_adjoint_are_the_explicit_map_and_its_transpose(case):
+    """T built independently: u_{i+1} = M^-1 (law feed-forward of (u_i, r - G u_i) + C r), differenced over unit
+    inputs (the affine part cancels), with M by a dense triangular solve."""
+    lifted = plant()
+    n = lifted.n
+    t = np.arange(n) * H
+    reference = np.sin(2 * t)
+    run = an.LiftedRun(lifted, reference, "tip_angle", ("tip_angle", "hub_angle"))
+    law = pd_law(**LAWS[case])
+    T = run.trial_map(law)
+    matrix = T @ np.eye(n - 1)
+    np.testing.assert_allclose(np.column_stack([T.matvec(c) for c in np.eye(n - 1)[:5]]), matrix[:, :5],
+                               atol=1e-12)
+    np.testing.assert_allclose(T.H @ np.eye(n - 1), matrix.T, rtol=0, atol=1e-9 * np.abs(matrix).max())
+
+    G = toeplitz(lifted.pulse("tip_angle"), np.zeros(n))
+    fb = law.feedback([], reference)
+    fed_back = toeplitz(lifted.pulse(("tip_angle", "hub_angle")[fb.output_indices[0]]), np.zeros(n)) if fb else None
+
+    def next_input(u):  # one trial of the law on the explicit model
+        ff = law.feedforward([TrialData(u, G @ u, reference - G @ u)], n, 1)[:, 0]
+        if fb is None:
+            out = ff
+        else:  # u = ff + C (r - G_fb u), C the delayed PD on the samples
+            C = as_matrix(lambda x: apply_pd(fb, x), n)
+            out = np.linalg.solve(np.eye(n) + C @ fed_back, ff + C @ reference)
+        out[-1] = out[-2]
+        return out
+
+    base = next_input(np.zeros(n))
+    explicit = np.column_stack([next_input(np.r_[c, c[-1]]) - base for c in np.eye(n - 1)])[:-1]
+    np.testing.assert_allclose(matrix, explicit, rtol=0, atol=1e-9 * np.abs(explicit).max())
+
+
+@pytest.mark.parametrize("transpose", [False, True])
+@pytest.mark.parametrize("count", [63, 64, 101, 2000])
+def test_the_blocked_closed_loop_recursion_is_the_plain_loop(transpose, count):
+    n, m = 5, 2
+    a = 0.3 * rng.standard_normal((n, n))
+    b = rng.standard_normal((n, m))
+    gains = 0.1 * rng.standard_normal((count, m, n))  # a different gain every sample
+    drive = rng.standard_normal((count, n))
+    x0 = rng.standard_normal(n)
+    expected = [x0]
+    for k in range(count):
+        phi = a - b @ gains[k]
+        expected.append((phi.T if transpose else phi) @ expected[-1] + drive[k])
+    np.testing.assert_allclose(closed_loop_states(a, b, gains, drive, x0, transpose), np.array(expected),
+                               rtol=1e-10, atol=1e-12)
