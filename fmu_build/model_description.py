@@ -129,7 +129,9 @@ def fmi2_model_description(spec: ModelSpec, token: str, source_files: list[str])
     structure = etree.SubElement(root, "ModelStructure")
     outputs = etree.SubElement(structure, "Outputs")
     for v in spec.outputs():
-        etree.SubElement(outputs, "Unknown", index=str(index[v.name]), dependencies="")
+        depends = spec.feedthrough.get(v.name, ())
+        etree.SubElement(outputs, "Unknown", index=str(index[v.name]),
+                         dependencies=" ".join(str(index[name]) for name in depends))
     initial = etree.SubElement(structure, "InitialUnknowns")
     for v in _initial_unknowns(spec):
         etree.SubElement(initial, "Unknown", index=str(index[v.name]))
@@ -159,8 +161,11 @@ def fmi3_model_description(spec: ModelSpec, token: str) -> bytes:
         etree.SubElement(variables, v.type.fmi3, attributes)
 
     structure = etree.SubElement(root, "ModelStructure")
+    references = spec.value_references()
     for v in spec.outputs():
-        etree.SubElement(structure, "Output", valueReference=str(spec.value_reference(v)), dependencies="")
+        depends = spec.feedthrough.get(v.name, ())
+        etree.SubElement(structure, "Output", valueReference=str(spec.value_reference(v)),
+                         dependencies=" ".join(str(references[name]) for name in depends))
     for v in _initial_unknowns(spec):
         etree.SubElement(structure, "InitialUnknown", valueReference=str(spec.value_reference(v)))
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")

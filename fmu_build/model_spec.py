@@ -37,6 +37,10 @@ class ModelSpec:
     default_experiment : DefaultExperiment
     version : str
         Model version written into the model description.
+    feedthrough : dict[str, tuple[str, ...]]
+        Output name to the inputs it depends on directly (within the same
+        communication point), for the ModelStructure; outputs not listed
+        depend on none (the FMU's state only).
     """
 
     model_identifier: str
@@ -47,12 +51,20 @@ class ModelSpec:
     default_experiment: DefaultExperiment = field(default_factory=DefaultExperiment)
     version: str = "1.0"
     author: str = ""
+    feedthrough: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         names = [v.name for v in self.variables]
         duplicates = {n for n in names if names.count(n) > 1}
         if duplicates:
             raise VariableSpecError(f"duplicate variable names: {sorted(duplicates)}")
+        causality = {v.name: v.causality for v in self.variables}
+        for output, inputs in self.feedthrough.items():
+            if causality.get(output) is not Causality.OUTPUT:
+                raise VariableSpecError(f"feedthrough: {output!r} is not an output")
+            bad = [name for name in inputs if causality.get(name) is not Causality.INPUT]
+            if bad:
+                raise VariableSpecError(f"feedthrough of {output!r}: {bad} are not inputs")
 
     @property
     def reals(self) -> tuple[Variable, ...]:
@@ -105,6 +117,7 @@ class ModelSpec:
         for v in self.ordered():
             h.update(repr((v.name, v.type.value, v.causality.value, v.variability.value,
                            v.unit.name if v.unit else None, v.start, v.min, v.max)).encode())
+        h.update(repr(sorted(self.feedthrough.items())).encode())
         for src in tuple(self.model_sources) + tuple(sources):
             h.update(Path(src).read_bytes())
         digest = h.hexdigest()

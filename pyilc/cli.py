@@ -1,4 +1,4 @@
-"""Command line: ``pyilc run``, ``compare``, ``analyze``, ``sensitivity``, ``tune`` and ``sweep``."""
+"""Command line: ``pyilc run``, ``compare``, ``analyze``, ``sensitivity``, ``tune``, ``sweep`` and ``export``."""
 
 from __future__ import annotations
 
@@ -263,6 +263,22 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from .export import export_run
+    result = export_run(args.run_dir, args.out)
+    for version, path in sorted(result.fmus.items()):
+        print(f"wrote {path} (FMI {version}.0)")
+    print(f"wrote {result.ssp}" + (f" and {result.osp}" if result.osp else ""))
+    timing = ("direct feedthrough (the command at t_k uses the measurement at t_k): replay it with a master that "
+              "orders the loop by its dependencies (Gauss-Seidel, e.g. OMSimulator)" if result.delay == 0 else
+              f"a delay of {result.delay} sample(s), no feedthrough: Jacobi masters (fmpy's simulate_ssp, "
+              "libcosim) replay it too")
+    print(f"the controller has {timing}")
+    for note in result.notes:
+        print(f"note: {note}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pyilc", description="Iterative learning control of a flexible arm FMU.")
     parser.add_argument("--version", action="version", version=f"pyilc {__version__}")
@@ -343,6 +359,16 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", type=Path, default=Path("out/sweep"), help="output folder (default: %(default)s)")
     sweep.add_argument("--quiet", action="store_true", help="no progress line")
     sweep.set_defaults(func=cmd_sweep)
+
+    export = sub.add_parser("export", help="the learned controller as FMUs and system files",
+                            description="Build native co-simulation FMUs (FMI 2 and 3) of the controller a "
+                                        "finished run learned (its last feed-forward and reference as tables, "
+                                        "the law's feedback with its last angle factor) into OUT/fmi2/ and "
+                                        "OUT/fmi3/, and OUT/system.ssp and OUT/osp/ connecting the run's plant "
+                                        "to it.")
+    export.add_argument("run_dir", type=Path, help="the run folder (pyilc run --out)")
+    export.add_argument("--out", type=Path, help="output folder (default: RUN_DIR/export)")
+    export.set_defaults(func=cmd_export)
     return parser
 
 

@@ -519,3 +519,46 @@ class FmuPlant:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+@dataclass
+class VariableFacts:
+    """What an FMU's model description says of one variable: its FMI
+    version, type name (``Real``/``Integer`` in FMI 2, ``Float64``... in
+    FMI 3), unit ("" for none) and the unit's SI base-unit exponents (None
+    when the FMU does not define the unit, or defines it with a factor or
+    offset)."""
+
+    name: str
+    fmi_version: str
+    type: str
+    unit: str
+    exponents: dict[str, int] | None
+
+
+def variable_facts(fmu: Path | str, names: list[str] | tuple[str, ...]) -> dict[str, VariableFacts]:
+    """The facts of each of ``names`` in the FMU's model description.
+
+    Raises
+    ------
+    PlantError
+        A name the FMU does not have.
+    """
+    md = read_model_description(str(fmu))
+    variables = {v.name: v for v in md.modelVariables}
+    missing = [n for n in names if n not in variables]
+    if missing:
+        raise PlantError(f"{fmu} has no variable {', '.join(missing)}")
+    definitions = {u.name: u for u in md.unitDefinitions}
+    out = {}
+    for name in names:
+        v = variables[name]
+        unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None) or ""
+        base = definitions[unit].baseUnit if unit in definitions else None
+        plain = base is not None and base.factor == 1.0 and base.offset == 0.0  # SI exponents say it all
+        exponents = {k: int(getattr(base, k)) for k in BASE_UNITS if getattr(base, k)} if plain else None
+        out[name] = VariableFacts(name, md.fmiVersion, v.type, unit, exponents)
+    return out

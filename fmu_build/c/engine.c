@@ -32,6 +32,7 @@ struct Instance {
     int state;
     double time;
     bool setup_done;       /* model_setup succeeded with the current parameters */
+    bool inputs_changed;   /* an input was set since the outputs were last computed */
     double reals[N_REAL_SLOTS];
     int32_t ints[N_INT_SLOTS];
     ModelData *model;
@@ -163,6 +164,20 @@ static EngineStatus ensure_setup(Instance *inst)
         return ERROR(inst, "%s", msg);
     }
     inst->setup_done = true;
+    inst->inputs_changed = false;
+    return ENG_OK;
+}
+
+/* The outputs that depend directly on the inputs, once inputs were set
+ * (a model without direct feedthrough leaves them alone). */
+static EngineStatus ensure_outputs(Instance *inst, const char *fn)
+{
+    char msg[MSG_LEN] = "";
+    if (!inst->setup_done || !inst->inputs_changed) return ENG_OK;
+    if (model_outputs(inst->model, inst->reals, inst->ints, msg, sizeof(msg))) {
+        return ERROR(inst, "%s: %s", fn, msg);
+    }
+    inst->inputs_changed = false;
     return ENG_OK;
 }
 
@@ -216,6 +231,7 @@ EngineStatus engine_do_step(Instance *inst, const char *fn, double t, double h)
         return ERROR(inst, "%s: %s", fn, msg);
     }
     inst->time = t + h;
+    inst->inputs_changed = false;  /* model_step wrote the outputs for the held inputs */
     return ENG_OK;
 }
 
@@ -285,6 +301,7 @@ static EngineStatus get_values(Instance *inst, const char *fn, int kind, const u
     if (!allowed(inst, fn, GET_STATES)) return ENG_ERROR;
     if (n > 0 && (!vr || (!dvalues && !ivalues))) return ERROR(inst, "%s: NULL argument with nvr = %zu", fn, n);
     if (inst->state == ST_INITIALIZATION && ensure_setup(inst) != ENG_OK) return ENG_ERROR;
+    if (ensure_outputs(inst, fn) != ENG_OK) return ENG_ERROR;
     for (size_t i = 0; i < n; i++) {
         long idx = lookup(vr[i], kind);
         if (kind == 0 && vr[i] == VR_TIME) {
@@ -311,6 +328,7 @@ static EngineStatus set_values(Instance *inst, const char *fn, int kind, const u
         if (check_set(inst, fn, v, value) != ENG_OK) return ENG_ERROR;
         if (kind == 0) inst->reals[idx] = dvalues[i]; else inst->ints[idx] = ivalues[i];
         if (v->causality == CAUSALITY_PARAMETER) inst->setup_done = false;
+        if (v->causality == CAUSALITY_INPUT) inst->inputs_changed = true;
     }
     return ENG_OK;
 }
@@ -388,6 +406,7 @@ EngineStatus engine_set_state(Instance *inst, const char *fn, const void *state)
     inst->state = h.state;
     inst->time = h.time;
     inst->setup_done = h.setup_done;
+    inst->inputs_changed = true;  /* recompute direct-feedthrough outputs on the next get */
     memcpy(inst->reals, h.reals, sizeof(h.reals));
     memcpy(inst->ints, h.ints, sizeof(h.ints));
     memcpy(inst->model, (const uint8_t *)state + sizeof(h), model_data_size());

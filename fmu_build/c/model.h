@@ -26,4 +26,11 @@ int model_setup(ModelData *m, double *reals, const int32_t *ints,
 int model_step(ModelData *m, double *reals, const int32_t *ints, double h,
                char *msg, size_t msg_len);
 
+/* Recompute the outputs that depend directly on the inputs (direct
+ * feedthrough) from the inputs in reals, after the master set inputs: the
+ * engine calls it before the next get once an input changed. A model
+ * without direct feedthrough does nothing. Same return convention. */
+int model_outputs(ModelData *m, double *reals, const int32_t *ints,
+                  char *msg, size_t msg_len);
+
 #endif

@@ -421,3 +421,9 @@ int model_step(ModelData *m, double *reals, const int32_t *ints, double h,
     update_outputs(m, reals);
     return 0;
 }
+
+int model_outputs(ModelData *m, double *reals, const int32_t *ints, char *msg, size_t msg_len)
+{
+    (void)m; (void)reals; (void)ints; (void)msg; (void)msg_len;
+    return 0; /* no direct feedthrough: the arm's outputs depend on its state only */
+}

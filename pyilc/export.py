@@ -1,0 +1,167 @@
+"""The learned controller leaves Python: ``pyilc export RUN_DIR`` builds,
+from a finished run, native co-simulation FMUs (FMI 2 and 3) of the
+controller it learned (the last trial's feed-forward and the reference as
+tables, the law's PD feedback with the last angle factor; see
+``fmu_build.learned_controller``), and the system files that connect the
+run's plant to it: ``system.ssp`` (SSP 1.0, with the run's parameters, horizon
+and step, and OMSimulator's annotation) and ``osp/OspSystemStructure.xml``
+(libcosim).
+
+Which master replays the run: with ``law.feedback_delay_samples = 0`` the
+command at t_k uses the measurement at t_k, and the controller declares
+that direct feedthrough: a master that orders the loop by the
+ModelStructure's dependencies (Gauss-Seidel, as OMSimulator's does) replays
+the run. With 1 (or more) there is no feedthrough and a Jacobi master
+(fmpy's ``simulate_ssp``, libcosim's fixed-step algorithm) replays it too.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fmu_build.builder import BuildError, build_fmu
+from fmu_build.compiler import CompileError
+from fmu_build.learned_controller import MODEL_IDENTIFIER, LearnedController, Signal, flat_name, learned_controller_spec
+from fmu_build.system_files import Component, write_system_osp, write_system_ssp
+from fmu_build.variables import Unit
+
+from .config import RunConfig, load
+from .errors import ConfigError
+from .experiment import pd_gains, reference_trajectory
+from .laws import PD_LAW_GAINS
+from .plant import variable_facts
+from .rundir import RunFolder
+
+PLANT, CONTROLLER = "plant", "controller"
+"""The element names of the system files."""
+
+INTEGER_TYPES = ("Integer", "Int8", "Int16", "Int32", "Int64", "UInt8", "UInt16", "UInt32", "UInt64")
+
+
+class ExportError(ConfigError):
+    """The run folder cannot be exported (not a finished run, a plant file
+    that is gone, a trial file without its feed-forward)."""
+
+
+@dataclass
+class Export:
+    """What ``export_run`` wrote: the controller FMUs by FMI version, the
+    SSP, the OSP structure (None when the plant is not FMI 2: libcosim
+    loads FMI 2), the connections (from element, variable, to element,
+    variable) and notes for the user."""
+
+    fmus: dict[int, Path]
+    ssp: Path
+    osp: Path | None
+    connections: list[tuple[str, str, str, str]]
+    delay: int
+    notes: list[str] = field(default_factory=list)
+
+
+def _signal(facts) -> Signal:
+    unit = Unit(facts.unit, facts.exponents) if facts.unit and facts.exponents is not None else None
+    return Signal(facts.name, unit)
+
+
+def controller_of(run_dir: Path, config: RunConfig) -> tuple[LearnedController, list[str]]:
+    """The learned controller of the finished run in ``run_dir`` (its last
+    trial) and notes on what it does not carry."""
+    folder = RunFolder(run_dir)
+    _, metrics = folder.load_finished(list(config.plant.outputs))
+    if not metrics:
+        raise ExportError(f"{run_dir} has no finished trial to export")
+    final = metrics[-1]
+    trial = folder.load_trial(final.trial)
+    if "u_ff" not in trial.files:
+        raise ExportError(f"{folder.trial_path(final.trial)} has no feed-forward (u_ff): it was written by an older "
+                          "pyilc; run the experiment again")
+    law = config.law
+    gains = pd_gains(config)
+    uses = PD_LAW_GAINS.get(law.name, ())
+    feedback = ("psi1" in uses or "phi1" in uses) and (gains.used("psi1") or gains.used("phi1"))
+    plant = config.plant
+    measured = list(law.feedback_outputs) if feedback else []
+    facts = variable_facts(plant.fmu, [*plant.inputs, *plant.outputs, *measured])
+    notes = []
+    if config.noise_std or config.disturbance_amplitude:
+        notes.append("the run had measurement noise or a disturbance; the system files have neither, so they "
+                     "replay the learned controller, not the run's last trial")
+    controller = LearnedController(
+        drives=[_signal(facts[n]) for n in plant.inputs], measures=[_signal(facts[n]) for n in measured],
+        tracked=[_signal(facts[n]) for n in plant.outputs], feedforward=trial["u_ff"],
+        reference=reference_trajectory(config), psi=gains.psi1, phi=gains.phi1,
+        factor=final.factor if feedback else 1.0, delay=law.feedback_delay_samples if feedback else 0,
+        step_size=plant.step_size,
+        description=f"The {law.name} controller learned in {Path(run_dir).name} (trial {final.trial}, "
+                    f"RMS error {final.rms_error:.4g})")
+    return controller, notes
+
+
+def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export:
+    """Export the run in ``run_dir`` into ``out_dir`` (default
+    ``run_dir/export``): ``fmi2/`` and ``fmi3/`` ``LearnedController.fmu``,
+    ``system.ssp`` and ``osp/``. Nothing is written when the run cannot be
+    exported.
+
+    Raises
+    ------
+    ExportError, ConfigError
+        Not a finished run, or its plant FMU is not where its
+        configuration says.
+    """
+    run_dir = Path(run_dir)
+    config_path = run_dir / "config.toml"
+    if not config_path.exists():
+        raise ExportError(f"{run_dir} is not a run folder: it has no config.toml")
+    config = load(config_path)
+    if not Path(config.plant.fmu).exists():
+        raise ExportError(f"the run's plant {config.plant.fmu} is not there (paths are relative to the folder "
+                          "the run was started in)")
+    controller, notes = controller_of(run_dir, config)
+    out = Path(out_dir) if out_dir is not None else run_dir / "export"
+    plant_fmu = Path(config.plant.fmu)
+    version = int(float(variable_facts(plant_fmu, [config.plant.inputs[0]])[config.plant.inputs[0]].fmi_version))
+    with tempfile.TemporaryDirectory(prefix="pyilc_export_") as tmp:
+        work = Path(tmp)
+        try:
+            spec = learned_controller_spec(controller, work / "model")
+            built = {v: build_fmu(spec, v, work / f"fmi{v}" / f"{MODEL_IDENTIFIER}.fmu").path for v in (2, 3)}
+        except (BuildError, CompileError, ValueError) as exc:  # VariableSpecError is a ValueError
+            raise ExportError(f"the controller FMU could not be built: {exc}") from None
+        drive_names = [s.name for s in controller.drives]
+        measured_names = [s.name for s in controller.measures]
+        connections = [(CONTROLLER, flat_name(n), PLANT, n) for n in drive_names]
+        connections += [(PLANT, n, CONTROLLER, flat_name(n)) for n in measured_names]
+        types = variable_facts(plant_fmu, list(config.plant.parameters)) if config.plant.parameters else {}
+        parameters = {name: int(value) if types[name].type in INTEGER_TYPES else float(value)
+                      for name, value in config.plant.parameters.items()}
+        components = [
+            Component(PLANT, plant_fmu, [(n, "input") for n in drive_names] + [(n, "output") for n in measured_names],
+                      parameters),
+            Component(CONTROLLER, built[version], [(flat_name(n), "input") for n in measured_names]
+                      + [(flat_name(n), "output") for n in drive_names])]
+        system = work / "system"
+        ssp = write_system_ssp(system / "system.ssp", "LearnedLoop", components, connections, config.plant.stop_time,
+                               config.plant.step_size, "RunParameters")
+        osp = None
+        if version == 2:
+            osp = write_system_osp(system / "osp", components, connections, config.plant.step_size)
+        else:
+            notes.append("the plant is an FMI 3 FMU: no OSP structure (libcosim loads FMI 2)")
+        # everything is built: only now does anything go into the output folder
+        out.mkdir(parents=True, exist_ok=True)
+        fmus = {}
+        for v, path in built.items():
+            (out / f"fmi{v}").mkdir(exist_ok=True)
+            fmus[v] = Path(shutil.copyfile(path, out / f"fmi{v}" / path.name))
+        final_ssp = Path(shutil.copyfile(ssp, out / "system.ssp"))
+        final_osp = None
+        if osp is not None:
+            if (out / "osp").exists():
+                shutil.rmtree(out / "osp")
+            shutil.copytree(system / "osp", out / "osp")
+            final_osp = out / "osp" / "OspSystemStructure.xml"
+    return Export(fmus, final_ssp, final_osp, connections, controller.delay, notes)

@@ -1,0 +1,278 @@
+"""``pyilc export``: the learned controller as FMUs, replayed with the run's
+plant by other masters: a Gauss-Seidel loop over the two FMUs (direct
+feedthrough), libcosim and fmpy's SSP master (Jacobi, one sample of delay);
+its model structure, behaviour past the horizon, refusals."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
+from fmpy.ssp.simulation import simulate_ssp
+from fmpy.ssp.ssd import read_ssv
+from fmpy.validation import validate_fmu
+from lxml import etree
+
+from pyilc.config import for_law
+from pyilc.export import ExportError, export_run
+from pyilc.runner import IlcRun
+
+H, STOP = 1e-3, 2.0
+STEPS = int(round(STOP / H))
+
+
+class Slave:
+    """An FMU stepped by hand: ``get``/``set`` by name."""
+
+    def __init__(self, path: Path, name: str, parameters: dict | None = None, step: float = H):
+        self.h = step
+        md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.fmi3 = md.fmiVersion.startswith("3")
+        common = dict(unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=name)
+        if self.fmi3:
+            self.fmu = FMU3Slave(guid=md.guid, **common)
+            self.fmu.instantiate()
+            self.fmu.enterInitializationMode(startTime=0.0)
+        else:
+            self.fmu = FMU2Slave(guid=md.guid, **common)
+            self.fmu.instantiate()
+            self.fmu.setupExperiment(startTime=0.0)
+            self.fmu.enterInitializationMode()
+        for key, value in (parameters or {}).items():
+            self.set(key, value)
+        self.fmu.exitInitializationMode()
+
+    def get(self, name: str) -> float:
+        return (self.fmu.getFloat64 if self.fmi3 else self.fmu.getReal)([self.vr[name]])[0]
+
+    def set(self, name: str, value: float) -> None:
+        (self.fmu.setFloat64 if self.fmi3 else self.fmu.setReal)([self.vr[name]], [float(value)])
+
+    def step(self, k: int) -> None:
+        self.fmu.doStep(k * self.h, self.h)
+
+
+def gauss_seidel(plant: Slave, controller: Slave, drives, measures, steps: int = STEPS, zero_first=False):
+    """Each step: the plant's outputs into the controller, its commands into the plant, then both step
+    (the order a master takes from the controller's dependencies). ``zero_first``: the plant gets 0 in the
+    first step, as fmpy's SSP master gives it (its connections start at 0)."""
+    outputs = [[plant.get(name) for name in measures]]
+    for k in range(steps):
+        for name in measures:
+            controller.set(name, plant.get(name))
+        for name in drives:
+            plant.set(name, 0.0 if zero_first and k == 0 else controller.get(name))
+        plant.step(k)
+        controller.step(k)
+        outputs.append([plant.get(name) for name in measures])
+    return np.array(outputs)
+
+
+def learned_run(folder: Path, fmu: Path, law: str = "ocl-pd-beta", **settings) -> tuple[dict, np.ndarray]:
+    data = {"trials": 5, "plant": {"fmu": str(fmu), "stop_time": STOP, "parameters": {"m_tip": 0.2}}, "law": settings}
+    config = for_law(data, law)
+    result = IlcRun(config, folder).run(progress=False)
+    final = np.load(folder / "trials" / f"trial_{result.metrics[-1].trial:04d}.npz")
+    return data, final["y"]
+
+
+@pytest.fixture(scope="module")
+def direct(tmp_path_factory, fmus):
+    """The default law, feedback on the measurement of the same instant, exported."""
+    folder = tmp_path_factory.mktemp("direct")
+    _, y = learned_run(folder / "run", fmus[2])
+    return export_run(folder / "run"), y
+
+
+@pytest.fixture(scope="module")
+def delayed(tmp_path_factory, fmus):
+    """The default law with one sample of feedback delay, exported."""
+    folder = tmp_path_factory.mktemp("delayed")
+    _, y = learned_run(folder / "run", fmus[2], feedback_delay_samples=1)
+    return export_run(folder / "run"), y
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_gauss_seidel_loop_over_the_two_fmus_replays_the_run(fmus, direct, version):
+    export, y = direct
+    plant = Slave(fmus[version], "plant", {"m_tip": 0.2})
+    controller = Slave(export.fmus[version], "controller")
+    tip = gauss_seidel(plant, controller, ["tau"], ["tip_angle"])[:, 0]
+    np.testing.assert_allclose(tip, y[:, 0], rtol=0, atol=1e-9)
+
+
+def test_the_controller_declares_its_direct_feedthrough_and_the_delayed_one_none(direct, delayed):
+    for export, expected in ((direct[0], True), (delayed[0], False)):
+        for version, path in export.fmus.items():
+            with zipfile.ZipFile(path) as z:
+                root = etree.fromstring(z.read("modelDescription.xml"))
+            if version == 2:
+                names = [v.get("name") for v in root.find("ModelVariables")]
+                dependencies = {names[int(u.get("index")) - 1]: u.get("dependencies")
+                                for u in root.find("ModelStructure/Outputs")}
+                measured = str(names.index("tip_angle") + 1)
+            else:
+                by_reference = {v.get("valueReference"): v.get("name") for v in root.find("ModelVariables")}
+                dependencies = {by_reference[o.get("valueReference")]: o.get("dependencies")
+                                for o in root.findall("ModelStructure/Output")}
+                measured = next(r for r, n in by_reference.items() if n == "tip_angle")
+            assert dependencies["tau"] == (measured if expected else ""), (version, dependencies)
+            assert dependencies["tip_angle_reference"] == ""
+            assert validate_fmu(str(path)) == [], path  # fmpy's validation is clean
+            with zipfile.ZipFile(path) as z:
+                names = z.namelist()
+            assert {"sources/controller.c", "sources/learned_tables.h", "documentation/index.html"} <= set(names)
+            assert (version == 3) == ("sources/buildDescription.xml" in names)
+
+
+def test_libcosim_replays_the_delayed_run(fmus, delayed):
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+    export, y = delayed
+    execution = CosimExecution.from_osp_config_file(str(export.osp.parent))
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    plant = execution.slave_index_from_instance_name("plant")
+    vr = {v.name: v.valueReference for v in read_model_description(str(fmus[2])).modelVariables}
+    tips = []
+    for _ in range(STEPS):
+        assert execution.step()
+        tips.append(observer.last_real_values(plant, [vr["tip_angle"]])[0])
+    np.testing.assert_allclose(tips, y[1:, 0], rtol=0, atol=1e-9)  # its observer reads after each step
+
+
+def fmpy_ssp(export) -> np.ndarray:
+    """fmpy's SSP master on the exported system, with the run's parameters (fmpy applies an SSV only when
+    given one); its row at t holds the values after the step from t, i.e. at t + h."""
+    parameters = read_ssv(str(export.ssp), resource="resources/RunParameters.ssv")
+    result = simulate_ssp(str(export.ssp), stop_time=STOP, step_size=H, parameter_set=parameters)
+    return result["plant.tip_angle"]
+
+
+def test_fmpy_replays_a_delayed_run_whose_first_command_is_zero(fmus, tmp_path):
+    """cl-pd without a Q filter keeps the first sample of its feed-forward at 0 (delay 1: no feedback at
+    t_0), so the one thing fmpy's master does differently, 0 on every connection in the first step, does
+    not show: its rows equal the run one step later."""
+    _, y = learned_run(tmp_path / "run", fmus[2], "cl-pd", feedback_delay_samples=1, q_cutoff_hz=0.0)
+    export = export_run(tmp_path / "run")
+    tip = fmpy_ssp(export)
+    np.testing.assert_allclose(tip[:-1], y[1:len(tip), 0], rtol=0, atol=1e-9)
+
+
+def test_fmpy_differs_only_by_its_zero_first_command(fmus, delayed):
+    """With a learned first command ff[0] != 0 fmpy's master applies 0 over the first step instead; the same
+    loop with that one change reproduces it exactly, and the run is a few 1e-4 rad away."""
+    export, y = delayed
+    tip = fmpy_ssp(export)
+    plant = Slave(fmus[2], "plant", {"m_tip": 0.2})
+    controller = Slave(export.fmus[2], "controller")
+    zero_first = gauss_seidel(plant, controller, ["tau"], ["tip_angle"], zero_first=True)[:, 0]
+    np.testing.assert_allclose(tip[:-1], zero_first[1:len(tip)], rtol=0, atol=1e-12)
+    assert 1e-5 < np.abs(tip[:-1] - y[1:len(tip), 0]).max() < 1e-2
+
+
+def test_past_the_horizon_the_tables_hold_and_a_wrong_step_is_an_fmi_error(direct):
+    export, _ = direct
+    table = None
+    controller = Slave(export.fmus[2], "controller")
+    for k in range(STEPS + 5):
+        controller.set("tip_angle", 0.0)
+        if k >= STEPS:  # the reference and the feed-forward stay at their last samples
+            assert controller.get("tip_angle_reference") == pytest.approx(np.sin(np.pi * STOP / 3.0), rel=1e-12)
+        if k > STEPS:  # from the second sample past the end the error, and so the command, no longer change
+            value = controller.get("tau")
+            table = value if table is None else table
+            assert value == table
+        controller.step(k)
+    other = Slave(export.fmus[2], "other")
+    from fmpy.fmi1 import FMICallException
+    with pytest.raises(FMICallException):
+        other.fmu.doStep(0.0, 2 * H)
+
+
+def test_a_mimo_run_on_a_plant_that_is_not_ours_exports_and_replays(foreign_fmus, tmp_path):
+    plant_fmu = foreign_fmus["tanks"]
+    inputs, outputs = ["q1", "q2"], ["h1", "h2"]
+    data = {"trials": 4, "plant": {"fmu": str(plant_fmu), "inputs": inputs, "outputs": outputs, "record": [],
+                                   "disturbance": "", "step_size": 0.01, "stop_time": 4.0},
+            "reference": {"kind": "smooth-sine", "amplitude": [0.1, 0.05], "period": [4.0, 2.0]},
+            "law": {"psi1": [[2.0, 0.0], [0.5, 1.0]], "phi1": [[0.1, 0.0], [0.0, 0.1]], "psi2": [[1.0, 0.0], [0.0, 1.0]],
+                    "phi2": 0.0, "lead_samples": 1, "q_cutoff_hz": 0.0}}
+    result = IlcRun(for_law(data, "ocl-pd"), tmp_path / "run").run(progress=False)
+    y = np.load(tmp_path / "run" / "trials" / f"trial_{result.metrics[-1].trial:04d}.npz")["y"]
+    export = export_run(tmp_path / "run", tmp_path / "out")
+    assert sorted(export.connections) == sorted([("controller", "q1", "plant", "q1"), ("controller", "q2", "plant", "q2"),
+                                                 ("plant", "h1", "controller", "h1"), ("plant", "h2", "controller", "h2")])
+    plant = Slave(plant_fmu, "plant", step=0.01)
+    controller = Slave(export.fmus[2], "controller", step=0.01)
+    assert controller.get("psi_q2_h1") == 0.5  # the gains are parameters, named input by output
+    levels = gauss_seidel(plant, controller, inputs, outputs, steps=400)
+    np.testing.assert_allclose(levels, y, rtol=0, atol=1e-9)
+
+
+def test_what_cannot_be_exported_is_refused_and_nothing_is_written(fmus, tmp_path):
+    with pytest.raises(ExportError, match="is not a run folder: it has no config.toml"):
+        export_run(tmp_path / "nothing")
+    learned_run(tmp_path / "run", fmus[2])
+    trial = sorted((tmp_path / "run" / "trials").glob("*.npz"))[-1]
+    z = dict(np.load(trial))
+    del z["u_ff"]
+    np.savez(trial, **z)
+    with pytest.raises(ExportError, match="has no feed-forward \\(u_ff\\): it was written by an older pyilc"):
+        export_run(tmp_path / "run")
+    assert not (tmp_path / "run" / "export").exists()
+
+
+def test_the_cli_exports_and_says_which_master_replays_it(fmus, tmp_path):
+    learned_run(tmp_path / "run", fmus[2], feedback_delay_samples=1)
+    proc = subprocess.run([sys.executable, "-m", "pyilc", "export", str(tmp_path / "run"), "--out", str(tmp_path / "x")],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "Jacobi masters" in proc.stdout
+    assert (tmp_path / "x" / "fmi2" / "LearnedController.fmu").exists()
+    assert (tmp_path / "x" / "fmi3" / "LearnedController.fmu").exists()
+    assert (tmp_path / "x" / "osp" / "OspSystemStructure.xml").exists()
+    proc = subprocess.run([sys.executable, "-m", "pyilc", "export", str(tmp_path / "none")], capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 2 and "no config.toml" in proc.stderr
+
+
+def test_ecos_replays_the_delayed_run(fmus, delayed):
+    """ecos steps every model and then copies the connections (Jacobi), after passing the initial outputs
+    on: the delayed export replays exactly; the direct-feedthrough one would see every measurement one step
+    late (measured: 0.077 rad off)."""
+    from ecospy import EcosSimulation, EcosSimulationStructure
+    export, y = delayed
+    structure = EcosSimulationStructure()
+    structure.add_model("plant", str(fmus[2]))
+    structure.add_model("controller", str(export.fmus[2]))
+    for a, av, b, bv in export.connections:
+        structure.make_real_connection(f"{a}::{av}", f"{b}::{bv}")
+    structure.add_parameter_set("run", {"plant::m_tip": 0.2})
+    sim = EcosSimulation(structure=structure, step_size=H)
+    sim.init(parameter_set="run")
+    tip = [sim.get_real("plant::tip_angle")]
+    for _ in range(STEPS):
+        sim.step()
+        tip.append(sim.get_real("plant::tip_angle"))
+    sim.terminate()
+    sim.free()
+    np.testing.assert_allclose(tip, y[:, 0], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_fmu_manipulation_toolbox_checks_the_controller(direct, version):
+    fmutool = Path(sys.executable).parent / "fmutool"
+    proc = subprocess.run([str(fmutool), "-input", str(direct[0].fmus[version]), "-check"], capture_output=True,
+                          text=True, timeout=300)
+    log = proc.stdout + proc.stderr
+    assert proc.returncode == 0 and "No semantic error" in log, log
