@@ -58,8 +58,12 @@ def realize(g: np.ndarray, hankel_blocks: int = 300, tolerance: float = 1e-12, m
     if blocks < 1:
         raise ValueError(f"{len(g)} samples are too few for a realisation")
     p, m = g.shape[1:]
-    h0 = np.block([[g[1 + (i + j) * stride] for j in range(blocks)] for i in range(blocks)])
-    h1 = np.block([[g[1 + (i + j + 1) * stride] for j in range(blocks)] for i in range(blocks)])
+    shift = np.add.outer(np.arange(blocks), np.arange(blocks))  # i + j
+
+    def hankel(offset: int) -> np.ndarray:  # block (i, j) = g[1 + (i + j + offset) stride], (blocks p, blocks m)
+        return g[1 + (shift + offset) * stride].transpose(0, 2, 1, 3).reshape(blocks * p, blocks * m)
+
+    h0, h1 = hankel(0), hankel(1)
     u, s, vt = np.linalg.svd(h0)
     order = int(min(max_order, np.sum(s > tolerance * s[0]))) if s[0] > 0 else 0
     if order == 0:
