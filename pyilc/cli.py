@@ -321,7 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "Each variant's analysis is kept in OUT/variants/ and reused by a re-run.")
     _common(sensitivity)
     sensitivity.add_argument("--law", choices=LAW_NAMES, help="learning law (default from the config)")
-    sensitivity.add_argument("--step-sizes", type=_number_list(float), default="0.0005,0.001,0.002,0.005",
+    sensitivity.add_argument("--step-sizes", type=_number_list(float), default="0.0001,0.0002,0.0005,0.001,0.002,0.005",
                              help="step sizes h / s ('' for none; default: %(default)s)")
     sensitivity.add_argument("--n-modes", type=_number_list(int), default="1,2,3,4,5",
                              help="numbers of elastic modes ('' for none; default: %(default)s)")

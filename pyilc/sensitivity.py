@@ -34,7 +34,7 @@ from .plant import fmu_file, parameter_info
 from .plots import plot_sensitivity
 from .signals import common_unit
 
-DEFAULT_STEP_SIZES = (0.5e-3, 1e-3, 2e-3, 5e-3)
+DEFAULT_STEP_SIZES = (1e-4, 2e-4, 0.5e-3, 1e-3, 2e-3, 5e-3)
 DEFAULT_N_MODES = (1, 2, 3, 4, 5)
 DEFAULT_REFERENCES = ("sine", "smooth-sine")
 ROW_FIELDS = ("variant", "dimension", "value", "step_size", "n_modes", "reference", "lead_samples",
