@@ -1,10 +1,13 @@
-"""Command line: ``python -m fmu_build [--out DIR] [--fmi-version {2,3}] ...``."""
+"""Command line: ``python -m fmu_build [--out DIR] [--fmi-version {2,3}] ...`` (the arm, the PD
+controller and their system files) and ``python -m fmu_build lti SPEC [--out DIR]`` (a plant of
+your own)."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import sys
+import tempfile
 from pathlib import Path
 
 from .builder import FMI_VERSIONS, BuildError, build_all
@@ -15,7 +18,34 @@ from .system_files import write_osp, write_ssp
 from .variables import VariableSpecError
 
 
+def lti_main(argv: list[str]) -> int:
+    """``python -m fmu_build lti SPEC [--out DIR] [--fmi-version V]``."""
+    from .lti import LtiSpecError, lti_spec, read_spec
+    parser = argparse.ArgumentParser(
+        prog="python -m fmu_build lti",
+        description="Build a continuous LTI plant (x' = A x + B u, y = C x + D u; a TOML or npz specification) "
+                    "into OUT/fmi2/<name>.fmu and OUT/fmi3/<name>.fmu, stepped by the exact zero-order hold.")
+    parser.add_argument("spec", type=Path, help="the specification (.toml or .npz)")
+    parser.add_argument("--out", type=Path, default=Path("build/lti"), help="output folder (default: %(default)s)")
+    parser.add_argument("--fmi-version", type=int, choices=FMI_VERSIONS, action="append",
+                        help="FMI version to build; repeat for several (default: both)")
+    args = parser.parse_args(argv)
+    try:
+        system = read_spec(args.spec)
+        with tempfile.TemporaryDirectory(prefix="fmu_build_lti_") as tmp:
+            spec = lti_spec(system, Path(tmp))
+            for built in build_all(spec, args.out, tuple(args.fmi_version) if args.fmi_version else FMI_VERSIONS):
+                print(f"wrote {built.path} (FMI {built.fmi_version}.0, token {built.token})")
+    except (LtiSpecError, BuildError, CompileError, VariableSpecError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["lti"]:
+        return lti_main(argv[1:])
     parser = argparse.ArgumentParser(
         prog="python -m fmu_build",
         description="Build the flexible-arm FMUs (FMI 2.0 and FMI 3.0 Co-Simulation, "

@@ -120,3 +120,28 @@ def torque_pulse(times: np.ndarray, start: float = 0.1, width: float = 0.2, ampl
     t = np.asarray(times)
     return np.where((t >= start - 1e-12) & (t < start + width - 1e-12), amplitude, 0.0)
 
+
+
+def libcosim_outputs(fmu: Path, input_name: str, inputs: np.ndarray, output_name: str) -> np.ndarray:
+    """Steps an FMI 2 FMU alone in libcosim at 1 ms (whole nanoseconds),
+    ``inputs[k]`` set through an override manipulator before step k; the
+    last-value observer reads ``output_name`` after each step, so sample k is
+    the output at t_(k+1)."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+    vr = {v.name: v.valueReference for v in read_model_description(str(fmu)).modelVariables}
+    execution = CosimExecution.from_step_size(step_size=1_000_000)
+    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="model"))
+    override = CosimManipulator.create_override()
+    execution.add_manipulator(override)
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    out = []
+    for value in inputs:
+        override.slave_real_values(index, [vr[input_name]], [float(value)])
+        assert execution.step()
+        out.append(observer.last_real_values(index, [vr[output_name]])[0])
+    assert execution.status().current_time == len(inputs) * 1_000_000
+    return np.array(out)

@@ -14,9 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import read_model_description
 
-from fmu_driver import Driver
+from fmu_driver import Driver, libcosim_outputs
 
 STEPS = 1500
 PULSE = (100, 300)  # steps with 1 N.m
@@ -61,22 +60,6 @@ def test_ecos_reproduces_fmpy(fmu):
 
 
 def test_libcosim_reproduces_fmpy(fmus):
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimManipulator import CosimManipulator
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
     fmu = fmus[2]
-    vr = {v.name: v.valueReference for v in read_model_description(str(fmu)).modelVariables}
-    execution = CosimExecution.from_step_size(step_size=1_000_000)  # whole nanoseconds
-    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="arm"))
-    override = CosimManipulator.create_override()
-    execution.add_manipulator(override)
-    observer = CosimObserver.create_last_value()
-    execution.add_observer(observer)
-    tip = []
-    for k in range(STEPS):
-        override.slave_real_values(index, [vr["tau"]], [pulse(k)])
-        assert execution.step()
-        tip.append(observer.last_real_values(index, [vr["tip_angle"]])[0])
-    assert execution.status().current_time == STEPS * 1_000_000
+    tip = libcosim_outputs(fmu, "tau", np.array([pulse(k) for k in range(STEPS)]), "tip_angle")
     np.testing.assert_allclose(tip, fmpy_tip(fmu)[1:], rtol=0, atol=1e-9)
