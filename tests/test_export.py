@@ -276,3 +276,19 @@ def test_fmu_manipulation_toolbox_checks_the_controller(direct, version):
                           text=True, timeout=300)
     log = proc.stdout + proc.stderr
     assert proc.returncode == 0 and "No semantic error" in log, log
+
+
+def test_a_law_without_feedback_exports_a_controller_without_inputs(fmus, tmp_path):
+    _, y = learned_run(tmp_path / "run", fmus[2], "pd")
+    export = export_run(tmp_path / "run")
+    assert export.connections == [("controller", "tau", "plant", "tau")]
+    assert not [v for v in read_model_description(str(export.fmus[3])).modelVariables if v.causality == "input"]
+    plant = Slave(fmus[3], "plant", {"m_tip": 0.2})
+    controller = Slave(export.fmus[3], "controller")
+    tip = [plant.get("tip_angle")]
+    for k in range(STEPS):  # nothing measured: the controller plays its feed-forward
+        plant.set("tau", controller.get("tau"))
+        plant.step(k)
+        controller.step(k)
+        tip.append(plant.get("tip_angle"))
+    np.testing.assert_allclose(tip, y[:, 0], rtol=0, atol=1e-9)
