@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy.linalg import toeplitz
-from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, eigsh, svds
+from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, svds
 from tqdm import tqdm
 
 from .errors import ConfigError
@@ -282,6 +282,9 @@ parameter of each output's velocity (from its modal data)."""
 EXPLICIT_LIMIT = 2500
 """Largest horizon (samples) for which the trial map is built as a matrix."""
 
+POWER_ITERATIONS = 30
+"""Power iterations that estimate norm-optimal ILC's error-map norm beyond ``EXPLICIT_LIMIT``."""
+
 
 def spectral_radius(T: LinearOperator) -> float:
     """Largest |eigenvalue| of T.
@@ -319,27 +322,34 @@ def two_norm(T: LinearOperator) -> float:
     return float(svds(T, k=1, return_singular_vectors=False, tol=1e-8)[0])
 
 
-def norm_optimal_error_norm(law: NormOptimalLaw) -> float:
+def norm_optimal_error_norm(law: NormOptimalLaw) -> tuple[float, bool]:
     """2-norm of the error map e_{i+1} = E e_i of norm-optimal ILC without a Q
     filter on samples 1..N: E = I - G (G^T G + w I)^-1 G^T = w (G G^T + w I)^-1,
-    so |E| = w / (s_min^2 + w) < 1 (s_min the smallest singular value of G).
-    Up to ``EXPLICIT_LIMIT`` lifted samples from G^T G as a matrix; beyond,
-    by ARPACK on w_top I - G^T G with G^T G applied by FFT convolutions."""
+    so |E| = w / (s_min^2 + w) < 1 (s_min the smallest singular value of G),
+    and whether that is exact.
+
+    Up to ``EXPLICIT_LIMIT`` lifted samples exact, from G^T G as a matrix.
+    Beyond, G's smallest singular values cluster near 0 (Krylov solvers do
+    not converge on them: ARPACK ran 60,000 iterations at 6,000 samples), so
+    |E| is estimated by ``POWER_ITERATIONS`` power iterations on E itself,
+    applied by the law's own update and FFT convolutions: the Rayleigh
+    quotient, a lower bound of |E| that is as close to it as E's top
+    eigenvalues are to each other."""
     g = law.pulse[1:]
     size = law.inputs * law.samples
     if size <= EXPLICIT_LIMIT:
         G = law.G if law.G is not None else np.block(
             [[toeplitz(g[:, o, i], np.zeros(law.samples)) for i in range(law.inputs)] for o in range(law.outputs)])
         s_min_squared = max(float(np.linalg.eigvalsh(G.T @ G)[0]), 0.0)
-    else:  # smallest eigenvalue of G^T G from the largest of its shifted complement
-        def gram(v):
-            return block_convolution_transpose(g, block_convolution(g, np.reshape(v, (law.samples, law.inputs)))).ravel()
-
-        gram_operator = LinearOperator((size, size), matvec=gram, dtype=float)
-        top = float(eigsh(gram_operator, k=1, which="LA", return_eigenvectors=False)[0])
-        shifted = LinearOperator((size, size), matvec=lambda v: top * np.ravel(v) - gram(v), dtype=float)
-        s_min_squared = max(top - float(eigsh(shifted, k=1, which="LA", return_eigenvectors=False)[0]), 0.0)
-    return law.weight / (s_min_squared + law.weight)
+        return law.weight / (s_min_squared + law.weight), True
+    x = np.random.default_rng(0).standard_normal((law.samples, law.outputs))
+    value = 0.0
+    for _ in range(POWER_ITERATIONS):
+        x /= np.linalg.norm(x)
+        y = x - block_convolution(g, law.input_change(x))  # E x
+        value = float(np.sum(x * y))
+        x = y
+    return value, False
 
 
 def with_factor(law: PDLaw, factor: float) -> PDLaw:
@@ -422,7 +432,10 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
         notes.append("the FMU has no exact first Markov parameter; rho1/rho2 use the estimate 2 g[1] / h^2")
     error_map = None
     if isinstance(law, NormOptimalLaw) and law.q_filter is None:
-        error_map = norm_optimal_error_norm(law)
+        error_map, exact_norm = norm_optimal_error_norm(law)
+        if not exact_norm:
+            notes.append(f"error_map_two_norm estimated by {POWER_ITERATIONS} power iterations (a lower bound: "
+                         f"G's smallest singular values cluster at {lifted.n} samples)")
         floor_law = law  # the floor's own law, set up already
     else:
         floor_law = NormOptimalLaw(lifted.block(outputs), options.step_size, config.law.norm_optimal_weight,

@@ -401,15 +401,17 @@ class NormOptimalLaw(LearningLaw):
         # unchecked: a non-finite error gives a non-finite input, which the plant refuses
         # and a prediction shows as NaN
         u = last.u.copy()
-        if self.solver_used == "riccati":
-            u[:-1] += self._tracker.step(last.e[1:])
-            u[-1] = u[-2]
-            return u
-        e = last.e[1:].T.ravel()  # output-major, as G's block rows
-        du = cho_solve(self._factor, self.G.T @ e, check_finite=False)
-        u[:-1] += du.reshape(self.inputs, self.samples).T
+        u[:-1] += self.input_change(last.e[1:])
         u[-1] = u[-2]
         return u
+
+    def input_change(self, error: np.ndarray) -> np.ndarray:
+        """(G^T G + w I)^-1 G^T e for the error on samples 1..N, (N, p), by
+        the chosen solver: the input change (N, m) of one update."""
+        if self.solver_used == "riccati":
+            return self._tracker.step(error)
+        du = cho_solve(self._factor, self.G.T @ error.T.ravel(), check_finite=False)  # output-major, as G's rows
+        return du.reshape(self.inputs, self.samples).T
 
 
 NORM_OPTIMAL_SOLVERS = ("auto", "dense", "riccati")

@@ -74,10 +74,23 @@ def test_markov_parameter_of_the_double_integrator_is_one():
 
 def test_norm_optimal_error_map_is_a_contraction():
     law = NormOptimalLaw(double_integrator().pulse("tip_angle"), H, weight=1e-6, solver="dense")
-    norm = an.norm_optimal_error_norm(law)
+    norm, exact = an.norm_optimal_error_norm(law)
+    assert exact
     E = np.eye(N) - law.G @ np.linalg.solve(law.G.T @ law.G + law.weight * np.eye(N), law.G.T)
     assert norm == pytest.approx(np.linalg.norm(E, 2), rel=1e-6)
     assert 0 < norm < 1
+
+
+@pytest.mark.parametrize("weight", [1e-6, 1e-2])
+def test_beyond_the_explicit_limit_the_error_map_norm_is_a_close_lower_bound(monkeypatch, weight):
+    """The power-iteration estimate against the exact eigenvalue on plants where both run (the limit lowered)."""
+    for lifted in (first_order(), double_integrator()):
+        law = NormOptimalLaw(lifted.pulse("tip_angle"), H, weight=weight, solver="dense")
+        exact, _ = an.norm_optimal_error_norm(law)
+        monkeypatch.setattr(an, "EXPLICIT_LIMIT", 10)
+        estimate, is_exact = an.norm_optimal_error_norm(law)
+        monkeypatch.undo()
+        assert not is_exact and 0.99 * exact <= estimate <= exact * (1 + 1e-12)
 
 
 def short(fmu, **law) -> RunConfig:
@@ -218,3 +231,12 @@ def test_a_long_horizon_analysis_predicts_its_run(fmus, tmp_path):
     actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
     np.testing.assert_allclose([m.rms_error for m in actual], report.predicted.rms, rtol=1e-6)
     assert report.norm_optimal_floor.rms < 5e-3
+
+
+def test_norm_optimal_at_the_default_horizon_is_analysed_without_its_gram_matrix(fmus, tmp_path):
+    config = cfgmod.for_law({"trials": 5, "plant": {"fmu": str(fmus[2])}}, "norm-optimal")  # 6,001 samples
+    report = an.analyze(config)
+    assert "estimated by 30 power iterations" in " ".join(report.notes)
+    assert 0.99 < report.error_map_two_norm <= 1.0 and report.monotone_in_error
+    actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
+    np.testing.assert_allclose([m.rms_error for m in actual], report.predicted.rms, rtol=1e-6)
