@@ -257,6 +257,10 @@ def accuracy_vs_cost(fmu: Path, step_sizes: list[float], stop_time: float) -> li
     return rows
 
 
+FIT_FROM_SAMPLES = 6000
+"""The power of N is fitted from this horizon on."""
+
+
 def horizon_scaling(fmu: Path, step_sizes: list[float], stop_time: float, dense_steps: list[float]) -> dict:
     """Long horizons (``benchmarks.horizon``, a process per point so that the
     peak memory is its own): a 5-trial norm-optimal run (the default solver,
@@ -276,11 +280,14 @@ def horizon_scaling(fmu: Path, step_sizes: list[float], stop_time: float, dense_
             row["run_dense"] = measure("run", fmu, h, stop_time, "--solver", "dense")
         rows.append(row)
     samples = np.array([r["run"]["samples"] for r in rows], dtype=float)
+    # the fit leaves out the short horizons, where the fixed costs (start-up, imports) dominate
+    large = samples >= FIT_FROM_SAMPLES if np.sum(samples >= FIT_FROM_SAMPLES) >= 3 else np.ones(len(rows), bool)
 
     def exponent(key: str, stage: str) -> float:
-        return float(np.polyfit(np.log(samples), np.log([r[key][stage] for r in rows]), 1)[0])
+        times = np.array([r[key][stage] for r in rows])
+        return float(np.polyfit(np.log(samples[large]), np.log(times[large]), 1)[0])
 
-    return {"stop_time_s": stop_time, "rows": rows, "samples": samples.tolist(), "exponent_run": exponent("run", "wall_s"),
+    return {"stop_time_s": stop_time, "rows": rows, "samples": samples[large].tolist(), "exponent_run": exponent("run", "wall_s"),
             "exponent_run_setup": exponent("run", "setup_s"), "exponent_analyze": exponent("analyze", "wall_s")}
 
 
@@ -342,7 +349,7 @@ def markdown(results: dict) -> str:
         lines.append(f"| {row['step_size_ms']:g} | {r['samples']} | {r['solver']} | {r['identify_s']:.2f} | "
                      f"{r['setup_s']:.2f} | {r['trials_s']:.2f} | {r['peak_mb']:.0f} | {r['final_rms_rad']:.3g} | "
                      f"{a['wall_s']:.2f} | {a['peak_mb']:.0f} | {dense_text} |")
-    lines += ["", f"Fitted power of N (wall time ~ N^k): the run k = {z['exponent_run']:.2f} (its set-up "
+    lines += ["", f"Fitted power of N (wall time ~ N^k, for N + 1 from {min(z['samples']):.0f} on): the run k = {z['exponent_run']:.2f} (its set-up "
               f"{z['exponent_run_setup']:.2f}), analyze k = {z['exponent_analyze']:.2f}; N log N over this range "
               f"is k = {nlogn_exponent(z['samples']):.2f}.",
               "", "## Targets", "", "| target | measured | met |", "| --- | --- | --- |"]
