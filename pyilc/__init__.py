@@ -23,9 +23,11 @@ from .config import LAW_DEFAULTS, RunConfig, for_law, from_dict, load, to_toml
 from .convergence import LearningSummary, summarise
 from .errors import ConfigError, DivergenceError, PlantError, PyilcError
 from .experiment import build_law, learn, open_plant, plant_options, reference_trajectory
-from .laws import LAW_NAMES, LearningLaw, NormOptimalLaw, PDFeedback, PDGains, PDLaw, TrialData, make_pd_law
+from .export import Export, ExportError, export_run
+from .laws import (LAW_NAMES, GradientLaw, LearningLaw, LinearExperiments, NormOptimalLaw, PDFeedback, PDGains, PDLaw,
+                   PulseModel, TrialData, make_pd_law)
 from .learning import Disturbance, MeasurementNoise, TrialOutcome, run_trials, zero_input_error
-from .lifted import LiftedPlant, identify
+from .lifted import LiftedPlant, PlantExperiments, identify
 from .plant import FmuPlant, PlantOptions, Trial
 from .reference import read_reference_csv, reference_signal
 from .runner import IlcRun, RunResult
@@ -35,14 +37,15 @@ __all__ = [
     "__version__",
     # configured experiments
     "RunConfig", "from_dict", "for_law", "load", "to_toml", "LAW_DEFAULTS",
-    "IlcRun", "RunResult", "learn", "analyze", "Analysis",
+    "IlcRun", "RunResult", "learn", "analyze", "Analysis", "export_run", "Export",
     "open_plant", "plant_options", "reference_trajectory", "build_law",
     # the pieces
     "FmuPlant", "PlantOptions", "Trial",
     "reference_signal", "read_reference_csv",
     "LAW_NAMES", "LearningLaw", "PDLaw", "PDGains", "PDFeedback", "NormOptimalLaw", "TrialData", "make_pd_law",
+    "GradientLaw", "LinearExperiments", "PulseModel", "PlantExperiments",
     "ZeroPhaseLowPass", "run_trials", "TrialOutcome", "zero_input_error", "Disturbance", "MeasurementNoise",
     "LiftedPlant", "identify", "error_measures", "LearningSummary", "summarise",
     # errors
-    "PyilcError", "ConfigError", "PlantError", "DivergenceError",
+    "PyilcError", "ConfigError", "PlantError", "DivergenceError", "ExportError",
 ]
