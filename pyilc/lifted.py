@@ -19,7 +19,7 @@ import numpy as np
 
 from .laws import LinearExperiments, PDFeedback
 from .plant import Trial
-from .signals import block_convolution, causal_convolution, causal_inverse
+from .signals import block_causal_inverse, block_convolution, causal_convolution, causal_inverse
 
 
 @dataclass
@@ -193,13 +193,22 @@ class LiftedTrials:
                      time.perf_counter() - start)
 
     def _closed_loop(self, u_ff: np.ndarray, feedback) -> np.ndarray:
-        """The input with the feedback acting at every step. A one-channel PD
-        feedback is solved as a causal filter (``closed_loop_filter``);
-        any other is stepped in time: the outputs at t_k depend on u[0..k-1]."""
+        """The input with the feedback acting at every step. A PD feedback is
+        solved for the input: one channel by a causal filter
+        (``closed_loop_filter``), several by the block lower-triangular
+        Toeplitz M = I + C G_o and its inverse (``block_causal_inverse``),
+        O(N log N) either way; any other feedback is stepped in time: the
+        outputs at t_k depend on u[0..k-1]."""
         if isinstance(feedback, PDFeedback) and feedback.kp.shape == (1, 1) and len(feedback.output_indices) == 1:
             g = self._g[:, feedback.output_indices[0], 0]
             inverse = causal_inverse(closed_loop_filter(feedback, g), len(g))
             return causal_convolution(inverse, u_ff + apply_pd(feedback, feedback.reference[:, 0])[:, None])
+        if isinstance(feedback, PDFeedback):
+            g = self._g[:, feedback.output_indices, :]  # (N+1, p, m): the fed-back outputs
+            blocks = np.stack([apply_pd(feedback, g[:, :, i]) for i in range(g.shape[2])], axis=2)  # C G_o, (N+1, m, m)
+            blocks[0] += np.eye(blocks.shape[1])
+            inverse = block_causal_inverse(blocks, len(g))
+            return block_convolution(inverse, u_ff + apply_pd(feedback, feedback.reference))
         g = self._g
         n, p, m = g.shape
         u = np.zeros((n, m))
@@ -213,14 +222,20 @@ class LiftedTrials:
 
 
 def apply_pd(fb, x: np.ndarray) -> np.ndarray:
-    """C x for a one-channel PD feedback C = D (kp I + kd (I - shift)), zero
-    derivative at its first sample, D the delay by ``fb.delay`` samples."""
-    kp, kd = float(fb.kp[0, 0]), float(fb.kd[0, 0])
-    out = (kp + kd) * x
-    out[1:] -= kd * x[:-1]
-    out[0] -= kd * x[0]
+    """C x for a PD feedback C = D (kp + kd (I - shift)), zero derivative at
+    its first sample, D the delay by ``fb.delay`` samples: x (N+1,) for one
+    channel (kp, kd 1-by-1), or (N+1, p) to (N+1, m) with the m-by-p gains."""
+    if x.ndim == 1:
+        kp, kd = float(fb.kp[0, 0]), float(fb.kd[0, 0])
+        out = (kp + kd) * x
+        out[1:] -= kd * x[:-1]
+        out[0] -= kd * x[0]
+    else:
+        out = x @ (fb.kp + fb.kd).T
+        out[1:] -= x[:-1] @ fb.kd.T
+        out[0] -= x[0] @ fb.kd.T
     if fb.delay:
-        out = np.r_[np.zeros(fb.delay), out[:-fb.delay]]
+        out = np.concatenate([np.zeros((fb.delay,) + out.shape[1:]), out[:-fb.delay]])
     return out
 
 

@@ -168,6 +168,27 @@ def causal_inverse(m: np.ndarray, n: int) -> np.ndarray:
     return h[:n]
 
 
+def block_causal_inverse(m: np.ndarray, n: int) -> np.ndarray:
+    """The first n blocks of the inverse of the block lower-triangular
+    Toeplitz matrix with blocks m (K, q, q), m[0] invertible: h (n, q, q) with
+    M^-1 x = block_convolution(h, x). The matrix form of ``causal_inverse``
+    (Newton's iteration on power series with FFT products)."""
+    m = np.asarray(m, dtype=float)
+    q = m.shape[1]
+
+    def times(a, b):  # the first len(b) blocks of the series product a b, a (>= len(b), q, q)
+        return np.stack([block_convolution(a[:len(b)], b[:, :, c]) for c in range(q)], axis=2)
+
+    h = np.linalg.inv(m[0])[None]
+    while len(h) < n:
+        size = min(2 * len(h), n)
+        padded = np.concatenate([h, np.zeros((size - len(h), q, q))])
+        residual = times(m, padded)  # m h, = I to len(h) blocks
+        residual[0] -= np.eye(q)
+        h = padded - times(padded, residual)
+    return h[:n]
+
+
 def cos_angle(error: np.ndarray, output_change: np.ndarray) -> float:
     """cos b = <e_i, y_i+1 - y_i> / (|e_i| |y_i+1 - y_i|), 0 if a norm is
     zero; for several outputs the inner product and the norms run over all

@@ -15,8 +15,9 @@ from pyilc import analysis as an
 from pyilc.laws import PDGains, TrialData, make_pd_law
 from pyilc.lifted import apply_pd
 from pyilc.realization import closed_loop_states
-from pyilc.signals import (ZeroPhaseLowPass, block_convolution, block_convolution_transpose, causal_convolution,
-                           causal_convolution_transpose, causal_inverse, derivative, derivative_transpose, lead,
+from pyilc.signals import (ZeroPhaseLowPass, block_causal_inverse, block_convolution, block_convolution_transpose,
+                           causal_convolution, causal_convolution_transpose, causal_inverse, derivative,
+                           derivative_transpose, lead,
                            lead_transpose)
 
 N = 240
@@ -154,3 +155,52 @@ def test_the_blocked_closed_loop_recursion_is_the_plain_loop(transpose, count):
         expected.append((phi.T if transpose else phi) @ expected[-1] + drive[k])
     np.testing.assert_allclose(closed_loop_states(a, b, gains, drive, x0, transpose), np.array(expected),
                                rtol=1e-10, atol=1e-12)
+
+
+def test_the_block_causal_inverse_solves_the_block_triangular_toeplitz_system():
+    n, q = 60, 3
+    m = 0.1 * rng.standard_normal((n, q, q))
+    m[0] = np.eye(q) + 0.2 * rng.standard_normal((q, q))
+    M = np.zeros((n * q, n * q))
+    for i in range(n):
+        for j in range(i + 1):
+            M[i * q:(i + 1) * q, j * q:(j + 1) * q] = m[i - j]
+    x = rng.standard_normal((n, q))
+    np.testing.assert_allclose(block_convolution(block_causal_inverse(m, n), x),
+                               np.linalg.solve(M, x.ravel()).reshape(n, q), rtol=0, atol=1e-12)
+
+
+class Stepped:
+    """A feedback the lifted model cannot solve for the input: it is stepped in time."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def reset(self):
+        self.inner.reset()
+
+    def __call__(self, k, outputs):
+        return self.inner(k, outputs)
+
+
+@pytest.mark.parametrize("delay", [0, 1, 3])
+def test_a_mimo_pd_loop_solved_for_the_input_is_the_loop_stepped_in_time(delay):
+    from pyilc.laws import PDFeedback
+    from pyilc.lifted import LiftedTrials
+    from pyilc.plant import PlantOptions
+    n = 300
+    a, b, c = np.diag([0.95, 0.8, 0.6]), rng.standard_normal((3, 2)), rng.standard_normal((3, 3))
+    g = np.zeros((n, 3, 2))
+    x = b.copy()
+    for k in range(1, n):
+        g[k] = c @ x
+        x = a @ x
+    lifted = an.LiftedPlant(0.01, {f"y{o}": g[:, o, :] for o in range(3)})
+    trials = LiftedTrials(lifted, PlantOptions(step_size=0.01, stop_time=(n - 1) * 0.01, inputs=("u0", "u1"),
+                                               outputs=("y0", "y1", "y2")))
+    feedback = PDFeedback(rng.standard_normal((n, 2)), [2, 0], [[0.015, 0.005], [-0.01, 0.02]],
+                          [[5e-4, 0.0], [1e-3, 2.5e-4]], 0.01, factor=1.3, delay=delay)
+    u_ff = rng.standard_normal((n, 2))
+    stepped = trials._closed_loop(u_ff, Stepped(feedback))
+    np.testing.assert_allclose(trials._closed_loop(u_ff, feedback), stepped, rtol=0,
+                               atol=1e-13 * np.abs(stepped).max())
