@@ -431,6 +431,10 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     if not markov_exact and one_channel:
         notes.append("the FMU has no exact first Markov parameter; rho1/rho2 use the estimate 2 g[1] / h^2")
     error_map = None
+    if isinstance(law, NormOptimalLaw) and law.solver_used == "riccati":
+        r = law.details()["realisation"]
+        notes.append(f"norm-optimal ILC on an order-{r['order']} realisation of the identified pulse responses "
+                     f"(its pulse response within {r['pulse_error']:.2g} of the largest identified value)")
     if isinstance(law, NormOptimalLaw) and law.q_filter is None:
         error_map, exact_norm = norm_optimal_error_norm(law)
         if not exact_norm:

@@ -183,6 +183,11 @@ class LearningLaw:
         """Plant experiments the law has run besides the trials (0 for most laws)."""
         return 0
 
+    def details(self) -> dict:
+        """What the law chose when it was set up (``summary.json``'s
+        ``law_details``): nothing for most laws."""
+        return {}
+
 
 @dataclass
 class PDGains:
@@ -405,6 +410,18 @@ class NormOptimalLaw(LearningLaw):
         u[-1] = u[-2]
         return u
 
+    def details(self) -> dict:
+        """The solver used, the absolute weight and, for the Riccati solver,
+        the realisation: its order, its pulse-response error relative to the
+        largest identified value, and the Hankel singular values it was
+        chosen from (relative to the largest, the first order + 2)."""
+        out = {"solver": self.solver_used, "weight_absolute": self.weight}
+        if self.solver_used == "riccati":
+            s = self.system.hankel_singular_values
+            out["realisation"] = {"order": self.system.order, "pulse_error": self.system.pulse_error,
+                                  "hankel_singular_values": [float(x) for x in s[:self.system.order + 2] / s[0]]}
+        return out
+
     def input_change(self, error: np.ndarray) -> np.ndarray:
         """(G^T G + w I)^-1 G^T e for the error on samples 1..N, (N, p), by
         the chosen solver: the input change (N, m) of one update."""
@@ -500,6 +517,11 @@ class GradientLaw(LearningLaw):
     @property
     def experiments_run(self) -> int:
         return self.experiments.runs
+
+    def details(self) -> dict:
+        """Where G^T e comes from and |G|^2."""
+        return {"adjoint": "model" if isinstance(self.experiments, PulseModel) else "plant experiments",
+                "gain_squared": self.gain_squared}
 
     def learning_update(self, history: list[TrialData]) -> np.ndarray:
         last = history[-1]

@@ -30,7 +30,9 @@ class RunResult:
     ``zero_input`` is the error of a trial with no input at all (no
     feed-forward, feedback or disturbance); ``stopped`` says why the run
     ended early ("" when it ran every trial); ``units`` maps each tracked
-    output and input to the unit its FMU declares.
+    output and input to the unit its FMU declares; ``law_details`` is what
+    the law chose when it was set up (``LearningLaw.details``: norm-optimal
+    ILC's solver and realisation, a gradient law's adjoint).
     """
 
     out_dir: Path
@@ -38,6 +40,7 @@ class RunResult:
     stopped: str = ""
     zero_input: ErrorMeasures | None = None
     units: dict[str, str] = field(default_factory=dict)
+    law_details: dict = field(default_factory=dict)
 
     def summary(self) -> LearningSummary:
         """Reductions and convergence speed of the finished trials."""
@@ -83,6 +86,7 @@ class IlcRun:
         with open_plant(cfg) as plant:
             y_d = reference_trajectory(cfg)
             law = build_law(cfg, plant)
+            result.law_details = law.details()
             result.units = {name: plant.unit(name) for name in [*outputs, *cfg.plant.inputs]}
             self.folder.check_or_write_config(cfg)
             history, result.metrics = self.folder.load_finished(outputs)
@@ -136,6 +140,7 @@ class IlcRun:
             "rms_after_0.5s_reduction": (m0.rms_error_after_half_s / mN.rms_error_after_half_s
                                          if mN.rms_error_after_half_s > 0 else None),
             "learning": dataclasses.asdict(result.summary()),
+            "law_details": result.law_details,
             "wall_s_total": sum(m.wall_s for m in result.metrics),
             "experiments_total": sum(m.experiments for m in result.metrics),
             "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),

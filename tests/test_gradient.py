@@ -5,6 +5,7 @@ arm FMU with their experiments counted."""
 from __future__ import annotations
 
 import csv
+import json
 
 import numpy as np
 import pytest
@@ -125,6 +126,9 @@ def test_gradient_runs_on_the_arm_count_their_experiments(fmus, tmp_path):
         per_trial = 2 if law == "gradient" else 3
         assert counts == [1, per_trial + 1] + [per_trial] * 6
         assert all(b < a for a, b in zip(rms[law], rms[law][1:]))  # monotone on a linear plant
+        summary = json.loads((tmp_path / law / "summary.json").read_text())
+        assert summary["experiments_total"] == sum(counts)
+        assert summary["law_details"]["adjoint"] == "plant experiments"
     assert rms["gradient-cg"][-1] < 0.2 * rms["gradient"][-1]
 
 

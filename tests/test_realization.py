@@ -89,3 +89,15 @@ def test_a_pulse_response_no_realisation_reproduces_is_refused():
     g[1:, 0, 0] = np.random.default_rng(6).standard_normal(299)  # white noise: no low order fits it
     with pytest.raises(ValueError, match=r"realisation misses the pulse response by .* \(limit 1e-06\): use the dense"):
         NormOptimalLaw(g, 1.0, solver="riccati")
+
+
+def test_the_run_reports_the_realisation_it_learned_on(fmus, tmp_path):
+    import json
+    config = for_law({"trials": 2, "plant": {"fmu": str(fmus[2]), "stop_time": 1.0}}, "norm-optimal")
+    IlcRun(config, tmp_path / "run").run(progress=False)
+    details = json.loads((tmp_path / "run" / "summary.json").read_text())["law_details"]
+    assert details["solver"] == "riccati"  # the default, auto, where the realisation holds
+    realisation = details["realisation"]
+    assert realisation["order"] == 8 and realisation["pulse_error"] < 1e-8  # 3 modes: 8 states
+    s = realisation["hankel_singular_values"]
+    assert s[0] == 1.0 and s[7] > 1e6 * s[8]  # the order is where the Hankel singular values drop
