@@ -150,24 +150,6 @@ def block_convolution_transpose(g: np.ndarray, w: np.ndarray) -> np.ndarray:
                             for i in range(g.shape[2])])
 
 
-def causal_inverse(m: np.ndarray, n: int) -> np.ndarray:
-    """The first n samples of the pulse response of 1 / m(z): the first
-    column of M^-1, M the lower-triangular Toeplitz matrix of m (m[0] != 0),
-    so M^-1 x = causal_convolution(result, x). By Newton's iteration on power
-    series, h <- h (2 - m h) to twice as many terms each time, with FFT
-    products: O(N log N), against O(N^2) for filtering a pulse by 1 / m."""
-    m = np.asarray(m, dtype=float)
-    if m[0] == 0:
-        raise ValueError("m[0] = 0: the lower-triangular Toeplitz matrix of m is singular")
-    h = np.array([1.0 / m[0]])
-    while len(h) < n:
-        size = min(2 * len(h), n)
-        residual = causal_convolution(m[:size], np.r_[h, np.zeros(size - len(h))])  # m h, = 1 to len(h) terms
-        residual[0] -= 1.0
-        h = np.r_[h, np.zeros(size - len(h))] - causal_convolution(h, residual)
-    return h[:n]
-
-
 def block_causal_inverse(m: np.ndarray, n: int) -> np.ndarray:
     """The first n blocks of the inverse of the block lower-triangular
     Toeplitz matrix with blocks m (K, q, q), m[0] invertible: h (n, q, q) with
@@ -176,7 +158,7 @@ def block_causal_inverse(m: np.ndarray, n: int) -> np.ndarray:
     m = np.asarray(m, dtype=float)
     q = m.shape[1]
 
-    def times(a, b):  # the first len(b) blocks of the series product a b, a (>= len(b), q, q)
+    def times(a, b):  # the first len(b) blocks of the series product a b
         return np.stack([block_convolution(a[:len(b)], b[:, :, c]) for c in range(q)], axis=2)
 
     h = np.linalg.inv(m[0])[None]
@@ -185,8 +167,19 @@ def block_causal_inverse(m: np.ndarray, n: int) -> np.ndarray:
         padded = np.concatenate([h, np.zeros((size - len(h), q, q))])
         residual = times(m, padded)  # m h, = I to len(h) blocks
         residual[0] -= np.eye(q)
-        h = padded - times(padded, residual)
+        h = padded - times(h, residual)
     return h[:n]
+
+
+def causal_inverse(m: np.ndarray, n: int) -> np.ndarray:
+    """The first n samples of the pulse response of 1 / m(z): the first
+    column of M^-1, M the lower-triangular Toeplitz matrix of m (m[0] != 0),
+    so M^-1 x = causal_convolution(result, x): ``block_causal_inverse`` with
+    1-by-1 blocks, O(N log N), against O(N^2) for filtering a pulse by 1 / m."""
+    m = np.asarray(m, dtype=float)
+    if m[0] == 0:
+        raise ValueError("m[0] = 0: the lower-triangular Toeplitz matrix of m is singular")
+    return block_causal_inverse(m[:, None, None], n)[:, 0, 0]
 
 
 def cos_angle(error: np.ndarray, output_change: np.ndarray) -> float:
