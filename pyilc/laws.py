@@ -25,7 +25,7 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve, toeplitz
 
 from .feedback import LinearPD
-from .realization import RiccatiTracker, lifted_gain_squared, realize_best
+from .realization import RiccatiTracker, lifted_gain_squared, power_iteration, realize_best
 from .signals import (ZeroPhaseLowPass, block_convolution, block_convolution_transpose, cos_angle, derivative,
                       derivative_transpose, lead, lead_transpose)
 
@@ -397,7 +397,8 @@ class NormOptimalLaw(LearningLaw):
             self.G = np.block([[toeplitz(g[1:, o, i], np.zeros(n)) for i in range(self.inputs)]
                                for o in range(self.outputs)])
             gram = self.G.T @ self.G
-        self.weight = weight * largest_eigenvalue(gram)
+        size = gram.shape[0]  # the largest eigenvalue of G^T G, |G|_2^2
+        self.weight = weight * power_iteration(lambda x: gram @ x, np.ones(size) / np.sqrt(size), 100)
         gram[np.diag_indices_from(gram)] += self.weight
         self._factor = cho_factor(gram, overwrite_a=True, check_finite=False)
 
@@ -559,21 +560,6 @@ def toeplitz_gram(column: np.ndarray) -> np.ndarray:
         gram[i, :-1] = a[i] * a[:-1] + gram[i + 1, 1:]
         gram[i, -1] = a[i] * a[-1]
     return gram
-
-
-def largest_eigenvalue(symmetric: np.ndarray, iterations: int = 100) -> float:
-    """Largest eigenvalue of a symmetric positive semi-definite matrix (power iteration)."""
-    x = np.ones(symmetric.shape[0]) / np.sqrt(symmetric.shape[0])
-    value = 0.0
-    for _ in range(iterations):
-        y = symmetric @ x
-        norm = np.linalg.norm(y)
-        if norm == 0:
-            return 0.0
-        x, previous, value = y / norm, value, float(x @ y)
-        if abs(value - previous) <= 1e-12 * abs(value):
-            break
-    return value
 
 
 def make_pd_law(name: str, gains: PDGains, step_size: float, lead_samples: int = 1,

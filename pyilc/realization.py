@@ -101,22 +101,29 @@ def realize_best(g: np.ndarray, good_enough: float = 1e-9) -> StateSpace:
     return best
 
 
+def power_iteration(apply, start: np.ndarray, iterations: int) -> float:
+    """The largest eigenvalue of a symmetric positive semi-definite operator
+    ``apply`` by power iteration from ``start`` (a unit vector), stopping
+    once the Rayleigh quotient changes by at most 1e-12 relative."""
+    x, value = start, 0.0
+    for _ in range(iterations):
+        y = apply(x)
+        norm = np.linalg.norm(y)
+        if norm == 0:
+            return 0.0
+        x, previous, value = y / norm, value, float(x.ravel() @ y.ravel())
+        if abs(value - previous) <= 1e-12 * abs(value):
+            break
+    return value
+
+
 def lifted_gain_squared(g: np.ndarray, iterations: int = 200) -> float:
     """|G|_2^2 of the lifted map y[1:] = G u[:-1] of pulse responses g
     (N+1, p, m), by power iteration on G^T G with FFT convolutions (no
     matrix): O(N log N) a product."""
     n, m = len(g) - 1, g.shape[2]
-    x = np.ones((n, m)) / np.sqrt(n * m)
-    value = 0.0
-    for _ in range(iterations):
-        y = block_convolution_transpose(g[1:], block_convolution(g[1:], x))
-        norm = np.linalg.norm(y)
-        if norm == 0:
-            return 0.0
-        x, previous, value = y / norm, value, float(np.sum(x * y))
-        if abs(value - previous) <= 1e-12 * abs(value):
-            break
-    return value
+    return power_iteration(lambda x: block_convolution_transpose(g[1:], block_convolution(g[1:], x)),
+                           np.ones((n, m)) / np.sqrt(n * m), iterations)
 
 
 def closed_loop_states(a: np.ndarray, b: np.ndarray, gains: np.ndarray, drive: np.ndarray, x0: np.ndarray,
