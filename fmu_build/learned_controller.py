@@ -24,7 +24,6 @@ from .variables import Causality, Unit, Variability, Variable, VarType
 
 MODEL_DIR = Path(__file__).parent / "models" / "learned_controller"
 MODEL_IDENTIFIER = "LearnedController"
-SECOND = {"s": 1}
 
 
 def flat_name(name: str) -> str:

@@ -66,9 +66,10 @@ def _signal(facts) -> Signal:
     return Signal(facts.name, unit)
 
 
-def controller_of(run_dir: Path, config: RunConfig) -> tuple[LearnedController, list[str]]:
+def controller_of(run_dir: Path, config: RunConfig, facts: dict) -> tuple[LearnedController, list[str]]:
     """The learned controller of the finished run in ``run_dir`` (its last
-    trial) and notes on what it does not carry."""
+    trial) and notes on what it does not carry; ``facts`` are the plant's
+    ``VariableFacts`` of its inputs, outputs and fed-back outputs."""
     folder = RunFolder(run_dir)
     _, metrics = folder.load_finished(list(config.plant.outputs))
     if not metrics:
@@ -84,7 +85,6 @@ def controller_of(run_dir: Path, config: RunConfig) -> tuple[LearnedController, 
     feedback = ("psi1" in uses or "phi1" in uses) and (gains.used("psi1") or gains.used("phi1"))
     plant = config.plant
     measured = list(law.feedback_outputs) if feedback else []
-    facts = variable_facts(plant.fmu, [*plant.inputs, *plant.outputs, *measured])
     notes = []
     if config.noise_std or config.disturbance_amplitude:
         notes.append("the run had measurement noise or a disturbance; the system files have neither, so they "
@@ -120,10 +120,13 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
     if not Path(config.plant.fmu).exists():
         raise ExportError(f"the run's plant {config.plant.fmu} is not there (paths are relative to the folder "
                           "the run was started in)")
-    controller, notes = controller_of(run_dir, config)
+    plant = config.plant
+    plant_fmu = Path(plant.fmu)
+    facts = variable_facts(plant_fmu, list(dict.fromkeys([*plant.inputs, *plant.outputs, *config.law.feedback_outputs,
+                                                          *plant.parameters])))  # one read of the model description
+    controller, notes = controller_of(run_dir, config, facts)
     out = Path(out_dir) if out_dir is not None else run_dir / "export"
-    plant_fmu = Path(config.plant.fmu)
-    version = int(float(variable_facts(plant_fmu, [config.plant.inputs[0]])[config.plant.inputs[0]].fmi_version))
+    version = int(float(facts[plant.inputs[0]].fmi_version))
     with tempfile.TemporaryDirectory(prefix="pyilc_export_") as tmp:
         work = Path(tmp)
         try:
@@ -135,20 +138,19 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
         measured_names = [s.name for s in controller.measures]
         connections = [(CONTROLLER, flat_name(n), PLANT, n) for n in drive_names]
         connections += [(PLANT, n, CONTROLLER, flat_name(n)) for n in measured_names]
-        types = variable_facts(plant_fmu, list(config.plant.parameters)) if config.plant.parameters else {}
-        parameters = {name: int(value) if types[name].type in INTEGER_TYPES else float(value)
-                      for name, value in config.plant.parameters.items()}
+        parameters = {name: int(value) if facts[name].type in INTEGER_TYPES else float(value)
+                      for name, value in plant.parameters.items()}
         components = [
             Component(PLANT, plant_fmu, [(n, "input") for n in drive_names] + [(n, "output") for n in measured_names],
                       parameters),
             Component(CONTROLLER, built[version], [(flat_name(n), "input") for n in measured_names]
                       + [(flat_name(n), "output") for n in drive_names])]
         system = work / "system"
-        ssp = write_system_ssp(system / "system.ssp", "LearnedLoop", components, connections, config.plant.stop_time,
-                               config.plant.step_size, "RunParameters")
+        ssp = write_system_ssp(system / "system.ssp", "LearnedLoop", components, connections, plant.stop_time,
+                               plant.step_size, "RunParameters")
         osp = None
         if version == 2:
-            osp = write_system_osp(system / "osp", components, connections, config.plant.step_size)
+            osp = write_system_osp(system / "osp", components, connections, plant.step_size)
         else:
             notes.append("the plant is an FMI 3 FMU: no OSP structure (libcosim loads FMI 2)")
         # everything is built: only now does anything go into the output folder
