@@ -12,8 +12,10 @@ range without instantiating.
 from __future__ import annotations
 
 import ctypes
+import re
 import shutil
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -107,9 +109,58 @@ class PlantOptions:
 def fmu_file(path: Path | str) -> Path:
     """``path`` as a Path, if it is a file; else a PlantError saying how to build it."""
     path = Path(path)
+    if path.is_dir():
+        raise PlantError(f"FMU {path} is a folder, not an FMU file")
     if not path.is_file():
         raise PlantError(f"FMU {path} does not exist (build it with `make fmu`)")
     return path
+
+
+def _check_model_identifier(fmu: Path, identifier: str | None) -> None:
+    """Refuse a ``modelIdentifier`` that is not a plain file name: fmpy loads
+    ``binaries/<platform>/<modelIdentifier>.so``, so a path in it would load
+    (and run the constructors of) a library outside the FMU."""
+    plain = (bool(identifier) and identifier not in (".", "..")
+             and not any(c in identifier for c in "/\\:\0") and identifier.isprintable())
+    if not plain:
+        raise PlantError(f"{fmu}: modelIdentifier {identifier!r} is not a plain file name (a path would load a "
+                         "library from outside the FMU); refused before loading anything")
+
+
+def read_fmu_description(fmu: Path | str):
+    """The model description of the FMU file (or extracted folder) ``fmu``,
+    its model identifiers checked (``_check_model_identifier``); a file that
+    is not an FMU pyilc can open is a PlantError naming it and what is wrong.
+    Nothing is loaded."""
+    fmu = Path(fmu)
+    if fmu.is_file() and not zipfile.is_zipfile(fmu):
+        raise PlantError(f"{fmu} is not an FMU: not a zip archive (or a truncated one)")
+    try:
+        if fmu.is_file():
+            with zipfile.ZipFile(fmu) as archive:
+                xml = archive.read("modelDescription.xml")
+        else:
+            xml = (fmu / "modelDescription.xml").read_bytes()
+    except (KeyError, FileNotFoundError):
+        raise PlantError(f"{fmu} is not an FMU: it has no modelDescription.xml") from None
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise PlantError(f"{fmu} is not an FMU: {exc}") from None
+    version = re.search(rb'fmiVersion\s*=\s*["\']([^"\']*)["\']', xml[:4096])
+    version = version.group(1).decode(errors="replace") if version else "unknown"
+    if version != "2.0" and not version.startswith("3."):
+        raise PlantError(f"{fmu} is an FMI {version} FMU (modelDescription.xml's fmiVersion); pyilc opens FMI 2.0 "
+                         "and 3.0 Co-Simulation FMUs")
+    try:
+        md = read_model_description(str(fmu))
+    except Exception as exc:  # lxml's syntax errors, fmpy's schema validation
+        lines = [line.strip(" -") for line in str(exc).splitlines() if line.strip(" -")]
+        more = f" (and {len(lines) - 2} more)" if len(lines) > 2 else ""
+        raise PlantError(f"{fmu}: its modelDescription.xml is not valid: {'; '.join(lines[:2]) or type(exc).__name__}"
+                         f"{more}") from None
+    for interface in (md.coSimulation, md.modelExchange, getattr(md, "scheduledExecution", None)):
+        if interface is not None:
+            _check_model_identifier(fmu, interface.modelIdentifier)
+    return md
 
 
 @dataclass
@@ -124,7 +175,7 @@ class ParameterInfo:
 def parameter_info(fmu: Path | str, name: str) -> ParameterInfo | None:
     """The declared start value and range of the FMU's parameter ``name``, or
     None if the FMU has no such parameter (read without instantiating)."""
-    md = read_model_description(str(fmu_file(fmu)))
+    md = read_fmu_description(fmu_file(fmu))
     v = next((v for v in md.modelVariables if v.name == name and v.causality == "parameter"), None)
     if v is None:
         return None
@@ -144,6 +195,7 @@ class FmuPlant:
     def __init__(self, fmu: Path | str = DEFAULT_FMU, options: PlantOptions | None = None):
         self.fmu = fmu_file(fmu)
         self.options = options or PlantOptions()
+        read_fmu_description(self.fmu)  # refuses a file that is not an FMU, or a hostile one, before extracting
         self._unzipdir = extract(str(self.fmu))
         try:
             self._open()
@@ -154,9 +206,10 @@ class FmuPlant:
     # ---- set-up -------------------------------------------------------
 
     def _open(self) -> None:
-        md = read_model_description(self._unzipdir)
+        md = read_fmu_description(self._unzipdir)
         if md.coSimulation is None:
             raise PlantError(f"{self.fmu} has no Co-Simulation interface")
+        self._check_binary(md)
         self.model_description = md
         self.fmi_version = 2 if md.fmiVersion == "2.0" else 3
         variables = {v.name: v for v in md.modelVariables}
@@ -196,6 +249,17 @@ class FmuPlant:
                     raise
                 self.rewind_method = "reset"  # the FMU claims the capability but refused: fall back
         self._prepare_loop()
+
+    def _check_binary(self, md) -> None:
+        """A PlantError when the FMU carries no binary for this platform."""
+        from fmpy import platform, platform_tuple, sharedLibraryExtension
+        binaries = Path(self._unzipdir) / "binaries"
+        folder = platform if md.fmiVersion == "2.0" else platform_tuple
+        library = binaries / folder / (md.coSimulation.modelIdentifier + sharedLibraryExtension)
+        if not library.is_file():
+            present = sorted(p.name for p in binaries.iterdir() if p.is_dir()) if binaries.is_dir() else []
+            raise PlantError(f"{self.fmu} has no binary for this platform (binaries/{folder}/{library.name}); "
+                             f"it has binaries for: {', '.join(present) or 'none'}")
 
     def _check_variables(self) -> None:
         """Every name the options give exists with the right causality and type."""
@@ -547,7 +611,7 @@ def variable_facts(fmu: Path | str, names: list[str] | tuple[str, ...]) -> dict[
     PlantError
         A name the FMU does not have.
     """
-    md = read_model_description(str(fmu))
+    md = read_fmu_description(fmu_file(fmu))
     variables = {v.name: v for v in md.modelVariables}
     missing = [n for n in names if n not in variables]
     if missing:
