@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -20,6 +21,8 @@ from .variables import VariableSpecError
 
 def lti_main(argv: list[str]) -> int:
     """``python -m fmu_build lti SPEC [--out DIR] [--fmi-version V]``."""
+    from fmpy.validation import validate_fmu
+
     from .lti import LtiSpecError, lti_spec, read_spec
     parser = argparse.ArgumentParser(
         prog="python -m fmu_build lti",
@@ -31,14 +34,29 @@ def lti_main(argv: list[str]) -> int:
                         help="FMI version to build; repeat for several (default: both)")
     args = parser.parse_args(argv)
     try:
+        if args.out.exists() and not args.out.is_dir():
+            raise LtiSpecError(f"--out {args.out} is a file, not a folder")
         system = read_spec(args.spec)
+        versions = tuple(args.fmi_version) if args.fmi_version else FMI_VERSIONS
         with tempfile.TemporaryDirectory(prefix="fmu_build_lti_") as tmp:
-            spec = lti_spec(system, Path(tmp))
-            for built in build_all(spec, args.out, tuple(args.fmi_version) if args.fmi_version else FMI_VERSIONS):
-                print(f"wrote {built.path} (FMI {built.fmi_version}.0, token {built.token})")
+            spec = lti_spec(system, Path(tmp) / "model")
+            built = build_all(spec, Path(tmp) / "out", versions)
+            for fmu in built:  # an FMU fmpy's validation finds fault with is not written
+                problems = validate_fmu(str(fmu.path))
+                if problems:
+                    raise LtiSpecError(f"the FMI {fmu.fmi_version}.0 FMU built from {args.spec} is not valid: "
+                                       + "; ".join(p.strip() for p in problems[:3]))
+            for fmu in built:
+                target = args.out / fmu.path.relative_to(Path(tmp) / "out")
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(fmu.path, target)
+                print(f"wrote {target} (FMI {fmu.fmi_version}.0, token {fmu.token})")
     except (LtiSpecError, BuildError, CompileError, VariableSpecError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 1
+        return 2
+    except OSError as exc:
+        print(f"error: --out {args.out}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     return 0
 
 

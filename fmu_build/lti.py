@@ -56,6 +56,48 @@ class LtiSpecError(VariableSpecError):
     """The LTI specification is inconsistent; the message names the value."""
 
 
+UNIT_NAME = re.compile(r"[A-Za-z0-9_.*/^()%+-]+")
+"""A unit name: letters, digits and ``_ . * / ^ ( ) % + -`` (nothing that
+needs escaping in XML or in C)."""
+
+RESERVED_NAMES = ("time",)
+"""Names an FMU's variables may not take (the independent variable's)."""
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _finite_number(value, where: str) -> float:
+    """``value`` as a float, or an LtiSpecError naming ``where``."""
+    if not _is_number(value) or not np.isfinite(float(value)):
+        raise LtiSpecError(f"{where} = {value!r} must be a finite number")
+    return float(value)
+
+
+def _check_name(name, where: str) -> str:
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?", name):
+        raise LtiSpecError(f"{where} = {name!r} must be a variable name ([A-Za-z_][A-Za-z0-9_]*)")
+    if name in RESERVED_NAMES:
+        raise LtiSpecError(f"{where} = {name!r} is reserved (the FMU's independent variable)")
+    return name
+
+
+def _check_unit_name(unit, where: str) -> str:
+    if not isinstance(unit, str) or (unit and not UNIT_NAME.fullmatch(unit)):
+        raise LtiSpecError(f"{where} = {unit!r} must be a unit name of letters, digits and _ . * / ^ ( ) % + -")
+    return unit
+
+
+def _check_matrix(label: str, matrix) -> None:
+    if not isinstance(matrix, list) or not all(isinstance(row, list) for row in matrix):
+        raise LtiSpecError(f"{label} = {matrix!r} must be a matrix: a list of rows, each a list of entries")
+    for i, row in enumerate(matrix):
+        for j, entry in enumerate(row):
+            if not (isinstance(entry, str) or _is_number(entry)):
+                raise LtiSpecError(f"{label}[{i}][{j}] = {entry!r} must be a number or the name of a parameter")
+
+
 @dataclass
 class LtiParameter:
     name: str
@@ -85,8 +127,35 @@ class LtiSystem:
     step_size: float = 1e-3
 
     def __post_init__(self) -> None:
-        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.name):
+        if not isinstance(self.name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.name):
             raise LtiSpecError(f"name {self.name!r} must be a C identifier: it names the FMU's library")
+        for label, signals in (("inputs", self.inputs), ("outputs", self.outputs)):
+            for k, (name, unit) in enumerate(signals):
+                _check_name(name, f"{label}[{k}].name")
+                _check_unit_name(unit, f"{label}[{k}].unit")
+        for k, q in enumerate(self.parameters):
+            _check_name(q.name, f"parameters[{k}].name")
+            _check_unit_name(q.unit, f"parameters[{k}].unit")
+            q.value = _finite_number(q.value, f"parameters[{k}].value")
+            for bound in ("min", "max"):
+                if getattr(q, bound) is not None:
+                    setattr(q, bound, _finite_number(getattr(q, bound), f"parameters[{k}].{bound}"))
+        if not isinstance(self.units, dict):
+            raise LtiSpecError(f"units = {self.units!r} must be a table of unit = {{ kg = 1, ... }}")
+        for unit, exponents in self.units.items():
+            _check_unit_name(unit, "a unit in [units]")
+            if not isinstance(exponents, dict) or not all(isinstance(v, int) and not isinstance(v, bool)
+                                                          for v in exponents.values()):
+                raise LtiSpecError(f"units.{unit} = {exponents!r} must be a table of integer SI exponents, "
+                                   "e.g. { kg = 1, s = -2 }")
+            unknown = sorted(set(exponents) - set(Unit.BASE_UNITS))
+            if unknown:
+                raise LtiSpecError(f"units.{unit}: {', '.join(unknown)} is not an SI base unit "
+                                   f"({', '.join(Unit.BASE_UNITS)})")
+        self.stop_time = _finite_number(self.stop_time, "experiment.stop_time")
+        self.step_size = _finite_number(self.step_size, "experiment.step_size")
+        for label in ("A", "B", "C") + (("D",) if self.D is not None else ()):
+            _check_matrix(label, getattr(self, label))
         n, m, p = len(self.A), len(self.inputs), len(self.outputs)
         if self.D is None:
             self.D = [[0.0] * m for _ in range(p)]
@@ -146,6 +215,10 @@ def read_spec(path: Path | str) -> LtiSystem:
     try:
         if path.suffix == ".npz":
             z = np.load(path, allow_pickle=False)
+            for key in ("A", "B", "C", "D"):
+                if key in z.files and (z[key].ndim != 2 or z[key].dtype.kind not in "iuf"):
+                    raise LtiSpecError(f"LTI specification {path}: {key} is a {z[key].ndim}-D array of "
+                                       f"{z[key].dtype}; expected a 2-D array of numbers")
             inputs = [str(x) for x in z["inputs"]]
             outputs = [str(x) for x in z["outputs"]]
             input_units = [str(x) for x in z["input_units"]] if "input_units" in z.files else [""] * len(inputs)
@@ -156,7 +229,9 @@ def read_spec(path: Path | str) -> LtiSystem:
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise LtiSpecError(f"LTI specification {path} does not exist") from None
-    except (KeyError, ValueError, tomllib.TOMLDecodeError) as exc:
+    except IsADirectoryError:
+        raise LtiSpecError(f"LTI specification {path} is a folder, not a file") from None
+    except (KeyError, ValueError, OSError, tomllib.TOMLDecodeError) as exc:
         raise LtiSpecError(f"LTI specification {path}: {exc}") from None
     known = {"name", "description", "inputs", "outputs", "parameters", "A", "B", "C", "D", "experiment", "units"}
     unknown = set(data) - known
@@ -166,14 +241,35 @@ def read_spec(path: Path | str) -> LtiSystem:
     if missing:
         raise LtiSpecError(f"{path}: missing {sorted(missing)}")
     experiment = data.get("experiment", {})
+    if not isinstance(experiment, dict):
+        raise LtiSpecError(f"{path}: experiment must be a table with stop_time and step_size")
     try:
-        parameters = [LtiParameter(**q) for q in data.get("parameters", [])]
+        parameters = [LtiParameter(**q) for q in _tables(data.get("parameters", []), "parameters")]
     except TypeError as exc:
         raise LtiSpecError(f"{path}: a parameter: {exc}") from None
-    return LtiSystem(data["name"], [(s["name"], s.get("unit", "")) for s in data["inputs"]],
-                     [(s["name"], s.get("unit", "")) for s in data["outputs"]], data["A"], data["B"], data["C"],
-                     data.get("D"), parameters, data.get("units", {}), data.get("description", ""),
-                     float(experiment.get("stop_time", 1.0)), float(experiment.get("step_size", 1e-3)))
+    return LtiSystem(data["name"], _signals(data["inputs"], "inputs"), _signals(data["outputs"], "outputs"),
+                     data["A"], data["B"], data["C"], data.get("D"), parameters, data.get("units", {}),
+                     str(data.get("description", "")), experiment.get("stop_time", 1.0),
+                     experiment.get("step_size", 1e-3))
+
+
+def _tables(items, label: str) -> list[dict]:
+    if not isinstance(items, list) or not all(isinstance(item, dict) for item in items):
+        raise LtiSpecError(f"{label} = {items!r} must be a list of tables, e.g. [{{ name = \"u\", unit = \"N\" }}]")
+    return items
+
+
+def _signals(items, label: str) -> list[tuple[str, str]]:
+    """(name, unit) of each table of an ``inputs`` or ``outputs`` list."""
+    signals = []
+    for k, item in enumerate(_tables(items, label)):
+        if "name" not in item:
+            raise LtiSpecError(f"{label}[{k}] = {item!r} has no name")
+        unknown = sorted(set(item) - {"name", "unit"})
+        if unknown:
+            raise LtiSpecError(f"{label}[{k}]: unknown keys {unknown}; known: name, unit")
+        signals.append((item["name"], item.get("unit", "")))
+    return signals
 
 
 def _entries(system: LtiSystem, matrix, variables: dict[str, Variable]) -> str:

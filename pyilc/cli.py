@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import math
 import sys
 from pathlib import Path
 
@@ -105,13 +106,16 @@ def _report(result: RunResult, outputs: list[str]) -> None:
     print(f"{result.out_dir}: {len(result.metrics)} trials; RMS error {m0.rms_error:.4g} -> {mN.rms_error:.4g}{u} "
           f"({m0.rms_error / mN.rms_error:.3g}x; {result.zero_input.rms / mN.rms_error:.3g}x against "
           f"{result.zero_input.rms:.4g}{u} with no input), max |e| {m0.max_abs_error:.4g} -> "
-          f"{mN.max_abs_error:.4g}{u}, RMS after 0.5 s {m0.rms_error_after_half_s:.4g} -> "
-          f"{mN.rms_error_after_half_s:.4g}{u}")
+          f"{mN.max_abs_error:.4g}{u}" + (f", RMS after 0.5 s {m0.rms_error_after_half_s:.4g} -> "
+                                         f"{mN.rms_error_after_half_s:.4g}{u}"
+                                         if math.isfinite(mN.rms_error_after_half_s) else ""))
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     config = _config(args)
     result = IlcRun(config, args.out).run(progress=not args.quiet)
+    for note in result.notes:
+        print(f"note: {note}", file=sys.stderr)
     _report(result, config.plant.outputs)
     return 0
 
@@ -381,7 +385,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         out = getattr(args, "out", None)
-        kept = f"; every finished trial is kept in {out} (run the same command again to resume)" if out else ""
+        kept = (f"; every finished trial is kept in {out} (run the same command again to resume)"
+                if out is not None and Path(out).is_dir() else "; nothing was written")
         print(f"pyilc: interrupted{kept}", file=sys.stderr)
         return 130
 

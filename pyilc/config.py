@@ -17,6 +17,7 @@ import numpy as np
 from .errors import ConfigError
 from .laws import ANGLE_REALISATIONS, GRADIENT_LAW_NAMES, LAW_NAMES, NORM_OPTIMAL_SOLVERS, PD_LAW_GAINS
 from .reference import read_reference_csv
+from .textfiles import read_user_text
 
 REFERENCES = ("sine", "smooth-sine", "csv")
 
@@ -130,6 +131,8 @@ class LawConfig:
 
 
 GAIN_KEYS = ("psi1", "phi1", "psi2", "phi2")
+MAX_STEPS = 10**8
+"""The most steps a trial may have (plant.stop_time / plant.step_size)."""
 NAME_LIST_KEYS = {"plant.inputs", "plant.outputs", "plant.record", "law.feedback_outputs"}
 PER_OUTPUT_KEYS = {"reference.amplitude", "reference.period"}
 
@@ -269,6 +272,12 @@ def validate(config: RunConfig) -> RunConfig:
              f"({len(p.outputs)}: {p.outputs}); output j's reference is used for feedback output j")
     _require(p.step_size > 0, f"plant.step_size = {p.step_size} must be > 0 s")
     _require(p.stop_time >= 2 * p.step_size, f"plant.stop_time = {p.stop_time} must be >= 2 * plant.step_size")
+    steps = p.stop_time / p.step_size
+    _require(steps <= MAX_STEPS, f"plant.stop_time / plant.step_size = {steps:.4g} steps is above the limit of "
+             f"{MAX_STEPS:.0e} per trial (each trial keeps every sample in memory)")
+    _require(abs(steps - round(steps)) <= 1e-9 * steps,
+             f"plant.step_size = {p.step_size} s does not divide plant.stop_time = {p.stop_time} s "
+             f"({steps:.6g} steps); the horizon would become {round(steps) * p.step_size:.10g} s")
     _require(p.rewind in ("auto", "state", "reset"), f"plant.rewind = {p.rewind!r} must be auto, state or reset")
     _require(p.loop in ("auto", "compiled", "python"), f"plant.loop = {p.loop!r} must be auto, compiled or python")
     _require(r.kind in REFERENCES, f"reference.kind = {r.kind!r} must be one of {', '.join(REFERENCES)}")
@@ -308,6 +317,7 @@ def validate(config: RunConfig) -> RunConfig:
     _require(config.trials >= 1, f"trials = {config.trials} must be >= 1")
     _require(config.divergence_bound > 0,
              f"divergence_bound = {config.divergence_bound} must be > 0 (in the tracked outputs' unit)")
+    _require(config.seed >= 0, f"seed = {config.seed} must be >= 0 (a seed of numpy's random generators)")
     _require(config.noise_std >= 0, f"noise_std = {config.noise_std} must be >= 0 (in the tracked outputs' unit)")
     gains = {k: gain_matrix(getattr(law, k), len(p.inputs), len(p.outputs), f"law.{k}") for k in GAIN_KEYS}
     used = PD_LAW_GAINS.get(law.name, ())
@@ -317,12 +327,29 @@ def validate(config: RunConfig) -> RunConfig:
     return config
 
 
+FILE_HASHES = "file_hashes"
+"""The table of a run folder's ``config.toml`` that holds the SHA-256 of
+every file that defines the run (``defining_files``), by configuration
+key. ``pyilc run`` writes it and checks it on a resume; it is not a
+setting, and ``from_dict`` reads a configuration without it."""
+
+
+def defining_files(config: RunConfig) -> dict[str, str]:
+    """The files whose contents define the run, by the configuration key
+    that names them: the FMU and, for a CSV reference, its file."""
+    files = {"plant.fmu": config.plant.fmu}
+    if config.reference.kind == "csv":
+        files["reference.file"] = config.reference.file
+    return files
+
+
 def from_dict(data: dict[str, Any]) -> RunConfig:
     """Build and validate a RunConfig from nested dictionaries. The law's
     keys that ``data`` leaves out take that law's defaults (``LAW_DEFAULTS``),
-    ``law.feedback_outputs`` defaults to ``plant.outputs``."""
+    ``law.feedback_outputs`` defaults to ``plant.outputs``; a run folder's
+    ``file_hashes`` table (``FILE_HASHES``) is not part of it."""
     sections = {"plant": PlantConfig, "reference": ReferenceConfig, "law": LawConfig}
-    top = _check_section("", RunConfig, {k: v for k, v in data.items() if k not in sections})
+    top = _check_section("", RunConfig, {k: v for k, v in data.items() if k not in sections and k != FILE_HASHES})
     built = {}
     for name, cls in sections.items():
         values = data.get(name, {})
@@ -357,10 +384,9 @@ def read_toml(path: Path | str, what: str = "config file") -> dict[str, Any]:
     """The tables of a TOML file; a missing file or bad TOML is a ConfigError
     naming the file."""
     path = Path(path)
+    text = read_user_text(path, what)
     try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{what} {path} does not exist") from None
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: {exc}") from None
 
@@ -370,8 +396,9 @@ def load(path: Path | str) -> RunConfig:
     return from_dict(read_toml(path))
 
 
-def to_toml(config: RunConfig) -> str:
-    """The configuration as TOML text that ``load`` reads back."""
+def to_toml(config: RunConfig, file_hashes: dict[str, str] | None = None) -> str:
+    """The configuration as TOML text that ``load`` reads back, with the
+    ``file_hashes`` table when given (a run folder's)."""
     def value(v):
         if isinstance(v, str):
             return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
@@ -388,4 +415,7 @@ def to_toml(config: RunConfig) -> str:
     for section in ("plant", "reference", "law"):
         lines.append(f"\n[{section}]")
         lines += [f"{k} = {value(v)}" for k, v in d[section].items()]
+    if file_hashes:
+        lines.append(f"\n[{FILE_HASHES}]  # SHA-256 of the files that define the run; a resume checks them")
+        lines += [f"{value(k)} = {value(v)}" for k, v in file_hashes.items()]
     return "\n".join(lines) + "\n"

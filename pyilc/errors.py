@@ -9,6 +9,12 @@ class ConfigError(PyilcError, ValueError):
     """A run configuration value is missing, of the wrong type or out of range."""
 
 
+class RunFolderError(ConfigError):
+    """A run folder cannot be used as asked: another process writes it, it
+    holds another run or files that are not a run's, or a file that
+    defines its run has changed since the run began."""
+
+
 class PlantError(PyilcError, RuntimeError):
     """The FMU refused a call or could not be opened."""
 

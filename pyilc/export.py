@@ -17,6 +17,7 @@ the run. With 1 (or more) there is no feedthrough and a Jacobi master
 
 from __future__ import annotations
 
+import json
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -28,12 +29,12 @@ from fmu_build.learned_controller import MODEL_IDENTIFIER, LearnedController, Si
 from fmu_build.system_files import Component, write_system_osp, write_system_ssp
 from fmu_build.variables import Unit
 
-from .config import RunConfig, load
+from .config import RunConfig
 from .errors import ConfigError
 from .experiment import pd_gains, reference_trajectory
 from .laws import PD_LAW_GAINS
 from .plant import variable_facts
-from .rundir import RunFolder
+from .rundir import FinishedTrials, RunFolder, copy_files_into, file_hashes
 
 PLANT, CONTROLLER = "plant", "controller"
 """The element names of the system files."""
@@ -71,10 +72,7 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict) -> tuple[Learne
     trial) and notes on what it does not carry; ``facts`` are the plant's
     ``VariableFacts`` of its inputs, outputs and fed-back outputs."""
     folder = RunFolder(run_dir)
-    _, metrics = folder.load_finished(list(config.plant.outputs))
-    if not metrics:
-        raise ExportError(f"{run_dir} has no finished trial to export")
-    final = metrics[-1]
+    final = check_finished(folder, list(config.plant.outputs)).metrics[-1]
     trial = folder.load_trial(final.trial)
     if "u_ff" not in trial.files:
         raise ExportError(f"{folder.trial_path(final.trial)} has no feed-forward (u_ff): it was written by an older "
@@ -100,6 +98,34 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict) -> tuple[Learne
     return controller, notes
 
 
+def check_finished(folder: RunFolder, outputs: list[str]) -> FinishedTrials:
+    """The trials of the folder's run, with an ExportError unless it
+    finished as pyilc left it: ``summary.json`` written, the run not stopped
+    by divergence, every trial's row and file intact and as many as the
+    summary counts."""
+    path = folder.path / "summary.json"
+    try:
+        summary = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ExportError(f"{folder.path} has no summary.json: the run did not finish (resume it with `pyilc run`)") \
+            from None
+    except (OSError, ValueError) as exc:
+        raise ExportError(f"{path} cannot be read ({exc}): the run did not finish as pyilc left it") from None
+    if summary.get("stopped"):
+        raise ExportError(f"the run in {folder.path} diverged ({summary['stopped']}); its controller is not "
+                          "exported")
+    finished = folder.load_finished(outputs)
+    if finished.problem:
+        raise ExportError(f"{folder.path} is not an intact run: {finished.problem} (run `pyilc run` on it again to "
+                          "recover the trials, then export)")
+    if not finished.metrics:
+        raise ExportError(f"{folder.path} has no finished trial to export")
+    if len(finished.metrics) != summary.get("trials_finished"):
+        raise ExportError(f"{folder.path}: history.csv holds {len(finished.metrics)} trials, summary.json counts "
+                          f"{summary.get('trials_finished')}; the run is not as pyilc left it")
+    return finished
+
+
 def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export:
     """Export the run in ``run_dir`` into ``out_dir`` (default
     ``run_dir/export``): ``fmi2/`` and ``fmi3/`` ``LearnedController.fmu``,
@@ -113,19 +139,29 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
         configuration says.
     """
     run_dir = Path(run_dir)
-    config_path = run_dir / "config.toml"
-    if not config_path.exists():
+    folder = RunFolder(run_dir)
+    if not folder.config_path.exists():
         raise ExportError(f"{run_dir} is not a run folder: it has no config.toml")
-    config = load(config_path)
+    stored = folder.read_config()
+    if stored.missing_keys:
+        raise ExportError(f"{stored.incomplete(folder.config_path)}, so it no longer says which controller the run "
+                          "learned")
+    config = stored.config
+    check_finished(folder, list(config.plant.outputs))
     if not Path(config.plant.fmu).exists():
         raise ExportError(f"the run's plant {config.plant.fmu} is not there (paths are relative to the folder "
                           "the run was started in)")
+    recorded = stored.file_hashes.get("plant.fmu")
+    if recorded is not None and recorded != file_hashes(config)["plant.fmu"]:
+        raise ExportError(f"the run's plant {config.plant.fmu} has other contents than the FMU the run learned on; "
+                          "the exported system would connect another plant")
     plant = config.plant
     plant_fmu = Path(plant.fmu)
     facts = variable_facts(plant_fmu, list(dict.fromkeys([*plant.inputs, *plant.outputs, *config.law.feedback_outputs,
                                                           *plant.parameters])))  # one read of the model description
     controller, notes = controller_of(run_dir, config, facts)
     out = Path(out_dir) if out_dir is not None else run_dir / "export"
+    RunFolder(out).check_destination()
     version = int(float(facts[plant.inputs[0]].fmi_version))
     with tempfile.TemporaryDirectory(prefix="pyilc_export_") as tmp:
         work = Path(tmp)
@@ -161,9 +197,7 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
             fmus[v] = Path(shutil.copyfile(path, out / f"fmi{v}" / path.name))
         final_ssp = Path(shutil.copyfile(ssp, out / "system.ssp"))
         final_osp = None
-        if osp is not None:
-            if (out / "osp").exists():
-                shutil.rmtree(out / "osp")
-            shutil.copytree(system / "osp", out / "osp")
+        if osp is not None:  # only the files it writes are replaced: a user's own files in osp/ stay
+            copy_files_into(system / "osp", out / "osp")
             final_osp = out / "osp" / "OspSystemStructure.xml"
     return Export(fmus, final_ssp, final_osp, connections, controller.delay, notes)

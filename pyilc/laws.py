@@ -188,6 +188,17 @@ class LearningLaw:
         ``law_details``): nothing for most laws."""
         return {}
 
+    def state(self) -> dict[str, np.ndarray]:
+        """What the law carries from one trial's update to the next (besides
+        the history), after computing the latest feed-forward: nothing for
+        most laws. A run folder keeps it with each trial so that a resumed
+        run continues exactly (``restore_state``)."""
+        return {}
+
+    def restore_state(self, state: dict[str, np.ndarray], trials: int) -> None:
+        """Continue after ``trials`` finished trials from the ``state`` the
+        law had after computing the last one's feed-forward."""
+
 
 @dataclass
 class PDGains:
@@ -455,6 +466,13 @@ class LinearExperiments:
     def forward(self, v: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
+    def state(self) -> dict[str, np.ndarray]:
+        """What the experiments have measured once and reuse (nothing here)."""
+        return {}
+
+    def restore_state(self, state: dict[str, np.ndarray]) -> None:
+        """Reuse what ``state`` holds instead of measuring it again."""
+
     def adjoint(self, w: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
@@ -523,6 +541,21 @@ class GradientLaw(LearningLaw):
         """Where G^T e comes from and |G|^2."""
         return {"adjoint": "model" if isinstance(self.experiments, PulseModel) else "plant experiments",
                 "gain_squared": self.gain_squared}
+
+    def state(self) -> dict[str, np.ndarray]:
+        """What the experiments reuse (``experiments_*``) and, for
+        ``gradient-cg``, the last gradient and conjugate direction (what its
+        next direction needs) with the history length they belong to."""
+        state = {f"experiments_{k}": v for k, v in self.experiments.state().items()}
+        if self.name == "gradient-cg" and self._direction is not None:
+            state.update(gradient=self._gradient, direction=self._direction, seen=np.array(self._seen))
+        return state
+
+    def restore_state(self, state: dict[str, np.ndarray], trials: int) -> None:
+        prefix = "experiments_"
+        self.experiments.restore_state({k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)})
+        if self.name == "gradient-cg" and "seen" in state and int(state["seen"]) == trials - 1:
+            self._gradient, self._direction, self._seen = state["gradient"], state["direction"], int(state["seen"])
 
     def learning_update(self, history: list[TrialData]) -> np.ndarray:
         last = history[-1]

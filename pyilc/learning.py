@@ -79,7 +79,8 @@ class TrialOutcome:
     measurement noise (what the law learns from); ``size`` measures ``e``
     over all tracked outputs, ``per_output`` each one; ``experiments`` is
     the plant experiments this trial cost: itself and those the law ran to
-    compute its input (a gradient law's).
+    compute its input (a gradient law's); ``law_state`` the law's
+    ``state()`` after computing this trial's input.
     """
 
     index: int
@@ -93,6 +94,7 @@ class TrialOutcome:
     size: ErrorMeasures
     per_output: list[ErrorMeasures]
     experiments: int = 1
+    law_state: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
 
 def tracking_error(trial: Trial, reference: np.ndarray, outputs: tuple[str, ...] | list[str]) -> np.ndarray:
@@ -149,6 +151,7 @@ def run_trials(plant, law: LearningLaw, reference: np.ndarray, outputs: tuple[st
         before = law.experiments_run
         u_ff = law.feedforward(history, n, m)
         experiments = 1 + law.experiments_run - before
+        law_state = law.state()
         trial_noise = noise(i, (n, len(options.outputs))) if noise is not None else None
         fb = law.feedback(history, reference)
         if fb is not None and trial_noise is not None:
@@ -158,7 +161,8 @@ def run_trials(plant, law: LearningLaw, reference: np.ndarray, outputs: tuple[st
         y_measured = y + trial_noise[:, columns] if trial_noise is not None else y
         e, e_measured = reference - y, reference - y_measured
         outcome = TrialOutcome(i, trial, u_ff, y, y_measured, e, e_measured, factors, error_measures(e, time_grid),
-                               [error_measures(e[:, [j]], time_grid) for j in range(e.shape[1])], experiments)
+                               [error_measures(e[:, [j]], time_grid) for j in range(e.shape[1])], experiments,
+                               law_state)
         history.append(TrialData(trial.u, y_measured, e_measured))
         if on_trial is not None:
             on_trial(outcome)

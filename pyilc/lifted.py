@@ -137,6 +137,14 @@ class PlantExperiments(LinearExperiments):
         self.runs += 1
         return self.plant.run_trial(u).outputs[1:, self.columns]
 
+    def state(self) -> dict[str, np.ndarray]:
+        """The response to no input, once it is measured."""
+        return {} if self._free is None else {"free_response": self._free}
+
+    def restore_state(self, state: dict[str, np.ndarray]) -> None:
+        if "free_response" in state:
+            self._free = np.asarray(state["free_response"], dtype=float)
+
     def forward(self, v: np.ndarray) -> np.ndarray:
         v = np.asarray(v, dtype=float)
         if self._free is None:

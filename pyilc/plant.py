@@ -14,6 +14,7 @@ from __future__ import annotations
 import ctypes
 import re
 import shutil
+import tempfile
 import time
 import zipfile
 from dataclasses import dataclass, field
@@ -196,10 +197,11 @@ class FmuPlant:
         self.fmu = fmu_file(fmu)
         self.options = options or PlantOptions()
         read_fmu_description(self.fmu)  # refuses a file that is not an FMU, or a hostile one, before extracting
-        self._unzipdir = extract(str(self.fmu))
+        self._unzipdir = tempfile.mkdtemp(prefix="pyilc_fmu_")
         try:
+            extract(str(self.fmu), unzipdir=self._unzipdir)
             self._open()
-        except Exception:
+        except BaseException:  # Ctrl-C included: nothing extracted is left behind
             shutil.rmtree(self._unzipdir, ignore_errors=True)
             raise
 

@@ -4,6 +4,7 @@ output's own unit."""
 from __future__ import annotations
 
 import csv
+import io
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -11,6 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import ConfigError
+from .textfiles import read_user_text
 
 if TYPE_CHECKING:
     from .config import ReferenceConfig
@@ -36,11 +38,7 @@ def read_reference_csv(path: Path | str, names: list[str], stop_time: float) -> 
         increase or do not cover the horizon.
     """
     path = Path(path)
-    try:
-        with path.open(newline="") as f:
-            rows = list(csv.reader(f))
-    except OSError as exc:
-        raise ConfigError(f"reference.file {path}: {exc.strerror or exc}") from None
+    rows = list(csv.reader(io.StringIO(read_user_text(path, "reference.file"), newline="")))
     if not rows:
         raise ConfigError(f"reference.file {path} is empty; expected a header time,{','.join(names)}")
     header = [h.strip().strip('"') for h in rows[0]]

@@ -1,26 +1,54 @@
-"""A run folder on disk: ``config.toml``, ``history.csv`` (one row per
-finished trial, written as it happens), ``trials/trial_NNNN.npz``,
-``u_final.csv`` and ``summary.json`` (``shared/design.md`` section 6).
-Everything a resumed run needs is read back from here."""
+"""A run folder on disk: ``config.toml`` (with the SHA-256 of the files that
+define the run), ``history.csv`` (one row per finished trial, written as it
+happens), ``trials/trial_NNNN.npz``, ``u_final.csv`` and ``summary.json``.
+Everything a resumed run needs is read back from here.
+
+One process at a time writes a run folder (``RunFolder.lock``, an advisory
+lock the operating system releases when its process dies, so a stale lock
+never blocks). Trial files are written to a temporary name and renamed, so
+a trial file is whole or absent; a torn last row of ``history.csv`` (a
+power loss) or a missing or unreadable trial file ends the intact part of
+the run (``FinishedTrials``), and a resume runs the trials after it again.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import hashlib
+import io
 import json
+import os
+import shutil
+import zipfile
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .config import RunConfig, load, to_toml
-from .errors import ConfigError
+from .config import FILE_HASHES, RunConfig, defining_files, from_dict, read_toml, to_toml
+from .errors import ConfigError, RunFolderError
 from .laws import TrialData
+
+try:
+    import fcntl
+except ImportError:  # not a POSIX system: no lock
+    fcntl = None
 
 HISTORY_FIELDS = ("trial", "max_abs_error", "rms_error", "rms_error_after_0.5s", "max_abs_error_after_0.5s",
                   "cos_beta", "factor", "wall_s", "experiments")
 """The columns of ``history.csv`` before the per-output ones
 (``rms_error:<name>``, ``max_abs_error:<name>`` for every tracked output)."""
+
+LOCK_FILE = ".pyilc.lock"
+LAW_STATE_PREFIX = "law_state_"
+"""Trial-file arrays that hold what the law carries from one trial to the next (``LearningLaw.state``)."""
+
+PYILC_FILES = ("config.toml", "history.csv", "u_final.csv", "summary.json", "convergence.png", "tracking.png",
+               LOCK_FILE)
+"""The files pyilc writes at the top of a run folder."""
 
 
 @dataclass
@@ -48,9 +76,29 @@ class TrialMetrics:
         per_output = [repr(float(x)) for pair in self.per_output.values() for x in pair]
         return [self.trial] + [repr(float(x)) for x in values] + [self.experiments] + per_output
 
+    @classmethod
+    def from_row(cls, row: dict[str, str], outputs: list[str]) -> "TrialMetrics":
+        """The metrics of a ``history.csv`` row (ValueError, KeyError or TypeError for a torn one)."""
+        per_output = {name: (float(row[f"rms_error:{name}"]), float(row[f"max_abs_error:{name}"])) for name in outputs}
+        return cls(int(row["trial"]), float(row["max_abs_error"]), float(row["rms_error"]),
+                   float(row["rms_error_after_0.5s"]), float(row["max_abs_error_after_0.5s"]),
+                   float(row["cos_beta"]), float(row["factor"]), float(row["wall_s"]), per_output,
+                   int(row["experiments"]))
+
 
 def history_fields(outputs: list[str]) -> list[str]:
     return [*HISTORY_FIELDS, *[f"{kind}:{name}" for name in outputs for kind in ("rms_error", "max_abs_error")]]
+
+
+def file_sha256(path: Path | str) -> str:
+    """The SHA-256 of the file's contents, hex."""
+    with Path(path).open("rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def file_hashes(config: RunConfig) -> dict[str, str]:
+    """``defining_files`` of ``config``, each by its SHA-256 (``"sha256:<hex>"``)."""
+    return {key: "sha256:" + file_sha256(path) for key, path in defining_files(config).items()}
 
 
 def _config_difference(a: dict, b: dict, prefix: str = "") -> str | None:
@@ -65,6 +113,50 @@ def _config_difference(a: dict, b: dict, prefix: str = "") -> str | None:
     return None
 
 
+def _missing_keys(data: dict, config: RunConfig) -> list[str]:
+    """The keys of ``config`` that the TOML tables ``data`` do not set (a ``config.toml`` cut short)."""
+    full = config.to_dict()
+    missing = []
+    for key, value in full.items():
+        if isinstance(value, dict) and key in ("plant", "reference", "law"):
+            missing += [f"{key}.{k}" for k in value if k not in data.get(key, {})]
+        elif key not in data:
+            missing.append(key)
+    return missing
+
+
+@dataclass
+class FinishedTrials:
+    """The intact trials of a run folder, in order: each one's history row
+    (``metrics``), its (u, y_measured, e_measured) (``data``); ``law_state``
+    the state the law carried after the last of them (empty for most laws);
+    ``problem`` says where the intact part ends ("" when every row and file
+    is whole) and ``rows`` how many rows ``history.csv`` holds."""
+
+    data: list[TrialData] = field(default_factory=list)
+    metrics: list[TrialMetrics] = field(default_factory=list)
+    law_state: dict[str, np.ndarray] = field(default_factory=dict)
+    problem: str = ""
+    rows: int = 0
+
+
+@dataclass
+class StoredConfig:
+    """A run folder's ``config.toml``: the configuration, the file hashes it
+    records and the keys it lacks (a file cut short)."""
+
+    config: RunConfig
+    file_hashes: dict[str, str]
+    missing_keys: list[str]
+
+    def incomplete(self, path: Path) -> str:
+        """What is wrong when the file ``path`` lacks keys ("" when it has them all)."""
+        if not self.missing_keys:
+            return ""
+        more = " and more" if len(self.missing_keys) > 3 else ""
+        return f"{path} lacks {', '.join(self.missing_keys[:3])}{more}: it was cut short or edited"
+
+
 class RunFolder:
     """The files of one run in ``path``."""
 
@@ -72,44 +164,201 @@ class RunFolder:
         self.path = Path(path)
         self.trials_dir = self.path / "trials"
         self.history_path = self.path / "history.csv"
+        self.config_path = self.path / "config.toml"
 
-    def check_or_write_config(self, config: RunConfig) -> None:
+    # ---- the folder as a whole -------------------------------------------
+
+    def check_destination(self) -> None:
+        """A RunFolderError when the folder cannot hold a run: it is a file,
+        lies below a file, cannot be written, or holds a ``history.csv``
+        with no ``config.toml`` (not a pyilc run's). Nothing is written."""
+        if self.path.exists() and not self.path.is_dir():
+            raise RunFolderError(f"--out {self.path} is a file, not a folder")
+        existing = self.path
+        while not existing.exists():
+            if existing.parent == existing:
+                break
+            existing = existing.parent
+        if existing.exists() and not existing.is_dir():
+            raise RunFolderError(f"--out {self.path} lies below {existing}, which is a file")
+        if not os.access(existing, os.W_OK | os.X_OK):
+            raise RunFolderError(f"--out {self.path}: {existing} is not writable")
+        if self.history_path.exists() and not self.config_path.exists():
+            raise RunFolderError(f"{self.path} holds a history.csv but no config.toml: not a pyilc run folder "
+                                 "(or one whose config.toml is lost); use another --out folder")
+
+    @contextlib.contextmanager
+    def lock(self) -> Iterator[None]:
+        """Hold the folder's lock (creating the folder): a second process
+        is refused with a RunFolderError naming the holder's process id."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        if fcntl is None:
+            yield
+            return
+        handle = (self.path / LOCK_FILE).open("a+")
+        try:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                handle.seek(0)
+                holder = handle.read().strip() or "unknown"
+                raise RunFolderError(f"{self.path} is being written by another pyilc process (pid {holder}); "
+                                     "wait for it to finish or use another --out folder") from None
+            handle.seek(0)
+            handle.truncate()
+            handle.write(f"{os.getpid()}\n")
+            handle.flush()
+            yield
+        finally:
+            handle.close()
+
+    def read_config(self) -> StoredConfig:
+        """The folder's ``config.toml`` (a ConfigError naming it when it is not a valid configuration)."""
+        data = read_toml(self.config_path, "run configuration")
+        try:
+            config = from_dict(data)
+        except ConfigError as exc:
+            raise RunFolderError(f"{self.config_path} is not a valid run configuration: {exc}") from None
+        hashes = data.get(FILE_HASHES, {})
+        return StoredConfig(config, dict(hashes) if isinstance(hashes, dict) else {}, _missing_keys(data, config))
+
+    def check_or_write_config(self, config: RunConfig, hashes: dict[str, str] | None = None) -> bool:
         """Write ``config.toml``, or check that the folder's run has the same
-        configuration (``trials`` may differ); nothing is written when it has not."""
-        path = self.path / "config.toml"
-        if path.exists():
-            difference = _config_difference(load(path).to_dict(), config.to_dict())
+        configuration (``trials`` may differ) and the same file contents
+        (``hashes``, from ``file_hashes``). ``config.toml`` is rewritten
+        only when ``config`` asks for more trials. Returns True when the
+        folder held no run before.
+
+        Raises
+        ------
+        RunFolderError
+            Another configuration, a changed file, a ``config.toml`` cut short.
+        """
+        hashes = hashes or {}
+        if self.config_path.exists():
+            stored = self.read_config()
+            if stored.missing_keys:
+                raise RunFolderError(f"{stored.incomplete(self.config_path)}; use another --out folder")
+            difference = _config_difference(stored.config.to_dict(), config.to_dict())
             if difference:
-                raise ConfigError(f"{self.path} holds a run with another configuration ({difference}); "
-                                  "use another --out folder")
+                raise RunFolderError(f"{self.path} holds a run with another configuration ({difference}); "
+                                     "use another --out folder")
+            for key, digest in hashes.items():
+                then = stored.file_hashes.get(key)
+                if then is not None and then != digest:
+                    raise RunFolderError(f"{key} {defining_files(config)[key]} has other contents than when the "
+                                         f"run in {self.path} began ({then[:15]}... then, {digest[:15]}... now); "
+                                         "restore it or use another --out folder")
+            if config.trials <= stored.config.trials and all(k in stored.file_hashes for k in hashes):
+                return False
+            self._write_atomic(self.config_path, to_toml(config if config.trials > stored.config.trials
+                                                         else stored.config, {**stored.file_hashes, **hashes}))
+            return False
         self.path.mkdir(parents=True, exist_ok=True)
         self.trials_dir.mkdir(exist_ok=True)
-        path.write_text(to_toml(config))
+        self._write_atomic(self.config_path, to_toml(config, hashes))
+        return True
+
+    def discard(self, created: bool) -> None:
+        """Remove what a run that finished no trial wrote into a folder that
+        held no run before (``created``): its own files only, and the
+        folder itself when that leaves it empty."""
+        if not created:
+            return
+        for name in PYILC_FILES:
+            (self.path / name).unlink(missing_ok=True)
+        if self.trials_dir.is_dir():
+            for path in self.trials_dir.glob("trial_*.npz"):
+                path.unlink()
+            with contextlib.suppress(OSError):
+                self.trials_dir.rmdir()
+        with contextlib.suppress(OSError):
+            self.path.rmdir()
+
+    # ---- trials ----------------------------------------------------------
 
     def trial_path(self, index: int) -> Path:
         return self.trials_dir / f"trial_{index:04d}.npz"
 
-    def load_finished(self, outputs: list[str]) -> tuple[list[TrialData], list[TrialMetrics]]:
-        """The finished trials (each with its row and its file), in order."""
+    def load_finished(self, outputs: list[str], shape: tuple[int, int] | None = None) -> FinishedTrials:
+        """The intact finished trials, in order: rows of ``history.csv``
+        numbered 0, 1, ... each with a whole trial file (its ``u`` of
+        ``shape`` = (samples, inputs) when given). The first row or file
+        that is not ends them, and ``problem`` says which."""
+        finished = FinishedTrials()
         if not self.history_path.exists():
-            return [], []
-        with self.history_path.open() as f:
-            rows = list(csv.DictReader(f))
-        data, metrics = [], []
-        for row in rows:
-            i = int(row["trial"])
-            npz = self.trial_path(i)
-            if not npz.exists():
+            return finished
+        text = self.history_path.read_text(errors="replace")
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+        header, body = (rows[0], rows[1:]) if rows else ([], [])
+        if header != history_fields(outputs):
+            raise RunFolderError(f"{self.history_path}'s columns are not this run's ({', '.join(header[:4])}...); "
+                                 "use another --out folder")
+        torn_last = bool(body) and not text.endswith("\n")
+        finished.rows = len(body)
+        for i, values in enumerate(body):
+            problem = ""
+            if torn_last and i == len(body) - 1:
+                problem = f"history.csv's last row (trial {i}) is torn"
+            else:
+                try:
+                    m = TrialMetrics.from_row(dict(zip(header, values)), outputs) if len(values) == len(header) \
+                        else None
+                except (ValueError, KeyError, TypeError):
+                    m = None
+                if m is None:
+                    problem = f"history.csv's row {i + 2} is not a whole row of numbers"
+                elif m.trial != i:
+                    problem = (f"history.csv's row {i + 2} is trial {m.trial}, expected trial {i}"
+                               + (" (a trial listed twice)" if m.trial < i else ""))
+            if not problem:
+                loaded = self._load_trial_data(i, shape)
+                if isinstance(loaded, str):
+                    problem = loaded
+            if problem:
+                finished.problem = problem
                 break
-            z = np.load(npz)
-            data.append(TrialData(z["u"], z["y_measured"], z["e_measured"]))
-            per_output = {name: (float(row[f"rms_error:{name}"]), float(row[f"max_abs_error:{name}"]))
-                          for name in outputs if f"rms_error:{name}" in row}
-            metrics.append(TrialMetrics(i, float(row["max_abs_error"]), float(row["rms_error"]),
-                                        float(row["rms_error_after_0.5s"]), float(row["max_abs_error_after_0.5s"]),
-                                        float(row["cos_beta"]), float(row["factor"]), float(row["wall_s"]),
-                                        per_output, int(row.get("experiments") or 1)))
-        return data, metrics
+            data, state = loaded
+            finished.data.append(data)
+            finished.metrics.append(m)
+            finished.law_state = state
+        return finished
+
+    def _load_trial_data(self, index: int, shape: tuple[int, int] | None) -> tuple[TrialData, dict] | str:
+        """The trial's (u, y_measured, e_measured) and law state, or what is wrong with its file."""
+        path = self.trial_path(index)
+        if not path.exists():
+            return f"{path.relative_to(self.path)} is missing"
+        try:
+            with np.load(path) as z:
+                data = TrialData(z["u"], z["y_measured"], z["e_measured"])
+                state = {k[len(LAW_STATE_PREFIX):]: z[k] for k in z.files if k.startswith(LAW_STATE_PREFIX)}
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            return f"{path.relative_to(self.path)} is truncated or not a trial file"
+        if shape is not None and data.u.shape != shape:
+            return f"{path.relative_to(self.path)} holds u of shape {data.u.shape}, not {shape}"
+        return data, state
+
+    def recover(self, finished: FinishedTrials) -> None:
+        """Keep only the intact trials: ``history.csv`` rewritten with their
+        rows, the trial files after them removed (they are run again)."""
+        if finished.problem == "" and finished.rows == len(finished.metrics):
+            return
+        buffer = io.StringIO(newline="")
+        writer = csv.writer(buffer)
+        outputs = list(finished.metrics[0].per_output) if finished.metrics else None
+        if finished.metrics:
+            writer.writerow(history_fields(outputs))
+            for m in finished.metrics:
+                writer.writerow(m.row())
+            self._write_atomic(self.history_path, buffer.getvalue())
+        else:
+            self.history_path.unlink(missing_ok=True)
+        keep = len(finished.metrics)
+        for path in self.trials_dir.glob("trial_*.npz"):
+            stem = path.stem.removeprefix("trial_")
+            if stem.isdigit() and int(stem) >= keep:
+                path.unlink()
 
     def append_history(self, m: TrialMetrics) -> None:
         new = not self.history_path.exists()
@@ -118,22 +367,57 @@ class RunFolder:
             if new:
                 writer.writerow(history_fields(list(m.per_output)))
             writer.writerow(m.row())
+            f.flush()
+            os.fsync(f.fileno())
 
-    def save_trial(self, index: int, **arrays: np.ndarray) -> None:
-        np.savez(self.trial_path(index), **arrays)
+    def save_trial(self, index: int, law_state: dict[str, np.ndarray] | None = None, **arrays: np.ndarray) -> None:
+        """The trial's arrays (and the law's state, ``LAW_STATE_PREFIX``) as
+        ``trials/trial_NNNN.npz``, whole or not at all."""
+        states = {LAW_STATE_PREFIX + k: v for k, v in (law_state or {}).items()}
+        path = self.trial_path(index)
+        partial = path.with_name(f".{path.name}.partial")
+        with partial.open("wb") as f:
+            np.savez(f, **arrays, **states)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(partial, path)
 
     def load_trial(self, index: int):
         return np.load(self.trial_path(index))
+
+    # ---- products --------------------------------------------------------
+
+    @staticmethod
+    def _write_atomic(path: Path, text: str) -> None:
+        partial = path.with_name(f".{path.name}.partial")
+        partial.write_text(text)
+        os.replace(partial, path)
 
     def write_u_final(self, time: np.ndarray, u: np.ndarray, inputs: list[str]) -> Path:
         """``u_final.csv``: ``time,<inputs>``, replayable with ``fmpy simulate --input-file``."""
         path = self.path / "u_final.csv"
         u = u[:, None] if u.ndim == 1 else u
-        with path.open("w") as f:
-            f.write(",".join(f'"{name}"' for name in ["time", *inputs]) + "\n")
-            for t, row in zip(time, u):
-                f.write(",".join(repr(float(x)) for x in (t, *row)) + "\n")
+        lines = [",".join(f'"{name}"' for name in ["time", *inputs])]
+        lines += [",".join(repr(float(x)) for x in (t, *row)) for t, row in zip(time, u)]
+        self._write_atomic(path, "\n".join(lines) + "\n")
         return path
 
     def write_summary(self, summary: dict[str, Any]) -> None:
-        (self.path / "summary.json").write_text(json.dumps(summary, indent=2))
+        """``summary.json``, strict JSON (a caller replaces what is undefined by None)."""
+        self._write_atomic(self.path / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
+
+
+def copy_files_into(source: Path, target: Path) -> list[Path]:
+    """Copy every file of the folder ``source`` into ``target`` (created),
+    replacing only the files of the same names; whatever else ``target``
+    holds is left alone. Each file is written under a temporary name and
+    renamed, so it is whole or absent."""
+    target.mkdir(parents=True, exist_ok=True)
+    written = []
+    for path in sorted(source.iterdir()):
+        if path.is_file():
+            partial, final = target / f".{path.name}.partial", target / path.name
+            shutil.copyfile(path, partial)
+            os.replace(partial, final)
+            written.append(final)
+    return written

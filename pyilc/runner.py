@@ -4,7 +4,9 @@ finished trial written to its run folder as it happens so a run can resume."""
 from __future__ import annotations
 
 import dataclasses
+import math
 import platform
+import shutil
 import sys
 import time
 from dataclasses import dataclass, field
@@ -15,11 +17,11 @@ from tqdm import tqdm
 from . import __version__
 from .config import RunConfig
 from .convergence import LearningSummary, summarise
-from .errors import DivergenceError
+from .errors import ConfigError, DivergenceError
 from .experiment import build_law, disturbance, noise, open_plant, reference_trajectory
 from .learning import TrialOutcome, run_trials, zero_input_error
 from .plots import plot_convergence, plot_tracking
-from .rundir import RunFolder, TrialMetrics
+from .rundir import RunFolder, TrialMetrics, file_hashes
 from .signals import ErrorMeasures, common_unit
 
 
@@ -32,7 +34,9 @@ class RunResult:
     ended early ("" when it ran every trial); ``units`` maps each tracked
     output and input to the unit its FMU declares; ``law_details`` is what
     the law chose when it was set up (``LearningLaw.details``: norm-optimal
-    ILC's solver and realisation, a gradient law's adjoint).
+    ILC's solver and realisation, a gradient law's adjoint); ``notes`` what
+    the user should know of the folder (a recovered trial, nothing to run);
+    ``ran`` the trials this call ran.
     """
 
     out_dir: Path
@@ -41,6 +45,8 @@ class RunResult:
     zero_input: ErrorMeasures | None = None
     units: dict[str, str] = field(default_factory=dict)
     law_details: dict = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    ran: int = 0
 
     def summary(self) -> LearningSummary:
         """Reductions and convergence speed of the finished trials."""
@@ -74,50 +80,84 @@ class IlcRun:
         self.folder = RunFolder(self.out_dir)
 
     def finished_metrics(self) -> list[TrialMetrics]:
-        """Metrics of the trials already on disk."""
-        return self.folder.load_finished(self.config.plant.outputs)[1]
+        """Metrics of the intact trials already on disk."""
+        return self.folder.load_finished(self.config.plant.outputs).metrics
 
     def run(self, progress: bool = True) -> RunResult:
         """Run (or resume) up to ``config.trials`` trials; write all outputs.
-        The FMU, its signals and the law are checked before anything is written."""
+
+        The destination, the FMU, its signals and the law are checked before
+        anything is written; one process at a time writes the folder (a
+        second is refused); a resume checks that the files that define the
+        run still hold what they held, and runs again the trials after a torn
+        history row or a missing or truncated trial file. A run that fails
+        before its first trial finishes leaves a new folder as it found it.
+        """
         cfg = self.config
         outputs = cfg.plant.outputs
         result = RunResult(self.out_dir)
+        self.folder.check_destination()
+        check_capacity(cfg, self.out_dir)
         with open_plant(cfg) as plant:
             y_d = reference_trajectory(cfg)
             law = build_law(cfg, plant)
             result.law_details = law.details()
             result.units = {name: plant.unit(name) for name in [*outputs, *cfg.plant.inputs]}
-            self.folder.check_or_write_config(cfg)
-            history, result.metrics = self.folder.load_finished(outputs)
-            result.zero_input = zero_input_error(plant, y_d, outputs)
-            bar = tqdm(total=cfg.trials, initial=len(history), unit="trial", desc=cfg.law.name, leave=False,
-                       disable=not progress or None)
-
-            def save(outcome: TrialOutcome) -> None:
-                self.folder.save_trial(outcome.index, time=outcome.trial.time, u=outcome.trial.u, u_ff=outcome.u_ff,
-                                       y=outcome.y, y_measured=outcome.y_measured, e_measured=outcome.e_measured,
-                                       recorded=outcome.trial.outputs, reference=y_d,
-                                       output_names=list(outputs), recorded_names=list(plant.options.outputs),
-                                       input_names=list(cfg.plant.inputs))
-                m = metrics_of(outcome, outputs)
-                self.folder.append_history(m)
-                result.metrics.append(m)
-                bar.set_postfix(rms=f"{m.rms_error:.3e}", max=f"{m.max_abs_error:.3e}", refresh=False)
-                bar.update()
-
-            try:
-                run_trials(plant, law, y_d, outputs, cfg.trials, history, disturbance(cfg), noise(cfg),
-                           cfg.divergence_bound, on_trial=save, unit=common_unit(result.units, outputs))
-            except DivergenceError as exc:
-                result.stopped = (f"stopped: {exc}; the {len(result.metrics)} finished trials are in "
-                                  f"{self.out_dir}")
-            finally:
-                bar.close()
-        self._write_products(result)
+            hashes = file_hashes(cfg)
+            with self.folder.lock():
+                created = False
+                try:
+                    created = self.folder.check_or_write_config(cfg, hashes)
+                    self._learn(plant, law, y_d, result, progress)
+                except BaseException:
+                    if not result.metrics:
+                        self.folder.discard(created)
+                    raise
+                if result.ran or not (self.out_dir / "summary.json").exists():
+                    self._write_products(result)
         if result.stopped:
             raise DivergenceError(result.stopped, result)
         return result
+
+    def _learn(self, plant, law, y_d, result: RunResult, progress: bool) -> None:
+        """The trials after the folder's intact ones, each saved as it finishes."""
+        cfg = self.config
+        outputs = cfg.plant.outputs
+        finished = self.folder.load_finished(outputs, (plant.options.n_steps + 1, len(cfg.plant.inputs)))
+        if finished.problem:
+            result.notes.append(f"{finished.problem}: trials {len(finished.metrics) + 1} on are run again "
+                                f"({len(finished.metrics)} intact trials kept)")
+        self.folder.recover(finished)
+        history, result.metrics = finished.data, finished.metrics
+        if len(history) >= cfg.trials:
+            result.notes.append(f"{self.out_dir} already holds {len(history)} finished trials (trials = "
+                                f"{cfg.trials}); nothing was run")
+        law.restore_state(finished.law_state, len(history))
+        result.zero_input = zero_input_error(plant, y_d, outputs)
+        bar = tqdm(total=cfg.trials, initial=min(len(history), cfg.trials), unit="trial", desc=cfg.law.name,
+                   leave=False, disable=not progress or None)
+
+        def save(outcome: TrialOutcome) -> None:
+            self.folder.save_trial(outcome.index, outcome.law_state, time=outcome.trial.time, u=outcome.trial.u,
+                                   u_ff=outcome.u_ff, y=outcome.y, y_measured=outcome.y_measured,
+                                   e_measured=outcome.e_measured, recorded=outcome.trial.outputs, reference=y_d,
+                                   output_names=list(outputs), recorded_names=list(plant.options.outputs),
+                                   input_names=list(cfg.plant.inputs))
+            m = metrics_of(outcome, outputs)
+            self.folder.append_history(m)
+            result.metrics.append(m)
+            result.ran += 1
+            bar.set_postfix(rms=f"{m.rms_error:.3e}", max=f"{m.max_abs_error:.3e}", refresh=False)
+            bar.update()
+
+        try:
+            run_trials(plant, law, y_d, outputs, cfg.trials, history, disturbance(cfg), noise(cfg),
+                       cfg.divergence_bound, on_trial=save, unit=common_unit(result.units, outputs))
+        except DivergenceError as exc:
+            result.stopped = (f"stopped: {exc}; the {len(result.metrics)} finished trials are in "
+                              f"{self.out_dir}")
+        finally:
+            bar.close()
 
     def _write_products(self, result: RunResult) -> None:
         if not result.metrics:
@@ -126,7 +166,7 @@ class IlcRun:
         z = self.folder.load_trial(result.metrics[-1].trial)
         self.folder.write_u_final(z["time"], z["u"], cfg.plant.inputs)
         m0, mN = result.metrics[0], result.metrics[-1]
-        self.folder.write_summary({
+        summary = {
             "config": cfg.to_dict(),
             "units": result.units,
             "versions": {"pyilc": __version__, "python": sys.version.split()[0], "platform": platform.platform(),
@@ -144,11 +184,83 @@ class IlcRun:
             "wall_s_total": sum(m.wall_s for m in result.metrics),
             "experiments_total": sum(m.experiments for m in result.metrics),
             "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        })
+        }
+        undefined: list[str] = []
+        summary = _defined(summary, "", undefined)
+        if undefined:
+            after_half = [k for k in undefined if "after_half_s" in k and cfg.plant.stop_time <= 0.5]
+            others = [k for k in undefined if k not in after_half]
+            summary["notes"] = ([f"null (no sample after 0.5 s: the horizon is {cfg.plant.stop_time:g} s): "
+                                 f"{', '.join(after_half)}"] if after_half else []) + \
+                ([f"null (undefined for this run): {', '.join(others)}"] if others else [])
+        self.folder.write_summary(summary)
         unit = common_unit(result.units, cfg.plant.outputs)
         plot_convergence({cfg.law.name: result.metrics}, self.out_dir / "convergence.png", unit)
         plot_tracking(self.folder, [m.trial for m in result.metrics], self.out_dir / "tracking.png",
                       {name: result.units.get(name, "") for name in cfg.plant.outputs})
+
+
+def _defined(value, where: str, undefined: list[str]):
+    """``value`` with every float that is not finite replaced by None, its key added to ``undefined``."""
+    if isinstance(value, float) and not math.isfinite(value):
+        undefined.append(where)
+        return None
+    if isinstance(value, dict):
+        return {k: _defined(v, f"{where}.{k}" if where else str(k), undefined) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_defined(v, f"{where}[{i}]", undefined) for i, v in enumerate(value)]
+    return value
+
+
+def trial_file_bytes(config: RunConfig) -> int:
+    """Bytes of one trial file (its float arrays): time, u, u_ff, the
+    tracked outputs, measured, errors, reference and every recorded output."""
+    n = int(round(config.plant.stop_time / config.plant.step_size)) + 1
+    m, p, r = len(config.plant.inputs), len(config.plant.outputs), len(config.recorded_outputs)
+    return 8 * n * (1 + 2 * m + 4 * p + r)
+
+
+def check_capacity(config: RunConfig, out_dir: Path) -> None:
+    """A ConfigError, before anything runs, when the run's trial files would
+    not fit on the disk of ``out_dir``, or the trials it keeps in memory
+    (every trial's u, y and e, and one trial's signals) in the memory that is free."""
+    n = int(round(config.plant.stop_time / config.plant.step_size)) + 1
+    m, p = len(config.plant.inputs), len(config.plant.outputs)
+    disk = config.trials * trial_file_bytes(config)
+    memory = 8 * n * (config.trials * (m + 2 * p) + 4 * (m + len(config.recorded_outputs)))
+    existing = Path(out_dir)
+    while not existing.exists() and existing.parent != existing:
+        existing = existing.parent
+    free_disk = shutil.disk_usage(existing).free
+    if disk > free_disk:
+        raise ConfigError(f"{config.trials} trials of {n} samples need about {_size(disk)} of trial files; "
+                          f"{existing} has {_size(free_disk)} free (shorten plant.stop_time, coarsen plant.step_size "
+                          "or run fewer trials)")
+    free_memory = _available_memory()
+    if free_memory is not None and memory > free_memory:
+        raise ConfigError(f"{config.trials} trials of {n} samples need about {_size(memory)} of memory; "
+                          f"{_size(free_memory)} is available (shorten plant.stop_time, coarsen plant.step_size "
+                          "or run fewer trials)")
+
+
+def _available_memory() -> int | None:
+    """MemAvailable of /proc/meminfo, bytes (None where there is none)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB"):
+        if n < 1000 or unit == "TB":
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} TB"
 
 
 def _package_versions() -> dict[str, str]:

@@ -157,16 +157,43 @@ def test_pyilc_learns_on_the_built_plant(two_mass, law):
     ('A = [[0.0, 1.0, 0.0], [-4.0, "-b", 0.3], [0.5, 0.0, -1.2]]', r"A\[1\]\[1\] = '-b' names no parameter"),
     ('outputs = [{ name = "y1", unit = "furlong" }, { name = "y2" }]', r"unit 'furlong' needs its SI exponents"),
     ('name = "my plant"', r"name 'my plant' must be a C identifier"),
+    ("A = 5", r"A = 5 must be a matrix: a list of rows"),
+    ('inputs = ["F"]', r"inputs = \['F'\] must be a list of tables"),
+    ('inputs = [{ unit = "N" }, { name = "u2", unit = "V" }]', r"inputs\[0\] = \{'unit': 'N'\} has no name"),
+    ("A = [[0.0, [1.0], 0.0], [-4.0, -2.0, 0.3], [0.5, 0.0, -1.2]]", r"A\[0\]\[1\] = \[1.0\] must be a number"),
+    ("A = [[0.0, true, 0.0], [-4.0, -2.0, 0.3], [0.5, 0.0, -1.2]]", r"A\[0\]\[1\] = True must be a number"),
+    ('outputs = [{ name = "time", unit = "m" }, { name = "y2" }]', r"outputs\[0\].name = 'time' is reserved"),
+    ('outputs = [{ name = "y1", unit = "m\\"" }, { name = "y2" }]', r"outputs\[0\].unit = 'm\"' must be a unit name"),
+    ('"1/s" = { s = -1.5 }', r"units.1/s = \{'s': -1.5\} must be a table of integer SI exponents"),
+    ('"1/s" = { sec = -1 }', r"units.1/s: sec is not an SI base unit"),
+    ("[experiment]\nstop_time = \"long\"", r"experiment.stop_time = 'long' must be a finite number"),
+    ("[experiment]\nstop_time = inf", r"experiment.stop_time = inf must be a finite number"),
 ])
 def test_a_bad_specification_is_refused_by_name(tmp_path, change, message):
     key = change.split(" = ")[0]
     lines = [change if line.startswith(key + " = ") else line for line in SPEC.splitlines()]
+    if key.startswith("["):  # a table of its own, before [units]
+        lines.insert(lines.index("[units]"), change)
     (tmp_path / "bad.toml").write_text("\n".join(lines))
     with pytest.raises(LtiSpecError, match=message):
         lti_spec(read_spec(tmp_path / "bad.toml"), tmp_path / "work")
     proc = subprocess.run([sys.executable, "-m", "fmu_build", "lti", str(tmp_path / "bad.toml"), "--out",
                            str(tmp_path / "out")], capture_output=True, text=True, cwd=ROOT, timeout=300)
-    assert proc.returncode == 1 and "error:" in proc.stderr and not (tmp_path / "out").exists()
+    assert proc.returncode == 2 and "error:" in proc.stderr and not (tmp_path / "out").exists()
+    assert "Traceback" not in proc.stderr and proc.stderr.strip().count("\n") == 0, proc.stderr
+
+
+def test_a_3d_npz_array_and_an_out_file_are_refused(tmp_path):
+    np.savez(tmp_path / "cube.npz", A=np.zeros((2, 2, 2)), B=np.zeros((2, 1)), C=np.zeros((1, 2)),
+             inputs=np.array(["u"]), outputs=np.array(["y"]))
+    (tmp_path / "spec.toml").write_text(SPEC)
+    (tmp_path / "a_file").write_text("mine")
+    for spec, out, message in ((tmp_path / "cube.npz", tmp_path / "out", "A is a 3-D array of float64"),
+                               (tmp_path / "spec.toml", tmp_path / "a_file", "is a file, not a folder")):
+        proc = subprocess.run([sys.executable, "-m", "fmu_build", "lti", str(spec), "--out", str(out)],
+                              capture_output=True, text=True, cwd=ROOT, timeout=300)
+        assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    assert (tmp_path / "a_file").read_text() == "mine" and not (tmp_path / "out").exists()
 
 
 def test_too_many_states_for_the_matrix_exponential_are_refused(tmp_path):

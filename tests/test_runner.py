@@ -239,4 +239,5 @@ def test_summary_reports_the_zero_input_baseline_and_the_convergence_speed(fmus,
     learning = summary["learning"]
     assert learning["rms_zero_input"] == summary["zero_input"]["rms"]
     assert learning["reduction_vs_first"] == pytest.approx(result.metrics[0].rms_error / final, rel=1e-12)
-    assert 1 <= learning["settling_trial"] <= 4 and math.isnan(learning["rms_at_early_trial"])
+    assert 1 <= learning["settling_trial"] <= 4 and learning["rms_at_early_trial"] is None  # fewer trials: undefined
+    assert "learning.rms_at_early_trial" in summary["notes"][0]
