@@ -13,6 +13,7 @@ from . import __version__
 from .config import RunConfig, for_law, from_dict, read_toml, with_settings
 from .errors import ConfigError, DivergenceError, PyilcError
 from .laws import LAW_NAMES, PD_LAW_NAMES
+from .rundir import check_output_folder
 from .runner import IlcRun, RunResult
 from .signals import common_unit
 
@@ -379,6 +380,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if getattr(args, "out", None) is not None:
+            check_output_folder(args.out)
         return args.func(args)
     except PyilcError as exc:
         print(f"pyilc: error: {exc}", file=sys.stderr)

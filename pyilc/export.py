@@ -34,7 +34,7 @@ from .errors import ConfigError
 from .experiment import pd_gains, reference_trajectory
 from .laws import PD_LAW_GAINS
 from .plant import variable_facts
-from .rundir import FinishedTrials, RunFolder, copy_files_into, file_hashes
+from .rundir import FinishedTrials, RunFolder, check_output_folder, copy_files_into, file_hashes
 
 PLANT, CONTROLLER = "plant", "controller"
 """The element names of the system files."""
@@ -161,7 +161,7 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
                                                           *plant.parameters])))  # one read of the model description
     controller, notes = controller_of(run_dir, config, facts)
     out = Path(out_dir) if out_dir is not None else run_dir / "export"
-    RunFolder(out).check_destination()
+    check_output_folder(out)
     version = int(float(facts[plant.inputs[0]].fmi_version))
     with tempfile.TemporaryDirectory(prefix="pyilc_export_") as tmp:
         work = Path(tmp)

@@ -172,17 +172,7 @@ class RunFolder:
         """A RunFolderError when the folder cannot hold a run: it is a file,
         lies below a file, cannot be written, or holds a ``history.csv``
         with no ``config.toml`` (not a pyilc run's). Nothing is written."""
-        if self.path.exists() and not self.path.is_dir():
-            raise RunFolderError(f"--out {self.path} is a file, not a folder")
-        existing = self.path
-        while not existing.exists():
-            if existing.parent == existing:
-                break
-            existing = existing.parent
-        if existing.exists() and not existing.is_dir():
-            raise RunFolderError(f"--out {self.path} lies below {existing}, which is a file")
-        if not os.access(existing, os.W_OK | os.X_OK):
-            raise RunFolderError(f"--out {self.path}: {existing} is not writable")
+        check_output_folder(self.path)
         if self.history_path.exists() and not self.config_path.exists():
             raise RunFolderError(f"{self.path} holds a history.csv but no config.toml: not a pyilc run folder "
                                  "(or one whose config.toml is lost); use another --out folder")
@@ -405,6 +395,22 @@ class RunFolder:
     def write_summary(self, summary: dict[str, Any]) -> None:
         """``summary.json``, strict JSON (a caller replaces what is undefined by None)."""
         self._write_atomic(self.path / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
+
+
+def check_output_folder(path: Path | str) -> None:
+    """A RunFolderError when ``path`` cannot become an output folder: it is
+    a file, lies below a file, or its nearest existing folder is not
+    writable. Nothing is written."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise RunFolderError(f"--out {path} is a file, not a folder")
+    existing = path
+    while not existing.exists() and existing.parent != existing:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise RunFolderError(f"--out {path} lies below {existing}, which is a file")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise RunFolderError(f"--out {path}: {existing} is not writable")
 
 
 def copy_files_into(source: Path, target: Path) -> list[Path]:

@@ -125,8 +125,8 @@ class IlcRun:
         outputs = cfg.plant.outputs
         finished = self.folder.load_finished(outputs, (plant.options.n_steps + 1, len(cfg.plant.inputs)))
         if finished.problem:
-            result.notes.append(f"{finished.problem}: trials {len(finished.metrics) + 1} on are run again "
-                                f"({len(finished.metrics)} intact trials kept)")
+            result.notes.append(f"{finished.problem}: the trials from trial {len(finished.metrics)} on are run "
+                                f"again ({len(finished.metrics)} intact trials kept)")
         self.folder.recover(finished)
         history, result.metrics = finished.data, finished.metrics
         if len(history) >= cfg.trials:

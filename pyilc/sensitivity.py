@@ -17,7 +17,6 @@ configuration.
 from __future__ import annotations
 
 import csv
-import hashlib
 import json
 import math
 from dataclasses import dataclass
@@ -31,6 +30,7 @@ from .config import RunConfig, from_dict, validate, with_settings
 from .convergence import largest_rise_after_trial_3, no_rise_after_trial_3
 from .errors import ConfigError
 from .plant import fmu_file, parameter_info
+from .rundir import file_sha256
 from .plots import plot_sensitivity
 from .signals import common_unit
 
@@ -171,7 +171,7 @@ def _analysis_of(variant: Variant, out: Path, trials: int, factors: tuple[float,
     """The variant's analysis, from ``out/variants`` when a previous run
     analysed the same configuration and FMU file with the same trials and
     factors."""
-    fmu = hashlib.sha256(fmu_file(variant.config.plant.fmu).read_bytes()).hexdigest()
+    fmu = file_sha256(fmu_file(variant.config.plant.fmu))
     key = {"config": variant.config.to_dict(), "fmu_sha256": fmu, "trials": trials, "factors": list(factors)}
     path = out / "variants" / f"{variant.name}.json"
     if path.exists():

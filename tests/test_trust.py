@@ -75,7 +75,8 @@ def test_an_fmu_naming_a_library_outside_itself_is_refused_before_loading(fmus, 
                    lambda: read_fmu_description(hostile)):
         with pytest.raises(PlantError, match="not a plain file name"):
             opener()
-    assert main(["run", "--fmu", str(hostile), "--trials", "2", "--quiet", "--out", str(tmp_path / "run")]) == 2
+    for command in ("run", "analyze", "tune", "compare"):
+        assert main([command, "--fmu", str(hostile), "--trials", "2", "--quiet", "--out", str(tmp_path / "run")]) == 2
     assert not marker.exists(), "the hostile library's constructor ran"
     assert not (tmp_path / "run").exists()
 
@@ -263,7 +264,7 @@ def test_a_damaged_middle_trial_file_is_run_again_from_there(fmus, uninterrupted
         path.unlink()
     result = run(short_data(fmus[2], 6), out)
     assert f"trials/trial_0002.npz is {'truncated' if damage == 'truncated' else 'missing'}" in result.notes[0]
-    assert "trials 3 on are run again" in result.notes[0]
+    assert "the trials from trial 2 on are run again (2 intact trials kept)" in result.notes[0]
     assert errors_of(history_rows(out)) == errors_of(history_rows(uninterrupted))
     assert sorted(p.name for p in (out / "trials").iterdir()) == [f"trial_{i:04d}.npz" for i in range(6)]
 
@@ -337,6 +338,8 @@ def test_an_out_folder_that_cannot_hold_a_run_is_refused(fmus, tmp_path, capsys,
     (foreign / "history.csv").write_text("experiment,result\n1,2\n")
     refuse(base + [str(foreign)], capsys, "holds a history.csv but no config.toml")
     assert (foreign / "history.csv").read_text() == "experiment,result\n1,2\n" and a_file.read_text() == "mine"
+    for command in ("analyze", "tune", "compare", "sensitivity"):
+        refuse([command, "--fmu", str(fmus[2]), "--out", str(a_file)], capsys, f"--out {a_file} is a file")
     # unwritable (root writes anywhere, so the permission check is what is tested here)
     monkeypatch.setattr(os, "access", lambda path, mode: False)
     refuse(base + [str(tmp_path / "new")], capsys, f"{tmp_path} is not writable")
