@@ -455,3 +455,22 @@ def test_export_refuses_a_run_that_is_not_as_pyilc_left_it(finished_run, tmp_pat
     out = damaged_copy(finished_run, tmp_path, damage)
     refuse(["export", str(out), "--out", str(tmp_path / "export")], capsys, expected)
     assert not (tmp_path / "export").exists()
+
+
+def test_a_real_ctrl_c_during_start_up_leaves_nothing(fmus, tmp_path):
+    import signal
+    import time
+    private_tmp = tmp_path / "tmp"
+    private_tmp.mkdir()
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "pyilc", "run", "--fmu", str(fmus[2]), "--law", "norm-optimal",
+                             "--quiet", "--out", str(out)], env={**os.environ, "TMPDIR": str(private_tmp)},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not any(private_tmp.iterdir()) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)  # until the FMU is being extracted and opened
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted; nothing was written" in err
+    assert not out.exists() and list(private_tmp.iterdir()) == []
