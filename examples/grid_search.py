@@ -19,7 +19,7 @@ from pyilc.config import RunConfig
 from pyilc.tune import tune
 
 GRID = {
-    "feedback": [(0.5, 0.02), (1.0, 0.05)],
+    ("psi1", "phi1"): [(0.5, 0.02), (1.0, 0.05)],
     "psi2": [0.0, 0.3],
     "phi2": [0.1, 0.15, 0.2, 0.3],
     "lead_samples": [300, 450, 600],
@@ -41,8 +41,9 @@ def main() -> None:
     candidates = [c for c in tune(config, [], GRID, args.trials) if c.monotone]
     print("reduction  final_rms  psi1  phi1  psi2  phi2  lead  q_cutoff_hz")
     for c in sorted(candidates, key=lambda c: -c.reduction)[:10]:
-        print(f"{c.reduction:9.3g}  {c.worst_final_rms:9.3g}  {c.psi1:4g}  {c.phi1:4g}  {c.psi2:4g}  {c.phi2:4g}  "
-              f"{c.lead_samples:4d}  {c.q_cutoff_hz:g}")
+        v = c.values
+        print(f"{c.reduction:9.3g}  {c.worst_final_rms:9.3g}  {v['psi1']:4g}  {v['phi1']:4g}  {v['psi2']:4g}  "
+              f"{v['phi2']:4g}  {v['lead_samples']:4d}  {v['q_cutoff_hz']:g}")
 
 
 if __name__ == "__main__":

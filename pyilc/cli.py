@@ -12,7 +12,7 @@ from pathlib import Path
 from . import __version__
 from .config import RunConfig, for_law, from_dict, read_toml, with_settings
 from .errors import ConfigError, DivergenceError, PyilcError
-from .laws import LAW_NAMES, PD_LAW_NAMES
+from .registry import law_names, tunable_law_names
 from .rundir import check_output_folder
 from .runner import IlcRun, RunResult
 from .signals import common_unit
@@ -126,7 +126,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from .plots import plot_convergence
     data = _config_data(args)
     base = _config(args)  # the configuration as given must be valid
-    laws = _names("--laws", args.laws, LAW_NAMES)
+    laws = _names("--laws", args.laws, law_names())
     results, failures = {}, {}
     for name in laws:
         try:
@@ -234,11 +234,11 @@ def _parse_variation(text: str) -> tuple[str, list[float]]:
 def cmd_tune(args: argparse.Namespace) -> int:
     import itertools
 
-    from .tune import LAW_GRIDS, grid_with, tune, write_results
+    from .tune import grid_with, tune, write_results
     config = _config(args)
     names = [name for name, _ in args.vary]
     variations = [dict(zip(names, values)) for values in itertools.product(*[v for _, v in args.vary])]
-    grid = grid_with(LAW_GRIDS[config.law.name], dict(args.grid)) if args.grid else None
+    grid = grid_with(config, dict(args.grid)) if args.grid else None
     candidates = tune(config, variations, grid, progress=not args.quiet)
     path = write_results(candidates, config, args.out)
     best = candidates[0]
@@ -294,7 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "summary.json, convergence.png, tracking.png and trials/ to --out. "
                                      "Resumes when --out holds a run with the same configuration.")
     _common(run)
-    run.add_argument("--law", choices=LAW_NAMES, help="learning law (default from the config: ocl-pd-beta)")
+    run.add_argument("--law", choices=law_names(), help="learning law (default from the config: ocl-pd-beta)")
     run.add_argument("--out", type=Path, default=Path("out/run"), help="output folder (default: %(default)s)")
     run.set_defaults(func=cmd_run)
 
@@ -302,7 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
                              description="Run each law into OUT/<law>/ and write OUT/compare.csv and "
                                          "OUT/compare.png (max |e| and RMS per trial for all laws).")
     _common(compare)
-    compare.add_argument("--laws", default=",".join(LAW_NAMES),
+    compare.add_argument("--laws", default=",".join(law_names()),
                          help="comma-separated law names (default: all: %(default)s)")
     compare.add_argument("--out", type=Path, default=Path("out/compare"), help="output folder (default: %(default)s)")
     compare.set_defaults(func=cmd_compare)
@@ -313,7 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
                                          "paper's rho1/rho2, spectral radius and 2-norm of the trial map, "
                                          "predicted errors per trial and the norm-optimal floor.")
     _common(analyze)
-    analyze.add_argument("--law", choices=LAW_NAMES, help="learning law (default from the config)")
+    analyze.add_argument("--law", choices=law_names(), help="learning law (default from the config)")
     _factors(analyze)
     analyze.add_argument("--out", type=Path, default=Path("out/analysis"), help="output folder (default: %(default)s)")
     analyze.set_defaults(func=cmd_analyze)
@@ -325,7 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "write OUT/sensitivity.csv, .json, .md (a table) and .png (predicted RMS per trial). "
                     "Each variant's analysis is kept in OUT/variants/ and reused by a re-run.")
     _common(sensitivity)
-    sensitivity.add_argument("--law", choices=LAW_NAMES, help="learning law (default from the config)")
+    sensitivity.add_argument("--law", choices=law_names(), help="learning law (default from the config)")
     sensitivity.add_argument("--step-sizes", type=_number_list(float), default="0.0001,0.0002,0.0005,0.001,0.002,0.005",
                              help="step sizes h / s ('' for none; default: %(default)s)")
     sensitivity.add_argument("--n-modes", type=_number_list(int), default="1,2,3,4,5",
@@ -343,8 +343,8 @@ def build_parser() -> argparse.ArgumentParser:
                                       "among the points with no rise after trial 3 on any. Writes OUT/tune.csv "
                                       "and OUT/tuned.toml (a config for pyilc run).")
     _common(tune)
-    tune.add_argument("--law", choices=PD_LAW_NAMES,
-                      help="PD-family law to tune (default from the config)")
+    tune.add_argument("--law", choices=tunable_law_names(),
+                      help="law to tune, one with a tune grid (default from the config)")
     tune.add_argument("--vary", type=_parse_variation, action="append", default=[], metavar="NAME=V1,V2",
                       help="FMU parameter values to be robust over; repeat for several (all combinations)")
     tune.add_argument("--grid", type=_parse_variation, action="append", default=[], metavar="KEY=V1,V2",

@@ -15,8 +15,9 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
-from .laws import ANGLE_REALISATIONS, GRADIENT_LAW_NAMES, LAW_NAMES, NORM_OPTIMAL_SOLVERS, PD_LAW_GAINS
-from .reference import read_reference_csv
+from .laws import ANGLE_REALISATIONS, NORM_OPTIMAL_SOLVERS
+from .reference import ReferenceConfig, read_reference_csv
+from .registry import law_entry, law_names
 from .textfiles import read_user_text
 
 REFERENCES = ("sine", "smooth-sine", "csv")
@@ -26,25 +27,11 @@ GRADIENT_ADJOINTS = ("auto", "plant", "model")
 on the plant (one input and one output); ``model``, the identified pulse
 responses; ``auto``, plant where it applies, else model."""
 
-LAW_DEFAULTS: dict[str, dict[str, float | int]] = {
-    "p": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.1, "phi2": 0.0, "lead_samples": 1200, "q_cutoff_hz": 1.5},
-    "d": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
-    "pd": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.1, "phi2": 0.1, "lead_samples": 600, "q_cutoff_hz": 1.5},
-    "cl-pd": {"psi1": 5.0, "phi1": 0.1, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.5},
-    "ocl-pd": {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
-    "ocl-pd-beta": {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
-    "norm-optimal": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.0},
-    "gradient": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.0},
-    "gradient-cg": {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.0},
-}
-"""Each PD-family law's own defaults for the keys of ``LAW_PER_LAW_KEYS``,
-from ``pyilc tune --law NAME --vary m_tip=0.1,0.3`` on the default
-experiment (README, "Each law's defaults"). A key the configuration leaves
-out takes the value of its law; a key it sets applies to whichever law runs.
-``ocl-pd`` shares ``ocl-pd-beta``'s gains, so the two differ only by the
-angle factors; ``norm-optimal`` uses none of these keys (its own are
-``norm_optimal_weight`` and ``norm_optimal_q_cutoff_hz``), nor do the
-gradient laws (theirs: ``gradient_step`` and ``gradient_adjoint``)."""
+LAW_DEFAULTS: dict[str, dict[str, float | int]] = {name: dict(law_entry(name).defaults) for name in law_names()}
+"""Each built-in law's own defaults for the keys of ``LAW_PER_LAW_KEYS``
+(its ``LawEntry.defaults`` in the registry, where they are explained). A key
+the configuration leaves out takes the value of its law; a key it sets
+applies to whichever law runs."""
 
 LAW_PER_LAW_KEYS = ("psi1", "phi1", "psi2", "phi2", "lead_samples", "q_cutoff_hz")
 
@@ -79,22 +66,6 @@ class PlantConfig:
 
 
 @dataclass
-class ReferenceConfig:
-    """``sine``: y_d = amplitude sin(2 pi t / period), the paper's
-    sin(pi t/3) by default; ``smooth-sine``: the same after a quintic blend
-    from rest over ``blend_time`` seconds; ``amplitude`` (in each output's
-    unit) and ``period`` (s) are a number or one value per tracked output.
-    ``csv``: the CSV ``file`` with header ``time,<output names>`` and time
-    stamps covering [0, stop_time], linearly interpolated onto the grid."""
-
-    kind: str = "sine"
-    amplitude: float | list[float] = 1.0
-    period: float | list[float] = 6.0
-    blend_time: float = 0.5
-    file: str = ""
-
-
-@dataclass
 class LawConfig:
     """Gains use the paper's names: psi (P) and phi (D), 1 = feedback in
     trial i+1, 2 = learning from trial i; each is a number or an m-by-p
@@ -110,7 +81,9 @@ class LawConfig:
     (0 = none); ``norm_optimal_weight`` is relative to |G|_2^2.
     ``gradient_step`` is the ``gradient`` law's step times 1 / |G|_2^2 and
     ``gradient_adjoint`` where the gradient laws get G^T e
-    (``GRADIENT_ADJOINTS``)."""
+    (``GRADIENT_ADJOINTS``). ``options`` holds the keys of the law's own
+    (``[law.options]``, declared by its registry entry; none for the
+    built-in laws)."""
 
     name: str = "ocl-pd-beta"
     psi1: Gain = 0.5
@@ -128,6 +101,7 @@ class LawConfig:
     norm_optimal_solver: str = "auto"
     gradient_step: float = 1.0
     gradient_adjoint: str = "auto"
+    options: dict[str, Any] = field(default_factory=dict)
 
 
 GAIN_KEYS = ("psi1", "phi1", "psi2", "phi2")
@@ -208,6 +182,8 @@ def _check_value(where: str, default: Any, value: Any) -> Any:
         if not isinstance(value, str):
             raise ConfigError(f"{where} = {value!r} must be a string")
         return value
+    if where == "law.options":
+        return value  # checked against the law's own defaults (``_law_options``)
     if isinstance(default, dict):
         if not isinstance(value, dict):
             raise ConfigError(f"{where} must be a table of NAME = VALUE")
@@ -288,7 +264,7 @@ def validate(config: RunConfig) -> RunConfig:
     if r.kind == "csv":
         _require(bool(r.file), "reference.kind = \"csv\" needs reference.file, a CSV with header time,<output names>")
         read_reference_csv(r.file, p.outputs, p.stop_time)
-    _require(law.name in LAW_NAMES, f"law.name = {law.name!r} must be one of {', '.join(LAW_NAMES)}")
+    entry = law_entry(law.name)
     _require(law.angle in ANGLE_REALISATIONS, f"law.angle = {law.angle!r} must be one of {', '.join(ANGLE_REALISATIONS)}")
     _require(law.lead_samples >= 0, f"law.lead_samples = {law.lead_samples} must be >= 0")
     n_steps = int(round(p.stop_time / p.step_size))
@@ -310,20 +286,18 @@ def validate(config: RunConfig) -> RunConfig:
              "from 2 on the error grows along the plant's largest singular value)")
     _require(law.gradient_adjoint in GRADIENT_ADJOINTS,
              f"law.gradient_adjoint = {law.gradient_adjoint!r} must be one of {', '.join(GRADIENT_ADJOINTS)}")
-    _require(not (law.name in GRADIENT_LAW_NAMES and law.gradient_adjoint == "plant"
-                  and (len(p.inputs), len(p.outputs)) != (1, 1)),
-             f"law.gradient_adjoint = \"plant\" (a time-reversed experiment) is for one input and one tracked "
-             f"output, not {len(p.inputs)} and {len(p.outputs)}: use \"model\"")
     _require(config.trials >= 1, f"trials = {config.trials} must be >= 1")
     _require(config.divergence_bound > 0,
              f"divergence_bound = {config.divergence_bound} must be > 0 (in the tracked outputs' unit)")
     _require(config.seed >= 0, f"seed = {config.seed} must be >= 0 (a seed of numpy's random generators)")
     _require(config.noise_std >= 0, f"noise_std = {config.noise_std} must be >= 0 (in the tracked outputs' unit)")
     gains = {k: gain_matrix(getattr(law, k), len(p.inputs), len(p.outputs), f"law.{k}") for k in GAIN_KEYS}
-    used = PD_LAW_GAINS.get(law.name, ())
+    used = entry.learning_gains
     _require(not used or any(np.any(gains[k] != 0) for k in used),
              f"law {law.name!r} uses {', '.join(used)}, all 0: it would not learn; set "
              + " or ".join(f"law.{k}" for k in used))
+    if entry.check is not None:
+        entry.check(config)
     return config
 
 
@@ -356,9 +330,24 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
         if not isinstance(values, dict):
             raise ConfigError(f"[{name}] must be a table")
         if name == "law":
-            values = {**LAW_DEFAULTS.get(values.get("name", LawConfig.name), {}), **values}
+            entry = law_entry(values.get("name", LawConfig.name))
+            values = {**entry.defaults, **values, "options": _law_options(entry, values.get("options", {}))}
         built[name] = cls(**_check_section(name, cls, values))
     return validate(RunConfig(**built, **top))
+
+
+def _law_options(entry, given: Any) -> dict[str, Any]:
+    """The law's ``[law.options]``: its entry's defaults with the given
+    values, each checked against the kind of its default."""
+    if not isinstance(given, dict):
+        raise ConfigError(f"law.options = {given!r} must be a table of the law's own keys")
+    unknown = sorted(set(given) - set(entry.options))
+    if unknown:
+        known = ", ".join(entry.options) or "none"
+        raise ConfigError(f"unknown key{'s' if len(unknown) > 1 else ''} "
+                          f"{', '.join(f'law.options.{k}' for k in unknown)}; law {entry.name!r} has options: {known}")
+    return {key: _check_value(f"law.options.{key}", default, given.get(key, default))
+            for key, default in entry.options.items()}
 
 
 def for_law(data: dict[str, Any], name: str) -> RunConfig:
@@ -414,7 +403,7 @@ def to_toml(config: RunConfig, file_hashes: dict[str, str] | None = None) -> str
     lines = [f"{k} = {value(v)}" for k, v in d.items() if not isinstance(v, dict) or k not in ("plant", "reference", "law")]
     for section in ("plant", "reference", "law"):
         lines.append(f"\n[{section}]")
-        lines += [f"{k} = {value(v)}" for k, v in d[section].items()]
+        lines += [f"{k} = {value(v)}" for k, v in d[section].items() if not (section == "law" and k == "options" and not v)]
     if file_hashes:
         lines.append(f"\n[{FILE_HASHES}]  # SHA-256 of the files that define the run; a resume checks them")
         lines += [f"{value(k)} = {value(v)}" for k, v in file_hashes.items()]

@@ -10,12 +10,12 @@ import numpy as np
 
 from .config import GAIN_KEYS, RunConfig, gain_matrix
 from .errors import ConfigError
-from .laws import GRADIENT_LAW_NAMES, GradientLaw, LearningLaw, NormOptimalLaw, PDGains, PulseModel, make_pd_law
+from .laws import LearningLaw, PDGains
 from .learning import Disturbance, MeasurementNoise, TrialOutcome, run_trials
 from .lifted import LiftedPlant, PlantExperiments, identify
-from .realization import lifted_gain_squared
 from .plant import FmuPlant, PlantOptions
 from .reference import reference_signal
+from .registry import law_entry
 from .signals import ZeroPhaseLowPass
 
 
@@ -56,40 +56,46 @@ def pd_gains(config: RunConfig) -> PDGains:
     return PDGains(**{k: gain_matrix(getattr(config.law, k), m, p, f"law.{k}") for k in GAIN_KEYS})
 
 
+class ExperimentSetup:
+    """What a law's builder asks of the experiment (``registry.LawSetup``):
+    the configuration, its Q filter and gains, the fed-back columns, the
+    identified pulse responses (identified once, when first asked for, or
+    ``lifted``, identified already) and experiments on the plant."""
+
+    def __init__(self, config: RunConfig, plant, cache_dir: Path | None = None, lifted: LiftedPlant | None = None,
+                 experiment_plant=None):
+        self.config, self.plant, self.cache_dir = config, plant, cache_dir
+        self.lifted, self.experiment_plant = lifted, experiment_plant
+        self.step_size = config.plant.step_size
+
+    def q_filter(self, cutoff_hz: float) -> ZeroPhaseLowPass | None:
+        return ZeroPhaseLowPass(cutoff_hz, self.step_size, self.config.law.q_order) if cutoff_hz > 0 else None
+
+    def pd_gains(self) -> PDGains:
+        return pd_gains(self.config)
+
+    def feedback_columns(self) -> list[int]:
+        return [self.plant.options.outputs.index(name) for name in self.config.law.feedback_outputs]
+
+    def pulse_response(self) -> np.ndarray:
+        if self.lifted is None:
+            self.lifted = identify(self.plant, self.cache_dir)
+        return self.lifted.block(self.config.plant.outputs)
+
+    def plant_experiments(self) -> PlantExperiments:
+        return PlantExperiments(self.experiment_plant or self.plant, self.config.plant.outputs)
+
+
 def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: LiftedPlant | None = None,
               experiment_plant=None) -> LearningLaw:
-    """The configured law for ``plant`` (its recorded outputs give the
-    feedback's columns; norm-optimal and gradient ILC identify the lifted
-    model on it, or take ``lifted``, one identified already; the gradient
-    laws' experiments run on ``experiment_plant``, default ``plant``)."""
-    law = config.law
-    h = config.plant.step_size
-    cutoff = law.norm_optimal_q_cutoff_hz if law.name == "norm-optimal" else law.q_cutoff_hz
-    q = ZeroPhaseLowPass(cutoff, h, law.q_order) if cutoff > 0 else None
-    if law.name in GRADIENT_LAW_NAMES:
-        one_channel = (len(config.plant.inputs), len(config.plant.outputs)) == (1, 1)
-        on_plant = law.gradient_adjoint == "plant" or (law.gradient_adjoint == "auto" and one_channel)
-        block = None
-        if law.name == "gradient" or not on_plant:  # |G|^2 for the fixed step, or the model itself
-            block = (lifted or identify(plant, cache_dir)).block(config.plant.outputs)
-        experiments = (PlantExperiments(experiment_plant or plant, config.plant.outputs) if on_plant
-                       else PulseModel(block))
-        try:
-            return GradientLaw(law.name, experiments, h, law.gradient_step,
-                               lifted_gain_squared(block) if law.name == "gradient" else None)
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
-    if law.name == "norm-optimal":
-        lifted = lifted or identify(plant, cache_dir)
-        block = lifted.block(config.plant.outputs)
-        try:
-            return NormOptimalLaw(block, h, law.norm_optimal_weight, q, law.norm_optimal_solver)
-        except ValueError as exc:
-            raise ConfigError(f"law.norm_optimal_solver = {law.norm_optimal_solver!r}: {exc}") from None
-    indices = [plant.options.outputs.index(name) for name in law.feedback_outputs]
+    """The configured law for ``plant``, built by its registry entry (its
+    recorded outputs give the feedback's columns; model-based laws identify
+    the lifted model on it, or take ``lifted``, one identified already;
+    plant experiments run on ``experiment_plant``, default ``plant``)."""
     try:
-        return make_pd_law(law.name, pd_gains(config), h, law.lead_samples, law.angle, indices, q,
-                           law.feedback_delay_samples)
+        return law_entry(config.law.name).build(ExperimentSetup(config, plant, cache_dir, lifted, experiment_plant))
+    except ConfigError:
+        raise
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
 

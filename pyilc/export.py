@@ -32,7 +32,7 @@ from fmu_build.variables import Unit
 from .config import RunConfig
 from .errors import ConfigError
 from .experiment import pd_gains, reference_trajectory
-from .laws import PD_LAW_GAINS
+from .registry import law_entry
 from .plant import variable_facts
 from .rundir import FinishedTrials, RunFolder, check_output_folder, copy_files_into, file_hashes
 
@@ -79,8 +79,7 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict) -> tuple[Learne
                           "pyilc; run the experiment again")
     law = config.law
     gains = pd_gains(config)
-    uses = PD_LAW_GAINS.get(law.name, ())
-    feedback = ("psi1" in uses or "phi1" in uses) and (gains.used("psi1") or gains.used("phi1"))
+    feedback = any(gains.used(k) for k in law_entry(law.name).feedback_gains)
     plant = config.plant
     measured = list(law.feedback_outputs) if feedback else []
     notes = []

@@ -33,9 +33,7 @@ PD_LAW_GAINS = {"p": ("psi2",), "d": ("phi2",), "pd": ("psi2", "phi2"), "cl-pd":
                 "ocl-pd": ("psi1", "phi1", "psi2", "phi2"), "ocl-pd-beta": ("psi1", "phi1", "psi2", "phi2")}
 """The PD-family laws and the gains each uses (see ``make_pd_law``)."""
 
-PD_LAW_NAMES = tuple(PD_LAW_GAINS)
 GRADIENT_LAW_NAMES = ("gradient", "gradient-cg")
-LAW_NAMES = PD_LAW_NAMES + ("norm-optimal",) + GRADIENT_LAW_NAMES
 
 ANGLE_REALISATIONS = ("latest", "none")
 """Causal realisations of the angle factors of eq. (14):
@@ -605,7 +603,7 @@ def make_pd_law(name: str, gains: PDGains, step_size: float, lead_samples: int =
     ``ocl-pd-beta``: all four with the angle factors (default ``latest``).
     """
     if name not in PD_LAW_GAINS:
-        raise ValueError(f"law {name!r} is not one of {', '.join(PD_LAW_NAMES)}")
+        raise ValueError(f"law {name!r} is not one of {', '.join(PD_LAW_GAINS)}")
     used = PD_LAW_GAINS[name]
     kept = PDGains(**{k: (getattr(gains, k) if k in used else np.zeros(gains.shape))
                       for k in ("psi1", "phi1", "psi2", "phi2")})

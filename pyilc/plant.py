@@ -343,7 +343,11 @@ class FmuPlant:
 
     def _prepare_loop(self) -> None:
         opts = self.options
-        f = self._slave._functions
+        dll = self._slave.dll  # the FMU's library as fmpy loaded it: its functions with fmpy's argument types
+
+        def f(name: str):
+            return getattr(dll, name)
+
         v = self._variables
         self._component = self._slave.component
         m = len(opts.inputs)
@@ -356,13 +360,13 @@ class FmuPlant:
         if opts.disturbance is not None:
             self._vr_dist = (ctypes.c_uint32 * 1)(v[opts.disturbance].valueReference)
         if self.fmi_version == 2:
-            self._set = f["fmi2SetReal"]
-            self._step = f["fmi2DoStep"]
-            get, extra = f["fmi2GetReal"], ()
+            self._set = f("fmi2SetReal")
+            self._step = f("fmi2DoStep")
+            get, extra = f("fmi2GetReal"), ()
         else:
-            self._set = f["fmi3SetFloat64"]
-            self._step = f["fmi3DoStep"]
-            get, extra = f["fmi3GetFloat64"], (ctypes.c_size_t,)
+            self._set = f("fmi3SetFloat64")
+            self._step = f("fmi3DoStep")
+            get, extra = f("fmi3GetFloat64"), (ctypes.c_size_t,)
         self._fmi_addresses = [ctypes.cast(fn, ctypes.c_void_p).value for fn in (self._set, get, self._step)]
         # the getter once more, taking the values' address as an integer, so a
         # trial reads each step's outputs straight into its row of one buffer

@@ -6,16 +6,29 @@ from __future__ import annotations
 import csv
 import io
 import math
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import ConfigError
 from .textfiles import read_user_text
 
-if TYPE_CHECKING:
-    from .config import ReferenceConfig
+
+@dataclass
+class ReferenceConfig:
+    """``sine``: y_d = amplitude sin(2 pi t / period), the paper's
+    sin(pi t/3) by default; ``smooth-sine``: the same after a quintic blend
+    from rest over ``blend_time`` seconds; ``amplitude`` (in each output's
+    unit) and ``period`` (s) are a number or one value per tracked output.
+    ``csv``: the CSV ``file`` with header ``time,<output names>`` and time
+    stamps covering [0, stop_time], linearly interpolated onto the grid."""
+
+    kind: str = "sine"
+    amplitude: float | list[float] = 1.0
+    period: float | list[float] = 6.0
+    blend_time: float = 0.5
+    file: str = ""
 
 
 def read_reference_csv(path: Path | str, names: list[str], stop_time: float) -> tuple[np.ndarray, np.ndarray]:
@@ -69,7 +82,7 @@ def read_reference_csv(path: Path | str, names: list[str], stop_time: float) -> 
     return time, table[:, 1:]
 
 
-def reference_signal(config: "ReferenceConfig", names: list[str], time: np.ndarray,
+def reference_signal(config: ReferenceConfig, names: list[str], time: np.ndarray,
                      stop_time: float | None = None) -> np.ndarray:
     """y_d on the time grid, shape (len(time), len(names)).
 

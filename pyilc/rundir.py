@@ -119,7 +119,8 @@ def _missing_keys(data: dict, config: RunConfig) -> list[str]:
     missing = []
     for key, value in full.items():
         if isinstance(value, dict) and key in ("plant", "reference", "law"):
-            missing += [f"{key}.{k}" for k in value if k not in data.get(key, {})]
+            missing += [f"{key}.{k}" for k, v in value.items()
+                        if k not in data.get(key, {}) and not (k == "options" and not v)]  # to_toml leaves {} out
         elif key not in data:
             missing.append(key)
     return missing

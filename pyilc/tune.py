@@ -1,6 +1,8 @@
-"""Gain search: the PD gains of both parts, the Q cut-off and the lead that
-minimise the worst error after N trials over a set of plant variations,
-among the points whose error never rises after trial 3 on any of them.
+"""Gain search over a law's tune grid (its registry entry's; for the
+PD-family laws the PD gains of both parts, the Q cut-off and the lead): the
+point that minimises the worst error after N trials over a set of plant
+variations, among the points whose error never rises after trial 3 on any
+of them. Each trial runs with the configured disturbance and noise.
 
 Each candidate's error per trial is its exact prediction for the linear
 plant; it is obtained by running the candidate on the FMU itself through the
@@ -21,73 +23,83 @@ from tqdm import tqdm
 from .config import RunConfig, to_toml, validate
 from .convergence import no_rise_after_trial_3
 from .errors import ConfigError, DivergenceError
-from .experiment import build_law, open_plant, reference_trajectory
+from .experiment import build_law, disturbance, noise, open_plant, reference_trajectory
 from .learning import run_trials
+from .registry import law_entry, tunable_law_names
 
-_OPEN_CLOSED_GRID = {
-    "feedback": [(0.5, 0.02), (1.0, 0.05)],
-    "psi2": [0.0],
-    "phi2": [0.1, 0.15, 0.2, 0.3],
-    "lead_samples": [300, 450],
-    "q_cutoff_hz": [1.5, 2.0],
-}
-
-LAW_GRIDS = {
-    "p": {"feedback": [(0.0, 0.0)], "psi2": [0.05, 0.1, 0.2], "phi2": [0.0],
-          "lead_samples": [600, 900, 1200], "q_cutoff_hz": [1.0, 1.5]},
-    "d": {"feedback": [(0.0, 0.0)], "psi2": [0.0], "phi2": [0.1, 0.2, 0.3],
-          "lead_samples": [300, 450, 600], "q_cutoff_hz": [1.0, 1.5]},
-    "pd": {"feedback": [(0.0, 0.0)], "psi2": [0.05, 0.1, 0.2], "phi2": [0.1, 0.2],
-           "lead_samples": [300, 600, 900], "q_cutoff_hz": [1.5]},
-    "cl-pd": {"feedback": [(0.05, 0.5), (1.0, 0.5), (5.0, 0.1), (5.0, 0.5)], "psi2": [0.0], "phi2": [0.0],
-              "lead_samples": [0], "q_cutoff_hz": [0.5, 1.0]},
-    "ocl-pd": _OPEN_CLOSED_GRID,
-    "ocl-pd-beta": _OPEN_CLOSED_GRID,
-}
-"""Per PD-family law: the (psi1, phi1) pairs and the values of the other law
-keys searched by default (the gains a law does not use are 0). Tuned on the
-arm: on another FMU give the grid with ``grid_with``."""
-
-GRID_KEYS = ("psi1", "phi1", "psi2", "phi2", "lead_samples", "q_cutoff_hz")
+def _flat_keys(grid: dict) -> list[str]:
+    return [k for key in grid for k in (key if isinstance(key, tuple) else (key,))]
 
 
-def grid_with(base: dict, values: dict[str, list[float]]) -> dict:
-    """``base`` with the listed values of some keys of ``GRID_KEYS``; psi1 or
-    phi1 replaces the feedback pairs by the product of the two lists (the
-    other list taken from the base pairs' values)."""
-    unknown = sorted(set(values) - set(GRID_KEYS))
+def grid_with(config: RunConfig, values: dict[str, list[float]]) -> dict:
+    """The law's own tune grid (its registry entry's) with the listed values
+    of some of its keys; a key that goes with others (the feedback pair
+    psi1, phi1) replaces their tuples by the product of the lists, the
+    others' values taken from the grid's tuples. A key whose configured
+    value is an integer takes whole numbers only."""
+    base = law_entry(config.law.name).tune_grid
+    if base is None:
+        raise ConfigError(f"law {config.law.name!r} has no tune grid")
+    known = _flat_keys(base)
+    unknown = sorted(set(values) - set(known))
     if unknown:
-        raise ConfigError(f"grid keys {', '.join(unknown)} are not among {', '.join(GRID_KEYS)}")
-    grid = {k: list(v) for k, v in base.items()}
-    for key in ("psi2", "phi2", "q_cutoff_hz"):
-        if key in values:
-            grid[key] = [float(v) for v in values[key]]
-    if "lead_samples" in values:
-        leads = [int(v) for v in values["lead_samples"]]
-        if any(lead != v for lead, v in zip(leads, values["lead_samples"])):
-            raise ConfigError(f"grid lead_samples = {values['lead_samples']} must be whole numbers of samples")
-        grid["lead_samples"] = leads
-    if "psi1" in values or "phi1" in values:
-        psi1 = values.get("psi1", sorted({a for a, _ in base["feedback"]}))
-        phi1 = values.get("phi1", sorted({b for _, b in base["feedback"]}))
-        grid["feedback"] = [(float(a), float(b)) for a in psi1 for b in phi1]
+        raise ConfigError(f"grid keys {', '.join(unknown)} are not among {', '.join(known)}")
+
+    def typed(key: str) -> list:
+        if isinstance(_law_value(config, key), int):
+            whole = [int(v) for v in values[key]]
+            if any(w != v for w, v in zip(whole, values[key])):
+                raise ConfigError(f"grid {key} = {values[key]} must be whole numbers")
+            return whole
+        return [float(v) for v in values[key]]
+
+    grid = {}
+    for key, options in base.items():
+        if isinstance(key, tuple) and any(k in values for k in key):
+            columns = [typed(k) if k in values else sorted({t[i] for t in options}) for i, k in enumerate(key)]
+            grid[key] = list(itertools.product(*columns))
+        elif not isinstance(key, tuple) and key in values:
+            grid[key] = typed(key)
+        else:
+            grid[key] = list(options)
     return grid
+
+
+def grid_points(grid: dict) -> list[dict]:
+    """Every point of ``grid`` as {law key: value}, in the grid's key order."""
+    points = []
+    for combination in itertools.product(*grid.values()):
+        point = {}
+        for key, value in zip(grid, combination):
+            point.update(zip(key, value) if isinstance(key, tuple) else [(key, value)])
+        points.append(point)
+    return points
+
+
+def _law_value(config: RunConfig, key: str):
+    law = config.law
+    return getattr(law, key) if key in {f.name for f in dataclasses.fields(law)} else law.options[key]
+
+
+def with_law_values(config: RunConfig, values: dict) -> RunConfig:
+    """``config`` with the law keys of ``values`` set (a law's own keys in ``law.options``)."""
+    fields = {f.name for f in dataclasses.fields(config.law)}
+    options = {**config.law.options, **{k: v for k, v in values.items() if k not in fields}}
+    return dataclasses.replace(config, law=dataclasses.replace(
+        config.law, options=options, **{k: v for k, v in values.items() if k in fields}))
 
 
 @dataclass
 class Candidate:
-    psi1: float
-    phi1: float
-    psi2: float
-    phi2: float
-    lead_samples: int
-    q_cutoff_hz: float
+    """One grid point: its law ``values`` and how it did over the plant variations."""
+
+    values: dict
     worst_final_rms: float = float("nan")
     monotone: bool = False
     reduction: float = float("nan")
 
     def law_values(self) -> dict:
-        return {k: getattr(self, k) for k in ("psi1", "phi1", "psi2", "phi2", "lead_samples", "q_cutoff_hz")}
+        return dict(self.values)
 
 
 def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
@@ -97,8 +109,9 @@ def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
     with open_plant(config) as plant:
         law = build_law(config, plant)
         try:
-            run_trials(plant, law, reference_trajectory(config), config.plant.outputs, trials,
-                       divergence_bound=config.divergence_bound, on_trial=lambda o: rms.append(o.size.rms))
+            run_trials(plant, law, reference_trajectory(config), config.plant.outputs, trials, None,
+                       disturbance(config), noise(config), config.divergence_bound,
+                       on_trial=lambda o: rms.append(o.size.rms))
         except DivergenceError:
             pass
     return rms
@@ -108,17 +121,19 @@ def tune(config: RunConfig, variations: list[dict[str, float]], grid: dict | Non
          trials: int | None = None, progress: bool = False) -> list[Candidate]:
     """Evaluate every grid point on every plant variation (FMU parameters on
     top of ``config.plant.parameters``); returns the candidates, best first.
-    ``grid`` defaults to the law's own in ``LAW_GRIDS``; ``progress`` shows a
+    ``grid`` defaults to the law's own (its registry entry's); ``progress`` shows a
     progress bar on a terminal."""
-    grid = grid or LAW_GRIDS[config.law.name]
+    grid = grid or law_entry(config.law.name).tune_grid
+    if grid is None:
+        raise ConfigError(f"law {config.law.name!r} has no tune grid: pyilc tune searches "
+                          f"{', '.join(tunable_law_names())}")
     trials = trials or config.trials
     points = []  # every point's configurations, all checked before the first run
-    for (psi1, phi1), psi2, phi2, lead, fc in itertools.product(grid["feedback"], grid["psi2"], grid["phi2"],
-                                                                grid["lead_samples"], grid["q_cutoff_hz"]):
-        c = Candidate(psi1, phi1, psi2, phi2, lead, fc)
+    for values in grid_points(grid):
+        c = Candidate(values)
         try:
             configs = [validate(dataclasses.replace(
-                config, law=dataclasses.replace(config.law, **c.law_values()),
+                with_law_values(config, values),
                 plant=dataclasses.replace(config.plant, parameters={**config.plant.parameters, **variation})))
                 for variation in variations or [{}]]
         except ConfigError as exc:
@@ -147,12 +162,12 @@ def write_results(candidates: list[Candidate], config: RunConfig, out: Path) -> 
     out.mkdir(parents=True, exist_ok=True)
     with (out / "tune.csv").open("w", newline="") as f:
         writer = csv.writer(f)
-        names = [f.name for f in dataclasses.fields(Candidate)]
-        writer.writerow(names)
+        keys = list(candidates[0].values) if candidates else []
+        writer.writerow([*keys, "worst_final_rms", "monotone", "reduction"])
         for c in candidates:
-            writer.writerow([getattr(c, n) for n in names])
+            writer.writerow([*(c.values[k] for k in keys), c.worst_final_rms, c.monotone, c.reduction])
     best = candidates[0]
-    tuned = dataclasses.replace(config, law=dataclasses.replace(config.law, **best.law_values()))
+    tuned = with_law_values(config, best.law_values())
     path = out / "tuned.toml"
     path.write_text(to_toml(validate(tuned)))
     return path

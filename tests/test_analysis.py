@@ -14,6 +14,7 @@ from pyilc import analysis as an
 from pyilc import config as cfgmod
 from pyilc.config import RunConfig
 from pyilc.errors import DivergenceError
+from pyilc.registry import LAW_NAMES
 from pyilc.laws import NormOptimalLaw, PDGains, make_pd_law
 from pyilc.plant import FmuPlant
 from pyilc.experiment import build_law, plant_options, reference_trajectory
@@ -165,18 +166,18 @@ def test_cli_analyze_writes_json_and_plot(fmus, tmp_path):
 def test_tune_picks_the_best_monotone_point_and_writes_a_runnable_config(fmus, tmp_path):
     from pyilc.tune import tune, write_results
     config = short(fmus[2], name="d", lead_samples=20)
-    grid = {"feedback": [(0.0, 0.0)], "psi2": [0.0], "phi2": [0.05, 0.1, 50.0], "lead_samples": [20],
+    grid = {("psi1", "phi1"): [(0.0, 0.0)], "psi2": [0.0], "phi2": [0.05, 0.1, 50.0], "lead_samples": [20],
             "q_cutoff_hz": [2.0]}
     candidates = tune(config, [{"m_tip": 0.1}, {"m_tip": 0.3}], grid, trials=6)
     assert len(candidates) == 3
     best = candidates[0]
     feasible = [c for c in candidates if c.monotone]
     assert best.monotone and best.worst_final_rms == min(c.worst_final_rms for c in feasible)
-    assert best.phi2 == 0.1  # learns fastest without a rise; 50 diverges
-    assert not candidates[-1].monotone and candidates[-1].phi2 == 50.0
+    assert best.values["phi2"] == 0.1  # learns fastest without a rise; 50 diverges
+    assert not candidates[-1].monotone and candidates[-1].values["phi2"] == 50.0
     path = write_results(candidates, config, tmp_path)
     tuned = cfgmod.load(path)
-    assert tuned.law.phi2 == best.phi2
+    assert tuned.law.phi2 == best.values["phi2"]
     rows = (tmp_path / "tune.csv").read_text().splitlines()
     assert len(rows) == 4 and rows[0].startswith("psi1,")
     result = IlcRun(tuned, tmp_path / "run").run(progress=False)  # the config runs as written
@@ -207,7 +208,7 @@ def test_prediction_matches_a_run_with_a_delayed_feedback(fmus, tmp_path, delay)
 
 
 @pytest.mark.parametrize("step", [5e-3, 1e-3])
-@pytest.mark.parametrize("law", cfgmod.LAW_NAMES)
+@pytest.mark.parametrize("law", LAW_NAMES)
 def test_every_law_is_predicted_exactly_at_each_step_size(fmus, tmp_path, law, step):
     """Each law with its own defaults (the lead kept at 0.45 s, the default's), 1 s trials."""
     data = {"trials": 6, "plant": {"fmu": str(fmus[2]), "stop_time": 1.0, "step_size": step},

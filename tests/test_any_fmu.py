@@ -16,7 +16,7 @@ from fmpy import read_csv, simulate_fmu
 
 from pyilc.config import ConfigError, for_law, from_dict
 from pyilc.errors import PlantError
-from pyilc.laws import LAW_NAMES
+from pyilc.registry import LAW_NAMES
 from pyilc.runner import IlcRun
 
 PD_SET = {"msd": dict(psi1=1.0, phi1=0.5, psi2=2.0, phi2=1.0, lead_samples=20, q_cutoff_hz=2.0),

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.linalg import toeplitz
 
-from pyilc.laws import PD_LAW_NAMES, NormOptimalLaw, PDFeedback, PDGains, TrialData, make_pd_law, toeplitz_gram
+from pyilc.laws import PD_LAW_GAINS, NormOptimalLaw, PDFeedback, PDGains, TrialData, make_pd_law, toeplitz_gram
 from pyilc.signals import ZeroPhaseLowPass, cos_angle, derivative, lead
 
 H = 0.1
@@ -49,7 +49,7 @@ def test_pd_type_combines_both_terms():
 
 
 def test_first_trial_has_zero_feedforward_for_every_law():
-    for name in PD_LAW_NAMES:
+    for name in PD_LAW_GAINS:
         assert np.all(feedforward(make_pd_law(name, GAINS, H), [], 5) == 0.0), name
 
 

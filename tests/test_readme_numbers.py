@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from pyilc.config import LAW_DEFAULTS, for_law
-from pyilc.laws import LAW_NAMES
+from pyilc.registry import LAW_NAMES
 from pyilc.runner import IlcRun
 
 README = Path(__file__).parent.parent / "README.md"

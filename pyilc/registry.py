@@ -1,0 +1,225 @@
+"""The learning laws pyilc knows: one ``LawEntry`` per law, the only place a
+law's name is tied to what it is. Every command reads it: the configuration
+(the law's defaults, its own ``law.options`` table, its checks), the set-up
+(its builder), ``pyilc tune`` (its grid), ``pyilc export`` (the feedback its
+controller carries) and the command line (the names it offers).
+
+A new law is one module (its ``LearningLaw`` and a builder) and one call of
+``register``::
+
+    register(LawEntry("my-law", "one line for --help", build_my_law,
+                      options={"gain": 0.5}, tune_grid={"gain": [0.25, 0.5, 1.0]}))
+
+The analysis needs nothing more: ``pyilc analyze`` runs the law's own code
+on the lifted model, and adds the trial maps where the law is a ``PDLaw``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from .errors import ConfigError
+from .laws import (PD_LAW_GAINS, GradientLaw, LearningLaw, LinearExperiments, NormOptimalLaw, PDGains, PulseModel,
+                   make_pd_law)
+from .realization import lifted_gain_squared
+from .signals import ZeroPhaseLowPass
+
+
+class LawSetup(Protocol):
+    """What a law's builder may ask of the experiment it is set up in
+    (``experiment.build_law`` provides it): the run's ``config.RunConfig``
+    (``config.law`` its law's keys, ``config.law.options`` its own), the
+    step size h / s, and plain arrays and operators, nothing of FMI. (The
+    registry imports nothing of the configuration: the configuration reads
+    the registry.)"""
+
+    config: Any
+    step_size: float
+
+    def q_filter(self, cutoff_hz: float) -> ZeroPhaseLowPass | None:
+        """The zero-phase Q filter at ``cutoff_hz`` (None for 0)."""
+
+    def pd_gains(self) -> PDGains:
+        """The configured gains as m-by-p matrices."""
+
+    def feedback_columns(self) -> list[int]:
+        """The columns of ``law.feedback_outputs`` among the recorded outputs."""
+
+    def pulse_response(self) -> np.ndarray:
+        """The identified pulse responses of the tracked outputs, (N+1, p, m)."""
+
+    def plant_experiments(self) -> LinearExperiments:
+        """G v and G^T w from experiments on the plant itself."""
+
+
+GridKey = str | tuple[str, ...]
+"""A key of a tune grid: one law key, or several whose values go together
+(``("psi1", "phi1")`` with pairs as values)."""
+
+
+@dataclass(frozen=True)
+class LawEntry:
+    """One learning law.
+
+    Parameters
+    ----------
+    name : str
+        Its ``law.name``.
+    summary : str
+        One line for the command line's help and the docs.
+    build : callable
+        ``build(setup: LawSetup) -> LearningLaw``; a ValueError is reported
+        as a ConfigError.
+    defaults : mapping
+        Its own values of the shared per-law keys (``config.LAW_PER_LAW_KEYS``),
+        used where a configuration leaves them out.
+    options : mapping
+        Keys of its own, with their defaults: the ``[law.options]`` table
+        (a value is checked against the kind of its default).
+    learning_gains : tuple of str
+        Gains it learns with: a configuration with all of them 0 is refused.
+    feedback_gains : tuple of str
+        The P and D gains of the feedback its controller carries (``pyilc
+        export``); empty for a feed-forward law.
+    tune_grid : mapping, optional
+        ``pyilc tune``'s default grid: each key's values (a tuple of keys
+        takes tuples of values); None when the law is not tuned.
+    check : callable, optional
+        ``check(config)`` raises ConfigError for what the law cannot run
+        (``config`` a ``config.RunConfig``).
+    """
+
+    name: str
+    summary: str
+    build: Callable[[LawSetup], LearningLaw]
+    defaults: Mapping[str, Any] = field(default_factory=dict)
+    options: Mapping[str, Any] = field(default_factory=dict)
+    learning_gains: tuple[str, ...] = ()
+    feedback_gains: tuple[str, ...] = ()
+    tune_grid: Mapping[GridKey, Sequence] | None = None
+    check: Callable[[Any], None] | None = None
+
+
+_LAWS: dict[str, LawEntry] = {}
+
+
+def register(entry: LawEntry) -> LawEntry:
+    """Add ``entry``; a name taken already is a ValueError."""
+    if entry.name in _LAWS:
+        raise ValueError(f"a law named {entry.name!r} is registered already")
+    _LAWS[entry.name] = entry
+    return entry
+
+
+def unregister(name: str) -> None:
+    """Remove the law ``name`` (a test's own law, say)."""
+    _LAWS.pop(name, None)
+
+
+def law_names() -> tuple[str, ...]:
+    """Every registered law's name, in the order of registration."""
+    return tuple(_LAWS)
+
+
+def tunable_law_names() -> tuple[str, ...]:
+    """The laws ``pyilc tune`` searches (those with a tune grid)."""
+    return tuple(name for name, entry in _LAWS.items() if entry.tune_grid is not None)
+
+
+def law_entry(name: str) -> LawEntry:
+    """The entry of ``name`` (ConfigError listing the laws otherwise)."""
+    try:
+        return _LAWS[name]
+    except KeyError:
+        raise ConfigError(f"law.name = {name!r} must be one of {', '.join(_LAWS)}") from None
+
+
+# ---- the built-in laws -----------------------------------------------------------------------------------------
+
+def _build_pd(setup: LawSetup) -> LearningLaw:
+    law = setup.config.law
+    return make_pd_law(law.name, setup.pd_gains(), setup.step_size, law.lead_samples, law.angle,
+                       setup.feedback_columns(), setup.q_filter(law.q_cutoff_hz), law.feedback_delay_samples)
+
+
+def _build_norm_optimal(setup: LawSetup) -> LearningLaw:
+    law = setup.config.law
+    try:
+        return NormOptimalLaw(setup.pulse_response(), setup.step_size, law.norm_optimal_weight,
+                              setup.q_filter(law.norm_optimal_q_cutoff_hz), law.norm_optimal_solver)
+    except ValueError as exc:
+        raise ConfigError(f"law.norm_optimal_solver = {law.norm_optimal_solver!r}: {exc}") from None
+
+
+def _gradient_on_plant(config) -> bool:
+    """Whether a gradient law gets G^T e from time-reversed plant experiments."""
+    one_channel = (len(config.plant.inputs), len(config.plant.outputs)) == (1, 1)
+    adjoint = config.law.gradient_adjoint
+    return adjoint == "plant" or (adjoint == "auto" and one_channel)
+
+
+def _build_gradient(setup: LawSetup) -> LearningLaw:
+    law = setup.config.law
+    on_plant = _gradient_on_plant(setup.config)
+    block = setup.pulse_response() if law.name == "gradient" or not on_plant else None  # |G|^2, or the model
+    experiments = setup.plant_experiments() if on_plant else PulseModel(block)
+    return GradientLaw(law.name, experiments, setup.step_size, law.gradient_step,
+                       lifted_gain_squared(block) if law.name == "gradient" else None)
+
+
+def _check_gradient(config) -> None:
+    p = config.plant
+    if config.law.gradient_adjoint == "plant" and (len(p.inputs), len(p.outputs)) != (1, 1):
+        raise ConfigError(f"law.gradient_adjoint = \"plant\" (a time-reversed experiment) is for one input and one "
+                          f"tracked output, not {len(p.inputs)} and {len(p.outputs)}: use \"model\"")
+
+
+_OPEN_CLOSED_GRID = {("psi1", "phi1"): [(0.5, 0.02), (1.0, 0.05)], "psi2": [0.0], "phi2": [0.1, 0.15, 0.2, 0.3],
+                     "lead_samples": [300, 450], "q_cutoff_hz": [1.5, 2.0]}
+_NO_FEEDBACK = {("psi1", "phi1"): [(0.0, 0.0)]}
+_NOT_PD = {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.0}
+
+# Each PD-family law's defaults come from `pyilc tune --law NAME --vary m_tip=0.1,0.3` on the default experiment
+# (README, "Each law's defaults"); ocl-pd shares ocl-pd-beta's gains, so the two differ only by the angle factors.
+_PD_LAWS = [
+    ("p", "P-type learning (Arimoto): u += psi2 e, feed-forward only",
+     {"psi1": 0.0, "phi1": 0.0, "psi2": 0.1, "phi2": 0.0, "lead_samples": 1200, "q_cutoff_hz": 1.5},
+     {**_NO_FEEDBACK, "psi2": [0.05, 0.1, 0.2], "phi2": [0.0], "lead_samples": [600, 900, 1200],
+      "q_cutoff_hz": [1.0, 1.5]}),
+    ("d", "D-type learning (Arimoto): u += phi2 de/dt, feed-forward only",
+     {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
+     {**_NO_FEEDBACK, "psi2": [0.0], "phi2": [0.1, 0.2, 0.3], "lead_samples": [300, 450, 600],
+      "q_cutoff_hz": [1.0, 1.5]}),
+    ("pd", "PD-type learning (Arimoto), feed-forward only",
+     {"psi1": 0.0, "phi1": 0.0, "psi2": 0.1, "phi2": 0.1, "lead_samples": 600, "q_cutoff_hz": 1.5},
+     {**_NO_FEEDBACK, "psi2": [0.05, 0.1, 0.2], "phi2": [0.1, 0.2], "lead_samples": [300, 600, 900],
+      "q_cutoff_hz": [1.5]}),
+    ("cl-pd", "closed-loop PD-ILC: the current trial's PD feedback, learned into the feed-forward",
+     {"psi1": 5.0, "phi1": 0.1, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.5},
+     {("psi1", "phi1"): [(0.05, 0.5), (1.0, 0.5), (5.0, 0.1), (5.0, 0.5)], "psi2": [0.0], "phi2": [0.0],
+      "lead_samples": [0], "q_cutoff_hz": [0.5, 1.0]}),
+    ("ocl-pd", "open-closed-loop PD-ILC: learning from the last trial and feedback in the current one",
+     {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
+     _OPEN_CLOSED_GRID),
+    ("ocl-pd-beta", "open-closed-loop PD-ILC corrected by the angle between output vectors (the paper's)",
+     {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
+     _OPEN_CLOSED_GRID),
+]
+
+for _name, _summary, _defaults, _grid in _PD_LAWS:
+    _gains = PD_LAW_GAINS[_name]
+    register(LawEntry(_name, _summary, _build_pd, _defaults, learning_gains=_gains,
+                      feedback_gains=tuple(g for g in _gains if g in ("psi1", "phi1")), tune_grid=_grid))
+register(LawEntry("norm-optimal", "norm-optimal ILC on the lifted model identified from the plant",
+                  _build_norm_optimal, _NOT_PD))
+register(LawEntry("gradient", "gradient ILC: u += gamma G^T e", _build_gradient, _NOT_PD, check=_check_gradient))
+register(LawEntry("gradient-cg", "conjugate-gradient ILC across trials (CGLS on |e|^2)", _build_gradient, _NOT_PD,
+                  check=_check_gradient))
+del _name, _summary, _defaults, _grid, _gains
+
+LAW_NAMES = law_names()
+"""The built-in laws' names (``law_names()`` also lists laws registered since)."""
