@@ -18,20 +18,28 @@ matrices (m inputs, p tracked outputs); units are the FMU's.
 
 __version__ = "0.1.0"
 
-from .analysis import Analysis, analyze
-from .config import LAW_DEFAULTS, RunConfig, for_law, from_dict, load, to_toml
-from .convergence import LearningSummary, summarise
-from .errors import ConfigError, DivergenceError, PlantError, PyilcError
-from .experiment import build_law, learn, open_plant, plant_options, reference_trajectory
-from .laws import (GradientLaw, LearningLaw, LinearExperiments, NormOptimalLaw, PDFeedback, PDGains, PDLaw,
-                   PulseModel, TrialData, make_pd_law)
-from .learning import Disturbance, MeasurementNoise, TrialOutcome, run_trials, zero_input_error
-from .lifted import LiftedPlant, PlantExperiments, identify
-from .plant import FmuPlant, PlantOptions, Trial
-from .reference import read_reference_csv, reference_signal
-from .registry import LAW_NAMES, LawEntry, law_entry, law_names, register
-from .runner import IlcRun, RunResult
-from .signals import ZeroPhaseLowPass, error_measures
+_MODULE_OF = {
+    "analysis": ("Analysis", "analyze"),
+    "config": ("LAW_DEFAULTS", "RunConfig", "for_law", "from_dict", "load", "to_toml"),
+    "convergence": ("LearningSummary", "summarise"),
+    "errors": ("ConfigError", "DivergenceError", "PlantError", "PyilcError"),
+    "experiment": ("build_law", "learn", "open_plant", "plant_options", "reference_trajectory"),
+    "export": ("Export", "ExportError", "export_run"),
+    "laws": ("GradientLaw", "LearningLaw", "LinearExperiments", "NormOptimalLaw", "PDFeedback", "PDGains", "PDLaw",
+             "PulseModel", "TrialData", "make_pd_law"),
+    "learning": ("Disturbance", "MeasurementNoise", "TrialOutcome", "run_trials", "zero_input_error"),
+    "lifted": ("LiftedPlant", "PlantExperiments", "identify"),
+    "plant": ("FmuPlant", "PlantOptions", "Trial"),
+    "reference": ("read_reference_csv", "reference_signal"),
+    "registry": ("LAW_NAMES", "LawEntry", "law_entry", "law_names", "register"),
+    "runner": ("IlcRun", "RunResult"),
+    "signals": ("ZeroPhaseLowPass", "error_measures"),
+}
+"""The module each public name comes from. A name is imported when first
+used, so ``import pyilc`` (and ``pyilc --help``) loads none of them, and a
+run does not load the FMU builder that the export needs."""
+
+_LAZY = {name: module for module, names in _MODULE_OF.items() for name in names}
 
 __all__ = [
     "__version__",
@@ -42,7 +50,8 @@ __all__ = [
     # the pieces
     "FmuPlant", "PlantOptions", "Trial",
     "reference_signal", "read_reference_csv",
-    "LAW_NAMES", "LawEntry", "register", "law_entry", "law_names", "LearningLaw", "PDLaw", "PDGains", "PDFeedback", "NormOptimalLaw", "TrialData", "make_pd_law",
+    "LAW_NAMES", "LawEntry", "register", "law_entry", "law_names", "LearningLaw", "PDLaw", "PDGains", "PDFeedback",
+    "NormOptimalLaw", "TrialData", "make_pd_law",
     "GradientLaw", "LinearExperiments", "PulseModel", "PlantExperiments",
     "ZeroPhaseLowPass", "run_trials", "TrialOutcome", "zero_input_error", "Disturbance", "MeasurementNoise",
     "LiftedPlant", "identify", "error_measures", "LearningSummary", "summarise",
@@ -50,13 +59,15 @@ __all__ = [
     "PyilcError", "ConfigError", "PlantError", "DivergenceError", "ExportError",
 ]
 
-_LAZY = {"export_run": "export", "Export": "export", "ExportError": "export"}
-"""Names imported when first used: the export brings in the FMU builder
-(jinja2, lxml), which a run does not need."""
-
 
 def __getattr__(name: str):
     if name in _LAZY:
         import importlib
-        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value  # once imported, a plain attribute
+        return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,7 +1,8 @@
 """The import rules of ``pyilc`` (read from the source with ``ast``, every
 import statement, those inside functions included): imports run one way
 (no circle), the learning laws know nothing of FMI, the plant wrapper knows
-nothing of learning, and ``pyilc run`` does not load the FMU builder."""
+nothing of learning, and ``pyilc run`` does not load the FMU builder (nor
+``import pyilc`` anything before a name is used)."""
 
 from __future__ import annotations
 
@@ -76,8 +77,15 @@ def test_the_plant_wrapper_knows_nothing_of_learning(module):
     assert not reached & {"laws", "registry", "learning", "config", "runner", "lifted"}, sorted(reached)
 
 
-def test_the_command_line_does_not_load_the_fmu_builder():
-    code = ("import sys, pyilc.cli; print(sorted({m.split('.')[0] for m in sys.modules} & "
-            "{'fmu_build', 'jinja2', 'lxml'}))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "[]", out
+def loaded_by(statement: str, candidates: set[str]) -> list[str]:
+    code = f"import sys; {statement}; print(sorted(set(sys.modules) & set({sorted(candidates)!r})))"
+    return eval(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
+
+
+def test_the_command_line_does_not_load_the_fmu_builder_nor_scipy_signal():
+    assert loaded_by("import pyilc.cli", {"fmu_build", "jinja2", "lxml", "scipy.signal", "matplotlib"}) == []
+
+
+def test_import_pyilc_loads_no_module_until_a_name_is_used():
+    assert loaded_by("import pyilc", {"pyilc.laws", "pyilc.plant", "numpy", "fmpy"}) == []
+    assert loaded_by("import pyilc; pyilc.RunConfig", {"pyilc.config", "pyilc.export"}) == ["pyilc.config"]
