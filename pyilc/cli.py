@@ -18,14 +18,21 @@ from .runner import IlcRun, RunResult
 from .signals import common_unit
 
 
-def _parse_param(text: str) -> tuple[str, float]:
-    name, sep, value = text.partition("=")
-    if not sep or not name:
-        raise argparse.ArgumentTypeError(f"--param {text!r} must look like NAME=VALUE, e.g. m_tip=0.3")
-    try:
-        return name, float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--param {text!r}: {value!r} is not a number") from None
+def _name_value(option: str, example: str):
+    """argparse type for NAME=VALUE with a number as the value."""
+    def parse(text: str) -> tuple[str, float]:
+        name, sep, value = text.partition("=")
+        if not sep or not name:
+            raise argparse.ArgumentTypeError(f"{option} {text!r} must look like NAME=VALUE, e.g. {example}")
+        try:
+            return name, float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{option} {text!r}: {value!r} is not a number") from None
+    return parse
+
+
+_parse_param = _name_value("--param", "m_tip=0.3")
+_parse_fixed = _name_value("--fix", "p_supply=2e7")
 
 
 def _number_list(kind: type):
@@ -59,6 +66,9 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fmu", type=Path, help="Co-Simulation FMU (default build/fmi2/FlexibleArm.fmu)")
     parser.add_argument("--param", type=_parse_param, action="append", default=[], metavar="NAME=VALUE",
                         help="FMU parameter, in the unit the FMU declares; repeat for several (e.g. --param m_tip=0.3)")
+    parser.add_argument("--fix", type=_parse_fixed, action="append", default=[], metavar="NAME=VALUE",
+                        help="FMU input the law does not drive, held at VALUE (its unit) in every trial "
+                             "(plant.fixed_inputs); repeat for several (e.g. --fix p_supply=2e7)")
     parser.add_argument("--inputs", type=_name_list, metavar="A,B", help="FMU inputs the law drives (plant.inputs)")
     parser.add_argument("--outputs", type=_name_list, metavar="X,Y",
                         help="FMU outputs that track the reference (plant.outputs); sets plant.record to the "
@@ -90,9 +100,9 @@ def _config_data(args: argparse.Namespace) -> dict:
     elif args.record is not None:
         settings["plant.record"] = args.record
     data = with_settings(read_toml(args.config) if args.config else {}, settings)
-    if args.param:  # set directly: a parameter's name may itself contain dots
-        parameters = data.setdefault("plant", {}).setdefault("parameters", {})
-        parameters.update(dict(args.param))
+    for key, values in (("parameters", args.param), ("fixed_inputs", args.fix)):
+        if values:  # set directly: a variable's name may itself contain dots
+            data.setdefault("plant", {}).setdefault(key, {}).update(dict(values))
     return data
 
 

@@ -50,6 +50,8 @@ class PlantConfig:
     that track the reference; ``record`` more outputs kept every trial;
     ``disturbance`` the input that takes the iteration-varying disturbance
     (``""`` for none, and then ``disturbance_amplitude`` must be 0);
+    ``fixed_inputs`` the inputs the law does not drive, held at their values
+    (their units) in every trial, e.g. a supply pressure or a load;
     ``loop`` the trial loop (``PlantOptions.loop``: auto, compiled, python).
     """
 
@@ -61,6 +63,7 @@ class PlantConfig:
     step_size: float = 1e-3
     stop_time: float = 6.0
     parameters: dict[str, float] = field(default_factory=dict)
+    fixed_inputs: dict[str, float] = field(default_factory=dict)
     rewind: str = "auto"
     loop: str = "auto"
 
@@ -241,6 +244,12 @@ def validate(config: RunConfig) -> RunConfig:
     both = sorted(set(p.inputs) & set(p.outputs + p.record))
     _require(not both, f"{', '.join(both)} is named as an input and an output")
     _require(p.disturbance not in p.inputs, f"plant.disturbance = {p.disturbance!r} is also one of plant.inputs")
+    driven = sorted(set(p.fixed_inputs) & set(p.inputs))
+    _require(not driven, f"plant.fixed_inputs {', '.join(driven)} is also in plant.inputs: an input is driven by the "
+             "law or held, not both")
+    _require(not (p.disturbance in p.fixed_inputs and config.disturbance_amplitude != 0),
+             f"plant.fixed_inputs {p.disturbance} is also plant.disturbance, which disturbance_amplitude = "
+             f"{config.disturbance_amplitude} drives")
     _require(bool(p.disturbance) or config.disturbance_amplitude == 0,
              f"disturbance_amplitude = {config.disturbance_amplitude} needs an input for it: plant.disturbance is \"\"")
     _require(len(law.feedback_outputs) == len(p.outputs),
@@ -403,7 +412,7 @@ def to_toml(config: RunConfig, file_hashes: dict[str, str] | None = None) -> str
     lines = [f"{k} = {value(v)}" for k, v in d.items() if not isinstance(v, dict) or k not in ("plant", "reference", "law")]
     for section in ("plant", "reference", "law"):
         lines.append(f"\n[{section}]")
-        lines += [f"{k} = {value(v)}" for k, v in d[section].items() if not (section == "law" and k == "options" and not v)]
+        lines += [f"{k} = {value(v)}" for k, v in d[section].items()]
     if file_hashes:
         lines.append(f"\n[{FILE_HASHES}]  # SHA-256 of the files that define the run; a resume checks them")
         lines += [f"{value(k)} = {value(v)}" for k, v in file_hashes.items()]

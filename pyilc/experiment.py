@@ -27,6 +27,7 @@ def plant_options(config: RunConfig) -> PlantOptions:
     return PlantOptions(step_size=p.step_size, stop_time=p.stop_time, parameters=dict(p.parameters),
                         inputs=tuple(p.inputs), outputs=tuple(config.recorded_outputs),
                         disturbance=(p.disturbance or None) if config.disturbance_amplitude != 0 else None,
+                        fixed_inputs=dict(p.fixed_inputs),
                         rewind=p.rewind, loop=p.loop)
 
 

@@ -157,7 +157,7 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
     plant = config.plant
     plant_fmu = Path(plant.fmu)
     facts = variable_facts(plant_fmu, list(dict.fromkeys([*plant.inputs, *plant.outputs, *config.law.feedback_outputs,
-                                                          *plant.parameters])))  # one read of the model description
+                                                          *plant.parameters, *plant.fixed_inputs])))  # one read
     controller, notes = controller_of(run_dir, config, facts)
     out = Path(out_dir) if out_dir is not None else run_dir / "export"
     check_output_folder(out)
@@ -175,6 +175,7 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
         connections += [(PLANT, n, CONTROLLER, flat_name(n)) for n in measured_names]
         parameters = {name: int(value) if facts[name].type in INTEGER_TYPES else float(value)
                       for name, value in plant.parameters.items()}
+        parameters.update({name: float(value) for name, value in plant.fixed_inputs.items()})  # start values held
         components = [
             Component(PLANT, plant_fmu, [(n, "input") for n in drive_names] + [(n, "output") for n in measured_names],
                       parameters),

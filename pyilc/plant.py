@@ -80,6 +80,10 @@ class PlantOptions:
         Outputs recorded at every communication point (real variables).
     disturbance : str or None
         FMU input for an additive disturbance signal, or None.
+    fixed_inputs : dict
+        FMU inputs the trial's input does not drive, held at these values
+        (their units) in every trial: set before initialisation, with the
+        parameters, so both rewinds restore them.
     rewind : str
         ``"auto"`` (FMU state if the FMU can, else reset), ``"state"`` or
         ``"reset"``.
@@ -96,6 +100,7 @@ class PlantOptions:
     inputs: tuple[str, ...] = ("tau",)
     outputs: tuple[str, ...] = ("tip_angle", "hub_angle")
     disturbance: str | None = None
+    fixed_inputs: dict[str, float] = field(default_factory=dict)
     rewind: str = "auto"
     loop: str = "auto"
 
@@ -288,6 +293,10 @@ class FmuPlant:
             check(name, "input", ("input",))
         if opts.disturbance is not None:
             check(opts.disturbance, "input", ("input",))
+        for name in opts.fixed_inputs:
+            check(name, "fixed input", ("input",))
+            if name in opts.inputs or name == opts.disturbance:
+                raise PlantError(f"fixed input {name!r} is also driven (an input of the law or the disturbance)")
         for name in opts.outputs:
             check(name, "output", ("output", "local", "calculatedParameter"))
         for name, value in opts.parameters.items():
@@ -317,7 +326,12 @@ class FmuPlant:
             detail = f": {self.messages[-1]}" if self.messages else ""
             raise PlantError(f"{exc}{detail}") from exc
 
-    def _set_parameters(self) -> None:
+    def _set_start_values(self) -> None:
+        """The parameters and the fixed inputs, before initialisation."""
+        setter = self._slave.setReal if self.fmi_version == 2 else self._slave.setFloat64
+        for name, value in self.options.fixed_inputs.items():
+            vr = [self._variables[name].valueReference]
+            self._call(lambda: setter(vr, [float(value)]))
         for name, value in self.options.parameters.items():
             v = self._variables[name]
             vr = [v.valueReference]
@@ -334,10 +348,10 @@ class FmuPlant:
         s = self._slave
         if self.fmi_version == 2:
             self._call(lambda: s.setupExperiment(startTime=0.0))
-            self._set_parameters()
+            self._set_start_values()
             self._call(s.enterInitializationMode)
         else:
-            self._set_parameters()
+            self._set_start_values()
             self._call(lambda: s.enterInitializationMode(startTime=0.0))
         self._call(s.exitInitializationMode)
 
@@ -390,7 +404,7 @@ class FmuPlant:
     # ---- trials -------------------------------------------------------
 
     def rewind(self) -> None:
-        """Put the FMU back at t = 0 at rest, parameters as configured."""
+        """Put the FMU back at t = 0 at rest, parameters and fixed inputs as configured."""
         s = self._slave
         if self.rewind_method == "state":
             self._call(lambda: s.setFMUstate(self._state) if self.fmi_version == 2 else s.setFMUState(self._state))

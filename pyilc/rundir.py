@@ -120,7 +120,7 @@ def _missing_keys(data: dict, config: RunConfig) -> list[str]:
     for key, value in full.items():
         if isinstance(value, dict) and key in ("plant", "reference", "law"):
             missing += [f"{key}.{k}" for k, v in value.items()
-                        if k not in data.get(key, {}) and not (k == "options" and not v)]  # to_toml leaves {} out
+                        if k not in data.get(key, {}) and v != {}]  # an empty table: a key newer than the file
         elif key not in data:
             missing.append(key)
     return missing
