@@ -12,25 +12,25 @@ from .signals import common_unit
 
 
 
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+def _subplots(*args, **kwargs):
+    """A figure and its axes, as ``pyplot.subplots`` gives them, without
+    pyplot (no global figure state, and 0.3 s less to import): the figure
+    draws on the Agg canvas when it is saved."""
+    from matplotlib.figure import Figure
+    figure_keys = ("figsize",)
+    fig = Figure(**{k: kwargs.pop(k) for k in figure_keys if k in kwargs})
+    return fig, fig.subplots(*args, **kwargs)
 
 
 def save(fig, path: Path) -> None:
-    """Write a figure as PNG (the same size and resolution everywhere) and free it."""
-    import matplotlib.pyplot as plt
+    """Write a figure as PNG (the same size and resolution everywhere)."""
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _no_data(path: Path, title: str) -> None:
     """A figure that says "no data", where there is nothing to plot."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    fig, ax = _subplots(figsize=(7.5, 4.5))
     ax.text(0.5, 0.5, "no data", ha="center", va="center", fontsize=16, transform=ax.transAxes)
     ax.set_title(title)
     ax.set_axis_off()
@@ -44,8 +44,7 @@ def _with_unit(label: str, unit: str) -> str:
 def plot_convergence(runs: dict, path: Path, unit: str = "") -> None:
     """``runs`` maps a law name to its list of TrialMetrics; ``unit`` is the
     tracked outputs' unit (their errors are pooled over all of them)."""
-    plt = _pyplot()
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, (ax1, ax2) = _subplots(1, 2, figsize=(11, 4.2))
     for name, metrics in runs.items():
         trials = [m.trial + 1 for m in metrics]
         ax1.semilogy(trials, [m.max_abs_error for m in metrics], marker="o", ms=3, label=name)
@@ -65,10 +64,9 @@ def plot_tracking(folder, trials: list[int], path: Path, units: dict[str, str]) 
     """Reference and tracked outputs, and their errors, for the first, a
     middle and the last trial of the run folder ``folder``; ``units`` maps
     each tracked output to its unit."""
-    plt = _pyplot()
     picks = sorted({trials[0], trials[len(trials) // 2], trials[-1]}) if trials else []
     names = list(units)
-    fig, axes = plt.subplots(2, len(names), sharex=True, figsize=(9 if len(names) == 1 else 5 * len(names), 6),
+    fig, axes = _subplots(2, len(names), sharex=True, figsize=(9 if len(names) == 1 else 5 * len(names), 6),
                              squeeze=False)
     z = None
     for i in picks:
@@ -91,8 +89,7 @@ def plot_tracking(folder, trials: list[int], path: Path, units: dict[str, str]) 
 def plot_analysis(result, path: Path) -> None:
     """Predicted RMS and max |e| per trial of an ``Analysis``, with the
     norm-optimal floor."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = _subplots(figsize=(7, 4.2))
     rms, mx = result.predicted.rms, result.predicted.max_abs
     trials = range(1, len(rms) + 1)
     ax.semilogy(trials, rms, marker="o", ms=3, label="predicted RMS")
@@ -112,13 +109,12 @@ def plot_sensitivity(report: dict, path: Path) -> None:
     trial of each variant (dotted: its norm-optimal floor); below, its ratio
     to the nominal variant's, where the differences show. The nominal
     variant is the black dashed line."""
-    plt = _pyplot()
     rows = report["rows"]
     nominal = next(r for r in rows if r["dimension"] == "nominal")
     reference = report["predicted_rms"][nominal["variant"]]
     dimensions = [d for d in ("step_size", "n_modes", "reference") if any(r["dimension"] == d for r in rows)]
     columns = max(len(dimensions), 1)
-    fig, axes = plt.subplots(2, columns, figsize=(4.6 * columns, 7), sharex=True, sharey="row", squeeze=False)
+    fig, axes = _subplots(2, columns, figsize=(4.6 * columns, 7), sharex=True, sharey="row", squeeze=False)
     titles = {"step_size": "step size h / s", "n_modes": "number of modes", "reference": "reference"}
     for column, dimension in enumerate(dimensions):
         top, bottom = axes[0][column], axes[1][column]
@@ -156,8 +152,7 @@ def plot_sweep(rows: list[dict], path: Path) -> None:
         x = float(settings.pop(x_key)) if x_key in settings else 0.0
         label = r["law"] + "".join(f", {k.split('.')[-1]} = {v:g}" for k, v in sorted(settings.items()))
         lines.setdefault(label, []).append((x, float(r["rms_final"])))
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    fig, ax = _subplots(figsize=(7.5, 4.5))
     for label, points in sorted(lines.items()):
         points.sort()
         ax.semilogy([p[0] for p in points], [p[1] for p in points], marker="o", ms=4, label=label)
@@ -184,8 +179,7 @@ def plot_heatmap(rows: list[dict], path: Path) -> bool:
     xs = sorted({float(json.loads(r["settings"])[kx]) for r in rows})
     ys = sorted({float(json.loads(r["settings"])[ky]) for r in rows})
     finals = [float(r["rms_final"]) for r in rows]
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, len(laws), figsize=(4.2 * len(laws), 3.8), squeeze=False)
+    fig, axes = _subplots(1, len(laws), figsize=(4.2 * len(laws), 3.8), squeeze=False)
     for ax, law in zip(axes[0], laws):  # one colour scale for all panels
         grid = np.full((len(ys), len(xs)), np.nan)
         cells: dict[tuple[int, int], list[float]] = {}
