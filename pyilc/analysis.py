@@ -28,7 +28,7 @@ from .errors import ConfigError
 from .experiment import build_law, open_plant, reference_trajectory
 from .laws import LearningLaw, NormOptimalLaw, PDGains, PDLaw, TrialData
 from .learning import TrialOutcome, run_trials
-from .lifted import LiftedPlant, LiftedTrials, closed_loop_filter, identify
+from .lifted import SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter, identify
 from .plant import PlantOptions
 from .signals import block_convolution, block_convolution_transpose, causal_convolution, \
     causal_convolution_transpose, causal_inverse
@@ -400,11 +400,11 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     bar = tqdm(total=3 + len(factors), unit="stage", desc="analyze", leave=False, disable=not progress or None)
     with open_plant(config) as plant:
         options = plant.options
-        lifted = identify(plant, cache_dir)
+        lifted = identify(plant, cache_dir, outputs)
+        units = {name: plant.unit(name) for name in [*outputs, *options.inputs]}
         lifted_run = LiftedRun(lifted, reference_trajectory(config), outputs, options.outputs)
         law = build_law(config, plant, lifted=lifted, experiment_plant=lifted_run.plant)
         exact = plant.real_values([MARKOV_VARIABLES[n] for n in options.outputs if n in MARKOV_VARIABLES])
-        units = {name: plant.unit(name) for name in [*outputs, *options.inputs]}
     bar.update()  # identified
     prediction = lifted_run.run(law, trials)
     bar.update()  # predicted
@@ -446,6 +446,12 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
                                    solver=config.law.norm_optimal_solver)
     floor = lifted_run.run(floor_law, 100)
     bar.close()
+    if lifted.superposition is not None:
+        notes.append(f"the model is the plant's linearisation about its operating point: a pulse of "
+                     f"{SUPERPOSITION_AMPLITUDE:g} against one of 1 differs by up to {max(lifted.superposition):.2g} "
+                     "of the response (0 for a linear plant)")
+    if lifted.free is not None:
+        notes.append("with no driven input the plant moves (its fixed inputs); the predictions include that motion")
     return Analysis(config.law.name, options.step_size, lifted.n, list(options.inputs), list(outputs), units,
                     markov, estimated, markov_exact, prediction,
                     not (isinstance(law, PDLaw) and law.angle != "none"), notes,

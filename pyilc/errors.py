@@ -15,6 +15,12 @@ class RunFolderError(ConfigError):
     defines its run has changed since the run began."""
 
 
+class IdentificationError(ConfigError):
+    """The lifted model identified about the operating point cannot serve a
+    model-based law: an input moves no tracked output, or the plant breaks
+    superposition there."""
+
+
 class PlantError(PyilcError, RuntimeError):
     """The FMU refused a call or could not be opened."""
 

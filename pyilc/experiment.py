@@ -12,7 +12,7 @@ from .config import GAIN_KEYS, RunConfig, gain_matrix
 from .errors import ConfigError
 from .laws import LearningLaw, PDGains
 from .learning import Disturbance, MeasurementNoise, TrialOutcome, run_trials
-from .lifted import LiftedPlant, PlantExperiments, identify
+from .lifted import SUPERPOSITION_LIMIT, LiftedPlant, PlantExperiments, check_responds, identify
 from .plant import FmuPlant, PlantOptions
 from .reference import reference_signal
 from .registry import law_entry
@@ -68,6 +68,7 @@ class ExperimentSetup:
         self.config, self.plant, self.cache_dir = config, plant, cache_dir
         self.lifted, self.experiment_plant = lifted, experiment_plant
         self.step_size = config.plant.step_size
+        self.linearisation: dict | None = None
 
     def q_filter(self, cutoff_hz: float) -> ZeroPhaseLowPass | None:
         return ZeroPhaseLowPass(cutoff_hz, self.step_size, self.config.law.q_order) if cutoff_hz > 0 else None
@@ -79,9 +80,16 @@ class ExperimentSetup:
         return [self.plant.options.outputs.index(name) for name in self.config.law.feedback_outputs]
 
     def pulse_response(self) -> np.ndarray:
+        """The identified pulse responses of the tracked outputs, checked
+        (``lifted.check_responds``); ``linearisation`` then says what the
+        identification measured."""
+        p = self.config.plant
         if self.lifted is None:
-            self.lifted = identify(self.plant, self.cache_dir)
-        return self.lifted.block(self.config.plant.outputs)
+            self.lifted = identify(self.plant, self.cache_dir, p.outputs)
+        else:
+            check_responds(self.lifted, p.inputs, p.outputs, {name: self.plant.unit(name) for name in p.inputs})
+        self.linearisation = linearisation_facts(self.lifted)
+        return self.lifted.block(p.outputs)
 
     def plant_experiments(self) -> PlantExperiments:
         return PlantExperiments(self.experiment_plant or self.plant, self.config.plant.outputs)
@@ -93,12 +101,23 @@ def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: L
     recorded outputs give the feedback's columns; model-based laws identify
     the lifted model on it, or take ``lifted``, one identified already;
     plant experiments run on ``experiment_plant``, default ``plant``)."""
+    setup = ExperimentSetup(config, plant, cache_dir, lifted, experiment_plant)
     try:
-        return law_entry(config.law.name).build(ExperimentSetup(config, plant, cache_dir, lifted, experiment_plant))
+        law = law_entry(config.law.name).build(setup)
     except ConfigError:
         raise
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
+    law.linearisation = setup.linearisation
+    return law
+
+
+def linearisation_facts(lifted: LiftedPlant) -> dict:
+    """What an identification measured of the operating point it linearised
+    about: each input's superposition error (``LiftedPlant.superposition``)
+    and whether the plant moves with no driven input."""
+    return {"superposition_error": lifted.superposition, "superposition_limit": SUPERPOSITION_LIMIT,
+            "moves_without_input": lifted.free is not None}
 
 
 def learn(config: RunConfig, trials: int | None = None) -> list[TrialOutcome]:

@@ -154,6 +154,10 @@ class LearningLaw:
     input of the next trial and its feedback controller."""
 
     name = "law"
+    linearisation: dict | None = None
+    """What the identification a model-based law was set up on measured of
+    the operating point (``experiment.linearisation_facts``); None for a law
+    set up on no identified model."""
 
     def __init__(self, step_size: float, q_filter: ZeroPhaseLowPass | None = None):
         self.step_size = step_size

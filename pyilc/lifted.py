@@ -1,10 +1,16 @@
 """The lifted (trial-domain) model of a plant, identified on the plant itself:
-its pulse responses, one experiment per input, and a stand-in for the plant
-that runs trials on them.
+its pulse responses, one experiment per input about the operating point
+(the fixed inputs, no driven input), and a stand-in for the plant that runs
+trials on them.
 
-The plant is taken as linear and at rest at t_0: a trial is
-``y[k] = sum_{j<k} g[k-j] u[j]`` with g[k] the (p, m) matrix of the outputs'
-responses at t_k to a unit input held over [t_0, t_1).
+A trial of the model is ``y[k] = y_free[k] + sum_{j<k} g[k-j] u[j]``, with
+y_free the outputs with no driven input and g[k] the (p, m) matrix of the
+outputs' responses at t_k to a unit input held over [t_0, t_1), less
+y_free. On a nonlinear plant that is its linearisation about the operating
+point: ``identify`` measures how far it is from one by a second pulse of
+another amplitude (``LiftedPlant.superposition``), and ``check_responds``
+refuses a model in which an input moves no tracked output, or breaks
+superposition beyond ``SUPERPOSITION_LIMIT``.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import IdentificationError
 from .laws import LinearExperiments, PDFeedback
 from .plant import Trial
 from .signals import block_causal_inverse, block_convolution, causal_convolution, causal_inverse
@@ -32,12 +39,22 @@ class LiftedPlant:
         h, s.
     responses : dict[str, ndarray]
         Output name to its responses, shape (N+1, m): column i is the
-        output at t_k to a unit input i held over [t_0, t_1) (output unit
-        per input unit); a 1-D array is one input.
+        output at t_k to a unit input i held over [t_0, t_1), less its free
+        response (output unit per input unit); a 1-D array is one input.
+    free : dict[str, ndarray], optional
+        Output name to its response with no driven input, (N+1,): the
+        operating point's own motion (None: at rest throughout).
+    superposition : list[float], optional
+        Per input, the largest difference between the response to a pulse
+        of amplitude ``SUPERPOSITION_AMPLITUDE``, divided by that amplitude,
+        and the unit pulse's response, relative to the unit response's
+        largest value (0 for a linear plant, up to round-off).
     """
 
     step_size: float
     responses: dict[str, np.ndarray]
+    free: dict[str, np.ndarray] | None = None
+    superposition: list[float] | None = None
 
     def __post_init__(self) -> None:
         self.responses = {name: (g[:, None] if np.ndim(g) == 1 else np.asarray(g))
@@ -73,38 +90,101 @@ class LiftedPlant:
         (the arm FMU's exact value: ``analysis.MARKOV_VARIABLES``)."""
         return 2.0 * self.pulse(output, input_index)[1] / self.step_size ** 2
 
+    def free_block(self, outputs: list[str] | tuple[str, ...]) -> np.ndarray | None:
+        """The free responses of ``outputs``, shape (N+1, p), or None at rest."""
+        return None if self.free is None else np.stack([self.free[name] for name in outputs], axis=1)
+
     def save(self, path: Path) -> None:
-        np.savez(path, step_size=self.step_size, **{f"g_{k}": v for k, v in self.responses.items()})
+        extra = {f"f_{k}": v for k, v in (self.free or {}).items()}
+        if self.superposition is not None:
+            extra["superposition"] = np.asarray(self.superposition)
+        np.savez(path, step_size=self.step_size, **{f"g_{k}": v for k, v in self.responses.items()}, **extra)
 
     @classmethod
     def load(cls, path: Path) -> "LiftedPlant":
         z = np.load(path)
-        return cls(float(z["step_size"]), {k[2:]: z[k] for k in z.files if k.startswith("g_")})
+        free = {k[2:]: z[k] for k in z.files if k.startswith("f_")} or None
+        return cls(float(z["step_size"]), {k[2:]: z[k] for k in z.files if k.startswith("g_")}, free,
+                   z["superposition"].tolist() if "superposition" in z.files else None)
 
 
-def identify(plant, cache_dir: Path | None = None) -> LiftedPlant:
+SUPERPOSITION_AMPLITUDE = 2.0
+"""The second pulse ``identify`` runs on each input, in the input's unit."""
+
+SUPERPOSITION_LIMIT = 0.2
+"""The largest superposition error (``LiftedPlant.superposition``) a
+model-based law accepts: beyond it the linearisation is not the plant."""
+
+
+def check_responds(lifted: LiftedPlant, inputs: list[str] | tuple[str, ...], outputs: list[str] | tuple[str, ...],
+                   units: dict[str, str] | None = None) -> None:
+    """An IdentificationError, naming the input and the output, when an
+    input's pulse moves none of the tracked ``outputs``, or the responses
+    break superposition beyond ``SUPERPOSITION_LIMIT``."""
+    units = units or {}
+    block = lifted.block(outputs)
+    for i, name in enumerate(inputs):
+        unit = f" {units[name]}" if units.get(name) else ""
+        if not np.any(block[:, :, i]):
+            raise IdentificationError(
+                f"a pulse of 1{unit} on input {name} moves none of the tracked outputs ({', '.join(outputs)}) about "
+                "this operating point: a dead zone or saturation there? Try a warm start (law.initial_input_file) "
+                "or a model-free law (p, d, pd, cl-pd, ocl-pd, ocl-pd-beta)")
+        error = (lifted.superposition or [0.0] * len(inputs))[i]
+        if error > SUPERPOSITION_LIMIT:
+            worst = outputs[int(np.argmax(np.abs(block[:, :, i]).max(axis=0)))]
+            raise IdentificationError(
+                f"the responses of {worst} to pulses of 1{unit} and {SUPERPOSITION_AMPLITUDE:g}{unit} on input {name} "
+                f"differ by {error:.0%} of the response (limit {SUPERPOSITION_LIMIT:.0%}): the plant is not linear "
+                "about this operating point (a dead zone or saturation?); try a model-free law")
+
+
+def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[str, ...] | None = None) -> LiftedPlant:
     """Pulse responses of every recorded output of ``plant`` (an
-    ``FmuPlant``), from one trial per input with a unit pulse over the first
-    step and no feedback. With ``cache_dir``, reuses an identification of
-    the same FMU file, parameters, signals, step size and horizon."""
+    ``FmuPlant``) about its operating point, with no feedback: one trial
+    with no driven input (the free response), then per input one with a
+    unit pulse over the first step (its response less the free one) and one
+    with a pulse of ``SUPERPOSITION_AMPLITUDE`` (the superposition error).
+    With ``cache_dir``, reuses an identification of the same FMU file,
+    parameters, fixed inputs, signals, step size and horizon.
+    With ``tracked`` (outputs), the model is checked for them
+    (``check_responds``) before it is cached or returned."""
     options = plant.options
     key = None
     if cache_dir is not None:
-        description = json.dumps([hashlib.sha256(Path(plant.fmu).read_bytes()).hexdigest(),
-                                  sorted(options.parameters.items()), options.step_size, options.n_steps,
-                                  list(options.inputs), list(options.outputs)])
+        description = [hashlib.sha256(Path(plant.fmu).read_bytes()).hexdigest(),
+                       sorted(options.parameters.items()), options.step_size, options.n_steps,
+                       list(options.inputs), list(options.outputs)]
+        if options.fixed_inputs:
+            description.append(sorted(options.fixed_inputs.items()))
+        description = json.dumps(description + ["free and superposition"])
         key = Path(cache_dir) / f"lifted_{hashlib.sha256(description.encode()).hexdigest()[:16]}.npz"
         if key.exists():
-            return LiftedPlant.load(key)
-    m = len(options.inputs)
-    responses = {name: np.empty((options.n_steps + 1, m)) for name in options.outputs}
+            lifted = LiftedPlant.load(key)
+            if tracked is not None:
+                check_responds(lifted, options.inputs, tracked, {name: plant.unit(name) for name in options.inputs})
+            return lifted
+    m, n = len(options.inputs), options.n_steps + 1
+    rest = plant.run_trial(np.zeros((n, m)))
+    free = {name: rest.output(name) for name in options.outputs}
+    responses = {name: np.empty((n, m)) for name in options.outputs}
+    superposition = []
     for i in range(m):
-        u = np.zeros((options.n_steps + 1, m))
-        u[0, i] = 1.0
-        trial = plant.run_trial(u)
-        for name in options.outputs:
-            responses[name][:, i] = trial.output(name)
-    lifted = LiftedPlant(options.step_size, responses)
+        pulses = []
+        for amplitude in (1.0, SUPERPOSITION_AMPLITUDE):
+            u = np.zeros((n, m))
+            u[0, i] = amplitude
+            trial = plant.run_trial(u)
+            pulses.append(np.stack([trial.output(name) - free[name] for name in options.outputs], axis=1))
+        unit, other = pulses[0], pulses[1] / SUPERPOSITION_AMPLITUDE
+        for j, name in enumerate(options.outputs):
+            responses[name][:, i] = unit[:, j]
+        size = np.abs(unit).max()
+        superposition.append(float(np.abs(other - unit).max() / size) if size > 0 else 0.0)
+    at_rest = all(not np.any(f) for f in free.values())
+    lifted = LiftedPlant(options.step_size, responses, None if at_rest else free, superposition)
+    if tracked is not None:
+        check_responds(lifted, options.inputs, tracked, {name: plant.unit(name) for name in options.inputs})
     if key is not None:
         key.parent.mkdir(parents=True, exist_ok=True)
         lifted.save(key)
@@ -178,11 +258,13 @@ class LiftedTrials:
         if missing:
             raise ValueError(f"the lifted model has no response of {', '.join(missing)}")
         self._g = lifted.block(options.outputs)  # (N+1, outputs, m)
+        self._free = lifted.free_block(options.outputs)  # (N+1, outputs) or None
 
     def outputs_of(self, u: np.ndarray) -> np.ndarray:
-        """All recorded outputs for the input u (N+1, m): y[k] = sum_{j<k} g[k-j] u[j]
-        (g[0] = 0), by FFT convolution."""
-        return block_convolution(self._g, u)
+        """All recorded outputs for the input u (N+1, m): y[k] = y_free[k] +
+        sum_{j<k} g[k-j] u[j] (g[0] = 0), by FFT convolution."""
+        y = block_convolution(self._g, u)
+        return y if self._free is None else y + self._free
 
     def run_trial(self, u_ff: np.ndarray, feedback=None, disturbance: np.ndarray | None = None) -> Trial:
         """A trial on the lifted model (no disturbance input: the model has none)."""
@@ -207,16 +289,19 @@ class LiftedTrials:
         Toeplitz M = I + C G_o and its inverse (``block_causal_inverse``),
         O(N log N) either way; any other feedback is stepped in time: the
         outputs at t_k depend on u[0..k-1]."""
+        if isinstance(feedback, PDFeedback):  # the free motion is part of what the feedback sees: e = r - y_free - G u
+            reference = feedback.reference if self._free is None else \
+                feedback.reference - self._free[:, feedback.output_indices]
         if isinstance(feedback, PDFeedback) and feedback.kp.shape == (1, 1) and len(feedback.output_indices) == 1:
             g = self._g[:, feedback.output_indices[0], 0]
             inverse = causal_inverse(closed_loop_filter(feedback, g), len(g))
-            return causal_convolution(inverse, u_ff + apply_pd(feedback, feedback.reference[:, 0])[:, None])
+            return causal_convolution(inverse, u_ff + apply_pd(feedback, reference[:, 0])[:, None])
         if isinstance(feedback, PDFeedback):
             g = self._g[:, feedback.output_indices, :]  # (N+1, p, m): the fed-back outputs
             blocks = np.stack([apply_pd(feedback, g[:, :, i]) for i in range(g.shape[2])], axis=2)  # C G_o, (N+1, m, m)
             blocks[0] += np.eye(blocks.shape[1])
             inverse = block_causal_inverse(blocks, len(g))
-            return block_convolution(inverse, u_ff + apply_pd(feedback, feedback.reference))
+            return block_convolution(inverse, u_ff + apply_pd(feedback, reference))
         g = self._g
         n, p, m = g.shape
         u = np.zeros((n, m))
@@ -225,7 +310,7 @@ class LiftedTrials:
         for k in range(n):
             # y[k] = sum_{j<k} g[k-j] u[j]: g[k] .. g[1] are reversed_g[n-1-k .. n-2]
             y = np.einsum("jpm,jm->p", reversed_g[n - 1 - k:n - 1], u[:k]) if k else np.zeros(p)
-            u[k] = u_ff[k] + feedback(k, y)
+            u[k] = u_ff[k] + feedback(k, y if self._free is None else y + self._free[k])
         return u
 
 

@@ -148,8 +148,9 @@ def _build_pd(setup: LawSetup) -> LearningLaw:
 
 def _build_norm_optimal(setup: LawSetup) -> LearningLaw:
     law = setup.config.law
+    pulse_response = setup.pulse_response()
     try:
-        return NormOptimalLaw(setup.pulse_response(), setup.step_size, law.norm_optimal_weight,
+        return NormOptimalLaw(pulse_response, setup.step_size, law.norm_optimal_weight,
                               setup.q_filter(law.norm_optimal_q_cutoff_hz), law.norm_optimal_solver)
     except ValueError as exc:
         raise ConfigError(f"law.norm_optimal_solver = {law.norm_optimal_solver!r}: {exc}") from None

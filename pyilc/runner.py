@@ -102,6 +102,8 @@ class IlcRun:
             y_d = reference_trajectory(cfg)
             law = build_law(cfg, plant)
             result.law_details = law.details()
+            if law.linearisation is not None:
+                result.law_details["linearisation"] = law.linearisation
             result.units = {name: plant.unit(name) for name in [*outputs, *cfg.plant.inputs]}
             hashes = file_hashes(cfg)
             with self.folder.lock():
@@ -158,6 +160,12 @@ class IlcRun:
                               f"{self.out_dir}")
         finally:
             bar.close()
+        if len(result.metrics) > 1 and all(m.rms_error == result.zero_input.rms for m in result.metrics) \
+                and not cfg.noise_std and not cfg.disturbance_amplitude:
+            result.notes.append(f"no trial's tracked outputs ({', '.join(outputs)}) differ from their response to no "
+                                f"input: the law's inputs ({', '.join(cfg.plant.inputs)}) never moved them. A dead "
+                                "zone the inputs stay inside (gains too small for the plant's units?), an input held "
+                                "at 0 that the plant needs (plant.fixed_inputs), or saturation")
 
     def _write_products(self, result: RunResult) -> None:
         if not result.metrics:

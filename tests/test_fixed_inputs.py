@@ -87,3 +87,22 @@ def test_a_held_name_that_is_not_an_input_is_refused_before_anything_is_written(
                                                                                  expected):
     assert main(["run", "--fmu", str(fmus[2]), "--fix", f"{name}=1", "--quiet", "--out", str(tmp_path / "r")]) == 2
     assert expected in capsys.readouterr().err and not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("law", ["ocl-pd-beta", "norm-optimal", "gradient"])
+def test_the_model_identified_about_a_held_load_predicts_the_runs(fmus, tmp_path, law):
+    """The load turns the arm with no driven input: the model carries that free motion, and its pulse
+    responses are the increments over it (a pulse response taken from the loaded arm as it is would hold the
+    drift)."""
+    from pyilc.analysis import analyze
+    data = {"trials": 6, "plant": {"fmu": str(fmus[2]), "step_size": 2e-3, "stop_time": 2.0,
+                                   "fixed_inputs": {"tau_dist": LOAD}}, "law": {"name": law, "lead_samples": 150}}
+    config = from_dict(data)
+    run = IlcRun(config, tmp_path / "run").run(progress=False)
+    analysis = analyze(config, trials=6)
+    measured = [m.rms_error for m in run.metrics]
+    np.testing.assert_allclose(analysis.predicted.rms, measured, rtol=1e-6)
+    assert any("moves" in note for note in analysis.notes)
+    if law != "ocl-pd-beta":
+        assert run.law_details.get("linearisation", {}).get("moves_without_input") is not False
+    assert measured[-1] < measured[0] / (3 if law != "gradient" else 2)
