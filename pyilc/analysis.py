@@ -25,7 +25,7 @@ from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, svds
 from tqdm import tqdm
 
 from .errors import ConfigError
-from .experiment import build_law, open_plant, reference_trajectory
+from .experiment import build_law, initial_input, open_plant, reference_trajectory
 from .laws import LearningLaw, NormOptimalLaw, PDGains, PDLaw, TrialData
 from .learning import TrialOutcome, run_trials
 from .lifted import SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter, identify
@@ -400,7 +400,7 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     bar = tqdm(total=3 + len(factors), unit="stage", desc="analyze", leave=False, disable=not progress or None)
     with open_plant(config) as plant:
         options = plant.options
-        lifted = identify(plant, cache_dir, outputs)
+        lifted = identify(plant, cache_dir, outputs, initial_input(config))
         units = {name: plant.unit(name) for name in [*outputs, *options.inputs]}
         lifted_run = LiftedRun(lifted, reference_trajectory(config), outputs, options.outputs)
         law = build_law(config, plant, lifted=lifted, experiment_plant=lifted_run.plant)

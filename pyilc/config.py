@@ -18,7 +18,7 @@ from .errors import ConfigError
 from .laws import ANGLE_REALISATIONS, NORM_OPTIMAL_SOLVERS
 from .reference import ReferenceConfig, read_reference_csv
 from .registry import law_entry, law_names
-from .textfiles import read_user_text
+from .textfiles import read_time_series, read_user_text
 
 REFERENCES = ("sine", "smooth-sine", "csv")
 
@@ -84,7 +84,10 @@ class LawConfig:
     (0 = none); ``norm_optimal_weight`` is relative to |G|_2^2.
     ``gradient_step`` is the ``gradient`` law's step times 1 / |G|_2^2 and
     ``gradient_adjoint`` where the gradient laws get G^T e
-    (``GRADIENT_ADJOINTS``). ``options`` holds the keys of the law's own
+    (``GRADIENT_ADJOINTS``). ``initial_input_file`` is the first trial's
+    feed-forward, a CSV with header ``time,<input names>`` (an earlier run's
+    ``u_final.csv``; "" for zeros), about which the model-based laws identify
+    the plant. ``options`` holds the keys of the law's own
     (``[law.options]``, declared by its registry entry; none for the
     built-in laws)."""
 
@@ -104,6 +107,7 @@ class LawConfig:
     norm_optimal_solver: str = "auto"
     gradient_step: float = 1.0
     gradient_adjoint: str = "auto"
+    initial_input_file: str = ""
     options: dict[str, Any] = field(default_factory=dict)
 
 
@@ -273,6 +277,8 @@ def validate(config: RunConfig) -> RunConfig:
     if r.kind == "csv":
         _require(bool(r.file), "reference.kind = \"csv\" needs reference.file, a CSV with header time,<output names>")
         read_reference_csv(r.file, p.outputs, p.stop_time)
+    if law.initial_input_file:
+        read_time_series(law.initial_input_file, p.inputs, p.stop_time, "law.initial_input_file")
     entry = law_entry(law.name)
     _require(law.angle in ANGLE_REALISATIONS, f"law.angle = {law.angle!r} must be one of {', '.join(ANGLE_REALISATIONS)}")
     _require(law.lead_samples >= 0, f"law.lead_samples = {law.lead_samples} must be >= 0")
@@ -319,10 +325,12 @@ setting, and ``from_dict`` reads a configuration without it."""
 
 def defining_files(config: RunConfig) -> dict[str, str]:
     """The files whose contents define the run, by the configuration key
-    that names them: the FMU and, for a CSV reference, its file."""
+    that names them: the FMU, a CSV reference and an initial input."""
     files = {"plant.fmu": config.plant.fmu}
     if config.reference.kind == "csv":
         files["reference.file"] = config.reference.file
+    if config.law.initial_input_file:
+        files["law.initial_input_file"] = config.law.initial_input_file
     return files
 
 

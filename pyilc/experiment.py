@@ -17,6 +17,7 @@ from .plant import FmuPlant, PlantOptions
 from .reference import reference_signal
 from .registry import law_entry
 from .signals import ZeroPhaseLowPass
+from .textfiles import time_series_on_grid
 
 
 def plant_options(config: RunConfig) -> PlantOptions:
@@ -41,6 +42,16 @@ def reference_trajectory(config: RunConfig) -> np.ndarray:
     """y_d of the tracked outputs on the time grid, shape (N+1, p)."""
     return reference_signal(config.reference, config.plant.outputs, plant_options(config).time_grid(),
                             config.plant.stop_time)
+
+
+def initial_input(config: RunConfig) -> np.ndarray | None:
+    """The first trial's feed-forward from ``law.initial_input_file`` on the
+    time grid, (N+1, m) (at the file's own time stamps its values exactly),
+    or None when there is none."""
+    if not config.law.initial_input_file:
+        return None
+    return time_series_on_grid(config.law.initial_input_file, config.plant.inputs,
+                               plant_options(config).time_grid(), "law.initial_input_file")
 
 
 def disturbance(config: RunConfig) -> Disturbance:
@@ -79,13 +90,19 @@ class ExperimentSetup:
     def feedback_columns(self) -> list[int]:
         return [self.plant.options.outputs.index(name) for name in self.config.law.feedback_outputs]
 
+    def initial_input(self) -> np.ndarray | None:
+        """``law.initial_input_file`` on the grid, (N+1, m), or None (read once)."""
+        if not hasattr(self, "_initial_input"):
+            self._initial_input = initial_input(self.config)
+        return self._initial_input
+
     def pulse_response(self) -> np.ndarray:
         """The identified pulse responses of the tracked outputs, checked
         (``lifted.check_responds``); ``linearisation`` then says what the
         identification measured."""
         p = self.config.plant
         if self.lifted is None:
-            self.lifted = identify(self.plant, self.cache_dir, p.outputs)
+            self.lifted = identify(self.plant, self.cache_dir, p.outputs, self.initial_input())
         else:
             check_responds(self.lifted, p.inputs, p.outputs, {name: self.plant.unit(name) for name in p.inputs})
         self.linearisation = linearisation_facts(self.lifted)
@@ -109,6 +126,7 @@ def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: L
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     law.linearisation = setup.linearisation
+    law.initial_input = setup.initial_input()
     return law
 
 

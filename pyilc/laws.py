@@ -166,11 +166,15 @@ class LearningLaw:
     def factors(self, history: list[TrialData]) -> Factors:
         return Factors()
 
+    initial_input: np.ndarray | None = None
+    """The first trial's feed-forward, (N+1, m); None for zeros (a warm
+    start sets it: ``law.initial_input_file``)."""
+
     def feedforward(self, history: list[TrialData], n: int, inputs: int = 1) -> np.ndarray:
         """Feed-forward input of trial len(history), shape (n, inputs)
-        (zeros for the first)."""
+        (``initial_input``, or zeros, for the first)."""
         if not history:
-            return np.zeros((n, inputs))
+            return np.zeros((n, inputs)) if self.initial_input is None else self.initial_input.copy()
         u = self.learning_update(history)
         return self.q_filter(u) if self.q_filter is not None else u
 

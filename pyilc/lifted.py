@@ -139,14 +139,18 @@ def check_responds(lifted: LiftedPlant, inputs: list[str] | tuple[str, ...], out
                 "about this operating point (a dead zone or saturation?); try a model-free law")
 
 
-def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[str, ...] | None = None) -> LiftedPlant:
+def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[str, ...] | None = None,
+             about: np.ndarray | None = None) -> LiftedPlant:
     """Pulse responses of every recorded output of ``plant`` (an
     ``FmuPlant``) about its operating point, with no feedback: one trial
     with no driven input (the free response), then per input one with a
     unit pulse over the first step (its response less the free one) and one
     with a pulse of ``SUPERPOSITION_AMPLITUDE`` (the superposition error).
-    With ``cache_dir``, reuses an identification of the same FMU file,
-    parameters, fixed inputs, signals, step size and horizon.
+    With ``about`` (an input, (N+1, m)), the pulses
+    are added to it and the model is y = y_free + G u with y_free = y(about)
+    - G about (the tangent at that input). With ``cache_dir``, reuses an
+    identification of the same FMU file, parameters, fixed inputs, input
+    identified about, signals, step size and horizon.
     With ``tracked`` (outputs), the model is checked for them
     (``check_responds``) before it is cached or returned."""
     options = plant.options
@@ -157,6 +161,8 @@ def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[st
                        list(options.inputs), list(options.outputs)]
         if options.fixed_inputs:
             description.append(sorted(options.fixed_inputs.items()))
+        if about is not None:
+            description.append(hashlib.sha256(np.ascontiguousarray(about, dtype=float).tobytes()).hexdigest())
         description = json.dumps(description + ["free and superposition"])
         key = Path(cache_dir) / f"lifted_{hashlib.sha256(description.encode()).hexdigest()[:16]}.npz"
         if key.exists():
@@ -165,15 +171,16 @@ def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[st
                 check_responds(lifted, options.inputs, tracked, {name: plant.unit(name) for name in options.inputs})
             return lifted
     m, n = len(options.inputs), options.n_steps + 1
-    rest = plant.run_trial(np.zeros((n, m)))
+    base = np.zeros((n, m)) if about is None else np.asarray(about, dtype=float)
+    rest = plant.run_trial(base)
     free = {name: rest.output(name) for name in options.outputs}
     responses = {name: np.empty((n, m)) for name in options.outputs}
     superposition = []
     for i in range(m):
         pulses = []
         for amplitude in (1.0, SUPERPOSITION_AMPLITUDE):
-            u = np.zeros((n, m))
-            u[0, i] = amplitude
+            u = base.copy()
+            u[0, i] += amplitude
             trial = plant.run_trial(u)
             pulses.append(np.stack([trial.output(name) - free[name] for name in options.outputs], axis=1))
         unit, other = pulses[0], pulses[1] / SUPERPOSITION_AMPLITUDE
@@ -181,6 +188,9 @@ def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[st
             responses[name][:, i] = unit[:, j]
         size = np.abs(unit).max()
         superposition.append(float(np.abs(other - unit).max() / size) if size > 0 else 0.0)
+    if about is not None:  # the tangent's offset: y(about) - G about
+        tangent = block_convolution(np.stack([responses[name] for name in options.outputs], axis=1), base)
+        free = {name: free[name] - tangent[:, j] for j, name in enumerate(options.outputs)}
     at_rest = all(not np.any(f) for f in free.values())
     lifted = LiftedPlant(options.step_size, responses, None if at_rest else free, superposition)
     if tracked is not None:

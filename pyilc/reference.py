@@ -3,16 +3,12 @@ output's own unit."""
 
 from __future__ import annotations
 
-import csv
-import io
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError
-from .textfiles import read_user_text
+from .textfiles import read_time_series, time_series_on_grid
 
 
 @dataclass
@@ -32,54 +28,11 @@ class ReferenceConfig:
 
 
 def read_reference_csv(path: Path | str, names: list[str], stop_time: float) -> tuple[np.ndarray, np.ndarray]:
-    """The time stamps and the columns ``names`` of a reference CSV.
-
-    The file has a header ``time,<names>`` (more columns are allowed and
-    ignored, in any order), strictly increasing time stamps that cover
-    [0, stop_time] and finite values.
-
-    Returns
-    -------
-    time : ndarray, shape (K,)
-        s.
-    values : ndarray, shape (K, len(names))
-
-    Raises
-    ------
-    ConfigError
-        A missing file or column, a bad number, time stamps that do not
-        increase or do not cover the horizon.
-    """
-    path = Path(path)
-    rows = list(csv.reader(io.StringIO(read_user_text(path, "reference.file"), newline="")))
-    if not rows:
-        raise ConfigError(f"reference.file {path} is empty; expected a header time,{','.join(names)}")
-    header = [h.strip().strip('"') for h in rows[0]]
-    missing = [n for n in ["time", *names] if n not in header]
-    if missing:
-        raise ConfigError(f"reference.file {path} has no column {', '.join(missing)}; its header is "
-                          f"{','.join(header)}, expected time,{','.join(names)}")
-    columns = [header.index(n) for n in ["time", *names]]
-    data = []
-    for line, row in enumerate(rows[1:], start=2):
-        if not row:
-            continue
-        try:
-            values = [float(row[c]) for c in columns]
-        except (ValueError, IndexError):
-            raise ConfigError(f"reference.file {path}, line {line}: {row!r} is not a row of numbers") from None
-        if not all(math.isfinite(v) for v in values):
-            raise ConfigError(f"reference.file {path}, line {line}: {row!r} is not finite")
-        data.append(values)
-    table = np.array(data, dtype=float).reshape(-1, len(columns))
-    time = table[:, 0]
-    if len(time) < 2 or not np.all(np.diff(time) > 0):
-        raise ConfigError(f"reference.file {path}: the time stamps must increase strictly (at least two rows)")
-    tolerance = 1e-9 * max(1.0, stop_time)
-    if time[0] > tolerance or time[-1] < stop_time - tolerance:
-        raise ConfigError(f"reference.file {path} covers [{time[0]:g}, {time[-1]:g}] s, not the horizon "
-                          f"[0, {stop_time:g}] s (plant.stop_time)")
-    return time, table[:, 1:]
+    """The time stamps (s) and the columns ``names`` of a reference CSV: a
+    header ``time,<names>`` (more columns are allowed and ignored, in any
+    order), strictly increasing time stamps that cover [0, stop_time] and
+    finite values (``textfiles.read_time_series``; ConfigError otherwise)."""
+    return read_time_series(path, names, stop_time, "reference.file")
 
 
 def reference_signal(config: ReferenceConfig, names: list[str], time: np.ndarray,
@@ -98,8 +51,7 @@ def reference_signal(config: ReferenceConfig, names: list[str], time: np.ndarray
     t = np.asarray(time, dtype=float)
     p = len(names)
     if config.kind == "csv":
-        stamps, values = read_reference_csv(config.file, names, float(t[-1] if stop_time is None else stop_time))
-        return np.column_stack([np.interp(t, stamps, values[:, j]) for j in range(p)])
+        return time_series_on_grid(config.file, names, t, "reference.file", stop_time)
     amplitude = np.broadcast_to(np.asarray(config.amplitude, dtype=float), (p,))
     period = np.broadcast_to(np.asarray(config.period, dtype=float), (p,))
     y = amplitude * np.sin(2 * np.pi * t[:, None] / period)

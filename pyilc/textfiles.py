@@ -1,10 +1,16 @@
-"""The text files a user gives pyilc (a run configuration, a CSV reference):
-UTF-8, with or without the byte-order mark spreadsheet programs write; any
-other content is a ConfigError naming the file and where it goes wrong."""
+"""The text files a user gives pyilc (a run configuration, time series such
+as a CSV reference or an initial input): UTF-8, with or without the
+byte-order mark spreadsheet programs write; any other content is a
+ConfigError naming the file and where it goes wrong."""
 
 from __future__ import annotations
 
+import csv
+import io
+import math
 from pathlib import Path
+
+import numpy as np
 
 from .errors import ConfigError
 
@@ -33,3 +39,65 @@ def read_user_text(path: Path | str, what: str) -> str:
         line = data[:exc.start].count(b"\n") + 1
         raise ConfigError(f"{what} {path} is not UTF-8 text (byte 0x{data[exc.start]:02x} on line {line}); "
                           "save it as UTF-8") from None
+
+
+def read_time_series(path: Path | str, names: list[str], stop_time: float, key: str) -> tuple[np.ndarray, np.ndarray]:
+    """The time stamps and the columns ``names`` of a time-series CSV, the
+    file of the configuration key ``key`` (named in every error).
+
+    The file has a header ``time,<names>`` (more columns are allowed and
+    ignored, in any order), strictly increasing time stamps that cover
+    [0, stop_time] and finite values.
+
+    Returns
+    -------
+    time : ndarray, shape (K,)
+        s.
+    values : ndarray, shape (K, len(names))
+
+    Raises
+    ------
+    ConfigError
+        A missing file or column, a bad number, time stamps that do not
+        increase or do not cover the horizon.
+    """
+    path = Path(path)
+    rows = list(csv.reader(io.StringIO(read_user_text(path, key), newline="")))
+    if not rows:
+        raise ConfigError(f"{key} {path} is empty; expected a header time,{','.join(names)}")
+    header = [h.strip().strip('"') for h in rows[0]]
+    missing = [n for n in ["time", *names] if n not in header]
+    if missing:
+        raise ConfigError(f"{key} {path} has no column {', '.join(missing)}; its header is "
+                          f"{','.join(header)}, expected time,{','.join(names)}")
+    columns = [header.index(n) for n in ["time", *names]]
+    data = []
+    for line, row in enumerate(rows[1:], start=2):
+        if not row:
+            continue
+        try:
+            values = [float(row[c]) for c in columns]
+        except (ValueError, IndexError):
+            raise ConfigError(f"{key} {path}, line {line}: {row!r} is not a row of numbers") from None
+        if not all(math.isfinite(v) for v in values):
+            raise ConfigError(f"{key} {path}, line {line}: {row!r} is not finite")
+        data.append(values)
+    table = np.array(data, dtype=float).reshape(-1, len(columns))
+    time = table[:, 0]
+    if len(time) < 2 or not np.all(np.diff(time) > 0):
+        raise ConfigError(f"{key} {path}: the time stamps must increase strictly (at least two rows)")
+    tolerance = 1e-9 * max(1.0, stop_time)
+    if time[0] > tolerance or time[-1] < stop_time - tolerance:
+        raise ConfigError(f"{key} {path} covers [{time[0]:g}, {time[-1]:g}] s, not the horizon "
+                          f"[0, {stop_time:g}] s (plant.stop_time)")
+    return time, table[:, 1:]
+
+
+def time_series_on_grid(path: Path | str, names: list[str], time: np.ndarray, key: str,
+                        stop_time: float | None = None) -> np.ndarray:
+    """The columns ``names`` of the time-series CSV ``path`` linearly
+    interpolated onto the grid ``time`` (s), shape (len(time), len(names));
+    at the file's own time stamps its values exactly."""
+    t = np.asarray(time, dtype=float)
+    stamps, values = read_time_series(path, names, float(t[-1] if stop_time is None else stop_time), key)
+    return np.column_stack([np.interp(t, stamps, values[:, j]) for j in range(len(names))])
