@@ -201,19 +201,18 @@ class FmuPlant:
     def __init__(self, fmu: Path | str = DEFAULT_FMU, options: PlantOptions | None = None):
         self.fmu = fmu_file(fmu)
         self.options = options or PlantOptions()
-        read_fmu_description(self.fmu)  # refuses a file that is not an FMU, or a hostile one, before extracting
+        md = read_fmu_description(self.fmu)  # refuses a file that is not an FMU, or a hostile one, before extracting
         self._unzipdir = tempfile.mkdtemp(prefix="pyilc_fmu_")
         try:
             extract(str(self.fmu), unzipdir=self._unzipdir)
-            self._open()
+            self._open(md)
         except BaseException:  # Ctrl-C included: nothing extracted is left behind
             shutil.rmtree(self._unzipdir, ignore_errors=True)
             raise
 
     # ---- set-up -------------------------------------------------------
 
-    def _open(self) -> None:
-        md = read_fmu_description(self._unzipdir)
+    def _open(self, md) -> None:
         if md.coSimulation is None:
             raise PlantError(f"{self.fmu} has no Co-Simulation interface")
         self._check_binary(md)
