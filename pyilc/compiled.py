@@ -1,8 +1,8 @@
 """The compiled trial loop: one trial of an FMU stepped in C, calling the
 FMU's own FMI functions (FMI 2 or 3) through the addresses fmpy loaded,
 with the feed-forward, an optional linear PD feedback (m-by-p gains, the
-backward-difference derivative, the measurement noise on what it reads) and
-the disturbance computed inside the loop, and the inputs and outputs
+backward-difference derivative, the measurement noise on what it reads),
+the disturbance and the exogenous inputs' time series set inside the loop, and the inputs and outputs
 written straight into numpy arrays.
 
 Built with cffi (API mode) and the system C compiler the FMU builder needs
@@ -29,9 +29,11 @@ typedef struct {
     const unsigned int *vr_in; int m;
     const unsigned int *vr_out; int n_out;
     const unsigned int *vr_dist;   /* NULL: no disturbance */
+    const unsigned int *vr_exo; int n_exo;   /* inputs following a time series; n_exo = 0: none */
     int n; double h;
     const double *u_ff;            /* (n+1, m) */
     const double *dist;            /* (n+1,) or NULL */
+    const double *exo;             /* (n+1, n_exo) or NULL */
     int p;                         /* 0: no feedback */
     int delay;                     /* samples from a measurement to the command using it */
     const double *reference;       /* (n+1, p) */
@@ -59,7 +61,8 @@ typedef int (*fmi3_set_float64)(void *, const unsigned int *, size_t, const doub
 typedef int (*fmi3_get_float64)(void *, const unsigned int *, size_t, double *, size_t);
 typedef int (*fmi3_do_step)(void *, double, double, bool, bool *, bool *, bool *, double *);
 
-enum { FAIL_SET_INPUT = 1, FAIL_SET_DISTURBANCE = 2, FAIL_DO_STEP = 3, FAIL_GET_OUTPUTS = 4, FAIL_NOT_FINITE = 5 };
+enum { FAIL_SET_INPUT = 1, FAIL_SET_DISTURBANCE = 2, FAIL_DO_STEP = 3, FAIL_GET_OUTPUTS = 4, FAIL_NOT_FINITE = 5,
+       FAIL_SET_EXOGENOUS = 6 };
 
 static int set_real(const pyilc_trial *t, const unsigned int *vr, size_t count, const double *values)
 {
@@ -135,6 +138,10 @@ int pyilc_run_trial(pyilc_trial *t)
             status = set_real(t, t->vr_dist, 1, t->dist + k);
             if (status > 1) { t->fail_what = FAIL_SET_DISTURBANCE; t->fail_step = k; t->fail_status = status; return 1; }
         }
+        if (t->n_exo > 0) {
+            status = set_real(t, t->vr_exo, (size_t)t->n_exo, t->exo + (size_t)k * t->n_exo);
+            if (status > 1) { t->fail_what = FAIL_SET_EXOGENOUS; t->fail_step = k; t->fail_status = status; return 1; }
+        }
         double time = (double)k * t->h;
         status = t->fmi3 ? ((fmi3_do_step)t->do_step)(t->component, time, t->h, true, &event, &terminate, &early,
                                                       &last_time)
@@ -152,7 +159,7 @@ MAX_FEEDBACK_CHANNELS = 64
 """Largest number of fed-back outputs the compiled loop takes (its scratch array)."""
 
 FAIL_MESSAGES = {1: "setting the inputs", 2: "setting the disturbance", 3: "doStep", 4: "reading the outputs",
-                 5: "an output is not finite"}
+                 5: "an output is not finite", 6: "setting the exogenous inputs"}
 
 _lock = threading.Lock()
 _module = None

@@ -18,7 +18,7 @@ from .errors import ConfigError
 from .laws import ANGLE_REALISATIONS, NORM_OPTIMAL_SOLVERS
 from .reference import ReferenceConfig, read_reference_csv
 from .registry import law_entry, law_names
-from .textfiles import read_time_series, read_user_text
+from .textfiles import read_time_series, read_user_text, time_series_names
 
 REFERENCES = ("sine", "smooth-sine", "csv")
 
@@ -52,6 +52,8 @@ class PlantConfig:
     (``""`` for none, and then ``disturbance_amplitude`` must be 0);
     ``fixed_inputs`` the inputs the law does not drive, held at their values
     (their units) in every trial, e.g. a supply pressure or a load;
+    ``exogenous_file`` a CSV (header ``time,<input names>``) of inputs the
+    law does not drive that follow a time series, the same every trial;
     ``loop`` the trial loop (``PlantOptions.loop``: auto, compiled, python).
     """
 
@@ -64,6 +66,7 @@ class PlantConfig:
     stop_time: float = 6.0
     parameters: dict[str, float] = field(default_factory=dict)
     fixed_inputs: dict[str, float] = field(default_factory=dict)
+    exogenous_file: str = ""
     rewind: str = "auto"
     loop: str = "auto"
 
@@ -279,6 +282,15 @@ def validate(config: RunConfig) -> RunConfig:
         read_reference_csv(r.file, p.outputs, p.stop_time)
     if law.initial_input_file:
         read_time_series(law.initial_input_file, p.inputs, p.stop_time, "law.initial_input_file")
+    if p.exogenous_file:
+        names = time_series_names(p.exogenous_file, "plant.exogenous_file")
+        read_time_series(p.exogenous_file, names, p.stop_time, "plant.exogenous_file")
+        for kind, others in (("plant.inputs", p.inputs), ("plant.fixed_inputs", list(p.fixed_inputs))):
+            both = sorted(set(names) & set(others))
+            _require(not both, f"plant.exogenous_file {p.exogenous_file}: {', '.join(both)} is also in {kind}")
+        _require(not (p.disturbance in names and config.disturbance_amplitude != 0),
+                 f"plant.exogenous_file {p.exogenous_file}: {p.disturbance} is also plant.disturbance, which "
+                 f"disturbance_amplitude = {config.disturbance_amplitude} drives")
     entry = law_entry(law.name)
     _require(law.angle in ANGLE_REALISATIONS, f"law.angle = {law.angle!r} must be one of {', '.join(ANGLE_REALISATIONS)}")
     _require(law.lead_samples >= 0, f"law.lead_samples = {law.lead_samples} must be >= 0")
@@ -325,10 +337,13 @@ setting, and ``from_dict`` reads a configuration without it."""
 
 def defining_files(config: RunConfig) -> dict[str, str]:
     """The files whose contents define the run, by the configuration key
-    that names them: the FMU, a CSV reference and an initial input."""
+    that names them: the FMU, a CSV reference, exogenous inputs and an
+    initial input."""
     files = {"plant.fmu": config.plant.fmu}
     if config.reference.kind == "csv":
         files["reference.file"] = config.reference.file
+    if config.plant.exogenous_file:
+        files["plant.exogenous_file"] = config.plant.exogenous_file
     if config.law.initial_input_file:
         files["law.initial_input_file"] = config.law.initial_input_file
     return files

@@ -17,7 +17,7 @@ from .plant import FmuPlant, PlantOptions
 from .reference import reference_signal
 from .registry import law_entry
 from .signals import ZeroPhaseLowPass
-from .textfiles import time_series_on_grid
+from .textfiles import time_series_names, time_series_on_grid
 
 
 def plant_options(config: RunConfig) -> PlantOptions:
@@ -28,8 +28,23 @@ def plant_options(config: RunConfig) -> PlantOptions:
     return PlantOptions(step_size=p.step_size, stop_time=p.stop_time, parameters=dict(p.parameters),
                         inputs=tuple(p.inputs), outputs=tuple(config.recorded_outputs),
                         disturbance=(p.disturbance or None) if config.disturbance_amplitude != 0 else None,
-                        fixed_inputs=dict(p.fixed_inputs),
+                        fixed_inputs=dict(p.fixed_inputs), exogenous=exogenous_inputs(config),
                         rewind=p.rewind, loop=p.loop)
+
+
+def time_grid(config: RunConfig) -> np.ndarray:
+    """The samples t_k = k h of a trial, s (N+1 of them)."""
+    return PlantOptions(step_size=config.plant.step_size, stop_time=config.plant.stop_time).time_grid()
+
+
+def exogenous_inputs(config: RunConfig) -> dict[str, np.ndarray]:
+    """``plant.exogenous_file``'s inputs on the time grid, name to (N+1,) ({} for none)."""
+    p = config.plant
+    if not p.exogenous_file:
+        return {}
+    names = time_series_names(p.exogenous_file, "plant.exogenous_file")
+    values = time_series_on_grid(p.exogenous_file, names, time_grid(config), "plant.exogenous_file", p.stop_time)
+    return {name: values[:, j] for j, name in enumerate(names)}
 
 
 def open_plant(config: RunConfig) -> FmuPlant:
@@ -40,7 +55,7 @@ def open_plant(config: RunConfig) -> FmuPlant:
 
 def reference_trajectory(config: RunConfig) -> np.ndarray:
     """y_d of the tracked outputs on the time grid, shape (N+1, p)."""
-    return reference_signal(config.reference, config.plant.outputs, plant_options(config).time_grid(),
+    return reference_signal(config.reference, config.plant.outputs, time_grid(config),
                             config.plant.stop_time)
 
 
@@ -51,7 +66,7 @@ def initial_input(config: RunConfig) -> np.ndarray | None:
     if not config.law.initial_input_file:
         return None
     return time_series_on_grid(config.law.initial_input_file, config.plant.inputs,
-                               plant_options(config).time_grid(), "law.initial_input_file")
+                               time_grid(config), "law.initial_input_file")
 
 
 def disturbance(config: RunConfig) -> Disturbance:

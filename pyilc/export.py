@@ -31,7 +31,7 @@ from fmu_build.variables import Unit
 
 from .config import RunConfig
 from .errors import ConfigError
-from .experiment import pd_gains, reference_trajectory
+from .experiment import exogenous_inputs, pd_gains, reference_trajectory
 from .registry import law_entry
 from .plant import variable_facts
 from .rundir import FinishedTrials, RunFolder, check_output_folder, copy_files_into, file_hashes
@@ -176,6 +176,12 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
         parameters = {name: int(value) if facts[name].type in INTEGER_TYPES else float(value)
                       for name, value in plant.parameters.items()}
         parameters.update({name: float(value) for name, value in plant.fixed_inputs.items()})  # start values held
+        exogenous = exogenous_inputs(config)
+        if exogenous:
+            parameters.update({name: float(series[0]) for name, series in exogenous.items()})
+            notes.append(f"the run's exogenous inputs ({', '.join(exogenous)}, from {plant.exogenous_file}) follow a "
+                         "time series the system files do not carry: they start at its values at t = 0 and stay "
+                         "there; connect a source that replays the file to replay the run")
         components = [
             Component(PLANT, plant_fmu, [(n, "input") for n in drive_names] + [(n, "output") for n in measured_names],
                       parameters),

@@ -84,6 +84,10 @@ class PlantOptions:
         FMU inputs the trial's input does not drive, held at these values
         (their units) in every trial: set before initialisation, with the
         parameters, so both rewinds restore them.
+    exogenous : dict
+        FMU inputs the trial's input does not drive, following a time series
+        (name to its N+1 values, their unit), the same in every trial: the
+        first value set before initialisation, value k before step k.
     rewind : str
         ``"auto"`` (FMU state if the FMU can, else reset), ``"state"`` or
         ``"reset"``.
@@ -101,6 +105,7 @@ class PlantOptions:
     outputs: tuple[str, ...] = ("tip_angle", "hub_angle")
     disturbance: str | None = None
     fixed_inputs: dict[str, float] = field(default_factory=dict)
+    exogenous: dict[str, np.ndarray] = field(default_factory=dict, compare=False)
     rewind: str = "auto"
     loop: str = "auto"
 
@@ -292,10 +297,17 @@ class FmuPlant:
             check(name, "input", ("input",))
         if opts.disturbance is not None:
             check(opts.disturbance, "input", ("input",))
-        for name in opts.fixed_inputs:
-            check(name, "fixed input", ("input",))
-            if name in opts.inputs or name == opts.disturbance:
-                raise PlantError(f"fixed input {name!r} is also driven (an input of the law or the disturbance)")
+        for kind, names in (("fixed input", opts.fixed_inputs), ("exogenous input", opts.exogenous)):
+            for name in names:
+                check(name, kind, ("input",))
+                if name in opts.inputs or name == opts.disturbance:
+                    raise PlantError(f"{kind} {name!r} is also driven (an input of the law or the disturbance)")
+        both = sorted(set(opts.fixed_inputs) & set(opts.exogenous))
+        if both:
+            raise PlantError(f"{', '.join(both)} is both a fixed and an exogenous input")
+        for name, series in opts.exogenous.items():
+            if np.shape(series) != (opts.n_steps + 1,) or not np.all(np.isfinite(series)):
+                raise PlantError(f"exogenous input {name!r} needs {opts.n_steps + 1} finite values, one per sample")
         for name in opts.outputs:
             check(name, "output", ("output", "local", "calculatedParameter"))
         for name, value in opts.parameters.items():
@@ -328,7 +340,8 @@ class FmuPlant:
     def _set_start_values(self) -> None:
         """The parameters and the fixed inputs, before initialisation."""
         setter = self._slave.setReal if self.fmi_version == 2 else self._slave.setFloat64
-        for name, value in self.options.fixed_inputs.items():
+        held = {**self.options.fixed_inputs, **{name: series[0] for name, series in self.options.exogenous.items()}}
+        for name, value in held.items():
             vr = [self._variables[name].valueReference]
             self._call(lambda: setter(vr, [float(value)]))
         for name, value in self.options.parameters.items():
@@ -372,6 +385,10 @@ class FmuPlant:
         self._vr_dist = None
         if opts.disturbance is not None:
             self._vr_dist = (ctypes.c_uint32 * 1)(v[opts.disturbance].valueReference)
+        names = list(opts.exogenous)
+        self._vr_exo = (ctypes.c_uint32 * len(names))(*[v[name].valueReference for name in names])
+        self._exo = np.ascontiguousarray(np.column_stack([opts.exogenous[name] for name in names]), dtype=float) \
+            if names else None  # (N+1, k), the same every trial
         if self.fmi_version == 2:
             self._set = f("fmi2SetReal")
             self._step = f("fmi2DoStep")
@@ -474,6 +491,9 @@ class FmuPlant:
         dist = disturbance.tolist() if disturbance is not None else None
         dist_val = (ctypes.c_double * 1)()
         vr_dist = self._vr_dist
+        exo = self._exo.tolist() if self._exo is not None else None
+        n_exo, vr_exo = len(self._vr_exo), self._vr_exo
+        exo_val = (ctypes.c_double * n_exo)()
         u = np.empty((n + 1, m))
         inputs = ", ".join(opts.inputs)
 
@@ -500,6 +520,12 @@ class FmuPlant:
                 status = set_(comp, vr_dist, 1, dist_val, 1) if fmi3 else set_(comp, vr_dist, 1, dist_val)
                 if status > 1:
                     raise self._fail("setting the disturbance", k, status)
+            if exo is not None:
+                for j in range(n_exo):
+                    exo_val[j] = exo[k][j]
+                status = set_(comp, vr_exo, n_exo, exo_val, n_exo) if fmi3 else set_(comp, vr_exo, n_exo, exo_val)
+                if status > 1:
+                    raise self._fail("setting the exogenous inputs", k, status)
             status = step(comp, k * h, h, True, *flags) if fmi3 else step(comp, k * h, h, 1)
             if status > 1:
                 raise self._fail("doStep", k, status)
@@ -559,6 +585,9 @@ class FmuPlant:
         t.n, t.h = n, opts.step_size
         t.u_ff = doubles(u_ff)
         t.dist = doubles(disturbance) if disturbance is not None else ffi.NULL
+        if self._exo is not None:
+            t.vr_exo, t.n_exo = ffi.from_buffer("unsigned int[]", self._vr_exo), len(self._vr_exo)
+            t.exo = doubles(self._exo)
         t.u, t.y = ffi.from_buffer("double[]", u), ffi.from_buffer("double[]", y)
         if form is not None:
             p = len(form.indices)

@@ -101,3 +101,13 @@ def time_series_on_grid(path: Path | str, names: list[str], time: np.ndarray, ke
     t = np.asarray(time, dtype=float)
     stamps, values = read_time_series(path, names, float(t[-1] if stop_time is None else stop_time), key)
     return np.column_stack([np.interp(t, stamps, values[:, j]) for j in range(len(names))])
+
+
+def time_series_names(path: Path | str, key: str) -> list[str]:
+    """The column names of the time-series CSV ``path`` after ``time`` (ConfigError naming ``key``)."""
+    rows = list(csv.reader(io.StringIO(read_user_text(path, key), newline="")))
+    header = [h.strip().strip('"') for h in rows[0]] if rows else []
+    if not header or header[0] != "time" or len(header) < 2:
+        raise ConfigError(f"{key} {path} must start with a header time,<input names>, not {','.join(header)!r}")
+    return header[1:]
+
