@@ -452,6 +452,9 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
                      "of the response (0 for a linear plant)")
     if lifted.free is not None:
         notes.append("with no driven input the plant moves (its fixed inputs); the predictions include that motion")
+    if options.input_limits is not None:
+        notes.append("the predictions are the linear map's: they do not clip at plant.input_min / input_max, so a "
+                     "trial that reaches a limit departs from them")
     return Analysis(config.law.name, options.step_size, lifted.n, list(options.inputs), list(outputs), units,
                     markov, estimated, markov_exact, prediction,
                     not (isinstance(law, PDLaw) and law.angle != "none"), notes,

@@ -2,7 +2,8 @@
 FMU's own FMI functions (FMI 2 or 3) through the addresses fmpy loaded,
 with the feed-forward, an optional linear PD feedback (m-by-p gains, the
 backward-difference derivative, the measurement noise on what it reads),
-the disturbance and the exogenous inputs' time series set inside the loop, and the inputs and outputs
+the input limits, the disturbance and the exogenous inputs' time series
+applied inside the loop, and the inputs and outputs
 written straight into numpy arrays.
 
 Built with cffi (API mode) and the system C compiler the FMU builder needs
@@ -40,6 +41,7 @@ typedef struct {
     const int *fb_index;           /* p columns of the outputs */
     const double *kp, *kd;         /* (m, p) */
     const double *noise;           /* (n+1, n_out) or NULL */
+    const double *u_min, *u_max;   /* (m,) limits of the applied input, or NULL */
     double *u;                     /* (n+1, m), written */
     double *y;                     /* (n+1, n_out), written */
     double *e_previous;            /* (p,), scratch */
@@ -131,6 +133,12 @@ int pyilc_run_trial(pyilc_trial *t)
                 }
             }
             if (j >= 0) for (int c = 0; c < p; c++) t->e_previous[c] = e[c];
+        }
+        if (t->u_min) {  /* the applied input clipped at the actuator's limits, as plant.clip_to_limits */
+            for (int i = 0; i < m; i++) {
+                if (u[i] < t->u_min[i]) u[i] = t->u_min[i];
+                if (u[i] > t->u_max[i]) u[i] = t->u_max[i];
+            }
         }
         status = set_real(t, t->vr_in, (size_t)m, u);
         if (status > 1) { t->fail_what = FAIL_SET_INPUT; t->fail_step = k; t->fail_status = status; return 1; }

@@ -54,6 +54,9 @@ class PlantConfig:
     (their units) in every trial, e.g. a supply pressure or a load;
     ``exogenous_file`` a CSV (header ``time,<input names>``) of inputs the
     law does not drive that follow a time series, the same every trial;
+    ``input_min`` and ``input_max`` the limits of each driven input's
+    applied value (a number for every input or one per input, their units;
+    -inf and inf: none);
     ``loop`` the trial loop (``PlantOptions.loop``: auto, compiled, python).
     """
 
@@ -67,6 +70,8 @@ class PlantConfig:
     parameters: dict[str, float] = field(default_factory=dict)
     fixed_inputs: dict[str, float] = field(default_factory=dict)
     exogenous_file: str = ""
+    input_min: float | list[float] = -math.inf
+    input_max: float | list[float] = math.inf
     rewind: str = "auto"
     loop: str = "auto"
 
@@ -119,6 +124,7 @@ MAX_STEPS = 10**8
 """The most steps a trial may have (plant.stop_time / plant.step_size)."""
 NAME_LIST_KEYS = {"plant.inputs", "plant.outputs", "plant.record", "law.feedback_outputs"}
 PER_OUTPUT_KEYS = {"reference.amplitude", "reference.period"}
+LIMIT_KEYS = {"plant.input_min", "plant.input_max"}
 
 
 @dataclass
@@ -162,6 +168,16 @@ def _check_value(where: str, default: Any, value: Any) -> Any:
         if len(set(value)) != len(value):
             raise ConfigError(f"{where} = {value!r} names a variable twice")
         return list(value)
+    if where in LIMIT_KEYS:
+        def limit(v) -> bool:
+            return isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isnan(v)
+        if isinstance(value, list):
+            if not value or not all(limit(v) for v in value):
+                raise ConfigError(f"{where} = {value!r} must be a number (inf for none) or one per driven input")
+            return [float(v) for v in value]
+        if not limit(value):
+            raise ConfigError(f"{where} = {value!r} must be a number (inf for none) or one per driven input")
+        return float(value)
     if where in PER_OUTPUT_KEYS:
         if isinstance(value, list):
             if not value or not all(_finite(v) for v in value):
@@ -236,6 +252,26 @@ def gain_matrix(value: Gain, m: int, p: int, where: str = "gain") -> np.ndarray:
     return matrix
 
 
+def input_limits(config: RunConfig) -> tuple[list[float], list[float]]:
+    """``plant.input_min`` and ``plant.input_max`` as one value per driven
+    input (a ConfigError for a list of another length)."""
+    m = len(config.plant.inputs)
+    out = []
+    for key in ("input_min", "input_max"):
+        value = getattr(config.plant, key)
+        values = [float(value)] * m if not isinstance(value, list) else list(value)
+        _require(len(values) == m, f"plant.{key} = {value!r} must be a number or {m} values, one per driven input "
+                 f"({', '.join(config.plant.inputs)})")
+        out.append(values)
+    return out[0], out[1]
+
+
+def has_input_limits(config: RunConfig) -> bool:
+    """Whether any driven input has a finite limit."""
+    lower, upper = input_limits(config)
+    return any(math.isfinite(v) for v in (*lower, *upper))
+
+
 def _per_output(value: float | list[float], p: int, where: str) -> np.ndarray:
     values = np.full(p, value, dtype=float) if isinstance(value, float) else np.array(value, dtype=float)
     _require(values.shape == (p,), f"{where} = {value!r} must be a number or {p} values, one per tracked output")
@@ -262,6 +298,10 @@ def validate(config: RunConfig) -> RunConfig:
     _require(len(law.feedback_outputs) == len(p.outputs),
              f"law.feedback_outputs = {law.feedback_outputs} must name one output per tracked output "
              f"({len(p.outputs)}: {p.outputs}); output j's reference is used for feedback output j")
+    lower, upper = input_limits(config)
+    for k, name in enumerate(p.inputs):
+        _require(lower[k] < upper[k], f"plant.input_min = {lower[k]!r} must be below plant.input_max = {upper[k]!r} "
+                 f"(input {name})")
     _require(p.step_size > 0, f"plant.step_size = {p.step_size} must be > 0 s")
     _require(p.stop_time >= 2 * p.step_size, f"plant.stop_time = {p.stop_time} must be >= 2 * plant.step_size")
     steps = p.stop_time / p.step_size

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import GAIN_KEYS, RunConfig, gain_matrix
+from .config import GAIN_KEYS, RunConfig, gain_matrix, has_input_limits, input_limits
 from .errors import ConfigError
 from .laws import LearningLaw, PDGains
 from .learning import Disturbance, MeasurementNoise, TrialOutcome, run_trials
@@ -29,6 +29,7 @@ def plant_options(config: RunConfig) -> PlantOptions:
                         inputs=tuple(p.inputs), outputs=tuple(config.recorded_outputs),
                         disturbance=(p.disturbance or None) if config.disturbance_amplitude != 0 else None,
                         fixed_inputs=dict(p.fixed_inputs), exogenous=exogenous_inputs(config),
+                        input_limits=tuple(map(tuple, input_limits(config))) if has_input_limits(config) else None,
                         rewind=p.rewind, loop=p.loop)
 
 
@@ -142,6 +143,8 @@ def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: L
         raise ConfigError(str(exc)) from None
     law.linearisation = setup.linearisation
     law.initial_input = setup.initial_input()
+    if has_input_limits(config):
+        law.input_limits = tuple(np.array(limit) for limit in input_limits(config))
     return law
 
 

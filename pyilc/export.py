@@ -29,7 +29,7 @@ from fmu_build.learned_controller import MODEL_IDENTIFIER, LearnedController, Si
 from fmu_build.system_files import Component, write_system_osp, write_system_ssp
 from fmu_build.variables import Unit
 
-from .config import RunConfig
+from .config import RunConfig, has_input_limits
 from .errors import ConfigError
 from .experiment import exogenous_inputs, pd_gains, reference_trajectory
 from .registry import law_entry
@@ -72,7 +72,7 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict) -> tuple[Learne
     trial) and notes on what it does not carry; ``facts`` are the plant's
     ``VariableFacts`` of its inputs, outputs and fed-back outputs."""
     folder = RunFolder(run_dir)
-    final = check_finished(folder, list(config.plant.outputs)).metrics[-1]
+    final = check_finished(folder, list(config.plant.outputs), has_input_limits(config)).metrics[-1]
     trial = folder.load_trial(final.trial)
     if "u_ff" not in trial.files:
         raise ExportError(f"{folder.trial_path(final.trial)} has no feed-forward (u_ff): it was written by an older "
@@ -83,6 +83,9 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict) -> tuple[Learne
     plant = config.plant
     measured = list(law.feedback_outputs) if feedback else []
     notes = []
+    if has_input_limits(config):
+        notes.append("the run clipped its inputs at plant.input_min / input_max; the exported controller does not "
+                     "clip its command (its feed-forward is inside the limits, its feedback may leave them)")
     if config.noise_std or config.disturbance_amplitude:
         notes.append("the run had measurement noise or a disturbance; the system files have neither, so they "
                      "replay the learned controller, not the run's last trial")
@@ -97,7 +100,7 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict) -> tuple[Learne
     return controller, notes
 
 
-def check_finished(folder: RunFolder, outputs: list[str]) -> FinishedTrials:
+def check_finished(folder: RunFolder, outputs: list[str], limited: bool = False) -> FinishedTrials:
     """The trials of the folder's run, with an ExportError unless it
     finished as pyilc left it: ``summary.json`` written, the run not stopped
     by divergence, every trial's row and file intact and as many as the
@@ -113,7 +116,7 @@ def check_finished(folder: RunFolder, outputs: list[str]) -> FinishedTrials:
     if summary.get("stopped"):
         raise ExportError(f"the run in {folder.path} diverged ({summary['stopped']}); its controller is not "
                           "exported")
-    finished = folder.load_finished(outputs)
+    finished = folder.load_finished(outputs, limited=limited)
     if finished.problem:
         raise ExportError(f"{folder.path} is not an intact run: {finished.problem} (run `pyilc run` on it again to "
                           "recover the trials, then export)")
@@ -146,7 +149,7 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
         raise ExportError(f"{stored.incomplete(folder.config_path)}, so it no longer says which controller the run "
                           "learned")
     config = stored.config
-    check_finished(folder, list(config.plant.outputs))
+    check_finished(folder, list(config.plant.outputs), has_input_limits(config))
     if not Path(config.plant.fmu).exists():
         raise ExportError(f"the run's plant {config.plant.fmu} is not there (paths are relative to the folder "
                           "the run was started in)")

@@ -170,13 +170,22 @@ class LearningLaw:
     """The first trial's feed-forward, (N+1, m); None for zeros (a warm
     start sets it: ``law.initial_input_file``)."""
 
+    input_limits: tuple[np.ndarray, np.ndarray] | None = None
+    """(lower, upper), one value per input: the learned feed-forward is
+    projected onto them after the Q filter, so the learning does not wind
+    up past what the actuator can apply (None: no limits)."""
+
     def feedforward(self, history: list[TrialData], n: int, inputs: int = 1) -> np.ndarray:
         """Feed-forward input of trial len(history), shape (n, inputs)
-        (``initial_input``, or zeros, for the first)."""
+        (``initial_input``, or zeros, for the first), inside ``input_limits``."""
         if not history:
-            return np.zeros((n, inputs)) if self.initial_input is None else self.initial_input.copy()
-        u = self.learning_update(history)
-        return self.q_filter(u) if self.q_filter is not None else u
+            u = np.zeros((n, inputs)) if self.initial_input is None else self.initial_input.copy()
+        else:
+            u = self.learning_update(history)
+            u = self.q_filter(u) if self.q_filter is not None else u
+        if self.input_limits is not None:
+            u = np.minimum(np.maximum(u, self.input_limits[0]), self.input_limits[1])
+        return u
 
     def learning_update(self, history: list[TrialData]) -> np.ndarray:
         raise NotImplementedError

@@ -49,12 +49,16 @@ class LiftedPlant:
         of amplitude ``SUPERPOSITION_AMPLITUDE``, divided by that amplitude,
         and the unit pulse's response, relative to the unit response's
         largest value (0 for a linear plant, up to round-off).
+    amplitudes : list[float], optional
+        Per input, the unit pulse's amplitude (1, or less where the input's
+        limits leave less room: ``pulse_scale``); None: 1.
     """
 
     step_size: float
     responses: dict[str, np.ndarray]
     free: dict[str, np.ndarray] | None = None
     superposition: list[float] | None = None
+    amplitudes: list[float] | None = None
 
     def __post_init__(self) -> None:
         self.responses = {name: (g[:, None] if np.ndim(g) == 1 else np.asarray(g))
@@ -98,6 +102,8 @@ class LiftedPlant:
         extra = {f"f_{k}": v for k, v in (self.free or {}).items()}
         if self.superposition is not None:
             extra["superposition"] = np.asarray(self.superposition)
+        if self.amplitudes is not None:
+            extra["amplitudes"] = np.asarray(self.amplitudes)
         np.savez(path, step_size=self.step_size, **{f"g_{k}": v for k, v in self.responses.items()}, **extra)
 
     @classmethod
@@ -105,7 +111,8 @@ class LiftedPlant:
         z = np.load(path)
         free = {k[2:]: z[k] for k in z.files if k.startswith("f_")} or None
         return cls(float(z["step_size"]), {k[2:]: z[k] for k in z.files if k.startswith("g_")}, free,
-                   z["superposition"].tolist() if "superposition" in z.files else None)
+                   z["superposition"].tolist() if "superposition" in z.files else None,
+                   z["amplitudes"].tolist() if "amplitudes" in z.files else None)
 
 
 SUPERPOSITION_AMPLITUDE = 2.0
@@ -125,18 +132,33 @@ def check_responds(lifted: LiftedPlant, inputs: list[str] | tuple[str, ...], out
     block = lifted.block(outputs)
     for i, name in enumerate(inputs):
         unit = f" {units[name]}" if units.get(name) else ""
+        a = (lifted.amplitudes or [1.0] * len(inputs))[i]
         if not np.any(block[:, :, i]):
             raise IdentificationError(
-                f"a pulse of 1{unit} on input {name} moves none of the tracked outputs ({', '.join(outputs)}) about "
+                f"a pulse of {a:g}{unit} on input {name} moves none of the tracked outputs ({', '.join(outputs)}) about "
                 "this operating point: a dead zone or saturation there? Try a warm start (law.initial_input_file) "
                 "or a model-free law (p, d, pd, cl-pd, ocl-pd, ocl-pd-beta)")
         error = (lifted.superposition or [0.0] * len(inputs))[i]
         if error > SUPERPOSITION_LIMIT:
             worst = outputs[int(np.argmax(np.abs(block[:, :, i]).max(axis=0)))]
             raise IdentificationError(
-                f"the responses of {worst} to pulses of 1{unit} and {SUPERPOSITION_AMPLITUDE:g}{unit} on input {name} "
+                f"the responses of {worst} to pulses of {a:g}{unit} and {a * SUPERPOSITION_AMPLITUDE:g}{unit} on input {name} "
                 f"differ by {error:.0%} of the response (limit {SUPERPOSITION_LIMIT:.0%}): the plant is not linear "
                 "about this operating point (a dead zone or saturation?); try a model-free law")
+
+
+def pulse_scale(options, base: np.ndarray, i: int) -> float:
+    """The amplitude of the unit pulse on input ``i``: 1, or less where the
+    input's limits (``PlantOptions.input_limits``) leave less room above the
+    input identified about, so that neither pulse is clipped (both pulses'
+    responses are divided by their amplitudes)."""
+    if options.input_limits is None:
+        return 1.0
+    room = options.input_limits[1][i] - base[0, i]
+    if not room > 0:
+        raise IdentificationError(f"input {options.inputs[i]} starts at its upper limit {options.input_limits[1][i]!r}: "
+                                  "no pulse can be applied about it")
+    return min(1.0, room / SUPERPOSITION_AMPLITUDE)
 
 
 def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[str, ...] | None = None,
@@ -161,6 +183,8 @@ def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[st
                        list(options.inputs), list(options.outputs)]
         if options.fixed_inputs:
             description.append(sorted(options.fixed_inputs.items()))
+        if options.input_limits is not None:
+            description.append([list(limit) for limit in options.input_limits])
         if about is not None:
             description.append(hashlib.sha256(np.ascontiguousarray(about, dtype=float).tobytes()).hexdigest())
         description = json.dumps(description + ["free and superposition"])
@@ -175,15 +199,18 @@ def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[st
     rest = plant.run_trial(base)
     free = {name: rest.output(name) for name in options.outputs}
     responses = {name: np.empty((n, m)) for name in options.outputs}
-    superposition = []
+    superposition, amplitudes = [], []
     for i in range(m):
         pulses = []
-        for amplitude in (1.0, SUPERPOSITION_AMPLITUDE):
+        scale = pulse_scale(options, base, i)
+        amplitudes.append(scale)
+        for amplitude in (scale, scale * SUPERPOSITION_AMPLITUDE):
             u = base.copy()
             u[0, i] += amplitude
             trial = plant.run_trial(u)
-            pulses.append(np.stack([trial.output(name) - free[name] for name in options.outputs], axis=1))
-        unit, other = pulses[0], pulses[1] / SUPERPOSITION_AMPLITUDE
+            response = np.stack([trial.output(name) - free[name] for name in options.outputs], axis=1)
+            pulses.append(response if amplitude == 1.0 else response / amplitude)
+        unit, other = pulses
         for j, name in enumerate(options.outputs):
             responses[name][:, i] = unit[:, j]
         size = np.abs(unit).max()
@@ -192,7 +219,7 @@ def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[st
         tangent = block_convolution(np.stack([responses[name] for name in options.outputs], axis=1), base)
         free = {name: free[name] - tangent[:, j] for j, name in enumerate(options.outputs)}
     at_rest = all(not np.any(f) for f in free.values())
-    lifted = LiftedPlant(options.step_size, responses, None if at_rest else free, superposition)
+    lifted = LiftedPlant(options.step_size, responses, None if at_rest else free, superposition, amplitudes)
     if tracked is not None:
         check_responds(lifted, options.inputs, tracked, {name: plant.unit(name) for name in options.inputs})
     if key is not None:

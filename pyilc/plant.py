@@ -88,6 +88,10 @@ class PlantOptions:
         FMU inputs the trial's input does not drive, following a time series
         (name to its N+1 values, their unit), the same in every trial: the
         first value set before initialisation, value k before step k.
+    input_limits : tuple of two tuples, optional
+        (lower, upper) limits of each driven input's applied value (its
+        unit; -inf / inf for none): the feed-forward plus the feedback is
+        clipped at every step, and the recorded input is what the FMU got.
     rewind : str
         ``"auto"`` (FMU state if the FMU can, else reset), ``"state"`` or
         ``"reset"``.
@@ -106,6 +110,7 @@ class PlantOptions:
     disturbance: str | None = None
     fixed_inputs: dict[str, float] = field(default_factory=dict)
     exogenous: dict[str, np.ndarray] = field(default_factory=dict, compare=False)
+    input_limits: tuple[tuple[float, ...], tuple[float, ...]] | None = None
     rewind: str = "auto"
     loop: str = "auto"
 
@@ -115,6 +120,20 @@ class PlantOptions:
 
     def time_grid(self) -> np.ndarray:
         return np.arange(self.n_steps + 1) * self.step_size
+
+
+def clip_to_limits(values: list[float], lower, upper) -> list[float]:
+    """Each value clipped at its input's limits, the compiled loop's way
+    (a value below the lower limit becomes it, then one above the upper;
+    NaN passes, for the FMU to refuse)."""
+    out = []
+    for x, lo, hi in zip(values, lower, upper):
+        if x < lo:
+            x = lo
+        if x > hi:
+            x = hi
+        out.append(x)
+    return out
 
 
 def fmu_file(path: Path | str) -> Path:
@@ -305,6 +324,12 @@ class FmuPlant:
         both = sorted(set(opts.fixed_inputs) & set(opts.exogenous))
         if both:
             raise PlantError(f"{', '.join(both)} is both a fixed and an exogenous input")
+        if opts.input_limits is not None:
+            lower, upper = opts.input_limits
+            if len(lower) != len(opts.inputs) or len(upper) != len(opts.inputs) or \
+                    not all(lo < hi for lo, hi in zip(lower, upper)):
+                raise PlantError(f"input limits {list(lower)}, {list(upper)} must be one lower < upper pair per "
+                                 f"driven input ({', '.join(opts.inputs)})")
         for name, series in opts.exogenous.items():
             if np.shape(series) != (opts.n_steps + 1,) or not np.all(np.isfinite(series)):
                 raise PlantError(f"exogenous input {name!r} needs {opts.n_steps + 1} finite values, one per sample")
@@ -507,8 +532,11 @@ class FmuPlant:
         if status > 1:
             raise self._fail("reading the outputs", 0, status)
         ff = u_ff.tolist()  # Python floats: per-step numpy indexing costs more than the FMU's step
+        limits = opts.input_limits
         for k in range(n):
             uk = [a + b for a, b in zip(ff[k], feedback(k, outputs[k]))] if feedback is not None else ff[k]
+            if limits is not None:
+                uk = clip_to_limits(uk, *limits)
             for j in range(m):
                 val_in[j] = uk[j]
             u[k] = uk
@@ -588,6 +616,8 @@ class FmuPlant:
         if self._exo is not None:
             t.vr_exo, t.n_exo = ffi.from_buffer("unsigned int[]", self._vr_exo), len(self._vr_exo)
             t.exo = doubles(self._exo)
+        if opts.input_limits is not None:
+            t.u_min, t.u_max = (doubles(np.array(limit, dtype=float)) for limit in opts.input_limits)
         t.u, t.y = ffi.from_buffer("double[]", u), ffi.from_buffer("double[]", y)
         if form is not None:
             p = len(form.indices)

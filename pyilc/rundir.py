@@ -69,12 +69,14 @@ class TrialMetrics:
     wall_s: float
     per_output: dict[str, tuple[float, float]] = field(default_factory=dict)
     experiments: int = 1
+    saturated_fraction: float | None = None
 
     def row(self) -> list:
         values = [self.max_abs_error, self.rms_error, self.rms_error_after_half_s, self.max_abs_error_after_half_s,
                   self.cos_beta, self.factor, self.wall_s]
         per_output = [repr(float(x)) for pair in self.per_output.values() for x in pair]
-        return [self.trial] + [repr(float(x)) for x in values] + [self.experiments] + per_output
+        limited = [] if self.saturated_fraction is None else [repr(float(self.saturated_fraction))]
+        return [self.trial] + [repr(float(x)) for x in values] + [self.experiments] + per_output + limited
 
     @classmethod
     def from_row(cls, row: dict[str, str], outputs: list[str]) -> "TrialMetrics":
@@ -83,11 +85,16 @@ class TrialMetrics:
         return cls(int(row["trial"]), float(row["max_abs_error"]), float(row["rms_error"]),
                    float(row["rms_error_after_0.5s"]), float(row["max_abs_error_after_0.5s"]),
                    float(row["cos_beta"]), float(row["factor"]), float(row["wall_s"]), per_output,
-                   int(row["experiments"]))
+                   int(row["experiments"]),
+                   float(row["saturated_fraction"]) if "saturated_fraction" in row else None)
 
 
-def history_fields(outputs: list[str]) -> list[str]:
-    return [*HISTORY_FIELDS, *[f"{kind}:{name}" for name in outputs for kind in ("rms_error", "max_abs_error")]]
+def history_fields(outputs: list[str], limited: bool = False) -> list[str]:
+    """The columns of ``history.csv``; ``limited`` (input limits set) adds
+    ``saturated_fraction``, the share of samples at a limit over all driven
+    inputs."""
+    return [*HISTORY_FIELDS, *[f"{kind}:{name}" for name in outputs for kind in ("rms_error", "max_abs_error")],
+            *(["saturated_fraction"] if limited else [])]
 
 
 def file_sha256(path: Path | str) -> str:
@@ -271,7 +278,8 @@ class RunFolder:
     def trial_path(self, index: int) -> Path:
         return self.trials_dir / f"trial_{index:04d}.npz"
 
-    def load_finished(self, outputs: list[str], shape: tuple[int, int] | None = None) -> FinishedTrials:
+    def load_finished(self, outputs: list[str], shape: tuple[int, int] | None = None,
+                      limited: bool = False) -> FinishedTrials:
         """The intact finished trials, in order: rows of ``history.csv``
         numbered 0, 1, ... each with a whole trial file (its ``u`` of
         ``shape`` = (samples, inputs) when given). The first row or file
@@ -282,7 +290,7 @@ class RunFolder:
         text = self.history_path.read_text(errors="replace")
         rows = list(csv.reader(io.StringIO(text, newline="")))
         header, body = (rows[0], rows[1:]) if rows else ([], [])
-        if header != history_fields(outputs):
+        if header != history_fields(outputs, limited):
             raise RunFolderError(f"{self.history_path}'s columns are not this run's ({', '.join(header[:4])}...); "
                                  "use another --out folder")
         torn_last = bool(body) and not text.endswith("\n")
@@ -339,7 +347,7 @@ class RunFolder:
         writer = csv.writer(buffer)
         outputs = list(finished.metrics[0].per_output) if finished.metrics else None
         if finished.metrics:
-            writer.writerow(history_fields(outputs))
+            writer.writerow(history_fields(outputs, finished.metrics[0].saturated_fraction is not None))
             for m in finished.metrics:
                 writer.writerow(m.row())
             self._write_atomic(self.history_path, buffer.getvalue())
@@ -356,7 +364,7 @@ class RunFolder:
         with self.history_path.open("a", newline="") as f:
             writer = csv.writer(f)
             if new:
-                writer.writerow(history_fields(list(m.per_output)))
+                writer.writerow(history_fields(list(m.per_output), m.saturated_fraction is not None))
             writer.writerow(m.row())
             f.flush()
             os.fsync(f.fileno())

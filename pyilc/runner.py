@@ -12,10 +12,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from tqdm import tqdm
 
 from . import __version__
-from .config import RunConfig
+from .config import RunConfig, has_input_limits
 from .convergence import LearningSummary, summarise
 from .errors import ConfigError, DivergenceError
 from .experiment import build_law, disturbance, noise, open_plant, reference_trajectory
@@ -55,12 +57,19 @@ class RunResult:
         return summarise([m.rms_error for m in self.metrics], self.zero_input.rms)
 
 
-def metrics_of(outcome: TrialOutcome, outputs: list[str]) -> TrialMetrics:
+def metrics_of(outcome: TrialOutcome, outputs: list[str], limits: tuple | None = None) -> TrialMetrics:
+    """The trial's row of ``history.csv``; with ``limits`` (lower, upper per
+    input) also the share of its applied samples (steps 0 .. N-1, every
+    driven input) at a limit."""
     s = outcome.size
+    saturated = None
+    if limits is not None:
+        u = outcome.trial.u[:-1]
+        saturated = float(np.mean((u == np.asarray(limits[0])) | (u == np.asarray(limits[1]))))
     return TrialMetrics(outcome.index, s.max_abs, s.rms, s.rms_after_half_s, s.max_abs_after_half_s,
                         outcome.factors.cos_beta, outcome.factors.feedforward, outcome.trial.wall_s,
                         {name: (m.rms, m.max_abs) for name, m in zip(outputs, outcome.per_output)},
-                        outcome.experiments)
+                        outcome.experiments, saturated)
 
 
 class IlcRun:
@@ -81,7 +90,7 @@ class IlcRun:
 
     def finished_metrics(self) -> list[TrialMetrics]:
         """Metrics of the intact trials already on disk."""
-        return self.folder.load_finished(self.config.plant.outputs).metrics
+        return self.folder.load_finished(self.config.plant.outputs, limited=has_input_limits(self.config)).metrics
 
     def run(self, progress: bool = True) -> RunResult:
         """Run (or resume) up to ``config.trials`` trials; write all outputs.
@@ -115,6 +124,8 @@ class IlcRun:
                     if not result.metrics:
                         self.folder.discard(created)
                     raise
+                plant.close()  # before the plots: a library first imported beside a live FMU that embeds
+                # Python (pythonfmu's) has corrupted the heap
                 if result.ran or not (self.out_dir / "summary.json").exists():
                     self._write_products(result)
         if result.stopped:
@@ -125,7 +136,8 @@ class IlcRun:
         """The trials after the folder's intact ones, each saved as it finishes."""
         cfg = self.config
         outputs = cfg.plant.outputs
-        finished = self.folder.load_finished(outputs, (plant.options.n_steps + 1, len(cfg.plant.inputs)))
+        finished = self.folder.load_finished(outputs, (plant.options.n_steps + 1, len(cfg.plant.inputs)),
+                                             has_input_limits(cfg))
         if finished.problem:
             result.notes.append(f"{finished.problem}: the trials from trial {len(finished.metrics)} on are run "
                                 f"again ({len(finished.metrics)} intact trials kept)")
@@ -145,7 +157,7 @@ class IlcRun:
                                    e_measured=outcome.e_measured, recorded=outcome.trial.outputs, reference=y_d,
                                    output_names=list(outputs), recorded_names=list(plant.options.outputs),
                                    input_names=list(cfg.plant.inputs))
-            m = metrics_of(outcome, outputs)
+            m = metrics_of(outcome, outputs, plant.options.input_limits)
             self.folder.append_history(m)
             result.metrics.append(m)
             result.ran += 1

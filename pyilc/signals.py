@@ -6,6 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.signal import butter, fftconvolve, sosfilt, sosfilt_zi, sosfiltfilt  # at import, not when first used:
+# importing scipy.signal beside a live FMU that embeds Python (pythonfmu's) has corrupted the heap
 
 
 def derivative(x: np.ndarray, h: float) -> np.ndarray:
@@ -72,7 +74,6 @@ class ZeroPhaseLowPass:
         if not 0 < cutoff_hz < nyquist:
             raise ValueError(f"Q-filter cutoff {cutoff_hz} Hz must be in (0, {nyquist:g}) Hz (Nyquist)")
         self.cutoff_hz, self.order = cutoff_hz, order
-        from scipy.signal import butter  # scipy.signal takes 0.4 s to import: only where it is used
         self._sos = butter(order, cutoff_hz / nyquist, output="sos")
         # samples of odd extension at each end (scipy's default for these sections, stated here
         # because ``transpose`` depends on it)
@@ -81,7 +82,6 @@ class ZeroPhaseLowPass:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Filter along the first axis (columns of a matrix independently)."""
-        from scipy.signal import sosfiltfilt
         return sosfiltfilt(self._sos, x, axis=0, padtype="odd", padlen=self.padlen)
 
     def transpose(self, w: np.ndarray) -> np.ndarray:
@@ -99,7 +99,6 @@ class ZeroPhaseLowPass:
         pad, n = self.padlen, len(w)
         if n <= pad:
             raise ValueError(f"the Q filter needs more than {pad} samples, not {n}")
-        from scipy.signal import sosfilt, sosfilt_zi
         free = sosfilt_zi(self._sos)
         r = sosfilt(self._sos, np.zeros(n + 2 * pad), zi=free)[0]  # the steady-state start's response
 
@@ -130,7 +129,6 @@ def causal_convolution(g: np.ndarray, x: np.ndarray) -> np.ndarray:
     n = len(x)
     kernel = np.asarray(g, dtype=float)[:n]
     kernel = kernel.reshape(kernel.shape + (1,) * (x.ndim - 1))
-    from scipy.signal import fftconvolve
     return fftconvolve(kernel, x, axes=0)[:n]
 
 

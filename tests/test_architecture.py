@@ -82,8 +82,14 @@ def loaded_by(statement: str, candidates: set[str]) -> list[str]:
     return eval(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
 
 
-def test_the_command_line_does_not_load_the_fmu_builder_nor_scipy_signal():
-    assert loaded_by("import pyilc.cli", {"fmu_build", "jinja2", "lxml", "scipy.signal", "matplotlib"}) == []
+def test_the_command_line_does_not_load_the_fmu_builder_nor_matplotlib():
+    assert loaded_by("import pyilc.cli", {"fmu_build", "jinja2", "lxml", "matplotlib"}) == []
+
+
+def test_scipy_signal_is_loaded_with_the_laws_before_any_fmu_is_opened():
+    """Imported beside a live FMU that embeds Python (pythonfmu's), scipy.signal has corrupted the heap (2 of 18
+    parallel runs aborted): it is imported with the signals module, never first when a Q filter is built."""
+    assert loaded_by("import pyilc.signals", {"scipy.signal"}) == ["scipy.signal"]
 
 
 def test_import_pyilc_loads_no_module_until_a_name_is_used():
