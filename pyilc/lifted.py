@@ -170,9 +170,11 @@ def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[st
     with a pulse of ``SUPERPOSITION_AMPLITUDE`` (the superposition error).
     With ``about`` (an input, (N+1, m)), the pulses
     are added to it and the model is y = y_free + G u with y_free = y(about)
-    - G about (the tangent at that input). With ``cache_dir``, reuses an
-    identification of the same FMU file, parameters, fixed inputs, input
-    identified about, signals, step size and horizon.
+    - G about (the tangent at that input). The unit pulse is smaller where
+    the input's limits leave less room (``pulse_scale``). With ``cache_dir``,
+    reuses an identification of the same FMU file, parameters, fixed and
+    exogenous inputs, input limits, input identified about, signals, step
+    size and horizon.
     With ``tracked`` (outputs), the model is checked for them
     (``check_responds``) before it is cached or returned."""
     options = plant.options
@@ -185,6 +187,8 @@ def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[st
             description.append(sorted(options.fixed_inputs.items()))
         if options.input_limits is not None:
             description.append([list(limit) for limit in options.input_limits])
+        for name, series in sorted(options.exogenous.items()):
+            description.append([name, hashlib.sha256(np.ascontiguousarray(series, dtype=float).tobytes()).hexdigest()])
         if about is not None:
             description.append(hashlib.sha256(np.ascontiguousarray(about, dtype=float).tobytes()).hexdigest())
         description = json.dumps(description + ["free and superposition"])

@@ -91,3 +91,15 @@ def test_an_exogenous_file_that_cannot_be_is_refused(fmus, tmp_path, header, pla
         with open_plant(config):
             pass
     assert expected.format(path=path) in str(refused.value)
+
+
+def test_a_cached_identification_is_not_reused_for_another_exogenous_series(fmus, tmp_path):
+    from pyilc.lifted import identify
+    load = load_csv(tmp_path / "load.csv")
+    with open_plant(from_dict(data(fmus[2], load))) as plant:
+        first = identify(plant, tmp_path / "cache")
+    load_csv(load, amplitude=0.05)
+    with open_plant(from_dict(data(fmus[2], load))) as plant:
+        second = identify(plant, tmp_path / "cache")
+    assert len(list((tmp_path / "cache").iterdir())) == 2
+    assert not np.array_equal(first.free["tip_angle"], second.free["tip_angle"])
