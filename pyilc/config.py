@@ -18,7 +18,7 @@ from .errors import ConfigError
 from .laws import ANGLE_REALISATIONS, NORM_OPTIMAL_SOLVERS
 from .reference import ReferenceConfig, read_reference_csv
 from .registry import law_entry, law_names
-from .textfiles import read_time_series, read_user_text, time_series_names
+from .textfiles import read_series_after_time, read_time_series, read_user_text
 
 REFERENCES = ("sine", "smooth-sine", "csv")
 
@@ -159,6 +159,22 @@ def _finite(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
+def _limit(value: Any) -> bool:
+    """A number that is not NaN (an infinite limit is none)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isnan(value)
+
+
+def _number_or_numbers(value: Any, accepted, number_message: str, list_message: str) -> float | list[float]:
+    """``value``, a number or a non-empty list of them, each ``accepted``, as floats (ConfigError otherwise)."""
+    if isinstance(value, list):
+        if not value or not all(accepted(v) for v in value):
+            raise ConfigError(list_message)
+        return [float(v) for v in value]
+    if not accepted(value):
+        raise ConfigError(number_message)
+    return float(value)
+
+
 def _check_value(where: str, default: Any, value: Any) -> Any:
     """``value`` checked against the kind of ``default`` (and of the key)."""
     key = where.split(".")[-1]
@@ -169,23 +185,11 @@ def _check_value(where: str, default: Any, value: Any) -> Any:
             raise ConfigError(f"{where} = {value!r} names a variable twice")
         return list(value)
     if where in LIMIT_KEYS:
-        def limit(v) -> bool:
-            return isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isnan(v)
-        if isinstance(value, list):
-            if not value or not all(limit(v) for v in value):
-                raise ConfigError(f"{where} = {value!r} must be a number (inf for none) or one per driven input")
-            return [float(v) for v in value]
-        if not limit(value):
-            raise ConfigError(f"{where} = {value!r} must be a number (inf for none) or one per driven input")
-        return float(value)
+        message = f"{where} = {value!r} must be a number (inf for none) or one per driven input"
+        return _number_or_numbers(value, _limit, message, message)
     if where in PER_OUTPUT_KEYS:
-        if isinstance(value, list):
-            if not value or not all(_finite(v) for v in value):
-                raise ConfigError(f"{where} = {value!r} must be a finite number or a list of them")
-            return [float(v) for v in value]
-        if not _finite(value):
-            raise ConfigError(f"{where} = {value!r} must be a finite number or a list of them, one per output")
-        return float(value)
+        return _number_or_numbers(value, _finite, f"{where} = {value!r} must be a finite number or a list of them, "
+                                  "one per output", f"{where} = {value!r} must be a finite number or a list of them")
     if where.startswith("law.") and key in GAIN_KEYS:
         if _finite(value):
             return float(value)
@@ -323,8 +327,7 @@ def validate(config: RunConfig) -> RunConfig:
     if law.initial_input_file:
         read_time_series(law.initial_input_file, p.inputs, p.stop_time, "law.initial_input_file")
     if p.exogenous_file:
-        names = time_series_names(p.exogenous_file, "plant.exogenous_file")
-        read_time_series(p.exogenous_file, names, p.stop_time, "plant.exogenous_file")
+        names = read_series_after_time(p.exogenous_file, p.stop_time, "plant.exogenous_file")[0]
         for kind, others in (("plant.inputs", p.inputs), ("plant.fixed_inputs", list(p.fixed_inputs))):
             both = sorted(set(names) & set(others))
             _require(not both, f"plant.exogenous_file {p.exogenous_file}: {', '.join(both)} is also in {kind}")

@@ -17,7 +17,7 @@ from .plant import FmuPlant, PlantOptions
 from .reference import reference_signal
 from .registry import law_entry
 from .signals import ZeroPhaseLowPass
-from .textfiles import time_series_names, time_series_on_grid
+from .textfiles import on_grid, read_series_after_time, time_series_on_grid
 
 
 def plant_options(config: RunConfig) -> PlantOptions:
@@ -43,8 +43,8 @@ def exogenous_inputs(config: RunConfig) -> dict[str, np.ndarray]:
     p = config.plant
     if not p.exogenous_file:
         return {}
-    names = time_series_names(p.exogenous_file, "plant.exogenous_file")
-    values = time_series_on_grid(p.exogenous_file, names, time_grid(config), "plant.exogenous_file", p.stop_time)
+    names, stamps, values = read_series_after_time(p.exogenous_file, p.stop_time, "plant.exogenous_file")
+    values = on_grid(stamps, values, time_grid(config))
     return {name: values[:, j] for j, name in enumerate(names)}
 
 

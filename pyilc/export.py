@@ -34,7 +34,7 @@ from .errors import ConfigError
 from .experiment import exogenous_inputs, pd_gains, reference_trajectory
 from .registry import law_entry
 from .plant import variable_facts
-from .rundir import FinishedTrials, RunFolder, check_output_folder, copy_files_into, file_hashes
+from .rundir import FinishedTrials, RunFolder, TrialMetrics, check_output_folder, copy_files_into, file_hashes
 
 PLANT, CONTROLLER = "plant", "controller"
 """The element names of the system files."""
@@ -67,12 +67,13 @@ def _signal(facts) -> Signal:
     return Signal(facts.name, unit)
 
 
-def controller_of(run_dir: Path, config: RunConfig, facts: dict) -> tuple[LearnedController, list[str]]:
+def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMetrics) -> tuple[LearnedController,
+                                                                                           list[str]]:
     """The learned controller of the finished run in ``run_dir`` (its last
-    trial) and notes on what it does not carry; ``facts`` are the plant's
+    trial, whose history row is ``final``, checked by ``check_finished``)
+    and notes on what it does not carry; ``facts`` are the plant's
     ``VariableFacts`` of its inputs, outputs and fed-back outputs."""
     folder = RunFolder(run_dir)
-    final = check_finished(folder, list(config.plant.outputs), has_input_limits(config)).metrics[-1]
     trial = folder.load_trial(final.trial)
     if "u_ff" not in trial.files:
         raise ExportError(f"{folder.trial_path(final.trial)} has no feed-forward (u_ff): it was written by an older "
@@ -149,7 +150,7 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
         raise ExportError(f"{stored.incomplete(folder.config_path)}, so it no longer says which controller the run "
                           "learned")
     config = stored.config
-    check_finished(folder, list(config.plant.outputs), has_input_limits(config))
+    final = check_finished(folder, list(config.plant.outputs), has_input_limits(config)).metrics[-1]
     if not Path(config.plant.fmu).exists():
         raise ExportError(f"the run's plant {config.plant.fmu} is not there (paths are relative to the folder "
                           "the run was started in)")
@@ -161,7 +162,7 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
     plant_fmu = Path(plant.fmu)
     facts = variable_facts(plant_fmu, list(dict.fromkeys([*plant.inputs, *plant.outputs, *config.law.feedback_outputs,
                                                           *plant.parameters, *plant.fixed_inputs])))  # one read
-    controller, notes = controller_of(run_dir, config, facts)
+    controller, notes = controller_of(run_dir, config, facts, final)
     out = Path(out_dir) if out_dir is not None else run_dir / "export"
     check_output_folder(out)
     version = int(float(facts[plant.inputs[0]].fmi_version))

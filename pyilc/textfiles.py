@@ -62,17 +62,38 @@ def read_time_series(path: Path | str, names: list[str], stop_time: float, key: 
         increase or do not cover the horizon.
     """
     path = Path(path)
-    rows = list(csv.reader(io.StringIO(read_user_text(path, key), newline="")))
-    if not rows:
+    header, body = _header_and_rows(path, key)
+    if not header:
         raise ConfigError(f"{key} {path} is empty; expected a header time,{','.join(names)}")
-    header = [h.strip().strip('"') for h in rows[0]]
+    return _columns(path, key, header, body, names, stop_time)
+
+
+def read_series_after_time(path: Path | str, stop_time: float, key: str) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """Every column of the time-series CSV ``path`` after its first,
+    ``time``: their names, the time stamps (s) and the values, checked as
+    ``read_time_series`` checks them."""
+    path = Path(path)
+    header, body = _header_and_rows(path, key)
+    if not header or header[0] != "time" or len(header) < 2:
+        raise ConfigError(f"{key} {path} must start with a header time,<input names>, not {','.join(header)!r}")
+    return header[1:], *_columns(path, key, header, body, header[1:], stop_time)
+
+
+def _header_and_rows(path: Path, key: str) -> tuple[list[str], list[list[str]]]:
+    rows = list(csv.reader(io.StringIO(read_user_text(path, key), newline="")))
+    return ([h.strip().strip('"') for h in rows[0]], rows[1:]) if rows else ([], [])
+
+
+def _columns(path: Path, key: str, header: list[str], body: list[list[str]], names: list[str],
+             stop_time: float) -> tuple[np.ndarray, np.ndarray]:
+    """The time stamps and the columns ``names`` of a parsed CSV, each checked."""
     missing = [n for n in ["time", *names] if n not in header]
     if missing:
         raise ConfigError(f"{key} {path} has no column {', '.join(missing)}; its header is "
                           f"{','.join(header)}, expected time,{','.join(names)}")
     columns = [header.index(n) for n in ["time", *names]]
     data = []
-    for line, row in enumerate(rows[1:], start=2):
+    for line, row in enumerate(body, start=2):
         if not row:
             continue
         try:
@@ -93,21 +114,17 @@ def read_time_series(path: Path | str, names: list[str], stop_time: float, key: 
     return time, table[:, 1:]
 
 
+def on_grid(stamps: np.ndarray, values: np.ndarray, time: np.ndarray) -> np.ndarray:
+    """Each column of ``values`` (at ``stamps``) linearly interpolated onto
+    ``time``, shape (len(time), columns); at the stamps themselves exactly."""
+    t = np.asarray(time, dtype=float)
+    return np.column_stack([np.interp(t, stamps, values[:, j]) for j in range(values.shape[1])])
+
+
 def time_series_on_grid(path: Path | str, names: list[str], time: np.ndarray, key: str,
                         stop_time: float | None = None) -> np.ndarray:
     """The columns ``names`` of the time-series CSV ``path`` linearly
     interpolated onto the grid ``time`` (s), shape (len(time), len(names));
     at the file's own time stamps its values exactly."""
     t = np.asarray(time, dtype=float)
-    stamps, values = read_time_series(path, names, float(t[-1] if stop_time is None else stop_time), key)
-    return np.column_stack([np.interp(t, stamps, values[:, j]) for j in range(len(names))])
-
-
-def time_series_names(path: Path | str, key: str) -> list[str]:
-    """The column names of the time-series CSV ``path`` after ``time`` (ConfigError naming ``key``)."""
-    rows = list(csv.reader(io.StringIO(read_user_text(path, key), newline="")))
-    header = [h.strip().strip('"') for h in rows[0]] if rows else []
-    if not header or header[0] != "time" or len(header) < 2:
-        raise ConfigError(f"{key} {path} must start with a header time,<input names>, not {','.join(header)!r}")
-    return header[1:]
-
+    return on_grid(*read_time_series(path, names, float(t[-1] if stop_time is None else stop_time), key), t)
