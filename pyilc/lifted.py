@@ -178,26 +178,37 @@ def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[st
     With ``tracked`` (outputs), the model is checked for them
     (``check_responds``) before it is cached or returned."""
     options = plant.options
-    key = None
-    if cache_dir is not None:
-        description = [hashlib.sha256(Path(plant.fmu).read_bytes()).hexdigest(),
-                       sorted(options.parameters.items()), options.step_size, options.n_steps,
-                       list(options.inputs), list(options.outputs)]
-        if options.fixed_inputs:
-            description.append(sorted(options.fixed_inputs.items()))
-        if options.input_limits is not None:
-            description.append([list(limit) for limit in options.input_limits])
-        for name, series in sorted(options.exogenous.items()):
-            description.append([name, hashlib.sha256(np.ascontiguousarray(series, dtype=float).tobytes()).hexdigest()])
-        if about is not None:
-            description.append(hashlib.sha256(np.ascontiguousarray(about, dtype=float).tobytes()).hexdigest())
-        description = json.dumps(description + ["free and superposition"])
-        key = Path(cache_dir) / f"lifted_{hashlib.sha256(description.encode()).hexdigest()[:16]}.npz"
-        if key.exists():
-            lifted = LiftedPlant.load(key)
-            if tracked is not None:
-                check_responds(lifted, options.inputs, tracked, {name: plant.unit(name) for name in options.inputs})
-            return lifted
+    key = None if cache_dir is None else Path(cache_dir) / f"lifted_{_cache_key(plant, about)}.npz"
+    lifted = LiftedPlant.load(key) if key is not None and key.exists() else _measure(plant, about)
+    if tracked is not None:
+        check_responds(lifted, options.inputs, tracked, {name: plant.unit(name) for name in options.inputs})
+    if key is not None and not key.exists():
+        key.parent.mkdir(parents=True, exist_ok=True)
+        lifted.save(key)
+    return lifted
+
+
+def _cache_key(plant, about: np.ndarray | None) -> str:
+    """What an identification depends on, hashed: the FMU file, its parameters, fixed and exogenous inputs,
+    input limits, the input identified about, the signals, step size and horizon."""
+    options = plant.options
+    description = [hashlib.sha256(Path(plant.fmu).read_bytes()).hexdigest(),
+                   sorted(options.parameters.items()), options.step_size, options.n_steps,
+                   list(options.inputs), list(options.outputs)]
+    if options.fixed_inputs:
+        description.append(sorted(options.fixed_inputs.items()))
+    if options.input_limits is not None:
+        description.append([list(limit) for limit in options.input_limits])
+    for name, series in sorted(options.exogenous.items()):
+        description.append([name, hashlib.sha256(np.ascontiguousarray(series, dtype=float).tobytes()).hexdigest()])
+    if about is not None:
+        description.append(hashlib.sha256(np.ascontiguousarray(about, dtype=float).tobytes()).hexdigest())
+    return hashlib.sha256(json.dumps(description + ["free and superposition"]).encode()).hexdigest()[:16]
+
+
+def _measure(plant, about: np.ndarray | None) -> LiftedPlant:
+    """The experiments of ``identify``: the free response, then two pulses per input."""
+    options = plant.options
     m, n = len(options.inputs), options.n_steps + 1
     base = np.zeros((n, m)) if about is None else np.asarray(about, dtype=float)
     rest = plant.run_trial(base)
@@ -224,11 +235,6 @@ def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[st
         free = {name: free[name] - tangent[:, j] for j, name in enumerate(options.outputs)}
     at_rest = all(not np.any(f) for f in free.values())
     lifted = LiftedPlant(options.step_size, responses, None if at_rest else free, superposition, amplitudes)
-    if tracked is not None:
-        check_responds(lifted, options.inputs, tracked, {name: plant.unit(name) for name in options.inputs})
-    if key is not None:
-        key.parent.mkdir(parents=True, exist_ok=True)
-        lifted.save(key)
     return lifted
 
 
