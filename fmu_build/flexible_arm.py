@@ -1,5 +1,6 @@
-"""The flexible arm's interface: names, units, defaults and ranges fixed by
-``shared/design.md`` (section 2). Defaults are the paper's Table 1 with
+"""The flexible arm's interface: names, units, defaults and ranges, a
+contract for scripts and tests outside the project (the FMU's
+documentation/index.html lists them). Defaults are the paper's Table 1 with
 E = 70 GPa (aluminium)."""
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 OMS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
 """OpenModelica's OMSimulator reads a system's type only from its vendor
-annotation (``shared/design.md`` section 5): without it, ``[NewSystem]
+annotation (seen with OMSimulator itself): without it, ``[NewSystem]
 internal error``. Vendor annotations are legal SSP 1.0."""
 
 SYSTEM = "FlexibleArmPD"

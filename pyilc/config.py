@@ -44,7 +44,8 @@ an m-by-p matrix as a list of m rows (m inputs, p tracked outputs)."""
 @dataclass
 class PlantConfig:
     """The plant: any FMI 2 or 3 Co-Simulation FMU and the signals the
-    learning uses, by their names in the FMU (``shared/design.md`` section 6).
+    learning uses, by their names in the FMU (a contract: scripts outside the
+    project write these keys; the README's configuration table lists them).
 
     ``inputs`` are the m inputs the law drives; ``outputs`` the p outputs
     that track the reference; ``record`` more outputs kept every trial;

@@ -1,6 +1,6 @@
 """Learning laws on plain numpy arrays; nothing here knows FMI.
 
-Notation (``shared/design.md`` section 3): trials i = 0, 1, ...; samples
+Notation: trials i = 0, 1, ...; samples
 k = 0..N on t_k = k h; ``e_i = y_d - y_i`` with y the p tracked outputs;
 ``u_i`` the total input applied in trial i (feed-forward plus feedback), m
 inputs. Signals are arrays of shape (N+1, channels); gains are m-by-p

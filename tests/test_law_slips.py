@@ -1,6 +1,6 @@
 """The learning laws on three trials of distinct, non-parallel signals, each
 expected value computed here by hand from the law's definition
-(``shared/design.md`` section 3), and each plausible slip computed beside
+(the notation of ``pyilc.laws``), and each plausible slip computed beside
 it to show that it gives another number:
 
 - the angle factor from e_{i-1} and y_i - y_{i-1} (not e_i, not the
