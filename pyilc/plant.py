@@ -158,20 +158,17 @@ def _check_model_identifier(fmu: Path, identifier: str | None) -> None:
 
 
 def read_fmu_description(fmu: Path | str):
-    """The model description of the FMU file (or extracted folder) ``fmu``,
-    its model identifiers checked (``_check_model_identifier``); a file that
-    is not an FMU pyilc can open is a PlantError naming it and what is wrong.
-    Nothing is loaded."""
+    """The model description of the FMU file ``fmu``, its model identifiers
+    checked (``_check_model_identifier``); a file that is not an FMU pyilc
+    can open is a PlantError naming it and what is wrong. Nothing is
+    extracted or loaded."""
     fmu = Path(fmu)
-    if fmu.is_file() and not zipfile.is_zipfile(fmu):
+    if not zipfile.is_zipfile(fmu):
         raise PlantError(f"{fmu} is not an FMU: not a zip archive (or a truncated one)")
     try:
-        if fmu.is_file():
-            with zipfile.ZipFile(fmu) as archive:
-                xml = archive.read("modelDescription.xml")
-        else:
-            xml = (fmu / "modelDescription.xml").read_bytes()
-    except (KeyError, FileNotFoundError):
+        with zipfile.ZipFile(fmu) as archive:
+            xml = archive.read("modelDescription.xml")
+    except KeyError:
         raise PlantError(f"{fmu} is not an FMU: it has no modelDescription.xml") from None
     except (zipfile.BadZipFile, OSError) as exc:
         raise PlantError(f"{fmu} is not an FMU: {exc}") from None
