@@ -75,7 +75,7 @@ def test_an_fmu_naming_a_library_outside_itself_is_refused_before_loading(fmus, 
                    lambda: read_fmu_description(hostile)):
         with pytest.raises(PlantError, match="not a plain file name"):
             opener()
-    for command in ("run", "analyze", "tune", "compare"):
+    for command in ("run", "analyze", "tune", "compare", "sensitivity"):
         assert main([command, "--fmu", str(hostile), "--trials", "2", "--quiet", "--out", str(tmp_path / "run")]) == 2
     assert not marker.exists(), "the hostile library's constructor ran"
     assert not (tmp_path / "run").exists()
@@ -474,3 +474,18 @@ def test_a_real_ctrl_c_during_start_up_leaves_nothing(fmus, tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted; nothing was written" in err
     assert not out.exists() and list(private_tmp.iterdir()) == []
+
+
+def test_export_refuses_a_run_whose_plant_names_a_library_outside_itself(fmus, evil_library, finished_run, tmp_path,
+                                                                         capsys):
+    """A run folder edited to name a hostile FMU (its hash taken out, as an older pyilc wrote none)."""
+    import shutil
+    library, marker = evil_library
+    hostile = rewrite_fmu(fmus[2], tmp_path / "Hostile.fmu", xml=with_identifier(hostile_identifiers(library)[0]))
+    out = tmp_path / "run"
+    shutil.copytree(finished_run, out)
+    text = (out / "config.toml").read_text()
+    text = text[: text.index("[file_hashes]")].replace(f'fmu = "{fmus[2]}"', f'fmu = "{hostile}"')
+    (out / "config.toml").write_text(text)
+    refuse(["export", str(out), "--out", str(tmp_path / "export")], capsys, "is not a plain file name")
+    assert not marker.exists() and not (tmp_path / "export").exists()
