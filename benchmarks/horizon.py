@@ -42,7 +42,7 @@ def norm_optimal_run(fmu: str, step: float, stop: float, solver: str) -> dict:
         law = build_law(config, plant, lifted=lifted)
         set_up = time.perf_counter()
         run_trials(plant, law, reference_trajectory(config), config.plant.outputs, TRIALS,
-                   on_trial=lambda outcome: rms.append(outcome.size.rms))
+                   on_trial=lambda outcome: rms.append(outcome.size.rms_error))
         done = time.perf_counter()
     return {"samples": lifted.n, "solver": law.solver_used, "identify_s": identified - start,
             "setup_s": set_up - identified, "trials_s": done - set_up, "wall_s": done - start,
@@ -56,7 +56,7 @@ def analysis(fmu: str, step: float, stop: float) -> dict:
     start = time.perf_counter()
     report = analyze(config, trials=TRIALS)
     return {"samples": report.samples, "wall_s": time.perf_counter() - start,
-            "predicted_final_rms_rad": float(report.predicted.rms[-1]), "peak_mb": peak_mb()}
+            "predicted_final_rms_rad": float(report.predicted.rms_error[-1]), "peak_mb": peak_mb()}
 
 
 def main(argv: list[str] | None = None) -> int:

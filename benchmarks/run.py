@@ -35,7 +35,7 @@ from fmu_build.compiler import fmi_headers_dir, find_compiler  # noqa: E402
 from fmu_build.flexible_arm import FLEXIBLE_ARM  # noqa: E402
 from pyilc.config import RunConfig, validate  # noqa: E402
 from pyilc.experiment import build_law, plant_options, reference_trajectory  # noqa: E402
-from pyilc.laws import PDFeedback  # noqa: E402
+from pyilc.feedback import LinearPD, PDFeedback  # noqa: E402
 from pyilc.learning import run_trials  # noqa: E402
 from pyilc.plant import FmuPlant, PlantOptions  # noqa: E402
 from pyilc.rundir import RunFolder  # noqa: E402
@@ -146,7 +146,7 @@ def per_step_costs(fmu: Path, python_fmu: Path, stop_time: float, repeat: int) -
     python, compiled = (FmuPlant(fmu, dataclasses.replace(options, loop=loop)) for loop in ("python", "compiled"))
     with python, compiled:
         reference = np.sin(np.pi * options.time_grid() / 3)
-        fb = PDFeedback(reference, 0, 0.5, 0.02, h)
+        fb = PDFeedback(LinearPD(reference, 0, 0.5, 0.02, h))
         loops = {"raw_ctypes": lambda: raw_ctypes_loop(python, u), "pyilc_plant": lambda: python.run_trial(u),
                  "pyilc_plant_with_feedback": lambda: python.run_trial(u, fb),
                  "compiled_plant": lambda: compiled.run_trial(u),

@@ -68,14 +68,14 @@ def main() -> None:
                                 q_filter=pyilc.ZeroPhaseLowPass(2.0, options.step_size))
         outcomes: list[pyilc.TrialOutcome] = []
         pyilc.run_trials(plant, law, y_d, ["x"], 15, on_trial=outcomes.append)
-    print(f"piece by piece (pd): RMS {outcomes[0].size.rms:.3g} -> {outcomes[-1].size.rms:.3g} m")
+    print(f"piece by piece (pd): RMS {outcomes[0].size.rms_error:.3g} -> {outcomes[-1].size.rms_error:.3g} m")
 
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
     ax1.semilogy(range(1, 16), [m.rms_error for m in result.metrics], marker="o", label="ocl-pd-beta (configured)")
-    ax1.semilogy(range(1, 16), [o.size.rms for o in outcomes], marker="s", label="pd (piece by piece)")
+    ax1.semilogy(range(1, 16), [o.size.rms_error for o in outcomes], marker="s", label="pd (piece by piece)")
     ax1.set_xlabel("trial")
     ax1.set_ylabel("RMS error of x / m")
     ax1.legend()

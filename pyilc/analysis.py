@@ -28,7 +28,7 @@ from .errors import ConfigError
 from .experiment import build_law, initial_input, open_plant, reference_trajectory
 from .laws import LearningLaw, NormOptimalLaw, PDGains, PDLaw, TrialData
 from .learning import TrialOutcome, run_trials
-from .lifted import SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter, identify
+from .lifted import SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter, identify, linear_pd_of
 from .plant import PlantOptions
 from .signals import block_convolution, block_convolution_transpose, causal_convolution, \
     causal_convolution_transpose, causal_inverse
@@ -41,9 +41,9 @@ __all__ = ["Analysis", "FrequencyCheck", "LiftedPlant", "LiftedRun", "NormOptima
 class Prediction:
     """Predicted error of each trial over all tracked outputs (their unit)."""
 
-    rms: np.ndarray
-    max_abs: np.ndarray
-    rms_after_half_s: np.ndarray
+    rms_error: np.ndarray
+    max_abs_error: np.ndarray
+    rms_error_after_half_s: np.ndarray
 
 
 class LiftedRun:
@@ -82,8 +82,8 @@ class LiftedRun:
             sizes.append(outcome.size)
 
         run_trials(self.plant, law, self.reference, self.outputs, trials, on_trial=keep)
-        return Prediction(np.array([m.rms for m in sizes]), np.array([m.max_abs for m in sizes]),
-                          np.array([m.rms_after_half_s for m in sizes]))
+        return Prediction(np.array([m.rms_error for m in sizes]), np.array([m.max_abs_error for m in sizes]),
+                          np.array([m.rms_error_after_half_s for m in sizes]))
 
     def trial_map(self, law: PDLaw) -> LinearOperator:
         """The linear part T of ``u_{i+1} = T u_i + b`` for a fixed-factor PD law
@@ -101,9 +101,9 @@ class LiftedRun:
                              f"{self.lifted.inputs} and {len(self.outputs)}")
         n = self.lifted.n
         g = self.lifted.pulse(self.outputs[0])
-        fb = law.feedback([], self.reference)
-        inverse = None if fb is None else causal_inverse(
-            closed_loop_filter(fb, self.lifted.pulse(self.output_names[fb.output_indices[0]])), n)
+        pd = linear_pd_of(law.feedback([], self.reference))
+        inverse = None if pd is None else causal_inverse(
+            closed_loop_filter(pd, self.lifted.pulse(self.output_names[pd.indices[0]])), n)
 
         # The last sample of u never acts on an output and the plant records it as
         # a copy of the one before, so the map acts on u[0..N-1]:
@@ -188,9 +188,9 @@ class NormOptimalFloor:
 
     trials: int
     weight: float
-    rms: float
+    rms_error: float
     max_abs_error: float
-    rms_after_half_s: float
+    rms_error_after_half_s: float
 
 
 @dataclass
@@ -244,13 +244,13 @@ class Analysis:
             "markov_parameter_estimated": self.markov_parameter_estimated,
             "markov_parameter_exact": self.markov_parameter_exact,
             "predicted": as_dict(self.predicted),
-            "predicted_rms": [float(x) for x in self.predicted.rms],
-            "predicted_max_abs_error": [float(x) for x in self.predicted.max_abs],
+            "predicted_rms": [float(x) for x in self.predicted.rms_error],
+            "predicted_max_abs_error": [float(x) for x in self.predicted.max_abs_error],
             "prediction_exact": self.prediction_exact, "notes": self.notes,
             "norm_optimal_floor": {"trials": self.norm_optimal_floor.trials, "weight": self.norm_optimal_floor.weight,
-                                   "rms": self.norm_optimal_floor.rms,
+                                   "rms": self.norm_optimal_floor.rms_error,
                                    "max_abs_error": self.norm_optimal_floor.max_abs_error,
-                                   "rms_after_0.5s": self.norm_optimal_floor.rms_after_half_s},
+                                   "rms_after_0.5s": self.norm_optimal_floor.rms_error_after_half_s},
         }
         if self.trial_maps:
             out["trial_map"] = [dataclasses.asdict(m) for m in self.trial_maps]
@@ -458,6 +458,6 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     return Analysis(config.law.name, options.step_size, lifted.n, list(options.inputs), list(outputs), units,
                     markov, estimated, markov_exact, prediction,
                     not (isinstance(law, PDLaw) and law.angle != "none"), notes,
-                    NormOptimalFloor(100, config.law.norm_optimal_weight, float(floor.rms[-1]),
-                                     float(floor.max_abs[-1]), float(floor.rms_after_half_s[-1])),
+                    NormOptimalFloor(100, config.law.norm_optimal_weight, float(floor.rms_error[-1]),
+                                     float(floor.max_abs_error[-1]), float(floor.rms_error_after_half_s[-1])),
                     maps, error_map)

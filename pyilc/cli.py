@@ -115,8 +115,8 @@ def _report(result: RunResult, outputs: list[str]) -> None:
     u = common_unit(result.units, outputs)
     u = f" {u}" if u else ""
     print(f"{result.out_dir}: {len(result.metrics)} trials; RMS error {m0.rms_error:.4g} -> {mN.rms_error:.4g}{u} "
-          f"({m0.rms_error / mN.rms_error:.3g}x; {result.zero_input.rms / mN.rms_error:.3g}x against "
-          f"{result.zero_input.rms:.4g}{u} with no input), max |e| {m0.max_abs_error:.4g} -> "
+          f"({m0.rms_error / mN.rms_error:.3g}x; {result.zero_input.rms_error / mN.rms_error:.3g}x against "
+          f"{result.zero_input.rms_error:.4g}{u} with no input), max |e| {m0.max_abs_error:.4g} -> "
           f"{mN.max_abs_error:.4g}{u}" + (f", RMS after 0.5 s {m0.rms_error_after_half_s:.4g} -> "
                                          f"{mN.rms_error_after_half_s:.4g}{u}"
                                          if math.isfinite(mN.rms_error_after_half_s) else ""))
@@ -205,11 +205,11 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         fails = m.frequency_check.fails_at_hz
         print(f"  |T(f)| >= 1 at {len(fails)} of {len(m.frequency_check.gain)} frequencies"
               + (f", from {min(fails):.3g} to {max(fails):.3g} Hz" if fails else ""))
-    rms = result.predicted.rms
+    rms = result.predicted.rms_error
     unit = common_unit(result.units, result.outputs)
     unit = f" {unit}" if unit else ""
     print(f"predicted RMS error: trial 1 {rms[0]:.4g}{unit}, trial {len(rms)} {rms[-1]:.4g}{unit}; "
-          f"norm-optimal floor {result.norm_optimal_floor.rms:.4g}{unit}")
+          f"norm-optimal floor {result.norm_optimal_floor.rms_error:.4g}{unit}")
     print(f"wrote {args.out / 'analysis.json'} and {args.out / 'analysis.png'}")
     return 0
 

@@ -107,7 +107,7 @@ int pyilc_run_trial(pyilc_trial *t)
         for (int i = 0; i < m; i++) u[i] = t->u_ff[(size_t)k * m + i];
         if (p > 0) {
             /* u_fb = kp e[j] + kd (e[j] - e[j-1]), j = k - delay: no derivative at j = 0, none while
-             * j < 0; as laws.PDFeedback */
+             * j < 0; as feedback.PDFeedback (one LinearPD) */
             const int j = k - t->delay;
             double e[64];
             if (j >= 0) {

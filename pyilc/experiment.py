@@ -10,6 +10,7 @@ import numpy as np
 
 from .config import GAIN_KEYS, RunConfig, gain_matrix, has_input_limits, input_limits
 from .errors import ConfigError
+from .feedback import LinearPD
 from .laws import LearningLaw, PDGains
 from .learning import Disturbance, MeasurementNoise, TrialOutcome, run_trials
 from .lifted import SUPERPOSITION_LIMIT, LiftedPlant, PlantExperiments, check_responds, identify
@@ -82,6 +83,20 @@ def pd_gains(config: RunConfig) -> PDGains:
     """The law's gains as m-by-p matrices."""
     m, p = len(config.plant.inputs), len(config.plant.outputs)
     return PDGains(**{k: gain_matrix(getattr(config.law, k), m, p, f"law.{k}") for k in GAIN_KEYS})
+
+
+def feedback_of(config: RunConfig, factor: float) -> LinearPD | None:
+    """The configured law's feedback in a trial whose angle factor is
+    ``factor`` (None for a law whose registry entry names no feedback gain
+    in use): the PD gains psi1, phi1 on ``law.feedback_outputs`` (columns
+    of the recorded outputs), as the law runs it."""
+    gains = pd_gains(config)
+    if not any(gains.used(k) for k in law_entry(config.law.name).feedback_gains):
+        return None
+    law, plant = config.law, config.plant
+    columns = [config.recorded_outputs.index(name) for name in law.feedback_outputs]
+    return LinearPD(reference_trajectory(config), columns, gains.psi1, gains.phi1, plant.step_size, factor,
+                    law.feedback_delay_samples)
 
 
 class ExperimentSetup:

@@ -23,6 +23,8 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from fmu_build.builder import BuildError, build_fmu
 from fmu_build.compiler import CompileError
 from fmu_build.learned_controller import MODEL_IDENTIFIER, LearnedController, Signal, flat_name, learned_controller_spec
@@ -31,10 +33,10 @@ from fmu_build.variables import Unit
 
 from .config import RunConfig, has_input_limits
 from .errors import ConfigError
-from .experiment import exogenous_inputs, pd_gains, reference_trajectory
-from .registry import law_entry
+from .experiment import exogenous_inputs, feedback_of, reference_trajectory
 from .plant import variable_facts
-from .rundir import FinishedTrials, RunFolder, TrialMetrics, check_output_folder, copy_files_into, file_hashes
+from .history import TrialMetrics
+from .rundir import FinishedTrials, RunFolder, check_output_folder, copy_files_into, file_hashes
 
 PLANT, CONTROLLER = "plant", "controller"
 """The element names of the system files."""
@@ -78,11 +80,9 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMet
     if "u_ff" not in trial.files:
         raise ExportError(f"{folder.trial_path(final.trial)} has no feed-forward (u_ff): it was written by an older "
                           "pyilc; run the experiment again")
-    law = config.law
-    gains = pd_gains(config)
-    feedback = any(gains.used(k) for k in law_entry(law.name).feedback_gains)
     plant = config.plant
-    measured = list(law.feedback_outputs) if feedback else []
+    pd = feedback_of(config, final.factor)
+    measured = list(config.law.feedback_outputs) if pd is not None else []
     notes = []
     if has_input_limits(config):
         notes.append("the run clipped its inputs at plant.input_min / input_max; the exported controller does not "
@@ -90,13 +90,15 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMet
     if config.noise_std or config.disturbance_amplitude:
         notes.append("the run had measurement noise or a disturbance; the system files have neither, so they "
                      "replay the learned controller, not the run's last trial")
+    none = np.zeros((len(plant.inputs), 0))  # no measured outputs, no gains
     controller = LearnedController(
         drives=[_signal(facts[n]) for n in plant.inputs], measures=[_signal(facts[n]) for n in measured],
         tracked=[_signal(facts[n]) for n in plant.outputs], feedforward=trial["u_ff"],
-        reference=reference_trajectory(config), psi=gains.psi1, phi=gains.phi1,
-        factor=final.factor if feedback else 1.0, delay=law.feedback_delay_samples if feedback else 0,
+        reference=reference_trajectory(config), psi=none if pd is None else pd.psi,
+        phi=none if pd is None else pd.phi, factor=1.0 if pd is None else pd.factor,
+        delay=0 if pd is None else pd.delay,
         step_size=plant.step_size,
-        description=f"The {law.name} controller learned in {Path(run_dir).name} (trial {final.trial}, "
+        description=f"The {config.law.name} controller learned in {Path(run_dir).name} (trial {final.trial}, "
                     f"RMS error {final.rms_error:.4g})")
     return controller, notes
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, toeplitz
 
-from .feedback import LinearPD
+from .feedback import LinearPD, PDFeedback, as_columns
 from .realization import RiccatiTracker, lifted_gain_squared, power_iteration, realize_best
 from .signals import (ZeroPhaseLowPass, block_convolution, block_convolution_transpose, cos_angle, derivative,
                       derivative_transpose, lead, lead_transpose)
@@ -47,12 +47,6 @@ ANGLE_REALISATIONS = ("latest", "none")
 """
 
 
-def as_columns(x: np.ndarray) -> np.ndarray:
-    """A signal as an (N+1, channels) array; a 1-D array is one channel."""
-    x = np.asarray(x, dtype=float)
-    return x[:, None] if x.ndim == 1 else x
-
-
 def apply_gain(gain: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``gain @ x[k]`` at every sample k: x (N+1, p) to (N+1, m). A 1-by-1
     gain scales every column of x alike (so one-channel signals may be
@@ -71,73 +65,6 @@ class TrialData:
 
     def __post_init__(self) -> None:
         self.u, self.y, self.e = as_columns(self.u), as_columns(self.y), as_columns(self.e)
-
-
-class PDFeedback:
-    """Closed-loop term inside a trial:
-    ``u_fb[k] = factor (psi e[j] + phi (e[j] - e[j-1]) / h)`` with
-    ``j = k - delay``, ``e[j] = reference[j] - outputs[j, output_indices]``,
-    no derivative at j = 0 and no feedback while j < 0 (``delay`` samples
-    of computation delay: with 1, the command for step k uses the
-    measurement at t_(k-1), as a digital controller's).
-
-    Parameters
-    ----------
-    reference : ndarray, shape (N+1, p) or (N+1,)
-        Reference of the fed-back outputs (one column each).
-    output_indices : list[int] or int
-        Columns of the plant's recorded outputs that are fed back, p of them.
-    psi, phi : ndarray, shape (m, p), or float for one channel
-        Proportional and derivative gains (input unit per output unit, and
-        per output unit per second).
-    step_size : float
-        h, s.
-    factor : float
-        Angle factor 1 + cos b multiplying both gains.
-    delay : int
-        Samples between a measurement and the command that uses it (>= 0).
-    """
-
-    def __init__(self, reference: np.ndarray, output_indices: list[int] | int, psi, phi,
-                 step_size: float, factor: float = 1.0, delay: int = 0):
-        if delay < 0:
-            raise ValueError(f"delay = {delay} must be >= 0 samples")
-        self.delay = int(delay)
-        self.reference = as_columns(reference)
-        self.output_indices = [output_indices] if isinstance(output_indices, int) else list(output_indices)
-        self.kp = factor * np.atleast_2d(np.asarray(psi, dtype=float))
-        self.kd = factor * np.atleast_2d(np.asarray(phi, dtype=float)) / step_size
-        p = self.reference.shape[1]
-        self._one_channel = self.kp.shape == (1, 1) and p == 1
-        if self._one_channel:
-            self._reference_list, self._index = self.reference[:, 0].tolist(), self.output_indices[0]
-            self._kp, self._kd = float(self.kp[0, 0]), float(self.kd[0, 0])
-        if len(self.output_indices) != p or self.kp.shape[1] != p or self.kd.shape != self.kp.shape:
-            raise ValueError(f"feedback of {len(self.output_indices)} output(s) with a reference of {p} column(s) "
-                             f"and gains of shape {self.kp.shape}, {self.kd.shape}: expected {p} outputs and m-by-{p} "
-                             "gains")
-        self._errors: list = []
-
-    def reset(self) -> None:
-        self._errors = []
-
-    def linear_pd(self):
-        """This feedback as the plant's ``LinearPD`` (for its compiled loop)."""
-        return LinearPD(self.reference, list(self.output_indices), self.kp, self.kd, delay=self.delay)
-
-    def __call__(self, k: int, outputs: np.ndarray):
-        errors, j = self._errors, k - self.delay
-        if self._one_channel:  # the same operations on Python floats: several times faster per step
-            errors.append(self._reference_list[k] - float(outputs[self._index]))
-            if j < 0:
-                return (0.0,)
-            e = errors[j]
-            return (self._kp * e if j == 0 else self._kp * e + self._kd * (e - errors[j - 1]),)
-        errors.append(self.reference[k] - outputs[self.output_indices])
-        if j < 0:
-            return np.zeros(self.kp.shape[0])
-        e = errors[j]
-        return self.kp @ e if j == 0 else self.kp @ e + self.kd @ (e - errors[j - 1])
 
 
 @dataclass
@@ -337,8 +264,8 @@ class PDLaw(LearningLaw):
         g = self.gains
         if not (g.used("psi1") or g.used("phi1")):
             return None
-        return PDFeedback(reference, self.feedback_indices, g.psi1, g.phi1, self.step_size,
-                          self.factors(history).feedback, self.feedback_delay)
+        return PDFeedback(LinearPD(reference, self.feedback_indices, g.psi1, g.phi1, self.step_size,
+                                   self.factors(history).feedback, self.feedback_delay))
 
 
 class NormOptimalLaw(LearningLaw):

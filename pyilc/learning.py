@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import DivergenceError
+from .feedback import LinearPD, linear_pd_of
 from .laws import Factors, LearningLaw, TrialData
 from .plant import Trial
 from .signals import ErrorMeasures, error_measures
@@ -58,13 +59,10 @@ class NoisyFeedback:
     def reset(self) -> None:
         self.inner.reset()
 
-    def linear_pd(self):
+    def linear_pd(self) -> LinearPD | None:
         """The inner feedback's ``LinearPD`` with this noise, if it has one."""
-        offer = getattr(self.inner, "linear_pd", None)
-        if offer is None:
-            return None
-        form = offer()
-        return None if form is None else dataclasses.replace(form, noise=self.noise)
+        pd = linear_pd_of(self.inner)
+        return None if pd is None else pd.with_noise(self.noise)
 
     def __call__(self, k: int, outputs: np.ndarray) -> np.ndarray:
         return self.inner(k, outputs + self.noise[k])
@@ -166,8 +164,8 @@ def run_trials(plant, law: LearningLaw, reference: np.ndarray, outputs: tuple[st
         history.append(TrialData(trial.u, y_measured, e_measured))
         if on_trial is not None:
             on_trial(outcome)
-        if not np.all(np.isfinite(trial.outputs)) or outcome.size.max_abs > divergence_bound:
+        if not np.all(np.isfinite(trial.outputs)) or outcome.size.max_abs_error > divergence_bound:
             u = f" {unit}" if unit else ""
-            raise DivergenceError(f"trial {i}: max |e| = {outcome.size.max_abs:.4g}{u} exceeds divergence_bound = "
+            raise DivergenceError(f"trial {i}: max |e| = {outcome.size.max_abs_error:.4g}{u} exceeds divergence_bound = "
                                   f"{divergence_bound:g}{u}")
     return history

@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import IdentificationError
-from .laws import LinearExperiments, PDFeedback
+from .feedback import LinearPD, linear_pd_of
+from .laws import LinearExperiments
 from .plant import Trial
 from .signals import block_causal_inverse, block_convolution, causal_convolution, causal_inverse
 
@@ -336,19 +337,18 @@ class LiftedTrials:
         Toeplitz M = I + C G_o and its inverse (``block_causal_inverse``),
         O(N log N) either way; any other feedback is stepped in time: the
         outputs at t_k depend on u[0..k-1]."""
-        if isinstance(feedback, PDFeedback):  # the free motion is part of what the feedback sees: e = r - y_free - G u
-            reference = feedback.reference if self._free is None else \
-                feedback.reference - self._free[:, feedback.output_indices]
-        if isinstance(feedback, PDFeedback) and feedback.kp.shape == (1, 1) and len(feedback.output_indices) == 1:
-            g = self._g[:, feedback.output_indices[0], 0]
-            inverse = causal_inverse(closed_loop_filter(feedback, g), len(g))
-            return causal_convolution(inverse, u_ff + apply_pd(feedback, reference[:, 0])[:, None])
-        if isinstance(feedback, PDFeedback):
-            g = self._g[:, feedback.output_indices, :]  # (N+1, p, m): the fed-back outputs
-            blocks = np.stack([apply_pd(feedback, g[:, :, i]) for i in range(g.shape[2])], axis=2)  # C G_o, (N+1, m, m)
+        pd = linear_pd_of(feedback)
+        if pd is not None and pd.noise is None:  # the free motion is part of what the feedback sees: e = r - y_free - G u
+            reference = pd.reference if self._free is None else pd.reference - self._free[:, pd.indices]
+            if pd.kp.shape == (1, 1) and len(pd.indices) == 1:
+                g = self._g[:, pd.indices[0], 0]
+                inverse = causal_inverse(closed_loop_filter(pd, g), len(g))
+                return causal_convolution(inverse, u_ff + pd.apply(reference[:, 0])[:, None])
+            g = self._g[:, pd.indices, :]  # (N+1, p, m): the fed-back outputs
+            blocks = np.stack([pd.apply(g[:, :, i]) for i in range(g.shape[2])], axis=2)  # C G_o, (N+1, m, m)
             blocks[0] += np.eye(blocks.shape[1])
             inverse = block_causal_inverse(blocks, len(g))
-            return block_convolution(inverse, u_ff + apply_pd(feedback, reference))
+            return block_convolution(inverse, u_ff + pd.apply(reference))
         g = self._g
         n, p, m = g.shape
         u = np.zeros((n, m))
@@ -361,33 +361,15 @@ class LiftedTrials:
         return u
 
 
-def apply_pd(fb, x: np.ndarray) -> np.ndarray:
-    """C x for a PD feedback C = D (kp + kd (I - shift)), zero derivative at
-    its first sample, D the delay by ``fb.delay`` samples: x (N+1,) for one
-    channel (kp, kd 1-by-1), or (N+1, p) to (N+1, m) with the m-by-p gains."""
-    if x.ndim == 1:
-        kp, kd = float(fb.kp[0, 0]), float(fb.kd[0, 0])
-        out = (kp + kd) * x
-        out[1:] -= kd * x[:-1]
-        out[0] -= kd * x[0]
-    else:
-        out = x @ (fb.kp + fb.kd).T
-        out[1:] -= x[:-1] @ fb.kd.T
-        out[0] -= x[0] @ fb.kd.T
-    if fb.delay:
-        out = np.concatenate([np.zeros((fb.delay,) + out.shape[1:]), out[:-fb.delay]])
-    return out
-
-
-def closed_loop_filter(fb, g: np.ndarray) -> np.ndarray:
+def closed_loop_filter(pd: LinearPD, g: np.ndarray) -> np.ndarray:
     """First column m of M = I + C G_o for a one-channel PD feedback C on the
     output with pulse response g: the feedback ``u_fb = C (r - G_o u)`` solved
     for u. G_o's first row is zero (the output at t_0 does not depend on the
     input), so M is lower-triangular Toeplitz and M u = b is the causal
     filter ``m * u = b``: u = causal_convolution(causal_inverse(m, N+1), b),
     O(N log N) operations and no matrix."""
-    m = apply_pd(fb, g)
+    m = pd.apply(g)
     m[0] += 1.0
     if not np.isfinite(m).all():
-        raise ValueError(f"closed loop with feedback gains kp = {fb.kp.tolist()}, kd = {fb.kd.tolist()} is not finite")
+        raise ValueError(f"closed loop with feedback gains kp = {pd.kp.tolist()}, kd = {pd.kd.tolist()} is not finite")
     return m

@@ -31,7 +31,7 @@ from fmpy.logging import addLoggerProxy
 
 from . import compiled as compiled_loop
 from .errors import PlantError
-from .feedback import Feedback, LinearPD
+from .feedback import Feedback, LinearPD, linear_pd_of
 
 DEFAULT_FMU = Path("build/fmi2/FlexibleArm.fmu")
 
@@ -488,7 +488,7 @@ class FmuPlant:
             if disturbance.shape != (n + 1,) or self._vr_dist is None:
                 raise PlantError(f"the disturbance needs shape ({n + 1},) and an FMU input for it "
                                  "(PlantOptions.disturbance)")
-        form = self._linear_pd(feedback)
+        form = linear_pd_of(feedback)
         compiled = self._compiled_loop(feedback, form)
         start = time.perf_counter()
         self.rewind()
@@ -565,10 +565,6 @@ class FmuPlant:
                              f"(t = {k * opts.step_size:g} s)")
         return Trial(opts.time_grid(), u, outputs, tuple(opts.outputs),
                      time.perf_counter() - start, rewind_s)
-
-    def _linear_pd(self, feedback) -> LinearPD | None:
-        offer = getattr(feedback, "linear_pd", None)
-        return offer() if offer is not None else None
 
     def _compiled_loop(self, feedback, form: LinearPD | None):
         """The compiled loop's module for this trial, or None for the Python loop."""

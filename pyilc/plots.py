@@ -42,8 +42,14 @@ def _with_unit(label: str, unit: str) -> str:
 
 
 def plot_convergence(runs: dict, path: Path, unit: str = "") -> None:
-    """``runs`` maps a law name to its list of TrialMetrics; ``unit`` is the
-    tracked outputs' unit (their errors are pooled over all of them)."""
+    """``convergence_figure`` written as PNG to ``path``."""
+    save(convergence_figure(runs, unit), path)
+
+
+def convergence_figure(runs: dict, unit: str = ""):
+    """Max |e| and RMS error per trial, a matplotlib ``Figure``: ``runs``
+    maps a law name to its list of TrialMetrics; ``unit`` is the tracked
+    outputs' unit (their errors are pooled over all of them)."""
     fig, (ax1, ax2) = _subplots(1, 2, figsize=(11, 4.2))
     for name, metrics in runs.items():
         trials = [m.trial + 1 for m in metrics]
@@ -57,7 +63,8 @@ def plot_convergence(runs: dict, path: Path, unit: str = "") -> None:
         ax.set_ylabel(_with_unit("tracking error", unit))
         ax.grid(True, which="both", alpha=0.3)
     ax1.legend(fontsize=8)
-    save(fig, path)
+    fig.tight_layout()
+    return fig
 
 
 def plot_tracking(folder, trials: list[int], path: Path, units: dict[str, str]) -> None:
@@ -90,12 +97,12 @@ def plot_analysis(result, path: Path) -> None:
     """Predicted RMS and max |e| per trial of an ``Analysis``, with the
     norm-optimal floor."""
     fig, ax = _subplots(figsize=(7, 4.2))
-    rms, mx = result.predicted.rms, result.predicted.max_abs
+    rms, mx = result.predicted.rms_error, result.predicted.max_abs_error
     trials = range(1, len(rms) + 1)
     ax.semilogy(trials, rms, marker="o", ms=3, label="predicted RMS")
     ax.semilogy(trials, mx, marker="s", ms=3, label="predicted max |e|")
     floor = result.norm_optimal_floor
-    ax.axhline(floor.rms, color="k", ls="--", lw=1, label=f"norm-optimal floor (RMS, {floor.trials} trials)")
+    ax.axhline(floor.rms_error, color="k", ls="--", lw=1, label=f"norm-optimal floor (RMS, {floor.trials} trials)")
     ax.set_xlabel("trial")
     ax.set_ylabel(_with_unit("tracking error", common_unit(result.units, result.outputs)))
     ax.set_title(f"{result.law}: lifted-model prediction")

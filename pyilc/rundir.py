@@ -30,17 +30,13 @@ import numpy as np
 
 from .config import FILE_HASHES, RunConfig, defining_files, from_dict, read_toml, to_toml
 from .errors import ConfigError, RunFolderError
+from .history import RunHistory, TrialMetrics, history_fields
 from .laws import TrialData
 
 try:
     import fcntl
 except ImportError:  # not a POSIX system: no lock
     fcntl = None
-
-HISTORY_FIELDS = ("trial", "max_abs_error", "rms_error", "rms_error_after_0.5s", "max_abs_error_after_0.5s",
-                  "cos_beta", "factor", "wall_s", "experiments")
-"""The columns of ``history.csv`` before the per-output ones
-(``rms_error:<name>``, ``max_abs_error:<name>`` for every tracked output)."""
 
 LOCK_FILE = ".pyilc.lock"
 LAW_STATE_PREFIX = "law_state_"
@@ -49,52 +45,6 @@ LAW_STATE_PREFIX = "law_state_"
 PYILC_FILES = ("config.toml", "history.csv", "u_final.csv", "summary.json", "convergence.png", "tracking.png",
                LOCK_FILE)
 """The files pyilc writes at the top of a run folder."""
-
-
-@dataclass
-class TrialMetrics:
-    """One row of ``history.csv``: errors over all tracked outputs (their
-    unit), the angle factor applied in the trial and its wall time (rewind
-    plus stepping), s; ``per_output`` maps each tracked output to its
-    (RMS, max |e|); ``experiments`` the plant experiments the trial cost
-    (itself and a gradient law's)."""
-
-    trial: int
-    max_abs_error: float
-    rms_error: float
-    rms_error_after_half_s: float
-    max_abs_error_after_half_s: float
-    cos_beta: float
-    factor: float
-    wall_s: float
-    per_output: dict[str, tuple[float, float]] = field(default_factory=dict)
-    experiments: int = 1
-    saturated_fraction: float | None = None
-
-    def row(self) -> list:
-        values = [self.max_abs_error, self.rms_error, self.rms_error_after_half_s, self.max_abs_error_after_half_s,
-                  self.cos_beta, self.factor, self.wall_s]
-        per_output = [repr(float(x)) for pair in self.per_output.values() for x in pair]
-        limited = [] if self.saturated_fraction is None else [repr(float(self.saturated_fraction))]
-        return [self.trial] + [repr(float(x)) for x in values] + [self.experiments] + per_output + limited
-
-    @classmethod
-    def from_row(cls, row: dict[str, str], outputs: list[str]) -> "TrialMetrics":
-        """The metrics of a ``history.csv`` row (ValueError, KeyError or TypeError for a torn one)."""
-        per_output = {name: (float(row[f"rms_error:{name}"]), float(row[f"max_abs_error:{name}"])) for name in outputs}
-        return cls(int(row["trial"]), float(row["max_abs_error"]), float(row["rms_error"]),
-                   float(row["rms_error_after_0.5s"]), float(row["max_abs_error_after_0.5s"]),
-                   float(row["cos_beta"]), float(row["factor"]), float(row["wall_s"]), per_output,
-                   int(row["experiments"]),
-                   float(row["saturated_fraction"]) if "saturated_fraction" in row else None)
-
-
-def history_fields(outputs: list[str], limited: bool = False) -> list[str]:
-    """The columns of ``history.csv``; ``limited`` (input limits set) adds
-    ``saturated_fraction``, the share of samples at a limit over all driven
-    inputs."""
-    return [*HISTORY_FIELDS, *[f"{kind}:{name}" for name in outputs for kind in ("rms_error", "max_abs_error")],
-            *(["saturated_fraction"] if limited else [])]
 
 
 def file_sha256(path: Path | str) -> str:
@@ -343,14 +293,9 @@ class RunFolder:
         rows, the trial files after them removed (they are run again)."""
         if finished.problem == "" and finished.rows == len(finished.metrics):
             return
-        buffer = io.StringIO(newline="")
-        writer = csv.writer(buffer)
-        outputs = list(finished.metrics[0].per_output) if finished.metrics else None
         if finished.metrics:
-            writer.writerow(history_fields(outputs, finished.metrics[0].saturated_fraction is not None))
-            for m in finished.metrics:
-                writer.writerow(m.row())
-            self._write_atomic(self.history_path, buffer.getvalue())
+            history = RunHistory(finished.metrics, list(finished.metrics[0].per_output))
+            self._write_atomic(self.history_path, history.csv_text())
         else:
             self.history_path.unlink(missing_ok=True)
         keep = len(finished.metrics)

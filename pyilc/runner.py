@@ -22,8 +22,9 @@ from .convergence import LearningSummary, summarise
 from .errors import ConfigError, DivergenceError
 from .experiment import build_law, disturbance, noise, open_plant, reference_trajectory
 from .learning import TrialOutcome, run_trials, zero_input_error
-from .plots import plot_convergence, plot_tracking
-from .rundir import RunFolder, TrialMetrics, file_hashes
+from .plots import plot_tracking, save as save_figure
+from .history import RunHistory, TrialMetrics
+from .rundir import RunFolder, file_hashes
 from .signals import ErrorMeasures, common_unit
 
 
@@ -31,7 +32,9 @@ from .signals import ErrorMeasures, common_unit
 class RunResult:
     """A run's trials and its baseline.
 
-    ``zero_input`` is the error of a trial with no input at all (no
+    ``history`` is the finished trials' records (``RunHistory``: numpy
+    columns, ``plot()``, ``to_csv()``; ``metrics`` is its list of
+    ``TrialMetrics``); ``zero_input`` is the error of a trial with no input at all (no
     feed-forward, feedback or disturbance); ``stopped`` says why the run
     ended early ("" when it ran every trial); ``units`` maps each tracked
     output and input to the unit its FMU declares; ``law_details`` is what
@@ -42,7 +45,7 @@ class RunResult:
     """
 
     out_dir: Path
-    metrics: list[TrialMetrics] = field(default_factory=list)
+    history: RunHistory = field(default_factory=RunHistory)
     stopped: str = ""
     zero_input: ErrorMeasures | None = None
     units: dict[str, str] = field(default_factory=dict)
@@ -50,26 +53,16 @@ class RunResult:
     notes: list[str] = field(default_factory=list)
     ran: int = 0
 
+    @property
+    def metrics(self) -> list[TrialMetrics]:
+        """The finished trials' records, in order (``history.records``)."""
+        return self.history.records
+
     def summary(self) -> LearningSummary:
         """Reductions and convergence speed of the finished trials."""
         if self.zero_input is None:
             raise ValueError("the run has no zero-input baseline")
-        return summarise([m.rms_error for m in self.metrics], self.zero_input.rms)
-
-
-def metrics_of(outcome: TrialOutcome, outputs: list[str], limits: tuple | None = None) -> TrialMetrics:
-    """The trial's row of ``history.csv``; with ``limits`` (lower, upper per
-    input) also the share of its applied samples (steps 0 .. N-1, every
-    driven input) at a limit."""
-    s = outcome.size
-    saturated = None
-    if limits is not None:
-        u = outcome.trial.u[:-1]
-        saturated = float(np.mean((u == np.asarray(limits[0])) | (u == np.asarray(limits[1]))))
-    return TrialMetrics(outcome.index, s.max_abs, s.rms, s.rms_after_half_s, s.max_abs_after_half_s,
-                        outcome.factors.cos_beta, outcome.factors.feedforward, outcome.trial.wall_s,
-                        {name: (m.rms, m.max_abs) for name, m in zip(outputs, outcome.per_output)},
-                        outcome.experiments, saturated)
+        return summarise(self.history.rms_error, self.zero_input.rms_error)
 
 
 class IlcRun:
@@ -104,7 +97,7 @@ class IlcRun:
         """
         cfg = self.config
         outputs = cfg.plant.outputs
-        result = RunResult(self.out_dir)
+        result = RunResult(self.out_dir, RunHistory(outputs=list(outputs)))
         self.folder.check_destination()
         check_capacity(cfg, self.out_dir)
         with open_plant(cfg) as plant:
@@ -114,6 +107,7 @@ class IlcRun:
             if law.linearisation is not None:
                 result.law_details["linearisation"] = law.linearisation
             result.units = {name: plant.unit(name) for name in [*outputs, *cfg.plant.inputs]}
+            result.history.unit = common_unit(result.units, outputs)
             hashes = file_hashes(cfg)
             with self.folder.lock():
                 created = False
@@ -142,7 +136,7 @@ class IlcRun:
             result.notes.append(f"{finished.problem}: the trials from trial {len(finished.metrics)} on are run "
                                 f"again ({len(finished.metrics)} intact trials kept)")
         self.folder.recover(finished)
-        history, result.metrics = finished.data, finished.metrics
+        history, result.history.records = finished.data, finished.metrics
         if len(history) >= cfg.trials:
             result.notes.append(f"{self.out_dir} already holds {len(history)} finished trials (trials = "
                                 f"{cfg.trials}); nothing was run")
@@ -157,7 +151,7 @@ class IlcRun:
                                    e_measured=outcome.e_measured, recorded=outcome.trial.outputs, reference=y_d,
                                    output_names=list(outputs), recorded_names=list(plant.options.outputs),
                                    input_names=list(cfg.plant.inputs))
-            m = metrics_of(outcome, outputs, plant.options.input_limits)
+            m = TrialMetrics.of_outcome(outcome, outputs, plant.options.input_limits)
             self.folder.append_history(m)
             result.metrics.append(m)
             result.ran += 1
@@ -166,13 +160,13 @@ class IlcRun:
 
         try:
             run_trials(plant, law, y_d, outputs, cfg.trials, history, disturbance(cfg), noise(cfg),
-                       cfg.divergence_bound, on_trial=save, unit=common_unit(result.units, outputs))
+                       cfg.divergence_bound, on_trial=save, unit=result.history.unit)
         except DivergenceError as exc:
             result.stopped = (f"stopped: {exc}; the {len(result.metrics)} finished trials are in "
                               f"{self.out_dir}")
         finally:
             bar.close()
-        if len(result.metrics) > 1 and all(m.rms_error == result.zero_input.rms for m in result.metrics) \
+        if len(result.metrics) > 1 and all(m.rms_error == result.zero_input.rms_error for m in result.metrics) \
                 and not cfg.noise_std and not cfg.disturbance_amplitude:
             result.notes.append(f"no trial's tracked outputs ({', '.join(outputs)}) differ from their response to no "
                                 f"input: the law's inputs ({', '.join(cfg.plant.inputs)}) never moved them. A dead "
@@ -196,7 +190,7 @@ class IlcRun:
             "first": dataclasses.asdict(m0), "final": dataclasses.asdict(mN),
             "zero_input": dataclasses.asdict(result.zero_input),
             "rms_reduction": m0.rms_error / mN.rms_error if mN.rms_error > 0 else None,
-            "rms_reduction_vs_zero_input": (result.zero_input.rms / mN.rms_error if mN.rms_error > 0 else None),
+            "rms_reduction_vs_zero_input": (result.zero_input.rms_error / mN.rms_error if mN.rms_error > 0 else None),
             "rms_after_0.5s_reduction": (m0.rms_error_after_half_s / mN.rms_error_after_half_s
                                          if mN.rms_error_after_half_s > 0 else None),
             "learning": dataclasses.asdict(result.summary()),
@@ -214,8 +208,7 @@ class IlcRun:
                                  f"{', '.join(after_half)}"] if after_half else []) + \
                 ([f"null (undefined for this run): {', '.join(others)}"] if others else [])
         self.folder.write_summary(summary)
-        unit = common_unit(result.units, cfg.plant.outputs)
-        plot_convergence({cfg.law.name: result.metrics}, self.out_dir / "convergence.png", unit)
+        save_figure(result.history.plot(cfg.law.name), self.out_dir / "convergence.png")
         plot_tracking(self.folder, [m.trial for m in result.metrics], self.out_dir / "tracking.png",
                       {name: result.units.get(name, "") for name in cfg.plant.outputs})
 

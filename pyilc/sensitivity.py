@@ -139,7 +139,7 @@ def summarize(variant: Variant, analysis: Analysis) -> dict[str, Any]:
     factors; fields that do not apply to the law are None."""
     output = variant.config.plant.outputs[0]
     predicted = analysis.predicted
-    rms = [float(x) for x in predicted.rms]
+    rms = [float(x) for x in predicted.rms_error]
     maps = analysis.trial_maps
     floor = analysis.norm_optimal_floor
     worst = (lambda key: max(getattr(m, key) for m in maps)) if maps else (lambda key: None)
@@ -158,12 +158,12 @@ def summarize(variant: Variant, analysis: Analysis) -> dict[str, Any]:
         "failing_frequencies": sum(len(m.frequency_check.fails_at_hz) for m in maps) if maps else None,
         "error_map_two_norm": analysis.error_map_two_norm,
         "rms_first": rms[0], "rms_final": rms[-1],
-        "max_abs_final": float(predicted.max_abs[-1]),
-        "rms_after_0.5s_final": float(predicted.rms_after_half_s[-1]),
+        "max_abs_final": float(predicted.max_abs_error[-1]),
+        "rms_after_0.5s_final": float(predicted.rms_error_after_half_s[-1]),
         "rms_min": rms[trial_of_min], "trial_of_min": trial_of_min + 1,
         "rises_after_trial_3": not no_rise_after_trial_3(rms),
         "largest_rise_after_trial_3": largest_rise_after_trial_3(rms),
-        "floor_rms": floor.rms, "floor_rms_after_0.5s": floor.rms_after_half_s,
+        "floor_rms": floor.rms_error, "floor_rms_after_0.5s": floor.rms_error_after_half_s,
     }
 
 
@@ -199,7 +199,7 @@ def run_sensitivity(variants: list[Variant], out: Path, trials: int, factors: tu
         analysis = _analysis_of(variant, out, trials, factors)
         analyses.append(analysis)
         rows.append(summarize(variant, analysis))
-        curves[variant.name] = [float(x) for x in analysis.predicted.rms]
+        curves[variant.name] = [float(x) for x in analysis.predicted.rms_error]
     with (out / "sensitivity.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, ROW_FIELDS)
         writer.writeheader()

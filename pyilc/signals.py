@@ -205,10 +205,10 @@ class ErrorMeasures:
     over the whole trial and from ``SETTLED_AFTER_S`` on (NaN for a trial
     that ends before); for several outputs over all samples of all of them."""
 
-    rms: float
-    max_abs: float
-    rms_after_half_s: float
-    max_abs_after_half_s: float
+    rms_error: float
+    max_abs_error: float
+    rms_error_after_half_s: float
+    max_abs_error_after_half_s: float
 
 
 def error_measures(e: np.ndarray, time: np.ndarray) -> ErrorMeasures:

@@ -111,7 +111,7 @@ def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
         try:
             run_trials(plant, law, reference_trajectory(config), config.plant.outputs, trials, None,
                        disturbance(config), noise(config), config.divergence_bound,
-                       on_trial=lambda o: rms.append(o.size.rms))
+                       on_trial=lambda o: rms.append(o.size.rms_error))
         except DivergenceError:
             pass
     return rms

@@ -52,11 +52,11 @@ def test_first_order_monotone_gain_does_not_rise_and_divergent_gain_diverges():
     run = lifted_run(first_order())
     monotone = make_pd_law("p", PDGains(psi2=0.5), H, lead_samples=1)
     assert an.two_norm(run.trial_map(monotone)) < 1
-    rms = run.run(monotone, 15).rms
+    rms = run.run(monotone, 15).rms_error
     assert np.all(np.diff(rms) <= 0) and rms[-1] < 1e-3 * rms[0]
     divergent = make_pd_law("p", PDGains(psi2=5.0), H, lead_samples=1)
     assert an.spectral_radius(run.trial_map(divergent)) > 1
-    assert run.run(divergent, 40).rms[-1] > 10 * run.run(divergent, 1).rms[0]
+    assert run.run(divergent, 40).rms_error[-1] > 10 * run.run(divergent, 1).rms_error[0]
 
 
 def test_double_integrator_converges_asymptotically_but_not_monotonically():
@@ -65,7 +65,7 @@ def test_double_integrator_converges_asymptotically_but_not_monotonically():
     T = run.trial_map(law)
     assert an.spectral_radius(T) == pytest.approx(abs(1 - 100.0 * H ** 2 / 2), rel=1e-6)
     assert an.two_norm(T) > 10  # huge transient growth before the asymptotic decay
-    rms = run.run(law, 6).rms
+    rms = run.run(law, 6).rms_error
     assert rms.max() > 10 * rms[0]
 
 
@@ -116,8 +116,8 @@ def test_prediction_matches_an_actual_run_on_the_fmu(fmus, tmp_path, law):
         learning = build_law(config, plant)
     predicted = an.LiftedRun(lifted, reference_trajectory(config), "tip_angle", options.outputs).run(learning, config.trials)
     actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
-    np.testing.assert_allclose([m.rms_error for m in actual], predicted.rms, rtol=1e-6)
-    np.testing.assert_allclose([m.max_abs_error for m in actual], predicted.max_abs, rtol=1e-6)
+    np.testing.assert_allclose([m.rms_error for m in actual], predicted.rms_error, rtol=1e-6)
+    np.testing.assert_allclose([m.max_abs_error for m in actual], predicted.max_abs_error, rtol=1e-6)
 
 
 def test_identification_is_cached_per_fmu_and_parameters(fmus, tmp_path):
@@ -200,9 +200,9 @@ def test_prediction_matches_a_run_with_a_delayed_feedback(fmus, tmp_path, delay)
     config = short(fmus[2], name="ocl-pd", feedback_delay_samples=delay)
     report = an.analyze(config, factors=(1.0,))
     actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
-    np.testing.assert_allclose([m.rms_error for m in actual], report.predicted.rms, rtol=1e-6)
+    np.testing.assert_allclose([m.rms_error for m in actual], report.predicted.rms_error, rtol=1e-6)
     undelayed = an.analyze(short(fmus[2], name="ocl-pd"), factors=(1.0,))
-    assert abs(report.predicted.rms[-1] - undelayed.predicted.rms[-1]) > 1e-6  # the delay changes the run
+    assert abs(report.predicted.rms_error[-1] - undelayed.predicted.rms_error[-1]) > 1e-6  # the delay changes the run
     with pytest.raises(cfgmod.ConfigError, match=r"law.feedback_delay_samples = -1 must be in \[0, 500\)"):
         short(fmus[2], feedback_delay_samples=-1)
 
@@ -216,8 +216,8 @@ def test_every_law_is_predicted_exactly_at_each_step_size(fmus, tmp_path, law, s
     config = cfgmod.for_law(data, law)
     report = an.analyze(config, factors=(1.0,))
     actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
-    np.testing.assert_allclose([m.rms_error for m in actual], report.predicted.rms, rtol=1e-6)
-    np.testing.assert_allclose([m.max_abs_error for m in actual], report.predicted.max_abs, rtol=1e-6)
+    np.testing.assert_allclose([m.rms_error for m in actual], report.predicted.rms_error, rtol=1e-6)
+    np.testing.assert_allclose([m.max_abs_error for m in actual], report.predicted.max_abs_error, rtol=1e-6)
 
 
 @pytest.mark.slow
@@ -230,8 +230,8 @@ def test_a_long_horizon_analysis_predicts_its_run(fmus, tmp_path):
     report = an.analyze(config, factors=(1.0,))
     assert report.samples == 60_001 and report.trial_maps[0].two_norm > 1
     actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
-    np.testing.assert_allclose([m.rms_error for m in actual], report.predicted.rms, rtol=1e-6)
-    assert report.norm_optimal_floor.rms < 5e-3
+    np.testing.assert_allclose([m.rms_error for m in actual], report.predicted.rms_error, rtol=1e-6)
+    assert report.norm_optimal_floor.rms_error < 5e-3
 
 
 def test_norm_optimal_at_the_default_horizon_is_analysed_without_its_gram_matrix(fmus, tmp_path):
@@ -240,4 +240,4 @@ def test_norm_optimal_at_the_default_horizon_is_analysed_without_its_gram_matrix
     assert "estimated by 30 power iterations" in " ".join(report.notes)
     assert 0.99 < report.error_map_two_norm <= 1.0 and report.monotone_in_error
     actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
-    np.testing.assert_allclose([m.rms_error for m in actual], report.predicted.rms, rtol=1e-6)
+    np.testing.assert_allclose([m.rms_error for m in actual], report.predicted.rms_error, rtol=1e-6)

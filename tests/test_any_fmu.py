@@ -107,15 +107,15 @@ def test_the_analysis_predicts_runs_on_foreign_plants(foreign_fmus, reference_cs
     siso = for_law({**msd_data(foreign_fmus, reference_csv), "trials": 6}, "ocl-pd")
     report = analyze(siso)
     run = IlcRun(siso, tmp_path / "siso").run(progress=False)
-    np.testing.assert_allclose(report.predicted.rms, rms(run), rtol=1e-6)
+    np.testing.assert_allclose(report.predicted.rms_error, rms(run), rtol=1e-6)
     assert report.trial_maps[0].spectral_radius > 0 and report.notes  # no exact Markov parameter
     mimo = for_law({**tanks_data(foreign_fmus), "trials": 6}, "ocl-pd")
     report = analyze(mimo)
     run = IlcRun(mimo, tmp_path / "mimo").run(progress=False)
-    np.testing.assert_allclose(report.predicted.rms, rms(run), rtol=1e-6)
+    np.testing.assert_allclose(report.predicted.rms_error, rms(run), rtol=1e-6)
     assert not report.trial_maps and "one input and one tracked output" in report.notes[0]
     delayed = for_law({**tanks_data(foreign_fmus, feedback_delay_samples=1), "trials": 4}, "ocl-pd")
-    np.testing.assert_allclose(analyze(delayed).predicted.rms, rms(IlcRun(delayed, tmp_path / "d").run(progress=False)),
+    np.testing.assert_allclose(analyze(delayed).predicted.rms_error, rms(IlcRun(delayed, tmp_path / "d").run(progress=False)),
                                rtol=1e-6)
 
 

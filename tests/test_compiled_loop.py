@@ -16,8 +16,7 @@ import pytest
 
 from pyilc import compiled
 from pyilc.errors import PlantError
-from pyilc.feedback import LinearPD
-from pyilc.laws import PDFeedback
+from pyilc.feedback import LinearPD, PDFeedback
 from pyilc.learning import NoisyFeedback
 from pyilc.plant import FmuPlant, PlantOptions
 
@@ -43,7 +42,7 @@ def test_arm_trials_are_bit_identical_with_pd_feedback_noise_and_disturbance(fmu
     u_ff = 0.3 * np.sin(2 * t)
     reference = np.sin(np.pi * t / 3)
     noise = np.random.default_rng(1).normal(0, 1e-3, (len(t), 2))
-    feedback = NoisyFeedback(PDFeedback(reference, [0], 0.5, 0.02, 1e-3, factor=1.4), noise)
+    feedback = NoisyFeedback(PDFeedback(LinearPD(reference, [0], 0.5, 0.02, 1e-3, factor=1.4)), noise)
     disturbance = 0.05 * np.cos(3 * t)
     fast, slow = both_loops(fmus[version], options, u_ff, feedback, disturbance)
     np.testing.assert_array_equal(fast.u, slow.u)
@@ -57,7 +56,7 @@ def test_foreign_fmus_give_the_same_trajectories(foreign_fmus):
     u_ff = np.column_stack([np.sin(t), 0.5 * np.cos(2 * t)])
     reference = np.column_stack([0.5 * np.sin(t), 0.3 * np.sin(2 * t)])
     gains = np.array([[2.0, 0.3], [-0.4, 1.5]]), np.array([[0.05, 0.0], [0.01, 0.05]])
-    feedback = PDFeedback(reference, [0, 1], *gains, 0.01)
+    feedback = PDFeedback(LinearPD(reference, [0, 1], *gains, 0.01))
     fast, slow = both_loops(foreign_fmus["tanks"], options, u_ff, feedback)
     # two channels: the gain matrices' sums of products may round differently (stated bound 1e-15 relative)
     np.testing.assert_allclose(fast.u, slow.u, rtol=1e-15, atol=1e-15 * np.abs(slow.u).max())
@@ -65,7 +64,7 @@ def test_foreign_fmus_give_the_same_trajectories(foreign_fmus):
     siso = PlantOptions(step_size=0.01, stop_time=5.0, inputs=("F",), outputs=("x", "v"))
     ts = siso.time_grid()
     fast, slow = both_loops(foreign_fmus["msd"], siso, np.sin(ts),
-                            PDFeedback(0.05 * (1 - np.cos(ts)), [0], 1.0, 0.5, 0.01))
+                            PDFeedback(LinearPD(0.05 * (1 - np.cos(ts)), [0], 1.0, 0.5, 0.01)))
     np.testing.assert_array_equal(fast.u, slow.u)
     np.testing.assert_array_equal(fast.outputs, slow.outputs)
 
@@ -124,7 +123,7 @@ def test_a_linear_pd_description_runs_in_the_compiled_loop(fmus):
     """A feedback of the user's own that offers linear_pd() runs compiled."""
     class Mine:
         def __init__(self, reference):
-            self.inner = PDFeedback(reference, [0], 0.5, 0.02, 1e-3)
+            self.inner = PDFeedback(LinearPD(reference, [0], 0.5, 0.02, 1e-3))
 
         def reset(self):
             self.inner.reset()
@@ -170,7 +169,7 @@ def test_a_delayed_feedback_is_the_same_in_both_loops(fmus, delay):
     options = PlantOptions(stop_time=1.0)
     t = options.time_grid()
     noise = np.random.default_rng(2).normal(0, 1e-3, (len(t), 2))
-    feedback = NoisyFeedback(PDFeedback(np.sin(t), [0], 0.5, 0.02, 1e-3, delay=delay), noise)
+    feedback = NoisyFeedback(PDFeedback(LinearPD(np.sin(t), [0], 0.5, 0.02, 1e-3, delay=delay)), noise)
     fast, slow = both_loops(fmus[2], options, 0.1 * np.cos(t), feedback)
     np.testing.assert_array_equal(fast.u, slow.u)
     np.testing.assert_array_equal(fast.outputs, slow.outputs)

@@ -74,7 +74,7 @@ def test_norm_optimal_identifies_about_the_exogenous_motion(fmus, tmp_path):
     from pyilc.analysis import analyze
     config = from_dict({**data(fmus[2], load_csv(tmp_path / "load.csv"), 4), "law": {"name": "norm-optimal"}})
     run = IlcRun(config, tmp_path / "run").run(progress=False)
-    np.testing.assert_allclose(analyze(config, trials=4).predicted.rms, [m.rms_error for m in run.metrics], rtol=1e-6)
+    np.testing.assert_allclose(analyze(config, trials=4).predicted.rms_error, [m.rms_error for m in run.metrics], rtol=1e-6)
 
 
 @pytest.mark.parametrize("header,plant,error,expected", [

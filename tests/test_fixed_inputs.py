@@ -101,7 +101,7 @@ def test_the_model_identified_about_a_held_load_predicts_the_runs(fmus, tmp_path
     run = IlcRun(config, tmp_path / "run").run(progress=False)
     analysis = analyze(config, trials=6)
     measured = [m.rms_error for m in run.metrics]
-    np.testing.assert_allclose(analysis.predicted.rms, measured, rtol=1e-6)
+    np.testing.assert_allclose(analysis.predicted.rms_error, measured, rtol=1e-6)
     assert any("moves" in note for note in analysis.notes)
     if law != "ocl-pd-beta":
         assert run.law_details.get("linearisation", {}).get("moves_without_input") is not False

@@ -17,7 +17,7 @@ import pytest
 from fmpy import read_model_description
 
 from fmu_build.compiler import fmi_headers_dir, find_compiler
-from pyilc.laws import PDFeedback
+from pyilc.feedback import LinearPD, PDFeedback
 from pyilc.plant import FmuPlant, PlantOptions
 
 HERE = Path(__file__).parent
@@ -95,7 +95,7 @@ def test_two_threads_each_stepping_its_own_instance_equal_solo_runs(fmu):
 
     def run(i: int, repeats: int) -> list[np.ndarray]:
         with FmuPlant(fmu, options[i]) as plant:
-            return [plant.run_trial(inputs[i], PDFeedback(reference, 0, 0.5, 0.02, 1e-3)).outputs.copy()
+            return [plant.run_trial(inputs[i], PDFeedback(LinearPD(reference, 0, 0.5, 0.02, 1e-3))).outputs.copy()
                     for _ in range(repeats)]
 
     solo = [run(0, 1)[0], run(1, 1)[0]]

@@ -122,7 +122,7 @@ def test_it_tunes_over_its_own_grid(fmus, tmp_path):
 def test_it_is_analysed_by_its_own_code_on_the_lifted_model(fmus):
     from pyilc.analysis import analyze
     analysis = analyze(from_dict(toy_data(fmus[2], 4)), trials=4)
-    np.testing.assert_allclose(analysis.predicted.rms, expected_rms(fmus[2], 4), rtol=1e-6)
+    np.testing.assert_allclose(analysis.predicted.rms_error, expected_rms(fmus[2], 4), rtol=1e-6)
     assert analysis.trial_maps == []  # the trial maps are the PD family's
 
 

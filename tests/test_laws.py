@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.linalg import toeplitz
 
-from pyilc.laws import PD_LAW_GAINS, NormOptimalLaw, PDFeedback, PDGains, TrialData, make_pd_law, toeplitz_gram
+from pyilc.feedback import LinearPD, PDFeedback
+from pyilc.laws import PD_LAW_GAINS, NormOptimalLaw, PDGains, TrialData, make_pd_law, toeplitz_gram
 from pyilc.signals import ZeroPhaseLowPass, cos_angle, derivative, lead
 
 H = 0.1
@@ -163,7 +164,7 @@ def test_norm_optimal_converges_monotonically_on_its_own_model():
 
 
 def test_pd_feedback_factor_scales_gains():
-    fb = PDFeedback(np.ones(3), 0, 2.0, 0.1, 0.01, factor=0.5)
+    fb = PDFeedback(LinearPD(np.ones(3), 0, 2.0, 0.1, 0.01, factor=0.5))
     assert fb.kp == 1.0 and fb.kd == pytest.approx(5.0)
 
 
@@ -230,7 +231,7 @@ def test_mimo_norm_optimal_update_is_the_block_least_squares_step():
 
 
 def test_feedback_delay_uses_the_measurement_of_the_sample_before():
-    fb = PDFeedback(np.array([1.0, 2.0, 4.0, 3.0]), 0, 2.0, 0.5, H, delay=1)
+    fb = PDFeedback(LinearPD(np.array([1.0, 2.0, 4.0, 3.0]), 0, 2.0, 0.5, H, delay=1))
     fb.reset()
     e = [1.0 - 0.5, 2.0 - 1.0, 4.0 - 1.0]  # the errors measured at t_0, t_1, t_2
     assert fb(0, np.array([0.5]))[0] == 0.0                       # nothing measured before t_0
@@ -238,4 +239,4 @@ def test_feedback_delay_uses_the_measurement_of_the_sample_before():
     assert fb(2, np.array([1.0]))[0] == pytest.approx(2.0 * e[1] + 0.5 * (e[1] - e[0]) / H)
     assert fb(3, np.array([0.0]))[0] == pytest.approx(2.0 * e[2] + 0.5 * (e[2] - e[1]) / H)
     with pytest.raises(ValueError, match="delay = -1 must be >= 0"):
-        PDFeedback(np.ones(3), 0, 1.0, 0.0, H, delay=-1)
+        PDFeedback(LinearPD(np.ones(3), 0, 1.0, 0.0, H, delay=-1))

@@ -148,7 +148,7 @@ def test_pyilc_learns_on_the_built_plant(two_mass, law):
     data = {"trials": 8, "plant": {"fmu": str(two_mass[2]), "inputs": ["F"], "outputs": ["x2"], "record": ["x1"],
                                    "disturbance": "", "stop_time": 4.0},
             "reference": {"kind": "smooth-sine", "amplitude": 0.05, "period": 4.0}}
-    rms = [o.size.rms for o in learn(for_law(data, law))]
+    rms = [o.size.rms_error for o in learn(for_law(data, law))]
     assert rms[-1] < 0.05 * rms[0], rms
 
 

@@ -13,7 +13,6 @@ from scipy.signal import lfilter
 
 from pyilc import analysis as an
 from pyilc.laws import PDGains, TrialData, make_pd_law
-from pyilc.lifted import apply_pd
 from pyilc.realization import closed_loop_states
 from pyilc.signals import (ZeroPhaseLowPass, block_causal_inverse, block_convolution, block_convolution_transpose,
                            causal_convolution, causal_convolution_transpose, causal_inverse, derivative,
@@ -123,14 +122,15 @@ def test_the_trial_map_and_its_adjoint_are_the_explicit_map_and_its_transpose(ca
 
     G = toeplitz(lifted.pulse("tip_angle"), np.zeros(n))
     fb = law.feedback([], reference)
-    fed_back = toeplitz(lifted.pulse(("tip_angle", "hub_angle")[fb.output_indices[0]]), np.zeros(n)) if fb else None
+    fb = fb.linear_pd() if fb else None
+    fed_back = toeplitz(lifted.pulse(("tip_angle", "hub_angle")[fb.indices[0]]), np.zeros(n)) if fb else None
 
     def next_input(u):  # one trial of the law on the explicit model
         ff = law.feedforward([TrialData(u, G @ u, reference - G @ u)], n, 1)[:, 0]
         if fb is None:
             out = ff
         else:  # u = ff + C (r - G_fb u), C the delayed PD on the samples
-            C = as_matrix(lambda x: apply_pd(fb, x), n)
+            C = as_matrix(fb.apply, n)
             out = np.linalg.solve(np.eye(n) + C @ fed_back, ff + C @ reference)
         out[-1] = out[-2]
         return out
@@ -185,7 +185,7 @@ class Stepped:
 
 @pytest.mark.parametrize("delay", [0, 1, 3])
 def test_a_mimo_pd_loop_solved_for_the_input_is_the_loop_stepped_in_time(delay):
-    from pyilc.laws import PDFeedback
+    from pyilc.feedback import LinearPD, PDFeedback
     from pyilc.lifted import LiftedTrials
     from pyilc.plant import PlantOptions
     n = 300
@@ -198,8 +198,8 @@ def test_a_mimo_pd_loop_solved_for_the_input_is_the_loop_stepped_in_time(delay):
     lifted = an.LiftedPlant(0.01, {f"y{o}": g[:, o, :] for o in range(3)})
     trials = LiftedTrials(lifted, PlantOptions(step_size=0.01, stop_time=(n - 1) * 0.01, inputs=("u0", "u1"),
                                                outputs=("y0", "y1", "y2")))
-    feedback = PDFeedback(rng.standard_normal((n, 2)), [2, 0], [[0.015, 0.005], [-0.01, 0.02]],
-                          [[5e-4, 0.0], [1e-3, 2.5e-4]], 0.01, factor=1.3, delay=delay)
+    feedback = PDFeedback(LinearPD(rng.standard_normal((n, 2)), [2, 0], [[0.015, 0.005], [-0.01, 0.02]],
+                          [[5e-4, 0.0], [1e-3, 2.5e-4]], 0.01, factor=1.3, delay=delay))
     u_ff = rng.standard_normal((n, 2))
     stepped = trials._closed_loop(u_ff, Stepped(feedback))
     np.testing.assert_allclose(trials._closed_loop(u_ff, feedback), stepped, rtol=0,

@@ -232,12 +232,12 @@ def test_summary_reports_the_zero_input_baseline_and_the_convergence_speed(fmus,
     summary = json.loads((out / "summary.json").read_text())
     t = np.arange(501) * 2e-3  # the arm starts at rest: with no input its tip stays at 0, e = y_d
     zero_rms = float(np.sqrt(np.mean(np.sin(np.pi * t / 3) ** 2)))
-    assert summary["zero_input"]["rms"] == pytest.approx(zero_rms, rel=1e-12)
-    assert summary["zero_input"]["max_abs"] == pytest.approx(np.sin(np.pi / 3), rel=1e-12)
+    assert summary["zero_input"]["rms_error"] == pytest.approx(zero_rms, rel=1e-12)
+    assert summary["zero_input"]["max_abs_error"] == pytest.approx(np.sin(np.pi / 3), rel=1e-12)
     final = result.metrics[-1].rms_error
     assert summary["rms_reduction_vs_zero_input"] == pytest.approx(zero_rms / final, rel=1e-12)
     learning = summary["learning"]
-    assert learning["rms_zero_input"] == summary["zero_input"]["rms"]
+    assert learning["rms_zero_input"] == summary["zero_input"]["rms_error"]
     assert learning["reduction_vs_first"] == pytest.approx(result.metrics[0].rms_error / final, rel=1e-12)
     assert 1 <= learning["settling_trial"] <= 4 and learning["rms_at_early_trial"] is None  # fewer trials: undefined
     assert "learning.rms_at_early_trial" in summary["notes"][0]

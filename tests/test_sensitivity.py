@@ -62,10 +62,10 @@ def test_each_row_is_the_analysis_of_its_variant(report):
     variant = next(v for v in variants if v.name == "n_modes=2")
     direct = an.analyze(variant.config, trials=6, factors=(1.0,))
     row = rows_by_name(report)["n_modes=2"]
-    assert row["rms_final"] == pytest.approx(direct.predicted.rms[-1], rel=1e-12)
+    assert row["rms_final"] == pytest.approx(direct.predicted.rms_error[-1], rel=1e-12)
     assert row["spectral_radius"] == pytest.approx(direct.trial_maps[0].spectral_radius, rel=1e-9)
-    assert row["floor_rms"] == pytest.approx(direct.norm_optimal_floor.rms, rel=1e-12)
-    assert result["predicted_rms"]["n_modes=2"] == pytest.approx(list(direct.predicted.rms), rel=1e-12)
+    assert row["floor_rms"] == pytest.approx(direct.norm_optimal_floor.rms_error, rel=1e-12)
+    assert result["predicted_rms"]["n_modes=2"] == pytest.approx(list(direct.predicted.rms_error), rel=1e-12)
 
 
 def test_the_reference_moves_the_predictions_but_not_the_trial_map(report):

@@ -41,7 +41,7 @@ def test_the_model_is_identified_about_the_initial_input(fmus, tmp_path):
     config = from_dict(arm_data(fmus[2], 4, name="norm-optimal",
                                 initial_input_file=str(tmp_path / "first" / "u_final.csv")))
     run = IlcRun(config, tmp_path / "warm").run(progress=False)
-    np.testing.assert_allclose(analyze(config, trials=4).predicted.rms, [m.rms_error for m in run.metrics],
+    np.testing.assert_allclose(analyze(config, trials=4).predicted.rms_error, [m.rms_error for m in run.metrics],
                                rtol=1e-6)
 
 

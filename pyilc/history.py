@@ -1,0 +1,222 @@
+"""A run's history as one typed result: ``TrialMetrics``, the record of one
+finished trial (a row of ``history.csv``), and ``RunHistory``, the run's
+records in order with their columns as numpy arrays, ``to_csv`` /
+``from_csv`` (the one writer and reader of the ``history.csv`` format) and
+``plot``."""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from .learning import TrialOutcome
+
+HISTORY_FIELDS = ("trial", "max_abs_error", "rms_error", "rms_error_after_0.5s", "max_abs_error_after_0.5s",
+                  "cos_beta", "factor", "wall_s", "experiments")
+"""The columns of ``history.csv`` before the per-output ones
+(``rms_error:<name>``, ``max_abs_error:<name>`` for every tracked output)."""
+
+
+def history_fields(outputs: list[str], limited: bool = False) -> list[str]:
+    """The columns of ``history.csv``; ``limited`` (input limits set) adds
+    ``saturated_fraction``, the share of samples at a limit over all driven
+    inputs."""
+    return [*HISTORY_FIELDS, *[f"{kind}:{name}" for name in outputs for kind in ("rms_error", "max_abs_error")],
+            *(["saturated_fraction"] if limited else [])]
+
+
+@dataclass
+class TrialMetrics:
+    """The record of one finished trial, a row of ``history.csv``: errors
+    over all tracked outputs (their unit), the angle factor applied in the
+    trial and its wall time (rewind plus stepping), s; ``per_output`` maps
+    each tracked output to its (RMS, max |e|); ``experiments`` the plant
+    experiments the trial cost (itself and a gradient law's);
+    ``saturated_fraction`` the share of applied samples at an input limit
+    (None for a run without limits)."""
+
+    trial: int
+    max_abs_error: float
+    rms_error: float
+    rms_error_after_half_s: float
+    max_abs_error_after_half_s: float
+    cos_beta: float
+    factor: float
+    wall_s: float
+    per_output: dict[str, tuple[float, float]] = field(default_factory=dict)
+    experiments: int = 1
+    saturated_fraction: float | None = None
+
+    @classmethod
+    def of_outcome(cls, outcome: TrialOutcome, outputs: list[str], limits: tuple | None = None) -> TrialMetrics:
+        """The record of a finished trial (``learning.TrialOutcome``) whose
+        tracked outputs are ``outputs``; with ``limits`` (lower, upper per
+        input) also the share of its applied samples (steps 0 .. N-1, every
+        driven input) at a limit."""
+        s = outcome.size
+        saturated = None
+        if limits is not None:
+            u = outcome.trial.u[:-1]
+            saturated = float(np.mean((u == np.asarray(limits[0])) | (u == np.asarray(limits[1]))))
+        return cls(outcome.index, s.max_abs_error, s.rms_error, s.rms_error_after_half_s,
+                   s.max_abs_error_after_half_s, outcome.factors.cos_beta, outcome.factors.feedforward,
+                   outcome.trial.wall_s,
+                   {name: (m.rms_error, m.max_abs_error) for name, m in zip(outputs, outcome.per_output)},
+                   outcome.experiments, saturated)
+
+    def row(self) -> list:
+        """The ``history.csv`` row, floats written exactly (``repr``)."""
+        values = [self.max_abs_error, self.rms_error, self.rms_error_after_half_s, self.max_abs_error_after_half_s,
+                  self.cos_beta, self.factor, self.wall_s]
+        per_output = [repr(float(x)) for pair in self.per_output.values() for x in pair]
+        limited = [] if self.saturated_fraction is None else [repr(float(self.saturated_fraction))]
+        return [self.trial] + [repr(float(x)) for x in values] + [self.experiments] + per_output + limited
+
+    @classmethod
+    def from_row(cls, row: dict[str, str], outputs: list[str]) -> TrialMetrics:
+        """The metrics of a ``history.csv`` row (ValueError, KeyError or TypeError for a torn one)."""
+        per_output = {name: (float(row[f"rms_error:{name}"]), float(row[f"max_abs_error:{name}"])) for name in outputs}
+        return cls(int(row["trial"]), float(row["max_abs_error"]), float(row["rms_error"]),
+                   float(row["rms_error_after_0.5s"]), float(row["max_abs_error_after_0.5s"]),
+                   float(row["cos_beta"]), float(row["factor"]), float(row["wall_s"]), per_output,
+                   int(row["experiments"]),
+                   float(row["saturated_fraction"]) if "saturated_fraction" in row else None)
+
+
+def outputs_of_header(header: list[str]) -> list[str]:
+    """The tracked outputs a ``history.csv`` header names, in order."""
+    return [name.removeprefix("rms_error:") for name in header if name.startswith("rms_error:")]
+
+
+@dataclass
+class RunHistory:
+    """The finished trials of a run, in order: one ``TrialMetrics`` each.
+
+    Its columns are numpy arrays (``history.rms_error[i]`` is trial i's
+    RMS error, in ``unit``); ``per_output(name)`` gives one tracked
+    output's; ``to_csv`` writes ``history.csv``, ``from_csv`` reads one, and
+    ``plot`` draws the convergence figure.
+
+    Parameters
+    ----------
+    records : list[TrialMetrics]
+    outputs : list[str]
+        The tracked outputs, in the order of their columns.
+    unit : str
+        Their unit ("" when they declare none or differ).
+    """
+
+    records: list[TrialMetrics] = field(default_factory=list)
+    outputs: list[str] = field(default_factory=list)
+    unit: str = ""
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def __iter__(self) -> Iterator[TrialMetrics]:
+        return iter(self.records)
+
+    def __getitem__(self, index: int) -> TrialMetrics:
+        return self.records[index]
+
+    def _column(self, name: str, dtype=float) -> np.ndarray:
+        return np.array([getattr(m, name) for m in self.records], dtype=dtype)
+
+    @property
+    def trial(self) -> np.ndarray:
+        """Trial indices, from 0."""
+        return self._column("trial", int)
+
+    @property
+    def rms_error(self) -> np.ndarray:
+        return self._column("rms_error")
+
+    @property
+    def max_abs_error(self) -> np.ndarray:
+        return self._column("max_abs_error")
+
+    @property
+    def rms_error_after_half_s(self) -> np.ndarray:
+        return self._column("rms_error_after_half_s")
+
+    @property
+    def max_abs_error_after_half_s(self) -> np.ndarray:
+        return self._column("max_abs_error_after_half_s")
+
+    @property
+    def cos_beta(self) -> np.ndarray:
+        return self._column("cos_beta")
+
+    @property
+    def factor(self) -> np.ndarray:
+        return self._column("factor")
+
+    @property
+    def wall_s(self) -> np.ndarray:
+        """Wall time of each trial, s."""
+        return self._column("wall_s")
+
+    @property
+    def experiments(self) -> np.ndarray:
+        return self._column("experiments", int)
+
+    @property
+    def saturated_fraction(self) -> np.ndarray | None:
+        """Share of applied samples at a limit per trial (None without limits)."""
+        if not self.records or self.records[0].saturated_fraction is None:
+            return None
+        return self._column("saturated_fraction")
+
+    def per_output(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(RMS, max |e|) of the tracked output ``name`` per trial."""
+        if name not in self.outputs:
+            raise KeyError(f"{name!r} is not a tracked output of this run ({', '.join(self.outputs)})")
+        pairs = np.array([m.per_output[name] for m in self.records], dtype=float).reshape(-1, 2)
+        return pairs[:, 0], pairs[:, 1]
+
+    def csv_text(self) -> str:
+        """The history in the ``history.csv`` format."""
+        buffer = io.StringIO(newline="")
+        writer = csv.writer(buffer)
+        limited = bool(self.records) and self.records[0].saturated_fraction is not None
+        writer.writerow(history_fields(self.outputs, limited))
+        writer.writerows(m.row() for m in self.records)
+        return buffer.getvalue()
+
+    def to_csv(self, path: Path | str) -> Path:
+        """Write the history as ``history.csv`` to ``path``; returns it."""
+        path = Path(path)
+        path.write_text(self.csv_text(), newline="")
+        return path
+
+    @classmethod
+    def from_csv(cls, path: Path | str, unit: str = "") -> RunHistory:
+        """The history in a ``history.csv`` (every row whole: a torn row is
+        a ValueError naming it; ``RunFolder.load_finished`` recovers a run
+        folder's)."""
+        path = Path(path)
+        with path.open(newline="") as f:
+            reader = csv.DictReader(f)
+            outputs = outputs_of_header(reader.fieldnames or [])
+            records = []
+            for number, row in enumerate(reader, start=2):
+                try:
+                    records.append(TrialMetrics.from_row(row, outputs))
+                except (ValueError, KeyError, TypeError):
+                    raise ValueError(f"{path}: row {number} is not a whole row of numbers") from None
+        return cls(records, outputs, unit)
+
+    def plot(self, label: str = "run") -> Figure:
+        """The convergence figure (max |e| and RMS per trial), a matplotlib
+        ``Figure``: ``history.plot().savefig("convergence.png")``."""
+        from .plots import convergence_figure
+        return convergence_figure({label: self.records}, self.unit)
