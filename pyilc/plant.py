@@ -12,6 +12,7 @@ range without instantiating.
 from __future__ import annotations
 
 import ctypes
+import itertools
 import re
 import shutil
 import tempfile
@@ -23,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy import fmi2
+from fmpy import fmi1, fmi2
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
@@ -190,6 +191,32 @@ def read_fmu_description(fmu: Path | str):
     return md
 
 
+_LOG_SINKS: dict[int, list[str]] = {}
+"""The message list of every open FMI 2 plant, by the key its instance got
+as its ``componentEnvironment``."""
+_LOG_KEYS = itertools.count(1)
+
+
+def _route_fmi2_message(env, instance_name, status, category, message) -> None:
+    """The one FMI 2 logger of every ``FmuPlant``: the message goes to the
+    plant whose key is ``env``; a message of an instance that is not a
+    plant's (fmpy's own callbacks) is printed as fmpy prints it.
+
+    fmpy formats an FMU's variadic message in a native proxy that keeps a
+    single Python logger for the whole process (the last one installed with
+    ``addLoggerProxy``). A logger per plant would leave that proxy calling a
+    freed callback once its plant is gone, and crash the next FMU that logs;
+    this one lives as long as the process, and routes by instance."""
+    sink = _LOG_SINKS.get(env or 0)
+    if sink is None:
+        fmi1.printLogMessage(env, instance_name, status, category, message)
+    else:
+        sink.append(message.decode(errors="replace") if message else "")
+
+
+_FMI2_LOGGER = fmi2.fmi2CallbackLoggerTYPE(_route_fmi2_message)
+
+
 @dataclass
 class ParameterInfo:
     """Start value and range of an FMU parameter, as its model description declares them."""
@@ -251,10 +278,13 @@ class FmuPlant:
         self._slave = cls(guid=md.guid, unzipDirectory=self._unzipdir,
                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName="pyilc")
         if self.fmi_version == 2:
+            self._log_key = next(_LOG_KEYS)
+            _LOG_SINKS[self._log_key] = self.messages
             self._callbacks = fmi2.fmi2CallbackFunctions()
-            self._callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(self._log2)
+            self._callbacks.logger = _FMI2_LOGGER
             self._callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
             self._callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
+            self._callbacks.componentEnvironment = self._log_key
             addLoggerProxy(ctypes.byref(self._callbacks))
             self._slave.instantiate(callbacks=self._callbacks)
         else:
@@ -345,9 +375,6 @@ class FmuPlant:
         v = self._variables[name]
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
         return unit or ""
-
-    def _log2(self, env, instance_name, status, category, message) -> None:
-        self.messages.append(message.decode(errors="replace"))
 
     def _log3(self, env, status, category, message) -> None:
         self.messages.append(message.decode(errors="replace"))
@@ -647,6 +674,7 @@ class FmuPlant:
                 pass
             slave.freeInstance()
             self._slave = None
+        _LOG_SINKS.pop(getattr(self, "_log_key", None), None)
         shutil.rmtree(self._unzipdir, ignore_errors=True)
 
     def __enter__(self) -> "FmuPlant":

@@ -489,3 +489,47 @@ def test_export_refuses_a_run_whose_plant_names_a_library_outside_itself(fmus, e
     (out / "config.toml").write_text(text)
     refuse(["export", str(out), "--out", str(tmp_path / "export")], capsys, "is not a plain file name")
     assert not marker.exists() and not (tmp_path / "export").exists()
+
+
+LOGGER_SCRIPT = """
+import gc, sys
+from pathlib import Path
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from pyilc.plant import FmuPlant, PlantOptions
+fmu = sys.argv[1]
+for _ in range(3):
+    with FmuPlant(Path(fmu), PlantOptions(stop_time=0.1)):
+        pass
+gc.collect()
+junk = [bytearray(64) for _ in range(200000)]  # reuse the memory a freed logger would have held
+md = read_model_description(fmu)
+other = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="other")
+other.instantiate()
+other.setupExperiment(startTime=0.0)
+other.enterInitializationMode()
+other.exitInitializationMode()
+try:
+    other.doStep(0.0, -1.0)
+except Exception:
+    print("refused")
+"""
+
+
+def test_a_closed_plant_leaves_no_logger_behind_for_the_next_fmu_that_logs(fmus, tmp_path):
+    """fmpy's native proxy keeps one Python logger for the process: a logger per plant, freed with its plant,
+    crashed (segmentation fault) the next FMU instance that logged a message, in the same process."""
+    script = tmp_path / "logger.py"
+    script.write_text(LOGGER_SCRIPT)
+    done = subprocess.run([sys.executable, str(script), str(fmus[2])], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "communicationStepSize = -1" in done.stdout and "refused" in done.stdout  # printed as fmpy prints
+
+
+def test_each_open_plant_gets_its_own_fmu_messages(fmus):
+    with FmuPlant(fmus[2], PlantOptions(stop_time=0.1)) as first, \
+            FmuPlant(fmus[2], PlantOptions(stop_time=0.1)) as second:
+        with pytest.raises(PlantError, match="communicationStepSize = -1"):
+            first._call(lambda: first._slave.doStep(0.0, -1.0))  # an FMU error in the plant opened first
+        assert second.messages == []
