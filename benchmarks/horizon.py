@@ -17,12 +17,12 @@ import resource
 import sys
 import time
 
-from pyilc.analysis import analyze
-from pyilc.config import RunConfig, for_law, validate
-from pyilc.experiment import build_law, open_plant, reference_trajectory
-from pyilc.learning import run_trials
-from pyilc.lifted import identify
-from pyilc.sensitivity import at_step_size
+from pyilc.analysis.analyze import analyze
+from pyilc.experiment.config import RunConfig, for_law, validate
+from pyilc.experiment.setup import build_law, open_plant, reference_trajectory
+from pyilc.experiment.trials import run_trials
+from pyilc.model.lifted import identify
+from pyilc.analysis.sensitivity import at_step_size
 
 TRIALS = 5
 

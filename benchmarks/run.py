@@ -33,13 +33,13 @@ from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from fmu_build.builder import build_all  # noqa: E402
 from fmu_build.compiler import fmi_headers_dir, find_compiler  # noqa: E402
 from fmu_build.flexible_arm import FLEXIBLE_ARM  # noqa: E402
-from pyilc.config import RunConfig, validate  # noqa: E402
-from pyilc.experiment import build_law, plant_options, reference_trajectory  # noqa: E402
+from pyilc.experiment.config import RunConfig, validate  # noqa: E402
+from pyilc.experiment.setup import build_law, plant_options, reference_trajectory  # noqa: E402
 from pyilc.feedback import LinearPD, PDFeedback  # noqa: E402
-from pyilc.learning import run_trials  # noqa: E402
-from pyilc.plant import FmuPlant, PlantOptions  # noqa: E402
-from pyilc.rundir import RunFolder  # noqa: E402
-from pyilc.runner import IlcRun  # noqa: E402
+from pyilc.experiment.trials import run_trials  # noqa: E402
+from pyilc.plant.fmu import FmuPlant, PlantOptions  # noqa: E402
+from pyilc.run.rundir import RunFolder  # noqa: E402
+from pyilc.run.runner import IlcRun  # noqa: E402
 
 TARGETS = {
     "compiled_vs_c": 2.0,         # compiled loop with the PD feedback within 2x of a C master with it (goal 1.3x)

@@ -59,6 +59,8 @@ def main() -> None:
     print(f"configured: RMS {s.rms_first:.3g} -> {s.rms_final:.3g} m in {s.trials} trials "
           f"({s.reduction_vs_first:.3g}x; {s.reduction_vs_zero_input:.3g}x against no input), run folder "
           f"{args.out / 'run'}")
+    history = result.history  # the run's records: numpy columns, plot(), to_csv()
+    history.plot("ocl-pd-beta").savefig(args.out / "convergence.png", dpi=110)
 
     # 2. piece by piece, in memory
     options = pyilc.PlantOptions(step_size=0.01, stop_time=5.0, inputs=("F",), outputs=("x",))
@@ -74,7 +76,7 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
-    ax1.semilogy(range(1, 16), [m.rms_error for m in result.metrics], marker="o", label="ocl-pd-beta (configured)")
+    ax1.semilogy(history.trial + 1, history.rms_error, marker="o", label="ocl-pd-beta (configured)")
     ax1.semilogy(range(1, 16), [o.size.rms_error for o in outcomes], marker="s", label="pd (piece by piece)")
     ax1.set_xlabel("trial")
     ax1.set_ylabel("RMS error of x / m")

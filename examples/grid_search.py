@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import argparse
 
-from pyilc.config import RunConfig
-from pyilc.tune import tune
+from pyilc.experiment.config import RunConfig
+from pyilc.run.tune import tune
 
 GRID = {
     ("psi1", "phi1"): [(0.5, 0.02), (1.0, 0.05)],
@@ -26,7 +26,7 @@ GRID = {
     "q_cutoff_hz": [1.0, 1.5, 2.0],
 }
 """(psi1, phi1) pairs and the other law keys; each point is evaluated by
-pyilc.tune on the nominal arm alone."""
+pyilc.run.tune on the nominal arm alone."""
 
 
 def main() -> None:

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import argparse
 
-from pyilc.analysis import MARKOV_VARIABLES, identify
-from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.analysis.analyze import MARKOV_VARIABLES, identify
+from pyilc.plant.fmu import FmuPlant, PlantOptions
 
 MODES = range(1, 9)
 

@@ -9,10 +9,10 @@ import argparse
 
 import numpy as np
 
-from pyilc.analysis import LiftedRun, identify, with_factor
-from pyilc.config import RunConfig
-from pyilc.experiment import build_law, open_plant, reference_trajectory
-from pyilc.sensitivity import at_step_size
+from pyilc.analysis.analyze import LiftedRun, identify, with_factor
+from pyilc.experiment.config import RunConfig
+from pyilc.experiment.setup import build_law, open_plant, reference_trajectory
+from pyilc.analysis.sensitivity import at_step_size
 
 
 def main() -> None:

@@ -19,22 +19,22 @@ matrices (m inputs, p tracked outputs); units are the FMU's.
 __version__ = "0.1.0"
 
 _MODULE_OF = {
-    "analysis": ("Analysis", "analyze"),
-    "config": ("LAW_DEFAULTS", "RunConfig", "for_law", "from_dict", "load", "to_toml"),
+    "analysis.analyze": ("Analysis", "analyze"),
+    "experiment.config": ("LAW_DEFAULTS", "RunConfig", "for_law", "from_dict", "load", "to_toml"),
     "convergence": ("LearningSummary", "summarise"),
     "errors": ("ConfigError", "DivergenceError", "PlantError", "PyilcError"),
-    "experiment": ("build_law", "learn", "open_plant", "plant_options", "reference_trajectory"),
-    "export": ("Export", "ExportError", "export_run"),
+    "experiment.setup": ("build_law", "learn", "open_plant", "plant_options", "reference_trajectory"),
+    "export.run_export": ("Export", "ExportError", "export_run"),
     "feedback": ("LinearPD", "PDFeedback"),
-    "history": ("RunHistory", "TrialMetrics"),
+    "run.history": ("RunHistory", "TrialMetrics"),
     "laws": ("GradientLaw", "LearningLaw", "LinearExperiments", "NormOptimalLaw", "PDGains", "PDLaw",
              "PulseModel", "TrialData", "make_pd_law"),
-    "learning": ("Disturbance", "MeasurementNoise", "TrialOutcome", "run_trials", "zero_input_error"),
-    "lifted": ("LiftedPlant", "PlantExperiments", "identify"),
-    "plant": ("FmuPlant", "PlantOptions", "Trial"),
-    "reference": ("read_reference_csv", "reference_signal"),
-    "registry": ("LAW_NAMES", "LawEntry", "law_entry", "law_names", "register"),
-    "runner": ("IlcRun", "RunResult"),
+    "experiment.trials": ("Disturbance", "MeasurementNoise", "TrialOutcome", "run_trials", "zero_input_error"),
+    "model.lifted": ("LiftedPlant", "PlantExperiments", "identify"),
+    "plant.fmu": ("FmuPlant", "PlantOptions", "Trial"),
+    "experiment.reference": ("read_reference_csv", "reference_signal"),
+    "laws.registry": ("LAW_NAMES", "LawEntry", "law_entry", "law_names", "register"),
+    "run.runner": ("IlcRun", "RunResult"),
     "signals": ("ZeroPhaseLowPass", "error_measures"),
 }
 """The module each public name comes from. A name is imported when first

@@ -10,11 +10,11 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from .config import RunConfig, for_law, from_dict, read_toml, with_settings
+from .experiment.config import RunConfig, for_law, from_dict, read_toml, with_settings
 from .errors import ConfigError, DivergenceError, PyilcError
-from .registry import law_names, tunable_law_names
-from .rundir import check_output_folder
-from .runner import IlcRun, RunResult
+from .laws.registry import law_names, tunable_law_names
+from .run.rundir import check_output_folder
+from .run.runner import IlcRun, RunResult
 from .signals import common_unit
 
 
@@ -133,7 +133,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from .convergence import EARLY_TRIAL, LearningSummary
-    from .plots import plot_convergence
+    from .run.plots import plot_convergence
     data = _config_data(args)
     base = _config(args)  # the configuration as given must be valid
     laws = _names("--laws", args.laws, law_names())
@@ -188,8 +188,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def cmd_analyze(args: argparse.Namespace) -> int:
     import json
 
-    from .analysis import analyze
-    from .plots import plot_analysis
+    from .analysis.analyze import analyze
+    from .run.plots import plot_analysis
     config = _config(args)
     result = analyze(config, factors=tuple(args.factors), cache_dir=args.out / "cache", progress=not args.quiet)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -215,8 +215,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def cmd_sensitivity(args: argparse.Namespace) -> int:
-    from .config import REFERENCES
-    from .sensitivity import one_at_a_time, run_sensitivity
+    from .experiment.config import REFERENCES
+    from .analysis.sensitivity import one_at_a_time, run_sensitivity
     config = _config(args)
     references = _names("--references", args.references, REFERENCES)
     notes: list[str] = []
@@ -244,7 +244,7 @@ def _parse_variation(text: str) -> tuple[str, list[float]]:
 def cmd_tune(args: argparse.Namespace) -> int:
     import itertools
 
-    from .tune import grid_with, tune, write_results
+    from .run.tune import grid_with, tune, write_results
     config = _config(args)
     names = [name for name, _ in args.vary]
     variations = [dict(zip(names, values)) for values in itertools.product(*[v for _, v in args.vary])]
@@ -260,7 +260,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import load_sweep, run_sweep
+    from .run.sweep import load_sweep, run_sweep
     spec = load_sweep(args.config)
     summary = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
     for law, best in summary["laws"].items():
@@ -279,7 +279,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from .export import export_run
+    from .export.run_export import export_run
     result = export_run(args.run_dir, args.out)
     for version, path in sorted(result.fmus.items()):
         print(f"wrote {path} (FMI {version}.0)")

@@ -10,15 +10,15 @@ import sys
 import numpy as np
 import pytest
 
-from pyilc import analysis as an
-from pyilc import config as cfgmod
-from pyilc.config import RunConfig
+from pyilc.analysis import analyze as an
+from pyilc.experiment import config as cfgmod
+from pyilc.experiment.config import RunConfig
 from pyilc.errors import DivergenceError
-from pyilc.registry import LAW_NAMES
+from pyilc.laws.registry import LAW_NAMES
 from pyilc.laws import NormOptimalLaw, PDGains, make_pd_law
-from pyilc.plant import FmuPlant
-from pyilc.experiment import build_law, plant_options, reference_trajectory
-from pyilc.runner import IlcRun
+from pyilc.plant.fmu import FmuPlant
+from pyilc.experiment.setup import build_law, plant_options, reference_trajectory
+from pyilc.run.runner import IlcRun
 
 H = 0.01
 N = 200
@@ -164,7 +164,7 @@ def test_cli_analyze_writes_json_and_plot(fmus, tmp_path):
 
 
 def test_tune_picks_the_best_monotone_point_and_writes_a_runnable_config(fmus, tmp_path):
-    from pyilc.tune import tune, write_results
+    from pyilc.run.tune import tune, write_results
     config = short(fmus[2], name="d", lead_samples=20)
     grid = {("psi1", "phi1"): [(0.0, 0.0)], "psi2": [0.0], "phi2": [0.05, 0.1, 50.0], "lead_samples": [20],
             "q_cutoff_hz": [2.0]}
@@ -223,7 +223,7 @@ def test_every_law_is_predicted_exactly_at_each_step_size(fmus, tmp_path, law, s
 @pytest.mark.slow
 def test_a_long_horizon_analysis_predicts_its_run(fmus, tmp_path):
     """0.1 ms over 6 s, 60,001 samples: matrix-free trial maps, the Riccati floor; the prediction equals the run."""
-    from pyilc.sensitivity import at_step_size
+    from pyilc.analysis.sensitivity import at_step_size
     base = RunConfig()
     base.plant.fmu, base.trials = str(fmus[2]), 5
     config = at_step_size(cfgmod.validate(base), 1e-4)

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from fmpy import read_csv, simulate_fmu
 
-from pyilc.config import ConfigError, for_law, from_dict
+from pyilc.experiment.config import ConfigError, for_law, from_dict
 from pyilc.errors import PlantError
-from pyilc.registry import LAW_NAMES
-from pyilc.runner import IlcRun
+from pyilc.laws.registry import LAW_NAMES
+from pyilc.run.runner import IlcRun
 
 PD_SET = {"msd": dict(psi1=1.0, phi1=0.5, psi2=2.0, phi2=1.0, lead_samples=20, q_cutoff_hz=2.0),
           "tanks": dict(psi1=2.0, phi1=0.05, psi2=1.0, phi2=0.05, lead_samples=5, q_cutoff_hz=0.0)}
@@ -103,7 +103,7 @@ def test_a_resumed_run_on_a_foreign_fmu_continues_identically(foreign_fmus, refe
 
 
 def test_the_analysis_predicts_runs_on_foreign_plants(foreign_fmus, reference_csv, tmp_path):
-    from pyilc.analysis import analyze
+    from pyilc.analysis.analyze import analyze
     siso = for_law({**msd_data(foreign_fmus, reference_csv), "trials": 6}, "ocl-pd")
     report = analyze(siso)
     run = IlcRun(siso, tmp_path / "siso").run(progress=False)
@@ -173,7 +173,7 @@ def test_the_command_line_refuses_a_missing_name_in_one_line_and_writes_nothing(
 def test_compare_tune_and_sensitivity_run_on_a_foreign_fmu(foreign_fmus, reference_csv, tmp_path):
     import tomllib
 
-    from pyilc.config import to_toml
+    from pyilc.experiment.config import to_toml
     config = tmp_path / "msd.toml"
     config.write_text(to_toml(from_dict({**msd_data(foreign_fmus, reference_csv), "trials": 4})))
 
@@ -209,7 +209,7 @@ def test_an_fmi3_array_variable_is_refused_by_name(fmus, tmp_path):
 
     from lxml import etree
 
-    from pyilc.plant import FmuPlant, PlantOptions
+    from pyilc.plant.fmu import FmuPlant, PlantOptions
     array_fmu = tmp_path / "ArrayArm.fmu"
     with zipfile.ZipFile(fmus[3]) as src, zipfile.ZipFile(array_fmu, "w") as dst:
         for item in src.infolist():

@@ -30,3 +30,4 @@ def test_the_any_fmu_example_learns_on_a_pythonfmu_plant(tmp_path):
     first, final = (float(x) for x in lines[0].split("RMS ")[1].split(" m in")[0].split(" -> "))
     assert first / final >= 10
     assert (tmp_path / "run" / "history.csv").is_file() and (tmp_path / "any_fmu.png").stat().st_size > 10_000
+    assert (tmp_path / "convergence.png").stat().st_size > 10_000  # RunHistory.plot()

@@ -14,11 +14,11 @@ import time
 import numpy as np
 import pytest
 
-from pyilc import compiled
+from pyilc.plant import compiled
 from pyilc.errors import PlantError
 from pyilc.feedback import LinearPD, PDFeedback
-from pyilc.learning import NoisyFeedback
-from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.experiment.trials import NoisyFeedback
+from pyilc.plant.fmu import FmuPlant, PlantOptions
 
 
 def both_loops(fmu, options: PlantOptions, *args):

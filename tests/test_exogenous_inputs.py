@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-from pyilc.config import ConfigError, from_dict
+from pyilc.experiment.config import ConfigError, from_dict
 from pyilc.errors import PlantError, RunFolderError
-from pyilc.experiment import exogenous_inputs, open_plant
-from pyilc.runner import IlcRun
+from pyilc.experiment.setup import exogenous_inputs, open_plant
+from pyilc.run.runner import IlcRun
 
 
 def load_csv(path, amplitude: float = 0.02, stamps: int = 41, stop: float = 2.0):
@@ -71,7 +71,7 @@ def test_the_law_learns_against_an_exogenous_load_and_a_changed_file_is_refused(
 
 
 def test_norm_optimal_identifies_about_the_exogenous_motion(fmus, tmp_path):
-    from pyilc.analysis import analyze
+    from pyilc.analysis.analyze import analyze
     config = from_dict({**data(fmus[2], load_csv(tmp_path / "load.csv"), 4), "law": {"name": "norm-optimal"}})
     run = IlcRun(config, tmp_path / "run").run(progress=False)
     np.testing.assert_allclose(analyze(config, trials=4).predicted.rms_error, [m.rms_error for m in run.metrics], rtol=1e-6)
@@ -94,7 +94,7 @@ def test_an_exogenous_file_that_cannot_be_is_refused(fmus, tmp_path, header, pla
 
 
 def test_a_cached_identification_is_not_reused_for_another_exogenous_series(fmus, tmp_path):
-    from pyilc.lifted import identify
+    from pyilc.model.lifted import identify
     load = load_csv(tmp_path / "load.csv")
     with open_plant(from_dict(data(fmus[2], load))) as plant:
         first = identify(plant, tmp_path / "cache")

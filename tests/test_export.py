@@ -20,9 +20,9 @@ from fmpy.ssp.ssd import read_ssv
 from fmpy.validation import validate_fmu
 from lxml import etree
 
-from pyilc.config import for_law
-from pyilc.export import ExportError, export_run
-from pyilc.runner import IlcRun
+from pyilc.experiment.config import for_law
+from pyilc.export.run_export import ExportError, export_run
+from pyilc.run.runner import IlcRun
 
 H, STOP = 1e-3, 2.0
 STEPS = int(round(STOP / H))

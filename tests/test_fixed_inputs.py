@@ -13,10 +13,10 @@ import pytest
 from fmpy import simulate_fmu
 
 from pyilc.cli import main
-from pyilc.config import ConfigError, from_dict
+from pyilc.experiment.config import ConfigError, from_dict
 from pyilc.errors import PlantError
-from pyilc.plant import FmuPlant, PlantOptions
-from pyilc.runner import IlcRun
+from pyilc.plant.fmu import FmuPlant, PlantOptions
+from pyilc.run.runner import IlcRun
 
 LOAD = 0.02  # N.m on the hub: the arm turns away under it (no spring at the hub)
 
@@ -59,7 +59,7 @@ def test_the_command_line_holds_an_input_and_the_export_carries_it(fmus, tmp_pat
     out = tmp_path / "run"
     assert main(["run", "--fmu", str(fmus[2]), "--fix", f"tau_dist={LOAD}", "--trials", "2", "--quiet",
                  "--out", str(out)]) == 0
-    from pyilc.export import export_run
+    from pyilc.export.run_export import export_run
     export = export_run(out)
     with zipfile.ZipFile(export.ssp) as ssp:
         ssv = ssp.read("resources/RunParameters.ssv").decode()
@@ -94,7 +94,7 @@ def test_the_model_identified_about_a_held_load_predicts_the_runs(fmus, tmp_path
     """The load turns the arm with no driven input: the model carries that free motion, and its pulse
     responses are the increments over it (a pulse response taken from the loaded arm as it is would hold the
     drift)."""
-    from pyilc.analysis import analyze
+    from pyilc.analysis.analyze import analyze
     data = {"trials": 6, "plant": {"fmu": str(fmus[2]), "step_size": 2e-3, "stop_time": 2.0,
                                    "fixed_inputs": {"tau_dist": LOAD}}, "law": {"name": law, "lead_samples": 150}}
     config = from_dict(data)

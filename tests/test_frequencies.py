@@ -110,8 +110,8 @@ def test_the_sampled_estimator_converges_to_the_markov_parameter_at_first_order(
     """2 g[1] / h^2 (the pulse response's first sample) = CB + O(h): its error
     halves with the step; at 1 ms it is off by half of CB with 6 modes and
     has the wrong sign with 8."""
-    from pyilc.analysis import identify
-    from pyilc.plant import FmuPlant, PlantOptions
+    from pyilc.analysis.analyze import identify
+    from pyilc.plant.fmu import FmuPlant, PlantOptions
     exact, _ = fmu_markov_parameters(fmus[2], TABLE1, 6)
     errors = []
     for h in (4e-5, 2e-5, 1e-5):

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from scipy.linalg import toeplitz
 
-from pyilc.config import ConfigError, for_law
-from pyilc.experiment import open_plant
+from pyilc.experiment.config import ConfigError, for_law
+from pyilc.experiment.setup import open_plant
 from pyilc.laws import GradientLaw, PulseModel, TrialData
-from pyilc.lifted import PlantExperiments, identify
-from pyilc.runner import IlcRun
+from pyilc.model.lifted import PlantExperiments, identify
+from pyilc.run.runner import IlcRun
 
 rng = np.random.default_rng(21)
 

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from pyilc import RunHistory, TrialMetrics
-from pyilc import config as cfgmod
-from pyilc.experiment import feedback_of
+from pyilc.experiment import config as cfgmod
+from pyilc.experiment.setup import feedback_of
 from pyilc.feedback import LinearPD, PDFeedback
-from pyilc.runner import IlcRun
+from pyilc.run.runner import IlcRun
 
 
 def short_config(fmu, law: str = "ocl-pd-beta", trials: int = 5) -> RunConfig:
@@ -107,7 +107,7 @@ def test_export_and_the_law_take_one_feedback_description(fmus):
     law runs in its trial (the same gains, factor, delay and columns)."""
     config = short_config(fmus[2], "ocl-pd")
     config.law.feedback_delay_samples = 1
-    from pyilc.experiment import build_law, open_plant, reference_trajectory
+    from pyilc.experiment.setup import build_law, open_plant, reference_trajectory
     from pyilc.laws import TrialData
     with open_plant(config) as plant:
         law = build_law(config, plant)

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from pyilc.cli import main
-from pyilc.config import ConfigError, from_dict
-from pyilc.experiment import open_plant
-from pyilc.lifted import identify
-from pyilc.registry import LAW_NAMES
-from pyilc.runner import IlcRun
+from pyilc.experiment.config import ConfigError, from_dict
+from pyilc.experiment.setup import open_plant
+from pyilc.model.lifted import identify
+from pyilc.laws.registry import LAW_NAMES
+from pyilc.run.runner import IlcRun
 
 LIMIT = 0.4  # N.m: the unconstrained laws ask for more on the arm at 5 ms
 
@@ -29,7 +29,7 @@ def limited(fmu, law: str, trials: int = 8, **plant) -> dict:
 
 @pytest.mark.parametrize("law", LAW_NAMES)
 def test_every_applied_input_of_every_trial_is_inside_the_limits(fmus, tmp_path, law):
-    from pyilc.config import for_law
+    from pyilc.experiment.config import for_law
     result = IlcRun(for_law(limited(fmus[2], law), law), tmp_path / "run").run(progress=False)
     with (tmp_path / "run" / "history.csv").open() as f:
         rows = list(csv.DictReader(f))
@@ -45,7 +45,7 @@ def test_both_loops_clip_alike_with_feedback(fmus):
     for loop in ("compiled", "python"):
         config = from_dict(limited(fmus[2], "ocl-pd-beta", loop=loop))
         with open_plant(config) as plant:
-            from pyilc.experiment import build_law, reference_trajectory
+            from pyilc.experiment.setup import build_law, reference_trajectory
             law = build_law(config, plant)
             fb = law.feedback([], reference_trajectory(config))
             trial = plant.run_trial(np.full((1201, 1), 0.3), fb)

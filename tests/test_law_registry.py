@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from pyilc.cli import main
-from pyilc.config import ConfigError, from_dict, load
+from pyilc.experiment.config import ConfigError, from_dict, load
 from pyilc.laws import LearningLaw
-from pyilc.registry import LAW_NAMES, LawEntry, law_entry, law_names, register, unregister
-from pyilc.runner import IlcRun
+from pyilc.laws.registry import LAW_NAMES, LawEntry, law_entry, law_names, register, unregister
+from pyilc.run.runner import IlcRun
 
 NAME = "toy-lead-p"
 
@@ -54,9 +54,9 @@ def toy_data(fmu, trials: int = 5, **options) -> dict:
 
 def expected_rms(fmu, trials: int, gain: float = 0.05, lead: int = 200) -> list[float]:
     """The law's errors computed here without the registry: the plant stepped by hand through FmuPlant."""
-    from pyilc.config import RunConfig
+    from pyilc.experiment.config import RunConfig
     from pyilc.laws import TrialData
-    from pyilc.plant import FmuPlant, PlantOptions
+    from pyilc.plant.fmu import FmuPlant, PlantOptions
     options = PlantOptions(step_size=2e-3, stop_time=2.0, inputs=("tau",), outputs=("tip_angle",))
     t = options.time_grid()
     reference = np.sin(2 * np.pi * t / RunConfig().reference.period)[:, None]
@@ -109,7 +109,7 @@ def test_the_command_line_runs_it_by_name(fmus, tmp_path):
 
 
 def test_it_tunes_over_its_own_grid(fmus, tmp_path):
-    from pyilc.tune import tune, write_results
+    from pyilc.run.tune import tune, write_results
     config = from_dict(toy_data(fmus[2], 4))
     candidates = tune(config, [{"m_tip": 0.1}, {"m_tip": 0.3}], trials=4)
     assert sorted(c.values["gain"] for c in candidates) == [0.02, 0.05]
@@ -120,14 +120,14 @@ def test_it_tunes_over_its_own_grid(fmus, tmp_path):
 
 
 def test_it_is_analysed_by_its_own_code_on_the_lifted_model(fmus):
-    from pyilc.analysis import analyze
+    from pyilc.analysis.analyze import analyze
     analysis = analyze(from_dict(toy_data(fmus[2], 4)), trials=4)
     np.testing.assert_allclose(analysis.predicted.rms_error, expected_rms(fmus[2], 4), rtol=1e-6)
     assert analysis.trial_maps == []  # the trial maps are the PD family's
 
 
 def test_it_exports_its_feed_forward(fmus, tmp_path):
-    from pyilc.export import export_run
+    from pyilc.export.run_export import export_run
     out = tmp_path / "run"
     IlcRun(from_dict(toy_data(fmus[2], 3)), out).run(progress=False)
     export = export_run(out)

@@ -20,8 +20,8 @@ from scipy.signal import cont2discrete, dlsim
 from fmu_build.builder import build_all
 from fmu_driver import libcosim_outputs
 from fmu_build.lti import LtiSpecError, lti_spec, read_spec
-from pyilc.config import for_law
-from pyilc.experiment import learn
+from pyilc.experiment.config import for_law
+from pyilc.experiment.setup import learn
 
 ROOT = Path(__file__).parent.parent
 H = 0.01

@@ -11,9 +11,9 @@ import pytest
 from scipy.linalg import solve_triangular, toeplitz
 from scipy.signal import lfilter
 
-from pyilc import analysis as an
+from pyilc.analysis import analyze as an
 from pyilc.laws import PDGains, TrialData, make_pd_law
-from pyilc.realization import closed_loop_states
+from pyilc.laws.realization import closed_loop_states
 from pyilc.signals import (ZeroPhaseLowPass, block_causal_inverse, block_convolution, block_convolution_transpose,
                            causal_convolution, causal_convolution_transpose, causal_inverse, derivative,
                            derivative_transpose, lead,
@@ -186,8 +186,8 @@ class Stepped:
 @pytest.mark.parametrize("delay", [0, 1, 3])
 def test_a_mimo_pd_loop_solved_for_the_input_is_the_loop_stepped_in_time(delay):
     from pyilc.feedback import LinearPD, PDFeedback
-    from pyilc.lifted import LiftedTrials
-    from pyilc.plant import PlantOptions
+    from pyilc.model.lifted import LiftedTrials
+    from pyilc.plant.fmu import PlantOptions
     n = 300
     a, b, c = np.diag([0.95, 0.8, 0.6]), rng.standard_normal((3, 2)), rng.standard_normal((3, 3))
     g = np.zeros((n, 3, 2))

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from pyilc.cli import main
-from pyilc.config import from_dict
+from pyilc.experiment.config import from_dict
 from pyilc.errors import IdentificationError
-from pyilc.lifted import identify
-from pyilc.plant import FmuPlant, PlantOptions
-from pyilc.runner import IlcRun
+from pyilc.model.lifted import identify
+from pyilc.plant.fmu import FmuPlant, PlantOptions
+from pyilc.run.runner import IlcRun
 
 GAINS = {"psi1": 2000.0, "phi1": 0.0, "psi2": 1000.0, "phi2": 0.0, "lead_samples": 25, "q_cutoff_hz": 5.0}
 """A of current per m3/s of flow error: at 200 bar a spool opening of 1 passes 4.5e-4 m3/s."""

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from pyilc.config import LAW_DEFAULTS, for_law
-from pyilc.registry import LAW_NAMES
-from pyilc.runner import IlcRun
+from pyilc.experiment.config import LAW_DEFAULTS, for_law
+from pyilc.laws.registry import LAW_NAMES
+from pyilc.run.runner import IlcRun
 
 README = Path(__file__).parent.parent / "README.md"
 MARKER = "<!-- results-table: checked by tests/test_readme_numbers.py -->"

@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pyilc.config import for_law, from_dict
-from pyilc.experiment import open_plant
+from pyilc.experiment.config import for_law, from_dict
+from pyilc.experiment.setup import open_plant
 from pyilc.laws import NormOptimalLaw, TrialData
-from pyilc.lifted import identify
-from pyilc.realization import RiccatiTracker, lifted_gain_squared, pulse_response, realize
-from pyilc.runner import IlcRun
+from pyilc.model.lifted import identify
+from pyilc.laws.realization import RiccatiTracker, lifted_gain_squared, pulse_response, realize
+from pyilc.run.runner import IlcRun
 
 
 def arm_pulses(fmu, stop_time: float, step: float = 1e-3) -> np.ndarray:

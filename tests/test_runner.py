@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 from fmpy import read_csv, simulate_fmu
 
-from pyilc import config as cfgmod
-from pyilc.config import ConfigError, RunConfig
+from pyilc.experiment import config as cfgmod
+from pyilc.experiment.config import ConfigError, RunConfig
 from pyilc.errors import DivergenceError, PlantError
-from pyilc.plant import FmuPlant, PlantOptions
-from pyilc.runner import IlcRun
+from pyilc.plant.fmu import FmuPlant, PlantOptions
+from pyilc.run.runner import IlcRun
 
 
 def short_config(fmu, **law) -> RunConfig:

@@ -9,11 +9,11 @@ import json
 import numpy as np
 import pytest
 
-import pyilc.analysis as an
-import pyilc.sensitivity as sens
-from pyilc import config as cfgmod
+import pyilc.analysis.analyze as an
+import pyilc.analysis.sensitivity as sens
+from pyilc.experiment import config as cfgmod
 from pyilc.cli import main
-from pyilc.config import RunConfig
+from pyilc.experiment.config import RunConfig
 from pyilc.errors import ConfigError
 
 

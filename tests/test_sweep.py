@@ -9,9 +9,9 @@ import json
 
 import pytest
 
-from pyilc.config import ConfigError, from_dict, with_settings
-from pyilc.runner import IlcRun
-from pyilc.sweep import SweepSpec, load_sweep, run_sweep
+from pyilc.experiment.config import ConfigError, from_dict, with_settings
+from pyilc.run.runner import IlcRun
+from pyilc.run.sweep import SweepSpec, load_sweep, run_sweep
 
 SWEEP = """
 trials = 3

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pyilc.config import ConfigError, from_dict, with_settings
-from pyilc.runner import IlcRun
-from pyilc.sweep import check_worker_versions, load_sweep, point_id, run_sweep
+from pyilc.experiment.config import ConfigError, from_dict, with_settings
+from pyilc.run.runner import IlcRun
+from pyilc.run.sweep import check_worker_versions, load_sweep, point_id, run_sweep
 
 DASK = Path(sys.executable).parent / "dask"
 

@@ -19,7 +19,7 @@ import pytest
 from fmu_build.compiler import find_compiler
 from pyilc.cli import main
 from pyilc.errors import PlantError
-from pyilc.plant import FmuPlant, PlantOptions, read_fmu_description
+from pyilc.plant.fmu import FmuPlant, PlantOptions, read_fmu_description
 
 
 def rewrite_fmu(source: Path, target: Path, xml=None, drop=(), add=None) -> Path:
@@ -120,8 +120,8 @@ def short_data(fmu: Path, trials: int = 4, **law) -> dict:
 
 
 def run(data: dict, out: Path) -> "RunResult":
-    from pyilc.config import from_dict
-    from pyilc.runner import IlcRun
+    from pyilc.experiment.config import from_dict
+    from pyilc.run.runner import IlcRun
     return IlcRun(from_dict(data), out).run(progress=False)
 
 
@@ -144,7 +144,7 @@ def uninterrupted(fmus, tmp_path_factory) -> Path:
 
 
 def test_export_replaces_only_its_own_files_in_the_osp_folder(fmus, tmp_path):
-    from pyilc.export import export_run
+    from pyilc.export.run_export import export_run
     out = tmp_path / "run"
     run(short_data(fmus[2], 2), out)
     mine = tmp_path / "export" / "osp" / "my_notes.txt"
@@ -199,7 +199,7 @@ def test_fewer_trials_than_the_folder_holds_runs_nothing_and_rewrites_nothing(fm
 
 CONCURRENT = textwrap.dedent("""
     import sys, time
-    from pyilc.rundir import RunFolder
+    from pyilc.run.rundir import RunFolder
     with RunFolder(sys.argv[1]).lock():
         print("locked", flush=True)
         time.sleep(float(sys.argv[2]))
@@ -392,12 +392,12 @@ def test_a_failure_in_a_folder_of_the_users_leaves_their_files(fmus, tmp_path, c
 
 
 def test_ctrl_c_during_start_up_leaves_nothing(fmus, tmp_path, capsys, monkeypatch):
-    import pyilc.runner
+    import pyilc.run.runner
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(pyilc.runner, "build_law", interrupted)
+    monkeypatch.setattr(pyilc.run.runner, "build_law", interrupted)
     before = temporary_folders()
     assert main(["run", "--fmu", str(fmus[2]), "--trials", "2", "--out", str(tmp_path / "run")]) == 130
     assert "nothing was written" in capsys.readouterr().err
@@ -496,7 +496,7 @@ import gc, sys
 from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
-from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.plant.fmu import FmuPlant, PlantOptions
 fmu = sys.argv[1]
 for _ in range(3):
     with FmuPlant(Path(fmu), PlantOptions(stop_time=0.1)):

@@ -11,9 +11,9 @@ import math
 import numpy as np
 import pytest
 
-from pyilc.config import ConfigError, from_dict
+from pyilc.experiment.config import ConfigError, from_dict
 from pyilc.errors import RunFolderError
-from pyilc.runner import IlcRun
+from pyilc.run.runner import IlcRun
 
 
 def arm_data(fmu, trials: int, **law) -> dict:
@@ -36,7 +36,7 @@ def test_a_run_started_from_its_own_u_final_begins_where_it_ended(fmus, tmp_path
 def test_the_model_is_identified_about_the_initial_input(fmus, tmp_path):
     """On the (linear) arm, the tangent at any input is the plant: the analysis from a warm start predicts the run
     to 1e-6, its free-motion term cancelling what the initial input's own response adds."""
-    from pyilc.analysis import analyze
+    from pyilc.analysis.analyze import analyze
     IlcRun(from_dict(arm_data(fmus[2], 3, name="pd")), tmp_path / "first").run(progress=False)
     config = from_dict(arm_data(fmus[2], 4, name="norm-optimal",
                                 initial_input_file=str(tmp_path / "first" / "u_final.csv")))

@@ -37,10 +37,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from . import __version__
-from .config import ConfigError, PlantConfig, RunConfig, from_dict, read_toml, with_settings
-from .plots import plot_heatmap, plot_sweep
-from .runner import IlcRun
+from .. import __version__
+from ..experiment.config import ConfigError, PlantConfig, RunConfig, from_dict, read_toml, with_settings
+from ..run.plots import plot_heatmap, plot_sweep
+from ..run.runner import IlcRun
 
 RESULT_FIELDS = ("point", "status", "law", "settings", "rms_first", "rms_final", "reduction", "max_abs_final",
                  "rms_after_0.5s_final", "trials", "error")

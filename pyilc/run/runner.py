@@ -12,20 +12,18 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from tqdm import tqdm
 
-from . import __version__
-from .config import RunConfig, has_input_limits
-from .convergence import LearningSummary, summarise
-from .errors import ConfigError, DivergenceError
-from .experiment import build_law, disturbance, noise, open_plant, reference_trajectory
-from .learning import TrialOutcome, run_trials, zero_input_error
-from .plots import plot_tracking, save as save_figure
-from .history import RunHistory, TrialMetrics
-from .rundir import RunFolder, file_hashes
-from .signals import ErrorMeasures, common_unit
+from .. import __version__
+from ..experiment.config import RunConfig, has_input_limits
+from ..convergence import LearningSummary, summarise
+from ..errors import ConfigError, DivergenceError
+from ..experiment.setup import build_law, disturbance, noise, open_plant, reference_trajectory
+from ..experiment.trials import TrialOutcome, run_trials, zero_input_error
+from ..run.plots import plot_tracking, save as save_figure
+from ..run.history import RunHistory, TrialMetrics
+from ..run.rundir import RunFolder, file_hashes
+from ..signals import ErrorMeasures, common_unit
 
 
 @dataclass

@@ -12,11 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DivergenceError
-from .feedback import LinearPD, linear_pd_of
-from .laws import Factors, LearningLaw, TrialData
-from .plant import Trial
-from .signals import ErrorMeasures, error_measures
+from ..errors import DivergenceError
+from ..feedback import LinearPD, linear_pd_of
+from ..laws import Factors, LearningLaw, TrialData
+from ..plant.fmu import Trial
+from ..signals import ErrorMeasures, error_measures
 
 
 class Disturbance:

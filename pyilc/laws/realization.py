@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import fractional_matrix_power
 
-from .signals import block_convolution, block_convolution_transpose
+from ..signals import block_convolution, block_convolution_transpose
 
 
 @dataclass

@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import IdentificationError
-from .feedback import LinearPD, linear_pd_of
-from .laws import LinearExperiments
-from .plant import Trial
-from .signals import block_causal_inverse, block_convolution, causal_convolution, causal_inverse
+from ..errors import IdentificationError
+from ..feedback import LinearPD, linear_pd_of
+from ..laws import LinearExperiments
+from ..plant.fmu import Trial
+from ..signals import block_causal_inverse, block_convolution, causal_convolution, causal_inverse
 
 
 @dataclass
@@ -92,7 +92,7 @@ class LiftedPlant:
         continuous system, estimated as 2 g[1] / h^2 (output unit per s^2
         per input unit). The estimate is CB + O(h): for the arm's tip at 1 ms
         it is off by half of CB with 6 modes and has the wrong sign with 8
-        (the arm FMU's exact value: ``analysis.MARKOV_VARIABLES``)."""
+        (the arm FMU's exact value: ``analysis.analyze.MARKOV_VARIABLES``)."""
         return 2.0 * self.pulse(output, input_index)[1] / self.step_size ** 2
 
     def free_block(self, outputs: list[str] | tuple[str, ...]) -> np.ndarray | None:

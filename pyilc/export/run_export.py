@@ -31,12 +31,12 @@ from fmu_build.learned_controller import MODEL_IDENTIFIER, LearnedController, Si
 from fmu_build.system_files import Component, write_system_osp, write_system_ssp
 from fmu_build.variables import Unit
 
-from .config import RunConfig, has_input_limits
-from .errors import ConfigError
-from .experiment import exogenous_inputs, feedback_of, reference_trajectory
-from .plant import variable_facts
-from .history import TrialMetrics
-from .rundir import FinishedTrials, RunFolder, check_output_folder, copy_files_into, file_hashes
+from ..experiment.config import RunConfig, has_input_limits
+from ..errors import ConfigError
+from ..experiment.setup import exogenous_inputs, feedback_of, reference_trajectory
+from ..plant.fmu import variable_facts
+from ..run.history import TrialMetrics
+from ..run.rundir import FinishedTrials, RunFolder, check_output_folder, copy_files_into, file_hashes
 
 PLANT, CONTROLLER = "plant", "controller"
 """The element names of the system files."""

@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError
-from .laws import ANGLE_REALISATIONS, NORM_OPTIMAL_SOLVERS
-from .reference import ReferenceConfig, read_reference_csv
-from .registry import law_entry, law_names
-from .textfiles import read_series_after_time, read_time_series, read_user_text
+from ..errors import ConfigError
+from ..laws import ANGLE_REALISATIONS, NORM_OPTIMAL_SOLVERS
+from ..experiment.reference import ReferenceConfig, read_reference_csv
+from ..laws.registry import law_entry, law_names
+from ..textfiles import read_series_after_time, read_time_series, read_user_text
 
 REFERENCES = ("sine", "smooth-sine", "csv")
 

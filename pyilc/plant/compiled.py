@@ -8,7 +8,7 @@ written straight into numpy arrays.
 
 Built with cffi (API mode) and the system C compiler the FMU builder needs
 anyway, once per machine, into a cache folder (``$PYILC_CACHE`` or
-``~/.cache/pyilc``) keyed by the hash of the C source. Only ``plant.py``
+``~/.cache/pyilc``) keyed by the hash of the C source. Only ``fmu.py``
 uses it; it knows FMI's calling conventions and nothing of learning.
 """
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .signals import common_unit
+from ..signals import common_unit
 
 
 

@@ -24,13 +24,13 @@ from scipy.linalg import toeplitz
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, svds
 from tqdm import tqdm
 
-from .errors import ConfigError
-from .experiment import build_law, initial_input, open_plant, reference_trajectory
-from .laws import LearningLaw, NormOptimalLaw, PDGains, PDLaw, TrialData
-from .learning import TrialOutcome, run_trials
-from .lifted import SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter, identify, linear_pd_of
-from .plant import PlantOptions
-from .signals import block_convolution, block_convolution_transpose, causal_convolution, \
+from ..errors import ConfigError
+from ..experiment.setup import build_law, initial_input, open_plant, reference_trajectory
+from ..laws import LearningLaw, NormOptimalLaw, PDGains, PDLaw, TrialData
+from ..experiment.trials import TrialOutcome, run_trials
+from ..model.lifted import SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter, identify, linear_pd_of
+from ..plant.fmu import PlantOptions
+from ..signals import block_convolution, causal_convolution, \
     causal_convolution_transpose, causal_inverse
 
 __all__ = ["Analysis", "FrequencyCheck", "LiftedPlant", "LiftedRun", "NormOptimalFloor", "Prediction", "TrialMap",

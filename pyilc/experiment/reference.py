@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .textfiles import read_time_series, time_series_on_grid
+from ..textfiles import read_time_series, time_series_on_grid
 
 
 @dataclass

@@ -20,12 +20,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from .config import RunConfig, to_toml, validate
-from .convergence import no_rise_after_trial_3
-from .errors import ConfigError, DivergenceError
-from .experiment import build_law, disturbance, noise, open_plant, reference_trajectory
-from .learning import run_trials
-from .registry import law_entry, tunable_law_names
+from ..experiment.config import RunConfig, to_toml, validate
+from ..convergence import no_rise_after_trial_3
+from ..errors import ConfigError, DivergenceError
+from ..experiment.setup import build_law, disturbance, noise, open_plant, reference_trajectory
+from ..experiment.trials import run_trials
+from ..laws.registry import law_entry, tunable_law_names
 
 def _flat_keys(grid: dict) -> list[str]:
     return [k for key in grid for k in (key if isinstance(key, tuple) else (key,))]

@@ -22,16 +22,16 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from .errors import ConfigError
-from .laws import (PD_LAW_GAINS, GradientLaw, LearningLaw, LinearExperiments, NormOptimalLaw, PDGains, PulseModel,
+from ..errors import ConfigError
+from ..laws import (PD_LAW_GAINS, GradientLaw, LearningLaw, LinearExperiments, NormOptimalLaw, PDGains, PulseModel,
                    make_pd_law)
-from .realization import lifted_gain_squared
-from .signals import ZeroPhaseLowPass
+from ..laws.realization import lifted_gain_squared
+from ..signals import ZeroPhaseLowPass
 
 
 class LawSetup(Protocol):
     """What a law's builder may ask of the experiment it is set up in
-    (``experiment.build_law`` provides it): the run's ``config.RunConfig``
+    (``experiment.setup.build_law`` provides it): the run's ``experiment.config.RunConfig``
     (``config.law`` its law's keys, ``config.law.options`` its own), the
     step size h / s, and plain arrays and operators, nothing of FMI. (The
     registry imports nothing of the configuration: the configuration reads
@@ -75,7 +75,7 @@ class LawEntry:
         ``build(setup: LawSetup) -> LearningLaw``; a ValueError is reported
         as a ConfigError.
     defaults : mapping
-        Its own values of the shared per-law keys (``config.LAW_PER_LAW_KEYS``),
+        Its own values of the shared per-law keys (``experiment.config.LAW_PER_LAW_KEYS``),
         used where a configuration leaves them out.
     options : mapping
         Keys of its own, with their defaults: the ``[law.options]`` table
@@ -90,7 +90,7 @@ class LawEntry:
         takes tuples of values); None when the law is not tuned.
     check : callable, optional
         ``check(config)`` raises ConfigError for what the law cannot run
-        (``config`` a ``config.RunConfig``).
+        (``config`` a ``experiment.config.RunConfig``).
     """
 
     name: str

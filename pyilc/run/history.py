@@ -18,7 +18,7 @@ import numpy as np
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from .learning import TrialOutcome
+    from ..experiment.trials import TrialOutcome
 
 HISTORY_FIELDS = ("trial", "max_abs_error", "rms_error", "rms_error_after_0.5s", "max_abs_error_after_0.5s",
                   "cos_beta", "factor", "wall_s", "experiments")
@@ -58,7 +58,7 @@ class TrialMetrics:
 
     @classmethod
     def of_outcome(cls, outcome: TrialOutcome, outputs: list[str], limits: tuple | None = None) -> TrialMetrics:
-        """The record of a finished trial (``learning.TrialOutcome``) whose
+        """The record of a finished trial (``experiment.trials.TrialOutcome``) whose
         tracked outputs are ``outputs``; with ``limits`` (lower, upper per
         input) also the share of its applied samples (steps 0 .. N-1, every
         driven input) at a limit."""
@@ -218,5 +218,5 @@ class RunHistory:
     def plot(self, label: str = "run") -> Figure:
         """The convergence figure (max |e| and RMS per trial), a matplotlib
         ``Figure``: ``history.plot().savefig("convergence.png")``."""
-        from .plots import convergence_figure
+        from ..run.plots import convergence_figure
         return convergence_figure({label: self.records}, self.unit)

@@ -30,9 +30,9 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 from fmpy.logging import addLoggerProxy
 
-from . import compiled as compiled_loop
-from .errors import PlantError
-from .feedback import Feedback, LinearPD, linear_pd_of
+from ..plant import compiled as compiled_loop
+from ..errors import PlantError
+from ..feedback import Feedback, LinearPD, linear_pd_of
 
 DEFAULT_FMU = Path("build/fmi2/FlexibleArm.fmu")
 

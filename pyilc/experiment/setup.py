@@ -8,17 +8,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import GAIN_KEYS, RunConfig, gain_matrix, has_input_limits, input_limits
-from .errors import ConfigError
-from .feedback import LinearPD
-from .laws import LearningLaw, PDGains
-from .learning import Disturbance, MeasurementNoise, TrialOutcome, run_trials
-from .lifted import SUPERPOSITION_LIMIT, LiftedPlant, PlantExperiments, check_responds, identify
-from .plant import FmuPlant, PlantOptions
-from .reference import reference_signal
-from .registry import law_entry
-from .signals import ZeroPhaseLowPass
-from .textfiles import on_grid, read_series_after_time, time_series_on_grid
+from ..experiment.config import GAIN_KEYS, RunConfig, gain_matrix, has_input_limits, input_limits
+from ..errors import ConfigError
+from ..feedback import LinearPD
+from ..laws import LearningLaw, PDGains
+from ..experiment.trials import Disturbance, MeasurementNoise, TrialOutcome, run_trials
+from ..model.lifted import SUPERPOSITION_LIMIT, LiftedPlant, PlantExperiments, check_responds, identify
+from ..plant.fmu import FmuPlant, PlantOptions
+from ..experiment.reference import reference_signal
+from ..laws.registry import law_entry
+from ..signals import ZeroPhaseLowPass
+from ..textfiles import on_grid, read_series_after_time, time_series_on_grid
 
 
 def plant_options(config: RunConfig) -> PlantOptions:
@@ -100,7 +100,7 @@ def feedback_of(config: RunConfig, factor: float) -> LinearPD | None:
 
 
 class ExperimentSetup:
-    """What a law's builder asks of the experiment (``registry.LawSetup``):
+    """What a law's builder asks of the experiment (``laws.registry.LawSetup``):
     the configuration, its Q filter and gains, the fed-back columns, the
     identified pulse responses (identified once, when first asked for, or
     ``lifted``, identified already) and experiments on the plant."""
@@ -129,7 +129,7 @@ class ExperimentSetup:
 
     def pulse_response(self) -> np.ndarray:
         """The identified pulse responses of the tracked outputs, checked
-        (``lifted.check_responds``); ``linearisation`` then says what the
+        (``model.lifted.check_responds``); ``linearisation`` then says what the
         identification measured."""
         p = self.config.plant
         if self.lifted is None:
