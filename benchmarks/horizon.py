@@ -41,7 +41,7 @@ def norm_optimal_run(fmu: str, step: float, stop: float, solver: str) -> dict:
         identified = time.perf_counter()
         law = build_law(config, plant, lifted=lifted)
         set_up = time.perf_counter()
-        run_trials(plant, law, reference_trajectory(config), config.plant.outputs, TRIALS,
+        run_trials(plant, law, reference_trajectory(config), config.plant.tracked, TRIALS,
                    on_trial=lambda outcome: rms.append(outcome.size.rms_error))
         done = time.perf_counter()
     return {"samples": lifted.n, "solver": law.solver_used, "identify_s": identified - start,

@@ -37,7 +37,7 @@ from pyilc.experiment.config import RunConfig, validate  # noqa: E402
 from pyilc.experiment.setup import build_law, plant_options, reference_trajectory  # noqa: E402
 from pyilc.feedback import LinearPD, PDFeedback  # noqa: E402
 from pyilc.experiment.trials import run_trials  # noqa: E402
-from pyilc.plant.fmu import FmuPlant, PlantOptions  # noqa: E402
+from pyilc.plant import FmuPlant, PlantOptions  # noqa: E402
 from pyilc.run.rundir import RunFolder  # noqa: E402
 from pyilc.run.runner import IlcRun  # noqa: E402
 
@@ -91,7 +91,7 @@ def raw_ctypes_loop(plant: FmuPlant, u: np.ndarray) -> None:
     comp, set_, get, step = plant._component, plant._set, plant._get, plant._step
     vr_in, val_in, vr_out, val_out = plant._vr_in, plant._val_in, plant._vr_out, plant._val_out
     address = ctypes.addressof(val_out)
-    n_out, h = len(plant.options.outputs), plant.options.step_size
+    n_out, h = len(plant.recorded), plant.options.step_size
     for k in range(len(u) - 1):
         val_in[0] = u[k]
         set_(comp, vr_in, 1, val_in)
@@ -222,7 +222,7 @@ def default_run(fmu: Path, work: Path, trials: int, stop_time: float, loop: str 
             parts["plant"] += outcome.trial.wall_s
 
         start = time.perf_counter()
-        run_trials(plant, law, y_d, config.plant.outputs, trials, on_trial=save)
+        run_trials(plant, law, y_d, config.plant.tracked, trials, on_trial=save)
         loop_wall = time.perf_counter() - start
     start = time.perf_counter()
     whole = IlcRun(config, work / f"whole_{loop}").run(progress=False)  # the same, files and plots included

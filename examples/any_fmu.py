@@ -63,7 +63,8 @@ def main() -> None:
     history.plot("ocl-pd-beta").savefig(args.out / "convergence.png", dpi=110)
 
     # 2. piece by piece, in memory
-    options = pyilc.PlantOptions(step_size=0.01, stop_time=5.0, inputs=("F",), outputs=("x",))
+    options = pyilc.PlantOptions(step_size=0.01, stop_time=5.0, inputs=["F"], tracked=["x"], record=[],
+                                 disturbance="")  # the [plant] table's type: its defaults are the arm's
     with pyilc.FmuPlant(fmu, options) as plant:
         y_d = 0.05 * (1 - np.cos(2 * np.pi * options.time_grid() / 5))[:, None]  # (N+1, 1): one tracked output
         law = pyilc.make_pd_law("pd", pyilc.PDGains(psi2=2.0, phi2=1.0), options.step_size, lead_samples=20,

@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 
 from pyilc.analysis.analyze import MARKOV_VARIABLES, identify
-from pyilc.plant.fmu import FmuPlant, PlantOptions
+from pyilc.plant import FmuPlant, PlantOptions
 
 MODES = range(1, 9)
 

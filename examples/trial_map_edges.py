@@ -26,8 +26,8 @@ def main() -> None:
     for h in (float(x) for x in args.step_sizes.split(",")):
         config = at_step_size(base, h)
         with open_plant(config) as plant:
-            lifted, law, recorded = identify(plant), build_law(config, plant), plant.options.outputs
-        run = LiftedRun(lifted, reference_trajectory(config), tuple(config.plant.outputs), recorded)
+            lifted, law, recorded = identify(plant), build_law(config, plant), plant.recorded
+        run = LiftedRun(lifted, reference_trajectory(config), tuple(config.plant.tracked), recorded)
         T = run.trial_map(with_factor(law, args.factor))
         _, s, vt = np.linalg.svd(T @ np.eye(T.shape[0]))
         print(f"{h:g} | {T.shape[0]} | {s[0]:.3g}, {s[1]:.3g}, {s[2]:.3g} | {np.sum(vt[0, :20] ** 2):.3f}")

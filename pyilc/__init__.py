@@ -7,7 +7,7 @@ The pieces a user needs, from the highest level to the lowest:
   ``IlcRun(config, out_dir).run()`` runs it into a run folder (resumable),
   ``learn(config)`` in memory, ``analyze(config)`` predicts it on the lifted
   model identified from the FMU;
-- or piece by piece: ``FmuPlant(fmu, PlantOptions(inputs=..., outputs=...))``,
+- or piece by piece: ``FmuPlant(fmu, PlantOptions(inputs=..., tracked=..., record=...))``,
   a reference array (``reference_signal``, ``read_reference_csv`` or your
   own), a law (``make_pd_law``, ``NormOptimalLaw``, or a ``LearningLaw`` of
   your own, which ``register`` makes a law every command knows), and ``run_trials(plant, law, reference, outputs, trials)``.
@@ -31,7 +31,8 @@ _MODULE_OF = {
              "PulseModel", "TrialData", "make_pd_law"),
     "experiment.trials": ("Disturbance", "MeasurementNoise", "TrialOutcome", "run_trials", "zero_input_error"),
     "model.lifted": ("LiftedPlant", "PlantExperiments", "identify"),
-    "plant.fmu": ("FmuPlant", "PlantOptions", "Trial"),
+    "plant.fmu": ("FmuPlant", "Trial"),
+    "plant.options": ("PlantOptions",),
     "experiment.reference": ("read_reference_csv", "reference_signal"),
     "laws.registry": ("LAW_NAMES", "LawEntry", "law_entry", "law_names", "register"),
     "run.runner": ("IlcRun", "RunResult"),

@@ -127,7 +127,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     result = IlcRun(config, args.out).run(progress=not args.quiet)
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
-    _report(result, config.plant.outputs)
+    _report(result, config.plant.tracked)
     return 0
 
 
@@ -152,7 +152,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             result = exc.result
         results[name] = result
         if result.metrics:
-            _report(result, config.plant.outputs)
+            _report(result, config.plant.tracked)
     args.out.mkdir(parents=True, exist_ok=True)
     with (args.out / "compare.csv").open("w", newline="") as f:
         writer = csv.writer(f)
@@ -170,7 +170,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             writer.writerow([name, *[repr(summary[k]) if isinstance(summary[k], float) else summary[k] for k in fields],
                              result.stopped])
     plot_convergence({name: result.metrics for name, result in results.items()}, args.out / "compare.png",
-                     common_unit(next(iter(results.values())).units, base.plant.outputs) if results else "")
+                     common_unit(next(iter(results.values())).units, base.plant.tracked) if results else "")
     print(f"\n{'law':<14} {'zero input':>10} {'trial 1':>9} {'final':>9} {'vs 1st':>7} {'vs zero':>7} "
           f"{'trial ' + str(EARLY_TRIAL):>9} {'settles':>7}")
     for name, result in results.items():

@@ -16,7 +16,7 @@ from pyilc.experiment.config import RunConfig
 from pyilc.errors import DivergenceError
 from pyilc.laws.registry import LAW_NAMES
 from pyilc.laws import NormOptimalLaw, PDGains, make_pd_law
-from pyilc.plant.fmu import FmuPlant
+from pyilc.plant import FmuPlant
 from pyilc.experiment.setup import build_law, plant_options, reference_trajectory
 from pyilc.run.runner import IlcRun
 
@@ -110,11 +110,11 @@ def short(fmu, **law) -> RunConfig:
                          ids=["ocl-pd", "pd", "norm-optimal", "ocl-pd-hub", "ocl-pd-beta"])
 def test_prediction_matches_an_actual_run_on_the_fmu(fmus, tmp_path, law):
     config = short(fmus[2], **law)
-    options = plant_options(config)
-    with FmuPlant(fmus[2], options) as plant:
+    with FmuPlant(fmus[2], plant_options(config), config.law.feedback_outputs) as plant:
         lifted = an.identify(plant)
         learning = build_law(config, plant)
-    predicted = an.LiftedRun(lifted, reference_trajectory(config), "tip_angle", options.outputs).run(learning, config.trials)
+        recorded = plant.recorded
+    predicted = an.LiftedRun(lifted, reference_trajectory(config), "tip_angle", recorded).run(learning, config.trials)
     actual = IlcRun(config, tmp_path / "run").run(progress=False).metrics
     np.testing.assert_allclose([m.rms_error for m in actual], predicted.rms_error, rtol=1e-6)
     np.testing.assert_allclose([m.max_abs_error for m in actual], predicted.max_abs_error, rtol=1e-6)

@@ -209,7 +209,7 @@ def test_an_fmi3_array_variable_is_refused_by_name(fmus, tmp_path):
 
     from lxml import etree
 
-    from pyilc.plant.fmu import FmuPlant, PlantOptions
+    from pyilc.plant import FmuPlant, PlantOptions
     array_fmu = tmp_path / "ArrayArm.fmu"
     with zipfile.ZipFile(fmus[3]) as src, zipfile.ZipFile(array_fmu, "w") as dst:
         for item in src.infolist():
@@ -221,6 +221,6 @@ def test_an_fmi3_array_variable_is_refused_by_name(fmus, tmp_path):
                 data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
             dst.writestr(item, data)
     with pytest.raises(PlantError, match=r"output 'tip_angle' is an array variable \(FMI 3 dimensions \[3\]\)"):
-        FmuPlant(array_fmu, PlantOptions(stop_time=0.1, outputs=("tip_angle",)))
-    with FmuPlant(array_fmu, PlantOptions(stop_time=0.1, outputs=("hub_angle",))) as plant:  # scalars still work
+        FmuPlant(array_fmu, PlantOptions(stop_time=0.1, tracked=("tip_angle",), record=()))
+    with FmuPlant(array_fmu, PlantOptions(stop_time=0.1, tracked=("hub_angle",), record=())) as plant:  # scalars still work
         assert plant.run_trial(np.zeros(101)).outputs.shape == (101, 1)

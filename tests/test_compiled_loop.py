@@ -18,7 +18,7 @@ from pyilc.plant import compiled
 from pyilc.errors import PlantError
 from pyilc.feedback import LinearPD, PDFeedback
 from pyilc.experiment.trials import NoisyFeedback
-from pyilc.plant.fmu import FmuPlant, PlantOptions
+from pyilc.plant import FmuPlant, PlantOptions
 
 
 def both_loops(fmu, options: PlantOptions, *args):
@@ -37,7 +37,7 @@ def test_the_loop_is_built():
 
 @pytest.mark.parametrize("version", [2, 3])
 def test_arm_trials_are_bit_identical_with_pd_feedback_noise_and_disturbance(fmus, version):
-    options = PlantOptions(step_size=1e-3, stop_time=2.0, outputs=("tip_angle", "hub_angle"), disturbance="tau_dist")
+    options = PlantOptions(step_size=1e-3, stop_time=2.0, tracked=("tip_angle", "hub_angle"), record=(), disturbance="tau_dist")
     t = options.time_grid()
     u_ff = 0.3 * np.sin(2 * t)
     reference = np.sin(np.pi * t / 3)
@@ -51,7 +51,7 @@ def test_arm_trials_are_bit_identical_with_pd_feedback_noise_and_disturbance(fmu
 
 
 def test_foreign_fmus_give_the_same_trajectories(foreign_fmus):
-    options = PlantOptions(step_size=0.01, stop_time=4.0, inputs=("q1", "q2"), outputs=("h1", "h2"))
+    options = PlantOptions(step_size=0.01, stop_time=4.0, inputs=("q1", "q2"), tracked=("h1", "h2"), record=(), disturbance="")
     t = options.time_grid()
     u_ff = np.column_stack([np.sin(t), 0.5 * np.cos(2 * t)])
     reference = np.column_stack([0.5 * np.sin(t), 0.3 * np.sin(2 * t)])
@@ -61,7 +61,7 @@ def test_foreign_fmus_give_the_same_trajectories(foreign_fmus):
     # two channels: the gain matrices' sums of products may round differently (stated bound 1e-15 relative)
     np.testing.assert_allclose(fast.u, slow.u, rtol=1e-15, atol=1e-15 * np.abs(slow.u).max())
     np.testing.assert_allclose(fast.outputs, slow.outputs, rtol=1e-15, atol=1e-15 * np.abs(slow.outputs).max())
-    siso = PlantOptions(step_size=0.01, stop_time=5.0, inputs=("F",), outputs=("x", "v"))
+    siso = PlantOptions(step_size=0.01, stop_time=5.0, inputs=("F",), tracked=("x", "v"), record=(), disturbance="")
     ts = siso.time_grid()
     fast, slow = both_loops(foreign_fmus["msd"], siso, np.sin(ts),
                             PDFeedback(LinearPD(0.05 * (1 - np.cos(ts)), [0], 1.0, 0.5, 0.01)))
@@ -87,8 +87,8 @@ def test_an_fmi_error_in_the_loop_is_the_same_plant_error(fmus):
 def test_a_non_finite_output_stops_the_trial_with_its_name(foreign_fmus):
     """The pythonfmu plant checks nothing: a huge force makes its position
     infinite, and both loops stop the trial naming the output and the step."""
-    options = PlantOptions(step_size=0.01, stop_time=1.0, inputs=("F",), outputs=("x", "v"),
-                           parameters={"mass": 1e-3, "k": 1e-6, "c": 1e-6})
+    options = PlantOptions(step_size=0.01, stop_time=1.0, inputs=("F",), tracked=("x", "v"), record=(),
+                           parameters={"mass": 1e-3, "k": 1e-6, "c": 1e-6}, disturbance="")
     u = np.zeros(101)
     u[10:] = 1e308
     messages = []

@@ -14,7 +14,7 @@ from fmpy import simulate_fmu
 
 from pyilc.experiment.config import ConfigError, from_dict
 from pyilc.errors import PlantError, RunFolderError
-from pyilc.experiment.setup import exogenous_inputs, open_plant
+from pyilc.experiment.setup import open_plant
 from pyilc.run.runner import IlcRun
 
 
@@ -34,7 +34,7 @@ def data(fmu, load, trials: int = 3, **plant) -> dict:
 @pytest.mark.parametrize("loop", ["compiled", "python"])
 def test_an_exogenous_input_is_the_fmus_response_to_that_signal(fmu, tmp_path, loop):
     config = from_dict(data(fmu, load_csv(tmp_path / "load.csv"), loop=loop))
-    series = exogenous_inputs(config)["tau_dist"]
+    series = config.plant.exogenous_series()["tau_dist"]
     signal = np.array(list(zip(np.arange(1001) * 2e-3, series)), dtype=[("time", float), ("tau_dist", float)])
     reference = simulate_fmu(str(fmu), stop_time=2.0, output_interval=2e-3, step_size=2e-3, input=signal,
                              output=["tip_angle"])

@@ -15,7 +15,7 @@ from fmpy import simulate_fmu
 from pyilc.cli import main
 from pyilc.experiment.config import ConfigError, from_dict
 from pyilc.errors import PlantError
-from pyilc.plant.fmu import FmuPlant, PlantOptions
+from pyilc.plant import FmuPlant, PlantOptions
 from pyilc.run.runner import IlcRun
 
 LOAD = 0.02  # N.m on the hub: the arm turns away under it (no spring at the hub)
@@ -24,8 +24,8 @@ LOAD = 0.02  # N.m on the hub: the arm turns away under it (no spring at the hub
 @pytest.mark.parametrize("loop", ["compiled", "python"])
 @pytest.mark.parametrize("rewind", ["state", "reset"])
 def test_a_held_input_is_the_fmus_response_to_that_start_value_in_every_trial(fmu, loop, rewind):
-    options = PlantOptions(step_size=1e-3, stop_time=1.0, inputs=("tau",), outputs=("tip_angle", "hub_angle"),
-                           fixed_inputs={"tau_dist": LOAD}, rewind=rewind, loop=loop)
+    options = PlantOptions(step_size=1e-3, stop_time=1.0, inputs=("tau",), tracked=("tip_angle", "hub_angle"), record=(),
+                           fixed_inputs={"tau_dist": LOAD}, disturbance="", rewind=rewind, loop=loop)
     reference = simulate_fmu(str(fmu), stop_time=1.0, output_interval=1e-3, step_size=1e-3,
                              start_values={"tau_dist": LOAD}, output=["tip_angle", "hub_angle"])
     with FmuPlant(fmu, options) as plant:
@@ -39,8 +39,8 @@ def test_a_held_input_is_the_fmus_response_to_that_start_value_in_every_trial(fm
 def test_both_loops_give_the_same_bits_with_a_held_input(fmus):
     runs = []
     for loop in ("compiled", "python"):
-        options = PlantOptions(step_size=1e-3, stop_time=0.5, inputs=("tau",), outputs=("tip_angle",),
-                               fixed_inputs={"tau_dist": LOAD}, loop=loop)
+        options = PlantOptions(step_size=1e-3, stop_time=0.5, inputs=("tau",), tracked=("tip_angle",), record=(),
+                               fixed_inputs={"tau_dist": LOAD}, disturbance="", loop=loop)
         with FmuPlant(fmus[2], options) as plant:
             runs.append(plant.run_trial(np.full((501, 1), 0.1)).outputs)
     np.testing.assert_array_equal(*runs)

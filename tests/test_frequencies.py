@@ -111,7 +111,7 @@ def test_the_sampled_estimator_converges_to_the_markov_parameter_at_first_order(
     halves with the step; at 1 ms it is off by half of CB with 6 modes and
     has the wrong sign with 8."""
     from pyilc.analysis.analyze import identify
-    from pyilc.plant.fmu import FmuPlant, PlantOptions
+    from pyilc.plant import FmuPlant, PlantOptions
     exact, _ = fmu_markov_parameters(fmus[2], TABLE1, 6)
     errors = []
     for h in (4e-5, 2e-5, 1e-5):

@@ -18,7 +18,7 @@ from fmpy import read_model_description
 
 from fmu_build.compiler import fmi_headers_dir, find_compiler
 from pyilc.feedback import LinearPD, PDFeedback
-from pyilc.plant.fmu import FmuPlant, PlantOptions
+from pyilc.plant import FmuPlant, PlantOptions
 
 HERE = Path(__file__).parent
 

@@ -11,6 +11,7 @@ import pytest
 
 from pyilc import RunHistory, TrialMetrics
 from pyilc.experiment import config as cfgmod
+from pyilc.experiment.config import RunConfig
 from pyilc.experiment.setup import feedback_of
 from pyilc.feedback import LinearPD, PDFeedback
 from pyilc.run.runner import IlcRun

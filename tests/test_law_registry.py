@@ -56,8 +56,8 @@ def expected_rms(fmu, trials: int, gain: float = 0.05, lead: int = 200) -> list[
     """The law's errors computed here without the registry: the plant stepped by hand through FmuPlant."""
     from pyilc.experiment.config import RunConfig
     from pyilc.laws import TrialData
-    from pyilc.plant.fmu import FmuPlant, PlantOptions
-    options = PlantOptions(step_size=2e-3, stop_time=2.0, inputs=("tau",), outputs=("tip_angle",))
+    from pyilc.plant import FmuPlant, PlantOptions
+    options = PlantOptions(step_size=2e-3, stop_time=2.0, inputs=("tau",), tracked=("tip_angle",), record=())
     t = options.time_grid()
     reference = np.sin(2 * np.pi * t / RunConfig().reference.period)[:, None]
     law, history, rms = LeadP(2e-3, gain, lead), [], []

@@ -187,7 +187,7 @@ class Stepped:
 def test_a_mimo_pd_loop_solved_for_the_input_is_the_loop_stepped_in_time(delay):
     from pyilc.feedback import LinearPD, PDFeedback
     from pyilc.model.lifted import LiftedTrials
-    from pyilc.plant.fmu import PlantOptions
+    from pyilc.plant import PlantOptions
     n = 300
     a, b, c = np.diag([0.95, 0.8, 0.6]), rng.standard_normal((3, 2)), rng.standard_normal((3, 3))
     g = np.zeros((n, 3, 2))
@@ -196,8 +196,8 @@ def test_a_mimo_pd_loop_solved_for_the_input_is_the_loop_stepped_in_time(delay):
         g[k] = c @ x
         x = a @ x
     lifted = an.LiftedPlant(0.01, {f"y{o}": g[:, o, :] for o in range(3)})
-    trials = LiftedTrials(lifted, PlantOptions(step_size=0.01, stop_time=(n - 1) * 0.01, inputs=("u0", "u1"),
-                                               outputs=("y0", "y1", "y2")))
+    trials = LiftedTrials(lifted, PlantOptions(step_size=0.01, stop_time=(n - 1) * 0.01, inputs=["u0", "u1"]),
+                          ["y0", "y1", "y2"])
     feedback = PDFeedback(LinearPD(rng.standard_normal((n, 2)), [2, 0], [[0.015, 0.005], [-0.01, 0.02]],
                           [[5e-4, 0.0], [1e-3, 2.5e-4]], 0.01, factor=1.3, delay=delay))
     u_ff = rng.standard_normal((n, 2))

@@ -14,7 +14,7 @@ from pyilc.cli import main
 from pyilc.experiment.config import from_dict
 from pyilc.errors import IdentificationError
 from pyilc.model.lifted import identify
-from pyilc.plant.fmu import FmuPlant, PlantOptions
+from pyilc.plant import FmuPlant, PlantOptions
 from pyilc.run.runner import IlcRun
 
 GAINS = {"psi1": 2000.0, "phi1": 0.0, "psi2": 1000.0, "phi2": 0.0, "lead_samples": 25, "q_cutoff_hz": 5.0}
@@ -32,8 +32,8 @@ def valve_data(fmu, supply: float = 2e7, trials: int = 30, **law) -> dict:
 def test_the_superposition_error_is_the_dead_zones(foreign_fmus, dead_zone, expected):
     """Past a dead zone of 0.5 A a pulse of 1 A acts as 0.5 A and one of 2 A as 1.5 A: per ampere 0.75 against
     0.5, an error of 50 % of the response at every sample; with no dead zone the plant is linear in i."""
-    options = PlantOptions(step_size=0.002, stop_time=0.5, inputs=("i",), outputs=("q",),
-                           parameters={"dead_zone": dead_zone}, fixed_inputs={"p_supply": 2e7})
+    options = PlantOptions(step_size=0.002, stop_time=0.5, inputs=("i",), tracked=("q",), record=(),
+                           parameters={"dead_zone": dead_zone}, fixed_inputs={"p_supply": 2e7}, disturbance="")
     with FmuPlant(foreign_fmus["valve"], options) as plant:
         lifted = identify(plant)
     assert lifted.superposition[0] == pytest.approx(expected, abs=1e-12)

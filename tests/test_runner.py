@@ -16,7 +16,7 @@ from fmpy import read_csv, simulate_fmu
 from pyilc.experiment import config as cfgmod
 from pyilc.experiment.config import ConfigError, RunConfig
 from pyilc.errors import DivergenceError, PlantError
-from pyilc.plant.fmu import FmuPlant, PlantOptions
+from pyilc.plant import FmuPlant, PlantOptions
 from pyilc.run.runner import IlcRun
 
 

@@ -19,7 +19,7 @@ import pytest
 from fmu_build.compiler import find_compiler
 from pyilc.cli import main
 from pyilc.errors import PlantError
-from pyilc.plant.fmu import FmuPlant, PlantOptions, read_fmu_description
+from pyilc.plant import FmuPlant, PlantOptions, read_fmu_description
 
 
 def rewrite_fmu(source: Path, target: Path, xml=None, drop=(), add=None) -> Path:
@@ -496,7 +496,7 @@ import gc, sys
 from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
-from pyilc.plant.fmu import FmuPlant, PlantOptions
+from pyilc.plant import FmuPlant, PlantOptions
 fmu = sys.argv[1]
 for _ in range(3):
     with FmuPlant(Path(fmu), PlantOptions(stop_time=0.1)):

@@ -29,7 +29,7 @@ from ..experiment.setup import build_law, initial_input, open_plant, reference_t
 from ..laws import LearningLaw, NormOptimalLaw, PDGains, PDLaw, TrialData
 from ..experiment.trials import TrialOutcome, run_trials
 from ..model.lifted import SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter, identify, linear_pd_of
-from ..plant.fmu import PlantOptions
+from ..plant.options import PlantOptions
 from ..signals import block_convolution, causal_convolution, \
     causal_convolution_transpose, causal_inverse
 
@@ -71,8 +71,9 @@ class LiftedRun:
         self.output_names = tuple(output_names)
         n = lifted.n
         self.options = PlantOptions(step_size=lifted.step_size, stop_time=(n - 1) * lifted.step_size,
-                                    inputs=tuple(f"u{i}" for i in range(lifted.inputs)), outputs=self.output_names)
-        self.plant = LiftedTrials(lifted, self.options)
+                                    inputs=[f"u{i}" for i in range(lifted.inputs)], tracked=list(self.outputs),
+                                    record=[])
+        self.plant = LiftedTrials(lifted, self.options, self.output_names)
 
     def run(self, law: LearningLaw, trials: int) -> Prediction:
         """Predicted errors of ``trials`` trials of ``law`` from zero input."""
@@ -396,22 +397,24 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     if not factors or not all(0.0 <= f <= 2.0 for f in factors):
         raise ConfigError(f"angle factors {list(factors)} must be one or more values of 1 + cos b, in [0, 2]")
     trials = trials or config.trials
-    outputs = tuple(config.plant.outputs)
+    outputs = tuple(config.plant.tracked)
     bar = tqdm(total=3 + len(factors), unit="stage", desc="analyze", leave=False, disable=not progress or None)
     with open_plant(config) as plant:
         options = plant.options
         lifted = identify(plant, cache_dir, outputs, initial_input(config))
         units = {name: plant.unit(name) for name in [*outputs, *options.inputs]}
-        lifted_run = LiftedRun(lifted, reference_trajectory(config), outputs, options.outputs)
+        lifted_run = LiftedRun(lifted, reference_trajectory(config), outputs, plant.recorded)
         law = build_law(config, plant, lifted=lifted, experiment_plant=lifted_run.plant)
-        exact = plant.real_values([MARKOV_VARIABLES[n] for n in options.outputs if n in MARKOV_VARIABLES])
+        exact = plant.real_values([MARKOV_VARIABLES[n] for n in plant.recorded if n in MARKOV_VARIABLES])
+        recorded = plant.recorded
+        limited = plant.input_limits is not None
     bar.update()  # identified
     prediction = lifted_run.run(law, trials)
     bar.update()  # predicted
     one_channel = lifted.inputs == 1 and len(outputs) == 1
     notes = []
-    estimated = {name: lifted.markov_parameter(name) for name in options.outputs} if lifted.inputs == 1 else {}
-    markov_exact = {name: exact[MARKOV_VARIABLES[name]] for name in options.outputs
+    estimated = {name: lifted.markov_parameter(name) for name in recorded} if lifted.inputs == 1 else {}
+    markov_exact = {name: exact[MARKOV_VARIABLES[name]] for name in recorded
                     if MARKOV_VARIABLES.get(name) in exact}
     markov = {**estimated, **markov_exact}  # the exact value where the FMU has it
     maps: list[TrialMap] = []
@@ -452,7 +455,7 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
                      "of the response (0 for a linear plant)")
     if lifted.free is not None:
         notes.append("with no driven input the plant moves (its fixed inputs); the predictions include that motion")
-    if options.input_limits is not None:
+    if limited:
         notes.append("the predictions are the linear map's: they do not clip at plant.input_min / input_max, so a "
                      "trial that reaches a limit departs from them")
     return Analysis(config.law.name, options.step_size, lifted.n, list(options.inputs), list(outputs), units,

@@ -25,7 +25,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from ..analysis.analyze import Analysis, analyze
+from .analyze import Analysis, analyze
 from ..experiment.config import RunConfig, from_dict, validate, with_settings
 from ..convergence import largest_rise_after_trial_3, no_rise_after_trial_3
 from ..errors import ConfigError
@@ -137,7 +137,7 @@ def summarize(variant: Variant, analysis: Analysis) -> dict[str, Any]:
     """One row of the report from a variant's ``Analysis``. For the
     angle-corrected law the trial-map figures are the worst over its frozen
     factors; fields that do not apply to the law are None."""
-    output = variant.config.plant.outputs[0]
+    output = variant.config.plant.tracked[0]
     predicted = analysis.predicted
     rms = [float(x) for x in predicted.rms_error]
     maps = analysis.trial_maps

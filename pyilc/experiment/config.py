@@ -15,8 +15,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from ..plant.options import TOML_KEYS, PlantOptions
 from ..laws import ANGLE_REALISATIONS, NORM_OPTIMAL_SOLVERS
-from ..experiment.reference import ReferenceConfig, read_reference_csv
+from .reference import ReferenceConfig, read_reference_csv
 from ..laws.registry import law_entry, law_names
 from ..textfiles import read_series_after_time, read_time_series, read_user_text
 
@@ -39,42 +40,6 @@ LAW_PER_LAW_KEYS = ("psi1", "phi1", "psi2", "phi2", "lead_samples", "q_cutoff_hz
 Gain = float | list[list[float]]
 """A gain: a number (that number times the identity, for m = p channels) or
 an m-by-p matrix as a list of m rows (m inputs, p tracked outputs)."""
-
-
-@dataclass
-class PlantConfig:
-    """The plant: any FMI 2 or 3 Co-Simulation FMU and the signals the
-    learning uses, by their names in the FMU (a contract: scripts outside the
-    project write these keys; the README's configuration table lists them).
-
-    ``inputs`` are the m inputs the law drives; ``outputs`` the p outputs
-    that track the reference; ``record`` more outputs kept every trial;
-    ``disturbance`` the input that takes the iteration-varying disturbance
-    (``""`` for none, and then ``disturbance_amplitude`` must be 0);
-    ``fixed_inputs`` the inputs the law does not drive, held at their values
-    (their units) in every trial, e.g. a supply pressure or a load;
-    ``exogenous_file`` a CSV (header ``time,<input names>``) of inputs the
-    law does not drive that follow a time series, the same every trial;
-    ``input_min`` and ``input_max`` the limits of each driven input's
-    applied value (a number for every input or one per input, their units;
-    -inf and inf: none);
-    ``loop`` the trial loop (``PlantOptions.loop``: auto, compiled, python).
-    """
-
-    fmu: str = "build/fmi2/FlexibleArm.fmu"
-    inputs: list[str] = field(default_factory=lambda: ["tau"])
-    outputs: list[str] = field(default_factory=lambda: ["tip_angle"])
-    record: list[str] = field(default_factory=lambda: ["hub_angle"])
-    disturbance: str = "tau_dist"
-    step_size: float = 1e-3
-    stop_time: float = 6.0
-    parameters: dict[str, float] = field(default_factory=dict)
-    fixed_inputs: dict[str, float] = field(default_factory=dict)
-    exogenous_file: str = ""
-    input_min: float | list[float] = -math.inf
-    input_max: float | list[float] = math.inf
-    rewind: str = "auto"
-    loop: str = "auto"
 
 
 @dataclass
@@ -130,7 +95,7 @@ LIMIT_KEYS = {"plant.input_min", "plant.input_max"}
 
 @dataclass
 class RunConfig:
-    plant: PlantConfig = field(default_factory=PlantConfig)
+    plant: PlantOptions = field(default_factory=PlantOptions)
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     law: LawConfig = field(default_factory=LawConfig)
     trials: int = 30
@@ -141,19 +106,19 @@ class RunConfig:
 
     def __post_init__(self) -> None:
         if not self.law.feedback_outputs:
-            self.law.feedback_outputs = list(self.plant.outputs)
+            self.law.feedback_outputs = list(self.plant.tracked)
 
     @property
     def recorded_outputs(self) -> list[str]:
         """Every output the plant records: the tracked ones, the fed-back ones, then ``record``."""
-        names: list[str] = []
-        for name in [*self.plant.outputs, *self.law.feedback_outputs, *self.plant.record]:
-            if name not in names:
-                names.append(name)
-        return names
+        return self.plant.recorded(self.law.feedback_outputs)
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The configuration as nested dictionaries under the keys of its
+        TOML file (``plant.outputs`` for the tracked outputs)."""
+        d = dataclasses.asdict(self)
+        d["plant"] = {TOML_KEYS.get(k, k): v for k, v in d["plant"].items()}
+        return d
 
 
 def _finite(value: Any) -> bool:
@@ -226,14 +191,17 @@ def _check_value(where: str, default: Any, value: Any) -> Any:
 
 
 def _check_section(name: str, cls, values: dict[str, Any]) -> dict[str, Any]:
-    """The section's values, each checked; unknown keys are refused."""
-    known = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - known)
+    """The section's values, each checked, by field name (a key of the
+    ``[plant]`` table may name another field: ``TOML_KEYS``); unknown keys
+    are refused."""
+    renamed = TOML_KEYS if cls is PlantOptions else {}
+    field_of = {renamed.get(f.name, f.name): f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - set(field_of))
     if unknown:
         raise ConfigError(f"unknown key{'s' if len(unknown) > 1 else ''} {', '.join(f'{name}.{k}' if name else k for k in unknown)}; "
-                          f"known: {', '.join(sorted(known))}")
+                          f"known: {', '.join(sorted(field_of))}")
     defaults = cls()
-    return {key: _check_value(f"{name}.{key}" if name else key, getattr(defaults, key), value)
+    return {field_of[key]: _check_value(f"{name}.{key}" if name else key, getattr(defaults, field_of[key]), value)
             for key, value in values.items()}
 
 
@@ -260,21 +228,16 @@ def gain_matrix(value: Gain, m: int, p: int, where: str = "gain") -> np.ndarray:
 def input_limits(config: RunConfig) -> tuple[list[float], list[float]]:
     """``plant.input_min`` and ``plant.input_max`` as one value per driven
     input (a ConfigError for a list of another length)."""
-    m = len(config.plant.inputs)
-    out = []
-    for key in ("input_min", "input_max"):
-        value = getattr(config.plant, key)
-        values = [float(value)] * m if not isinstance(value, list) else list(value)
-        _require(len(values) == m, f"plant.{key} = {value!r} must be a number or {m} values, one per driven input "
-                 f"({', '.join(config.plant.inputs)})")
-        out.append(values)
-    return out[0], out[1]
+    try:
+        return config.plant.limits_per_input()
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 def has_input_limits(config: RunConfig) -> bool:
     """Whether any driven input has a finite limit."""
-    lower, upper = input_limits(config)
-    return any(math.isfinite(v) for v in (*lower, *upper))
+    input_limits(config)
+    return config.plant.input_limits() is not None
 
 
 def _per_output(value: float | list[float], p: int, where: str) -> np.ndarray:
@@ -288,8 +251,8 @@ def validate(config: RunConfig) -> RunConfig:
     reference is read and checked too); returns it unchanged."""
     p, r, law = config.plant, config.reference, config.law
     _require(bool(p.inputs), "plant.inputs is empty: name the FMU inputs the law drives")
-    _require(bool(p.outputs), "plant.outputs is empty: name the FMU outputs that track the reference")
-    both = sorted(set(p.inputs) & set(p.outputs + p.record))
+    _require(bool(p.tracked), "plant.outputs is empty: name the FMU outputs that track the reference")
+    both = sorted(set(p.inputs) & set(p.tracked + p.record))
     _require(not both, f"{', '.join(both)} is named as an input and an output")
     _require(p.disturbance not in p.inputs, f"plant.disturbance = {p.disturbance!r} is also one of plant.inputs")
     driven = sorted(set(p.fixed_inputs) & set(p.inputs))
@@ -300,9 +263,9 @@ def validate(config: RunConfig) -> RunConfig:
              f"{config.disturbance_amplitude} drives")
     _require(bool(p.disturbance) or config.disturbance_amplitude == 0,
              f"disturbance_amplitude = {config.disturbance_amplitude} needs an input for it: plant.disturbance is \"\"")
-    _require(len(law.feedback_outputs) == len(p.outputs),
+    _require(len(law.feedback_outputs) == len(p.tracked),
              f"law.feedback_outputs = {law.feedback_outputs} must name one output per tracked output "
-             f"({len(p.outputs)}: {p.outputs}); output j's reference is used for feedback output j")
+             f"({len(p.tracked)}: {p.tracked}); output j's reference is used for feedback output j")
     lower, upper = input_limits(config)
     for k, name in enumerate(p.inputs):
         _require(lower[k] < upper[k], f"plant.input_min = {lower[k]!r} must be below plant.input_max = {upper[k]!r} "
@@ -318,13 +281,13 @@ def validate(config: RunConfig) -> RunConfig:
     _require(p.rewind in ("auto", "state", "reset"), f"plant.rewind = {p.rewind!r} must be auto, state or reset")
     _require(p.loop in ("auto", "compiled", "python"), f"plant.loop = {p.loop!r} must be auto, compiled or python")
     _require(r.kind in REFERENCES, f"reference.kind = {r.kind!r} must be one of {', '.join(REFERENCES)}")
-    _require(bool(np.all(_per_output(r.period, len(p.outputs), "reference.period") > 0)),
+    _require(bool(np.all(_per_output(r.period, len(p.tracked), "reference.period") > 0)),
              f"reference.period = {r.period} must be > 0 s")
-    _per_output(r.amplitude, len(p.outputs), "reference.amplitude")
+    _per_output(r.amplitude, len(p.tracked), "reference.amplitude")
     _require(r.blend_time > 0, f"reference.blend_time = {r.blend_time} must be > 0 s")
     if r.kind == "csv":
         _require(bool(r.file), "reference.kind = \"csv\" needs reference.file, a CSV with header time,<output names>")
-        read_reference_csv(r.file, p.outputs, p.stop_time)
+        read_reference_csv(r.file, p.tracked, p.stop_time)
     if law.initial_input_file:
         read_time_series(law.initial_input_file, p.inputs, p.stop_time, "law.initial_input_file")
     if p.exogenous_file:
@@ -362,7 +325,7 @@ def validate(config: RunConfig) -> RunConfig:
              f"divergence_bound = {config.divergence_bound} must be > 0 (in the tracked outputs' unit)")
     _require(config.seed >= 0, f"seed = {config.seed} must be >= 0 (a seed of numpy's random generators)")
     _require(config.noise_std >= 0, f"noise_std = {config.noise_std} must be >= 0 (in the tracked outputs' unit)")
-    gains = {k: gain_matrix(getattr(law, k), len(p.inputs), len(p.outputs), f"law.{k}") for k in GAIN_KEYS}
+    gains = {k: gain_matrix(getattr(law, k), len(p.inputs), len(p.tracked), f"law.{k}") for k in GAIN_KEYS}
     used = entry.learning_gains
     _require(not used or any(np.any(gains[k] != 0) for k in used),
              f"law {law.name!r} uses {', '.join(used)}, all 0: it would not learn; set "
@@ -398,7 +361,7 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
     keys that ``data`` leaves out take that law's defaults (``LAW_DEFAULTS``),
     ``law.feedback_outputs`` defaults to ``plant.outputs``; a run folder's
     ``file_hashes`` table (``FILE_HASHES``) is not part of it."""
-    sections = {"plant": PlantConfig, "reference": ReferenceConfig, "law": LawConfig}
+    sections = {"plant": PlantOptions, "reference": ReferenceConfig, "law": LawConfig}
     top = _check_section("", RunConfig, {k: v for k, v in data.items() if k not in sections and k != FILE_HASHES})
     built = {}
     for name, cls in sections.items():

@@ -4,60 +4,47 @@ law (norm-optimal and gradient ILC identified on the plant itself)."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 
-from ..experiment.config import GAIN_KEYS, RunConfig, gain_matrix, has_input_limits, input_limits
+from .config import GAIN_KEYS, RunConfig, gain_matrix
 from ..errors import ConfigError
 from ..feedback import LinearPD
 from ..laws import LearningLaw, PDGains
-from ..experiment.trials import Disturbance, MeasurementNoise, TrialOutcome, run_trials
+from .trials import Disturbance, MeasurementNoise, TrialOutcome, run_trials
 from ..model.lifted import SUPERPOSITION_LIMIT, LiftedPlant, PlantExperiments, check_responds, identify
-from ..plant.fmu import FmuPlant, PlantOptions
-from ..experiment.reference import reference_signal
+from ..plant.fmu import FmuPlant
+from ..plant.options import PlantOptions
+from .reference import reference_signal
 from ..laws.registry import law_entry
 from ..signals import ZeroPhaseLowPass
-from ..textfiles import on_grid, read_series_after_time, time_series_on_grid
+from ..textfiles import time_series_on_grid
 
 
 def plant_options(config: RunConfig) -> PlantOptions:
-    """The plant's options: the configured inputs, every recorded output
-    (tracked, fed back, then ``plant.record``), the disturbance input when
-    the run has a disturbance."""
+    """The configured plant as the run uses it: ``config.plant``, with its
+    disturbance input left unset when the run has no disturbance (so an FMU
+    without that input serves)."""
     p = config.plant
-    return PlantOptions(step_size=p.step_size, stop_time=p.stop_time, parameters=dict(p.parameters),
-                        inputs=tuple(p.inputs), outputs=tuple(config.recorded_outputs),
-                        disturbance=(p.disturbance or None) if config.disturbance_amplitude != 0 else None,
-                        fixed_inputs=dict(p.fixed_inputs), exogenous=exogenous_inputs(config),
-                        input_limits=tuple(map(tuple, input_limits(config))) if has_input_limits(config) else None,
-                        rewind=p.rewind, loop=p.loop)
+    return p if config.disturbance_amplitude != 0 else dataclasses.replace(p, disturbance="")
 
 
 def time_grid(config: RunConfig) -> np.ndarray:
     """The samples t_k = k h of a trial, s (N+1 of them)."""
-    return PlantOptions(step_size=config.plant.step_size, stop_time=config.plant.stop_time).time_grid()
-
-
-def exogenous_inputs(config: RunConfig) -> dict[str, np.ndarray]:
-    """``plant.exogenous_file``'s inputs on the time grid, name to (N+1,) ({} for none)."""
-    p = config.plant
-    if not p.exogenous_file:
-        return {}
-    names, stamps, values = read_series_after_time(p.exogenous_file, p.stop_time, "plant.exogenous_file")
-    values = on_grid(stamps, values, time_grid(config))
-    return {name: values[:, j] for j, name in enumerate(names)}
+    return config.plant.time_grid()
 
 
 def open_plant(config: RunConfig) -> FmuPlant:
-    """The configuration's FMU, instantiated with its signals (PlantError
-    for a name the FMU lacks)."""
-    return FmuPlant(Path(config.plant.fmu), plant_options(config))
+    """The configuration's FMU, instantiated with its signals and recording
+    the outputs the feedback measures (PlantError for a name the FMU lacks)."""
+    return FmuPlant(Path(config.plant.fmu), plant_options(config), config.law.feedback_outputs)
 
 
 def reference_trajectory(config: RunConfig) -> np.ndarray:
     """y_d of the tracked outputs on the time grid, shape (N+1, p)."""
-    return reference_signal(config.reference, config.plant.outputs, time_grid(config),
+    return reference_signal(config.reference, config.plant.tracked, time_grid(config),
                             config.plant.stop_time)
 
 
@@ -81,7 +68,7 @@ def noise(config: RunConfig) -> MeasurementNoise:
 
 def pd_gains(config: RunConfig) -> PDGains:
     """The law's gains as m-by-p matrices."""
-    m, p = len(config.plant.inputs), len(config.plant.outputs)
+    m, p = len(config.plant.inputs), len(config.plant.tracked)
     return PDGains(**{k: gain_matrix(getattr(config.law, k), m, p, f"law.{k}") for k in GAIN_KEYS})
 
 
@@ -119,7 +106,7 @@ class ExperimentSetup:
         return pd_gains(self.config)
 
     def feedback_columns(self) -> list[int]:
-        return [self.plant.options.outputs.index(name) for name in self.config.law.feedback_outputs]
+        return [self.plant.recorded.index(name) for name in self.config.law.feedback_outputs]
 
     def initial_input(self) -> np.ndarray | None:
         """``law.initial_input_file`` on the grid, (N+1, m), or None (read once)."""
@@ -133,14 +120,14 @@ class ExperimentSetup:
         identification measured."""
         p = self.config.plant
         if self.lifted is None:
-            self.lifted = identify(self.plant, self.cache_dir, p.outputs, self.initial_input())
+            self.lifted = identify(self.plant, self.cache_dir, p.tracked, self.initial_input())
         else:
-            check_responds(self.lifted, p.inputs, p.outputs, {name: self.plant.unit(name) for name in p.inputs})
+            check_responds(self.lifted, p.inputs, p.tracked, {name: self.plant.unit(name) for name in p.inputs})
         self.linearisation = linearisation_facts(self.lifted)
-        return self.lifted.block(p.outputs)
+        return self.lifted.block(p.tracked)
 
     def plant_experiments(self) -> PlantExperiments:
-        return PlantExperiments(self.experiment_plant or self.plant, self.config.plant.outputs)
+        return PlantExperiments(self.experiment_plant or self.plant, self.config.plant.tracked)
 
 
 def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: LiftedPlant | None = None,
@@ -158,8 +145,7 @@ def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: L
         raise ConfigError(str(exc)) from None
     law.linearisation = setup.linearisation
     law.initial_input = setup.initial_input()
-    if has_input_limits(config):
-        law.input_limits = tuple(np.array(limit) for limit in input_limits(config))
+    law.input_limits = config.plant.input_limits()
     return law
 
 
@@ -184,7 +170,7 @@ def learn(config: RunConfig, trials: int | None = None) -> list[TrialOutcome]:
     outcomes: list[TrialOutcome] = []
     with open_plant(config) as plant:
         law = build_law(config, plant)
-        run_trials(plant, law, reference_trajectory(config), config.plant.outputs, trials or config.trials,
+        run_trials(plant, law, reference_trajectory(config), config.plant.tracked, trials or config.trials,
                    disturbance=disturbance(config), noise=noise(config), divergence_bound=config.divergence_bound,
                    on_trial=outcomes.append)
     return outcomes

@@ -143,14 +143,14 @@ def run_trials(plant, law: LearningLaw, reference: np.ndarray, outputs: tuple[st
     options = plant.options
     n, m = options.n_steps + 1, len(options.inputs)
     time_grid = options.time_grid()
-    columns = [options.outputs.index(name) for name in outputs]
+    columns = [plant.recorded.index(name) for name in outputs]
     for i in range(len(history), trials):
         factors = law.factors(history)
         before = law.experiments_run
         u_ff = law.feedforward(history, n, m)
         experiments = 1 + law.experiments_run - before
         law_state = law.state()
-        trial_noise = noise(i, (n, len(options.outputs))) if noise is not None else None
+        trial_noise = noise(i, (n, len(plant.recorded))) if noise is not None else None
         fb = law.feedback(history, reference)
         if fb is not None and trial_noise is not None:
             fb = NoisyFeedback(fb, trial_noise)

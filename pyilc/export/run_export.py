@@ -33,7 +33,7 @@ from fmu_build.variables import Unit
 
 from ..experiment.config import RunConfig, has_input_limits
 from ..errors import ConfigError
-from ..experiment.setup import exogenous_inputs, feedback_of, reference_trajectory
+from ..experiment.setup import feedback_of, reference_trajectory
 from ..plant.fmu import variable_facts
 from ..run.history import TrialMetrics
 from ..run.rundir import FinishedTrials, RunFolder, check_output_folder, copy_files_into, file_hashes
@@ -93,7 +93,7 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMet
     none = np.zeros((len(plant.inputs), 0))  # no measured outputs, no gains
     controller = LearnedController(
         drives=[_signal(facts[n]) for n in plant.inputs], measures=[_signal(facts[n]) for n in measured],
-        tracked=[_signal(facts[n]) for n in plant.outputs], feedforward=trial["u_ff"],
+        tracked=[_signal(facts[n]) for n in plant.tracked], feedforward=trial["u_ff"],
         reference=reference_trajectory(config), psi=none if pd is None else pd.psi,
         phi=none if pd is None else pd.phi, factor=1.0 if pd is None else pd.factor,
         delay=0 if pd is None else pd.delay,
@@ -152,7 +152,7 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
         raise ExportError(f"{stored.incomplete(folder.config_path)}, so it no longer says which controller the run "
                           "learned")
     config = stored.config
-    final = check_finished(folder, list(config.plant.outputs), has_input_limits(config)).metrics[-1]
+    final = check_finished(folder, list(config.plant.tracked), has_input_limits(config)).metrics[-1]
     if not Path(config.plant.fmu).exists():
         raise ExportError(f"the run's plant {config.plant.fmu} is not there (paths are relative to the folder "
                           "the run was started in)")
@@ -162,7 +162,7 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
                           "the exported system would connect another plant")
     plant = config.plant
     plant_fmu = Path(plant.fmu)
-    facts = variable_facts(plant_fmu, list(dict.fromkeys([*plant.inputs, *plant.outputs, *config.law.feedback_outputs,
+    facts = variable_facts(plant_fmu, list(dict.fromkeys([*plant.inputs, *plant.tracked, *config.law.feedback_outputs,
                                                           *plant.parameters, *plant.fixed_inputs])))  # one read
     controller, notes = controller_of(run_dir, config, facts, final)
     out = Path(out_dir) if out_dir is not None else run_dir / "export"
@@ -182,7 +182,7 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
         parameters = {name: int(value) if facts[name].type in INTEGER_TYPES else float(value)
                       for name, value in plant.parameters.items()}
         parameters.update({name: float(value) for name, value in plant.fixed_inputs.items()})  # start values held
-        exogenous = exogenous_inputs(config)
+        exogenous = config.plant.exogenous_series()
         if exogenous:
             parameters.update({name: float(series[0]) for name, series in exogenous.items()})
             notes.append(f"the run's exogenous inputs ({', '.join(exogenous)}, from {plant.exogenous_file}) follow a "

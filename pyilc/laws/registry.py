@@ -23,9 +23,9 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..errors import ConfigError
-from ..laws import (PD_LAW_GAINS, GradientLaw, LearningLaw, LinearExperiments, NormOptimalLaw, PDGains, PulseModel,
+from . import (PD_LAW_GAINS, GradientLaw, LearningLaw, LinearExperiments, NormOptimalLaw, PDGains, PulseModel,
                    make_pd_law)
-from ..laws.realization import lifted_gain_squared
+from .realization import lifted_gain_squared
 from ..signals import ZeroPhaseLowPass
 
 
@@ -158,7 +158,7 @@ def _build_norm_optimal(setup: LawSetup) -> LearningLaw:
 
 def _gradient_on_plant(config) -> bool:
     """Whether a gradient law gets G^T e from time-reversed plant experiments."""
-    one_channel = (len(config.plant.inputs), len(config.plant.outputs)) == (1, 1)
+    one_channel = (len(config.plant.inputs), len(config.plant.tracked)) == (1, 1)
     adjoint = config.law.gradient_adjoint
     return adjoint == "plant" or (adjoint == "auto" and one_channel)
 
@@ -174,9 +174,9 @@ def _build_gradient(setup: LawSetup) -> LearningLaw:
 
 def _check_gradient(config) -> None:
     p = config.plant
-    if config.law.gradient_adjoint == "plant" and (len(p.inputs), len(p.outputs)) != (1, 1):
+    if config.law.gradient_adjoint == "plant" and (len(p.inputs), len(p.tracked)) != (1, 1):
         raise ConfigError(f"law.gradient_adjoint = \"plant\" (a time-reversed experiment) is for one input and one "
-                          f"tracked output, not {len(p.inputs)} and {len(p.outputs)}: use \"model\"")
+                          f"tracked output, not {len(p.inputs)} and {len(p.tracked)}: use \"model\"")
 
 
 _OPEN_CLOSED_GRID = {("psi1", "phi1"): [(0.5, 0.02), (1.0, 0.05)], "psi2": [0.0], "phi2": [0.1, 0.15, 0.2, 0.3],

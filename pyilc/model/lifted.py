@@ -148,16 +148,16 @@ def check_responds(lifted: LiftedPlant, inputs: list[str] | tuple[str, ...], out
                 "about this operating point (a dead zone or saturation?); try a model-free law")
 
 
-def pulse_scale(options, base: np.ndarray, i: int) -> float:
+def pulse_scale(plant, base: np.ndarray, i: int) -> float:
     """The amplitude of the unit pulse on input ``i``: 1, or less where the
-    input's limits (``PlantOptions.input_limits``) leave less room above the
+    input's limits (``FmuPlant.input_limits``) leave less room above the
     input identified about, so that neither pulse is clipped (both pulses'
     responses are divided by their amplitudes)."""
-    if options.input_limits is None:
+    if plant.input_limits is None:
         return 1.0
-    room = options.input_limits[1][i] - base[0, i]
+    room = plant.input_limits[1][i] - base[0, i]
     if not room > 0:
-        raise IdentificationError(f"input {options.inputs[i]} starts at its upper limit {options.input_limits[1][i]!r}: "
+        raise IdentificationError(f"input {plant.options.inputs[i]} starts at its upper limit {plant.input_limits[1][i]!r}: "
                                   "no pulse can be applied about it")
     return min(1.0, room / SUPERPOSITION_AMPLITUDE)
 
@@ -195,12 +195,12 @@ def _cache_key(plant, about: np.ndarray | None) -> str:
     options = plant.options
     description = [hashlib.sha256(Path(plant.fmu).read_bytes()).hexdigest(),
                    sorted(options.parameters.items()), options.step_size, options.n_steps,
-                   list(options.inputs), list(options.outputs)]
+                   list(options.inputs), list(plant.recorded)]
     if options.fixed_inputs:
         description.append(sorted(options.fixed_inputs.items()))
-    if options.input_limits is not None:
-        description.append([list(limit) for limit in options.input_limits])
-    for name, series in sorted(options.exogenous.items()):
+    if plant.input_limits is not None:
+        description.append([list(limit) for limit in plant.input_limits])
+    for name, series in sorted(plant.exogenous.items()):
         description.append([name, hashlib.sha256(np.ascontiguousarray(series, dtype=float).tobytes()).hexdigest()])
     if about is not None:
         description.append(hashlib.sha256(np.ascontiguousarray(about, dtype=float).tobytes()).hexdigest())
@@ -213,27 +213,27 @@ def _measure(plant, about: np.ndarray | None) -> LiftedPlant:
     m, n = len(options.inputs), options.n_steps + 1
     base = np.zeros((n, m)) if about is None else np.asarray(about, dtype=float)
     rest = plant.run_trial(base)
-    free = {name: rest.output(name) for name in options.outputs}
-    responses = {name: np.empty((n, m)) for name in options.outputs}
+    free = {name: rest.output(name) for name in plant.recorded}
+    responses = {name: np.empty((n, m)) for name in plant.recorded}
     superposition, amplitudes = [], []
     for i in range(m):
         pulses = []
-        scale = pulse_scale(options, base, i)
+        scale = pulse_scale(plant, base, i)
         amplitudes.append(scale)
         for amplitude in (scale, scale * SUPERPOSITION_AMPLITUDE):
             u = base.copy()
             u[0, i] += amplitude
             trial = plant.run_trial(u)
-            response = np.stack([trial.output(name) - free[name] for name in options.outputs], axis=1)
+            response = np.stack([trial.output(name) - free[name] for name in plant.recorded], axis=1)
             pulses.append(response if amplitude == 1.0 else response / amplitude)
         unit, other = pulses
-        for j, name in enumerate(options.outputs):
+        for j, name in enumerate(plant.recorded):
             responses[name][:, i] = unit[:, j]
         size = np.abs(unit).max()
         superposition.append(float(np.abs(other - unit).max() / size) if size > 0 else 0.0)
     if about is not None:  # the tangent's offset: y(about) - G about
-        tangent = block_convolution(np.stack([responses[name] for name in options.outputs], axis=1), base)
-        free = {name: free[name] - tangent[:, j] for j, name in enumerate(options.outputs)}
+        tangent = block_convolution(np.stack([responses[name] for name in plant.recorded], axis=1), base)
+        free = {name: free[name] - tangent[:, j] for j, name in enumerate(plant.recorded)}
     at_rest = all(not np.any(f) for f in free.values())
     lifted = LiftedPlant(options.step_size, responses, None if at_rest else free, superposition, amplitudes)
     return lifted
@@ -257,7 +257,7 @@ class PlantExperiments(LinearExperiments):
 
     def __init__(self, plant, outputs: list[str] | tuple[str, ...]):
         self.plant = plant
-        self.columns = [plant.options.outputs.index(name) for name in outputs]
+        self.columns = [plant.recorded.index(name) for name in outputs]
         self.runs = 0
         self._free: np.ndarray | None = None
 
@@ -295,18 +295,24 @@ class LiftedTrials:
     ----------
     lifted : LiftedPlant
     options : PlantOptions
-        The plant's options (inputs and recorded outputs; the responses of
-        ``options.outputs`` must all be in ``lifted``).
+        The plant's inputs, step and horizon.
+    recorded : list[str]
+        The outputs recorded, in the order of a trial's columns (their
+        responses must all be in ``lifted``).
     """
 
-    def __init__(self, lifted: LiftedPlant, options):
+    input_limits = None
+    """The lifted model predicts without clipping: no limits."""
+
+    def __init__(self, lifted: LiftedPlant, options, recorded: list[str] | tuple[str, ...]):
         self.lifted = lifted
         self.options = options
-        missing = [name for name in options.outputs if name not in lifted.responses]
+        self.recorded = tuple(recorded)
+        missing = [name for name in self.recorded if name not in lifted.responses]
         if missing:
             raise ValueError(f"the lifted model has no response of {', '.join(missing)}")
-        self._g = lifted.block(options.outputs)  # (N+1, outputs, m)
-        self._free = lifted.free_block(options.outputs)  # (N+1, outputs) or None
+        self._g = lifted.block(self.recorded)  # (N+1, outputs, m)
+        self._free = lifted.free_block(self.recorded)  # (N+1, outputs) or None
 
     def outputs_of(self, u: np.ndarray) -> np.ndarray:
         """All recorded outputs for the input u (N+1, m): y[k] = y_free[k] +
@@ -327,7 +333,7 @@ class LiftedTrials:
         else:
             u = self._closed_loop(u_ff, feedback)
         u[-1] = u[-2]  # as the plant records it: the last sample repeats the last step's input
-        return Trial(np.arange(n) * self.lifted.step_size, u, self.outputs_of(u), tuple(self.options.outputs),
+        return Trial(np.arange(n) * self.lifted.step_size, u, self.outputs_of(u), self.recorded,
                      time.perf_counter() - start)
 
     def _closed_loop(self, u_ff: np.ndarray, feedback) -> np.ndarray:

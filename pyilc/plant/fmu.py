@@ -18,7 +18,7 @@ import shutil
 import tempfile
 import time
 import zipfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -30,11 +30,11 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 from fmpy.logging import addLoggerProxy
 
-from ..plant import compiled as compiled_loop
 from ..errors import PlantError
 from ..feedback import Feedback, LinearPD, linear_pd_of
+from . import compiled as compiled_loop
+from .options import PlantOptions
 
-DEFAULT_FMU = Path("build/fmi2/FlexibleArm.fmu")
 
 
 @dataclass
@@ -60,67 +60,6 @@ class Trial:
     def columns(self, names: tuple[str, ...] | list[str]) -> np.ndarray:
         """The outputs ``names`` as columns, shape (N+1, len(names))."""
         return self.outputs[:, [self.output_names.index(n) for n in names]]
-
-
-@dataclass
-class PlantOptions:
-    """How the plant runs.
-
-    Parameters
-    ----------
-    step_size : float
-        Communication step h, s.
-    stop_time : float
-        Trial length T, s; N = round(T/h) steps.
-    parameters : dict
-        FMU parameter values set before initialisation (in the units the
-        FMU declares).
-    inputs : tuple[str, ...]
-        FMU inputs driven by the trial's input, m of them (real variables).
-    outputs : tuple[str, ...]
-        Outputs recorded at every communication point (real variables).
-    disturbance : str or None
-        FMU input for an additive disturbance signal, or None.
-    fixed_inputs : dict
-        FMU inputs the trial's input does not drive, held at these values
-        (their units) in every trial: set before initialisation, with the
-        parameters, so both rewinds restore them.
-    exogenous : dict
-        FMU inputs the trial's input does not drive, following a time series
-        (name to its N+1 values, their unit), the same in every trial: the
-        first value set before initialisation, value k before step k.
-    input_limits : tuple of two tuples, optional
-        (lower, upper) limits of each driven input's applied value (its
-        unit; -inf / inf for none): the feed-forward plus the feedback is
-        clipped at every step, and the recorded input is what the FMU got.
-    rewind : str
-        ``"auto"`` (FMU state if the FMU can, else reset), ``"state"`` or
-        ``"reset"``.
-    loop : str
-        ``"auto"`` (the compiled loop when it can be built and the feedback
-        is none or a ``LinearPD``, else the Python loop), ``"compiled"``
-        (refuse what it cannot run) or ``"python"`` (the reference
-        implementation).
-    """
-
-    step_size: float = 1e-3
-    stop_time: float = 6.0
-    parameters: dict[str, float] = field(default_factory=dict)
-    inputs: tuple[str, ...] = ("tau",)
-    outputs: tuple[str, ...] = ("tip_angle", "hub_angle")
-    disturbance: str | None = None
-    fixed_inputs: dict[str, float] = field(default_factory=dict)
-    exogenous: dict[str, np.ndarray] = field(default_factory=dict, compare=False)
-    input_limits: tuple[tuple[float, ...], tuple[float, ...]] | None = None
-    rewind: str = "auto"
-    loop: str = "auto"
-
-    @property
-    def n_steps(self) -> int:
-        return int(round(self.stop_time / self.step_size))
-
-    def time_grid(self) -> np.ndarray:
-        return np.arange(self.n_steps + 1) * self.step_size
 
 
 def clip_to_limits(values: list[float], lower, upper) -> list[float]:
@@ -246,9 +185,21 @@ class FmuPlant:
     options : PlantOptions
     """
 
-    def __init__(self, fmu: Path | str = DEFAULT_FMU, options: PlantOptions | None = None):
-        self.fmu = fmu_file(fmu)
+    def __init__(self, fmu: Path | str | None = None, options: PlantOptions | None = None,
+                 measured: list[str] | tuple[str, ...] = ()):
         self.options = options or PlantOptions()
+        self.fmu = fmu_file(self.options.fmu if fmu is None else fmu)
+        self.recorded: tuple[str, ...] = tuple(self.options.recorded(measured))
+        """Every output recorded, in the order of a trial's columns (``PlantOptions.recorded``)."""
+        try:
+            limits = self.options.limits_per_input()
+        except ValueError as exc:
+            raise PlantError(str(exc)) from None
+        self.input_limits: tuple[tuple[float, ...], tuple[float, ...]] | None = \
+            None if self.options.input_limits() is None else (tuple(limits[0]), tuple(limits[1]))
+        """(lower, upper) of each driven input's applied value, or None for no limits."""
+        self.exogenous: dict[str, np.ndarray] = self.options.exogenous_series()
+        """``PlantOptions.exogenous_file``'s inputs on the time grid."""
         md = read_fmu_description(self.fmu)  # refuses a file that is not an FMU, or a hostile one, before extracting
         self._unzipdir = tempfile.mkdtemp(prefix="pyilc_fmu_")
         try:
@@ -341,26 +292,26 @@ class FmuPlant:
 
         for name in opts.inputs:
             check(name, "input", ("input",))
-        if opts.disturbance is not None:
+        if opts.disturbance:
             check(opts.disturbance, "input", ("input",))
-        for kind, names in (("fixed input", opts.fixed_inputs), ("exogenous input", opts.exogenous)):
+        for kind, names in (("fixed input", opts.fixed_inputs), ("exogenous input", self.exogenous)):
             for name in names:
                 check(name, kind, ("input",))
                 if name in opts.inputs or name == opts.disturbance:
                     raise PlantError(f"{kind} {name!r} is also driven (an input of the law or the disturbance)")
-        both = sorted(set(opts.fixed_inputs) & set(opts.exogenous))
+        both = sorted(set(opts.fixed_inputs) & set(self.exogenous))
         if both:
             raise PlantError(f"{', '.join(both)} is both a fixed and an exogenous input")
-        if opts.input_limits is not None:
-            lower, upper = opts.input_limits
+        if self.input_limits is not None:
+            lower, upper = self.input_limits
             if len(lower) != len(opts.inputs) or len(upper) != len(opts.inputs) or \
                     not all(lo < hi for lo, hi in zip(lower, upper)):
                 raise PlantError(f"input limits {list(lower)}, {list(upper)} must be one lower < upper pair per "
                                  f"driven input ({', '.join(opts.inputs)})")
-        for name, series in opts.exogenous.items():
+        for name, series in self.exogenous.items():
             if np.shape(series) != (opts.n_steps + 1,) or not np.all(np.isfinite(series)):
                 raise PlantError(f"exogenous input {name!r} needs {opts.n_steps + 1} finite values, one per sample")
-        for name in opts.outputs:
+        for name in self.recorded:
             check(name, "output", ("output", "local", "calculatedParameter"))
         for name, value in opts.parameters.items():
             v = variables.get(name)
@@ -389,7 +340,7 @@ class FmuPlant:
     def _set_start_values(self) -> None:
         """The parameters and the fixed inputs, before initialisation."""
         setter = self._slave.setReal if self.fmi_version == 2 else self._slave.setFloat64
-        held = {**self.options.fixed_inputs, **{name: series[0] for name, series in self.options.exogenous.items()}}
+        held = {**self.options.fixed_inputs, **{name: series[0] for name, series in self.exogenous.items()}}
         for name, value in held.items():
             vr = [self._variables[name].valueReference]
             self._call(lambda: setter(vr, [float(value)]))
@@ -428,15 +379,15 @@ class FmuPlant:
         m = len(opts.inputs)
         self._vr_in = (ctypes.c_uint32 * m)(*[v[n].valueReference for n in opts.inputs])
         self._val_in = (ctypes.c_double * m)()
-        n_out = len(opts.outputs)
-        self._vr_out = (ctypes.c_uint32 * n_out)(*[v[n].valueReference for n in opts.outputs])
+        n_out = len(self.recorded)
+        self._vr_out = (ctypes.c_uint32 * n_out)(*[v[n].valueReference for n in self.recorded])
         self._val_out = (ctypes.c_double * n_out)()
         self._vr_dist = None
-        if opts.disturbance is not None:
+        if opts.disturbance:
             self._vr_dist = (ctypes.c_uint32 * 1)(v[opts.disturbance].valueReference)
-        names = list(opts.exogenous)
+        names = list(self.exogenous)
         self._vr_exo = (ctypes.c_uint32 * len(names))(*[v[name].valueReference for name in names])
-        self._exo = np.ascontiguousarray(np.column_stack([opts.exogenous[name] for name in names]), dtype=float) \
+        self._exo = np.ascontiguousarray(np.column_stack([self.exogenous[name] for name in names]), dtype=float) \
             if names else None  # (N+1, k), the same every trial
         if self.fmi_version == 2:
             self._set = f("fmi2SetReal")
@@ -522,9 +473,9 @@ class FmuPlant:
         rewind_s = time.perf_counter() - start
         if compiled is not None:
             u, outputs = self._run_compiled(compiled, u_ff, form, disturbance)
-            return Trial(opts.time_grid(), u, outputs, tuple(opts.outputs), time.perf_counter() - start, rewind_s)
+            return Trial(opts.time_grid(), u, outputs, tuple(self.recorded), time.perf_counter() - start, rewind_s)
         h = opts.step_size
-        n_out = len(opts.outputs)
+        n_out = len(self.recorded)
         # outputs are read straight into one buffer (no copy per step); the
         # feedback gets a view of the row just read
         buffer = (ctypes.c_double * ((n + 1) * n_out))()
@@ -556,7 +507,7 @@ class FmuPlant:
         if status > 1:
             raise self._fail("reading the outputs", 0, status)
         ff = u_ff.tolist()  # Python floats: per-step numpy indexing costs more than the FMU's step
-        limits = opts.input_limits
+        limits = self.input_limits
         for k in range(n):
             uk = [a + b for a, b in zip(ff[k], feedback(k, outputs[k]))] if feedback is not None else ff[k]
             if limits is not None:
@@ -588,9 +539,9 @@ class FmuPlant:
         finite = np.isfinite(outputs)
         if not finite.all():  # the compiled loop stops at the first one; the same message here
             k, j = np.argwhere(~finite)[0]
-            raise PlantError(f"output {opts.outputs[j]} is not finite ({float(outputs[k, j])!r}) at step {k} "
+            raise PlantError(f"output {self.recorded[j]} is not finite ({float(outputs[k, j])!r}) at step {k} "
                              f"(t = {k * opts.step_size:g} s)")
-        return Trial(opts.time_grid(), u, outputs, tuple(opts.outputs),
+        return Trial(opts.time_grid(), u, outputs, tuple(self.recorded),
                      time.perf_counter() - start, rewind_s)
 
     def _compiled_loop(self, feedback, form: LinearPD | None):
@@ -611,7 +562,7 @@ class FmuPlant:
     def _run_compiled(self, module, u_ff: np.ndarray, form: LinearPD | None, disturbance: np.ndarray | None):
         """One trial in the compiled loop (the FMU already rewound)."""
         opts, ffi, lib = self.options, module.ffi, module.lib
-        n, m, n_out = opts.n_steps, len(opts.inputs), len(opts.outputs)
+        n, m, n_out = opts.n_steps, len(opts.inputs), len(self.recorded)
         u = np.zeros((n + 1, m))
         y = np.zeros((n + 1, n_out))
         keep = []  # every array the C side points into stays alive until it returns
@@ -636,8 +587,8 @@ class FmuPlant:
         if self._exo is not None:
             t.vr_exo, t.n_exo = ffi.from_buffer("unsigned int[]", self._vr_exo), len(self._vr_exo)
             t.exo = doubles(self._exo)
-        if opts.input_limits is not None:
-            t.u_min, t.u_max = (doubles(np.array(limit, dtype=float)) for limit in opts.input_limits)
+        if self.input_limits is not None:
+            t.u_min, t.u_max = (doubles(np.array(limit, dtype=float)) for limit in self.input_limits)
         t.u, t.y = ffi.from_buffer("double[]", u), ffi.from_buffer("double[]", y)
         if form is not None:
             p = len(form.indices)
@@ -653,7 +604,7 @@ class FmuPlant:
         if lib.pyilc_run_trial(t) != 0:
             k, what = t.fail_step, t.fail_what
             if what == 5:
-                name = opts.outputs[t.fail_index]
+                name = self.recorded[t.fail_index]
                 raise PlantError(f"output {name} is not finite ({float(y[k, t.fail_index])!r}) at step {k} "
                                  f"(t = {k * opts.step_size:g} s)")
             label = compiled_loop.FAIL_MESSAGES[what]

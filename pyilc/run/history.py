@@ -218,5 +218,5 @@ class RunHistory:
     def plot(self, label: str = "run") -> Figure:
         """The convergence figure (max |e| and RMS per trial), a matplotlib
         ``Figure``: ``history.plot().savefig("convergence.png")``."""
-        from ..run.plots import convergence_figure
+        from .plots import convergence_figure
         return convergence_figure({label: self.records}, self.unit)

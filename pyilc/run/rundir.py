@@ -30,7 +30,7 @@ import numpy as np
 
 from ..experiment.config import FILE_HASHES, RunConfig, defining_files, from_dict, read_toml, to_toml
 from ..errors import ConfigError, RunFolderError
-from ..run.history import RunHistory, TrialMetrics, history_fields
+from .history import RunHistory, TrialMetrics, history_fields
 from ..laws import TrialData
 
 try:

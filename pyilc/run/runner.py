@@ -20,9 +20,9 @@ from ..convergence import LearningSummary, summarise
 from ..errors import ConfigError, DivergenceError
 from ..experiment.setup import build_law, disturbance, noise, open_plant, reference_trajectory
 from ..experiment.trials import TrialOutcome, run_trials, zero_input_error
-from ..run.plots import plot_tracking, save as save_figure
-from ..run.history import RunHistory, TrialMetrics
-from ..run.rundir import RunFolder, file_hashes
+from .plots import plot_tracking, save as save_figure
+from .history import RunHistory, TrialMetrics
+from .rundir import RunFolder, file_hashes
 from ..signals import ErrorMeasures, common_unit
 
 
@@ -81,7 +81,7 @@ class IlcRun:
 
     def finished_metrics(self) -> list[TrialMetrics]:
         """Metrics of the intact trials already on disk."""
-        return self.folder.load_finished(self.config.plant.outputs, limited=has_input_limits(self.config)).metrics
+        return self.folder.load_finished(self.config.plant.tracked, limited=has_input_limits(self.config)).metrics
 
     def run(self, progress: bool = True) -> RunResult:
         """Run (or resume) up to ``config.trials`` trials; write all outputs.
@@ -94,7 +94,7 @@ class IlcRun:
         before its first trial finishes leaves a new folder as it found it.
         """
         cfg = self.config
-        outputs = cfg.plant.outputs
+        outputs = cfg.plant.tracked
         result = RunResult(self.out_dir, RunHistory(outputs=list(outputs)))
         self.folder.check_destination()
         check_capacity(cfg, self.out_dir)
@@ -127,7 +127,7 @@ class IlcRun:
     def _learn(self, plant, law, y_d, result: RunResult, progress: bool) -> None:
         """The trials after the folder's intact ones, each saved as it finishes."""
         cfg = self.config
-        outputs = cfg.plant.outputs
+        outputs = cfg.plant.tracked
         finished = self.folder.load_finished(outputs, (plant.options.n_steps + 1, len(cfg.plant.inputs)),
                                              has_input_limits(cfg))
         if finished.problem:
@@ -147,9 +147,9 @@ class IlcRun:
             self.folder.save_trial(outcome.index, outcome.law_state, time=outcome.trial.time, u=outcome.trial.u,
                                    u_ff=outcome.u_ff, y=outcome.y, y_measured=outcome.y_measured,
                                    e_measured=outcome.e_measured, recorded=outcome.trial.outputs, reference=y_d,
-                                   output_names=list(outputs), recorded_names=list(plant.options.outputs),
+                                   output_names=list(outputs), recorded_names=list(plant.recorded),
                                    input_names=list(cfg.plant.inputs))
-            m = TrialMetrics.of_outcome(outcome, outputs, plant.options.input_limits)
+            m = TrialMetrics.of_outcome(outcome, outputs, plant.input_limits)
             self.folder.append_history(m)
             result.metrics.append(m)
             result.ran += 1
@@ -208,7 +208,7 @@ class IlcRun:
         self.folder.write_summary(summary)
         save_figure(result.history.plot(cfg.law.name), self.out_dir / "convergence.png")
         plot_tracking(self.folder, [m.trial for m in result.metrics], self.out_dir / "tracking.png",
-                      {name: result.units.get(name, "") for name in cfg.plant.outputs})
+                      {name: result.units.get(name, "") for name in cfg.plant.tracked})
 
 
 def _defined(value, where: str, undefined: list[str]):
@@ -227,7 +227,7 @@ def trial_file_bytes(config: RunConfig) -> int:
     """Bytes of one trial file (its float arrays): time, u, u_ff, the
     tracked outputs, measured, errors, reference and every recorded output."""
     n = int(round(config.plant.stop_time / config.plant.step_size)) + 1
-    m, p, r = len(config.plant.inputs), len(config.plant.outputs), len(config.recorded_outputs)
+    m, p, r = len(config.plant.inputs), len(config.plant.tracked), len(config.recorded_outputs)
     return 8 * n * (1 + 2 * m + 4 * p + r)
 
 
@@ -236,7 +236,7 @@ def check_capacity(config: RunConfig, out_dir: Path) -> None:
     not fit on the disk of ``out_dir``, or the trials it keeps in memory
     (every trial's u, y and e, and one trial's signals) in the memory that is free."""
     n = int(round(config.plant.stop_time / config.plant.step_size)) + 1
-    m, p = len(config.plant.inputs), len(config.plant.outputs)
+    m, p = len(config.plant.inputs), len(config.plant.tracked)
     disk = config.trials * trial_file_bytes(config)
     memory = 8 * n * (config.trials * (m + 2 * p) + 4 * (m + len(config.recorded_outputs)))
     existing = Path(out_dir)

@@ -38,9 +38,10 @@ import numpy as np
 from tqdm import tqdm
 
 from .. import __version__
-from ..experiment.config import ConfigError, PlantConfig, RunConfig, from_dict, read_toml, with_settings
-from ..run.plots import plot_heatmap, plot_sweep
-from ..run.runner import IlcRun
+from ..plant.options import PlantOptions
+from ..experiment.config import ConfigError, RunConfig, from_dict, read_toml, with_settings
+from .plots import plot_heatmap, plot_sweep
+from .runner import IlcRun
 
 RESULT_FIELDS = ("point", "status", "law", "settings", "rms_first", "rms_final", "reduction", "max_abs_final",
                  "rms_after_0.5s_final", "trials", "error")
@@ -165,7 +166,7 @@ def run_point(base: dict[str, Any], point: dict[str, Any], shipped: list[Shipped
         local = _local_directory()
         copies = {f.path: str(_stored(local / "pyilc-files", f, contents[f.sha256])) for f in shipped}
         data = with_settings(base, point)
-        named = {"plant.fmu": data.get("plant", {}).get("fmu", PlantConfig.fmu),
+        named = {"plant.fmu": data.get("plant", {}).get("fmu", PlantOptions.fmu),
                  "reference.file": data.get("reference", {}).get("file", "")}
         config = from_dict(with_settings(data, {key: copies[path] for key, path in named.items() if path in copies}))
         with tempfile.TemporaryDirectory(dir=local, prefix="pyilc-point-") as folder:

@@ -109,7 +109,7 @@ def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
     with open_plant(config) as plant:
         law = build_law(config, plant)
         try:
-            run_trials(plant, law, reference_trajectory(config), config.plant.outputs, trials, None,
+            run_trials(plant, law, reference_trajectory(config), config.plant.tracked, trials, None,
                        disturbance(config), noise(config), config.divergence_bound,
                        on_trial=lambda o: rms.append(o.size.rms_error))
         except DivergenceError:

@@ -1,0 +1,133 @@
+"""The plant as a user describes it: ``PlantOptions``, one type for the
+``[plant]`` table of a run configuration and for what ``FmuPlant`` takes."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..textfiles import on_grid, read_series_after_time
+
+TOML_KEYS = {"tracked": "outputs"}
+"""Fields whose key in a configuration's ``[plant]`` table is another name
+(``plant.outputs``, the key scripts outside the project write, holds the
+tracked outputs)."""
+
+
+@dataclass
+class PlantOptions:
+    """The plant: any FMI 2 or 3 Co-Simulation FMU and the signals the
+    learning uses, by their names in the FMU; what a configuration's
+    ``[plant]`` table holds (key names in brackets where they differ) and
+    what ``FmuPlant`` takes. The defaults are the flexible arm's.
+
+    Parameters
+    ----------
+    fmu : str
+        The FMU file.
+    inputs : list[str]
+        The m inputs the law drives (real variables).
+    tracked : list[str]
+        [``outputs``] The p outputs that track the reference.
+    record : list[str]
+        More outputs recorded at every communication point. The plant
+        records ``recorded()``: the tracked outputs, those a feedback
+        measures, then these.
+    disturbance : str
+        The input that takes the iteration-varying disturbance ("" for none;
+        a run without a disturbance leaves it unset).
+    step_size : float
+        Communication step h, s.
+    stop_time : float
+        Trial length T, s; N = round(T/h) steps.
+    parameters : dict
+        FMU parameter values set before initialisation (in the units the
+        FMU declares).
+    fixed_inputs : dict
+        Inputs the law does not drive, held at these values (their units) in
+        every trial, e.g. a supply pressure or a load: set before
+        initialisation, with the parameters, so both rewinds restore them.
+    exogenous_file : str
+        A CSV (header ``time,<input names>``) of inputs the law does not
+        drive that follow a time series, the same every trial: the first
+        value set before initialisation, value k before step k ("" for none).
+    input_min, input_max : float or list[float]
+        Limits of each driven input's applied value (a number for every
+        input or one per input, their units; -inf and inf: none): the
+        feed-forward plus the feedback is clipped at every step, and the
+        recorded input is what the FMU got.
+    rewind : str
+        ``"auto"`` (FMU state if the FMU can, else reset), ``"state"`` or
+        ``"reset"``.
+    loop : str
+        ``"auto"`` (the compiled loop when it can be built and the feedback
+        is none or a ``LinearPD``, else the Python loop), ``"compiled"``
+        (refuse what it cannot run) or ``"python"`` (the reference
+        implementation).
+    """
+
+    fmu: str = "build/fmi2/FlexibleArm.fmu"
+    inputs: list[str] = field(default_factory=lambda: ["tau"])
+    tracked: list[str] = field(default_factory=lambda: ["tip_angle"])
+    record: list[str] = field(default_factory=lambda: ["hub_angle"])
+    disturbance: str = "tau_dist"
+    step_size: float = 1e-3
+    stop_time: float = 6.0
+    parameters: dict[str, float] = field(default_factory=dict)
+    fixed_inputs: dict[str, float] = field(default_factory=dict)
+    exogenous_file: str = ""
+    input_min: float | list[float] = -math.inf
+    input_max: float | list[float] = math.inf
+    rewind: str = "auto"
+    loop: str = "auto"
+
+    @property
+    def n_steps(self) -> int:
+        """N, the steps of a trial."""
+        return int(round(self.stop_time / self.step_size))
+
+    def time_grid(self) -> np.ndarray:
+        """The samples t_k = k h of a trial, s (N+1 of them)."""
+        return np.arange(self.n_steps + 1) * self.step_size
+
+    def recorded(self, measured: list[str] | tuple[str, ...] = ()) -> list[str]:
+        """Every output the plant records, in the order of its columns: the
+        tracked ones, the ``measured`` ones (a feedback's), then ``record``,
+        each once."""
+        names: list[str] = []
+        for name in [*self.tracked, *measured, *self.record]:
+            if name not in names:
+                names.append(name)
+        return names
+
+    def limits_per_input(self) -> tuple[list[float], list[float]]:
+        """``input_min`` and ``input_max`` as one value per driven input (a
+        ValueError naming the key for a list of another length)."""
+        m = len(self.inputs)
+        out = []
+        for key in ("input_min", "input_max"):
+            value = getattr(self, key)
+            values = [float(value)] * m if not isinstance(value, list) else [float(v) for v in value]
+            if len(values) != m:
+                raise ValueError(f"plant.{key} = {value!r} must be a number or {m} values, one per driven input "
+                                 f"({', '.join(self.inputs)})")
+            out.append(values)
+        return out[0], out[1]
+
+    def input_limits(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(lower, upper), one value per driven input, or None when no input
+        has a finite limit."""
+        lower, upper = self.limits_per_input()
+        if not any(math.isfinite(v) for v in (*lower, *upper)):
+            return None
+        return np.array(lower), np.array(upper)
+
+    def exogenous_series(self) -> dict[str, np.ndarray]:
+        """``exogenous_file``'s inputs on the time grid, name to (N+1,) ({} for none)."""
+        if not self.exogenous_file:
+            return {}
+        names, stamps, values = read_series_after_time(self.exogenous_file, self.stop_time, "plant.exogenous_file")
+        values = on_grid(stamps, values, self.time_grid())
+        return {name: values[:, j] for j, name in enumerate(names)}
