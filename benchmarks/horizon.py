@@ -19,8 +19,7 @@ import time
 
 from pyilc.analysis.analyze import analyze
 from pyilc.experiment.config import RunConfig, for_law, validate
-from pyilc.experiment.setup import build_law, open_plant, reference_trajectory
-from pyilc.experiment.trials import run_trials
+from pyilc.experiment.setup import Experiment, build_law
 from pyilc.model.lifted import identify
 from pyilc.analysis.sensitivity import at_step_size
 
@@ -35,14 +34,13 @@ def norm_optimal_run(fmu: str, step: float, stop: float, solver: str) -> dict:
     config = for_law({"trials": TRIALS, "plant": {"fmu": fmu, "step_size": step, "stop_time": stop},
                       "law": {"norm_optimal_solver": solver}}, "norm-optimal")
     rms = []
-    with open_plant(config) as plant:
+    with Experiment(config) as experiment:
         start = time.perf_counter()
-        lifted = identify(plant)
+        lifted = identify(experiment.plant)
         identified = time.perf_counter()
-        law = build_law(config, plant, lifted=lifted)
+        law = experiment.law = build_law(config, experiment.plant, lifted=lifted)
         set_up = time.perf_counter()
-        run_trials(plant, law, reference_trajectory(config), config.plant.tracked, TRIALS,
-                   on_trial=lambda outcome: rms.append(outcome.size.rms_error))
+        experiment.run(TRIALS, on_trial=lambda outcome: rms.append(outcome.size.rms_error))
         done = time.perf_counter()
     return {"samples": lifted.n, "solver": law.solver_used, "identify_s": identified - start,
             "setup_s": set_up - identified, "trials_s": done - set_up, "wall_s": done - start,

@@ -34,9 +34,8 @@ from fmu_build.builder import build_all  # noqa: E402
 from fmu_build.compiler import fmi_headers_dir, find_compiler  # noqa: E402
 from fmu_build.flexible_arm import FLEXIBLE_ARM  # noqa: E402
 from pyilc.experiment.config import RunConfig, validate  # noqa: E402
-from pyilc.experiment.setup import build_law, plant_options, reference_trajectory  # noqa: E402
+from pyilc.experiment.setup import Experiment  # noqa: E402
 from pyilc.feedback import LinearPD, PDFeedback  # noqa: E402
-from pyilc.experiment.trials import run_trials  # noqa: E402
 from pyilc.plant import FmuPlant, PlantOptions  # noqa: E402
 from pyilc.run.rundir import RunFolder  # noqa: E402
 from pyilc.run.runner import IlcRun  # noqa: E402
@@ -208,9 +207,7 @@ def default_run(fmu: Path, work: Path, trials: int, stop_time: float, loop: str 
     config.law.lead_samples = min(config.law.lead_samples, int(round(stop_time / config.plant.step_size)) // 2)
     config.trials = trials
     config.plant.loop = loop
-    plant = FmuPlant(fmu, plant_options(validate(config)))
-    with plant:
-        law, y_d = build_law(config, plant), reference_trajectory(config)
+    with Experiment(validate(config)) as experiment:
         folder = RunFolder(work / f"run_{loop}")
         folder.check_or_write_config(config)
         parts = {"plant": 0.0, "save": 0.0}
@@ -222,7 +219,7 @@ def default_run(fmu: Path, work: Path, trials: int, stop_time: float, loop: str 
             parts["plant"] += outcome.trial.wall_s
 
         start = time.perf_counter()
-        run_trials(plant, law, y_d, config.plant.tracked, trials, on_trial=save)
+        experiment.run(trials, on_trial=save)
         loop_wall = time.perf_counter() - start
     start = time.perf_counter()
     whole = IlcRun(config, work / f"whole_{loop}").run(progress=False)  # the same, files and plots included

@@ -23,7 +23,7 @@ _MODULE_OF = {
     "experiment.config": ("LAW_DEFAULTS", "RunConfig", "for_law", "from_dict", "load", "to_toml"),
     "convergence": ("LearningSummary", "summarise"),
     "errors": ("ConfigError", "DivergenceError", "PlantError", "PyilcError"),
-    "experiment.setup": ("build_law", "learn", "open_plant", "plant_options", "reference_trajectory"),
+    "experiment.setup": ("Experiment", "build_law", "learn", "open_plant", "plant_options", "reference_trajectory"),
     "export.run_export": ("Export", "ExportError", "export_run"),
     "feedback": ("LinearPD", "PDFeedback"),
     "run.history": ("RunHistory", "TrialMetrics"),
@@ -49,7 +49,7 @@ __all__ = [
     # configured experiments
     "RunConfig", "from_dict", "for_law", "load", "to_toml", "LAW_DEFAULTS",
     "IlcRun", "RunResult", "RunHistory", "TrialMetrics", "learn", "analyze", "Analysis", "export_run", "Export",
-    "open_plant", "plant_options", "reference_trajectory", "build_law",
+    "Experiment", "open_plant", "plant_options", "reference_trajectory", "build_law",
     # the pieces
     "FmuPlant", "PlantOptions", "Trial",
     "reference_signal", "read_reference_csv",

@@ -392,12 +392,12 @@ def test_a_failure_in_a_folder_of_the_users_leaves_their_files(fmus, tmp_path, c
 
 
 def test_ctrl_c_during_start_up_leaves_nothing(fmus, tmp_path, capsys, monkeypatch):
-    import pyilc.run.runner
+    import pyilc.experiment.setup
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(pyilc.run.runner, "build_law", interrupted)
+    monkeypatch.setattr(pyilc.experiment.setup, "build_law", interrupted)  # while the experiment sets its law up
     before = temporary_folders()
     assert main(["run", "--fmu", str(fmus[2]), "--trials", "2", "--out", str(tmp_path / "run")]) == 130
     assert "nothing was written" in capsys.readouterr().err

@@ -25,7 +25,7 @@ from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, svds
 from tqdm import tqdm
 
 from ..errors import ConfigError
-from ..experiment.setup import build_law, initial_input, open_plant, reference_trajectory
+from ..experiment.setup import Experiment, build_law, initial_input
 from ..laws import LearningLaw, NormOptimalLaw, PDGains, PDLaw, TrialData
 from ..experiment.trials import TrialOutcome, run_trials
 from ..model.lifted import SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter, identify, linear_pd_of
@@ -399,12 +399,13 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     trials = trials or config.trials
     outputs = tuple(config.plant.tracked)
     bar = tqdm(total=3 + len(factors), unit="stage", desc="analyze", leave=False, disable=not progress or None)
-    with open_plant(config) as plant:
+    with Experiment(config, cache_dir) as experiment:
+        plant = experiment.plant
         options = plant.options
         lifted = identify(plant, cache_dir, outputs, initial_input(config))
         units = {name: plant.unit(name) for name in [*outputs, *options.inputs]}
-        lifted_run = LiftedRun(lifted, reference_trajectory(config), outputs, plant.recorded)
-        law = build_law(config, plant, lifted=lifted, experiment_plant=lifted_run.plant)
+        lifted_run = LiftedRun(lifted, experiment.reference, outputs, plant.recorded)
+        law = experiment.law = build_law(config, plant, lifted=lifted, experiment_plant=lifted_run.plant)
         exact = plant.real_values([MARKOV_VARIABLES[n] for n in plant.recorded if n in MARKOV_VARIABLES])
         recorded = plant.recorded
         limited = plant.input_limits is not None

@@ -5,6 +5,7 @@ law (norm-optimal and gradient ILC identified on the plant itself)."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -12,14 +13,14 @@ import numpy as np
 from .config import GAIN_KEYS, RunConfig, gain_matrix
 from ..errors import ConfigError
 from ..feedback import LinearPD
-from ..laws import LearningLaw, PDGains
+from ..laws import LearningLaw, PDGains, TrialData
 from .trials import Disturbance, MeasurementNoise, TrialOutcome, run_trials
 from ..model.lifted import SUPERPOSITION_LIMIT, LiftedPlant, PlantExperiments, check_responds, identify
 from ..plant.fmu import FmuPlant
 from ..plant.options import PlantOptions
 from .reference import reference_signal
 from ..laws.registry import law_entry
-from ..signals import ZeroPhaseLowPass
+from ..signals import ZeroPhaseLowPass, common_unit
 from ..textfiles import time_series_on_grid
 
 
@@ -157,6 +158,72 @@ def linearisation_facts(lifted: LiftedPlant) -> dict:
             "moves_without_input": lifted.free is not None}
 
 
+class Experiment:
+    """An experiment set up once from its configuration, as every command
+    that runs trials uses it: the open plant, the time grid, the reference
+    of the tracked outputs, the law, the disturbance and the noise.
+
+    ``with Experiment(config) as experiment: experiment.run(trials)``. The
+    law is built on the plant when first asked for (``build_law``; its
+    identification cached in ``cache_dir``); a command that sets the law up
+    otherwise (``analyze``, on an identified model) assigns its own.
+
+    Attributes
+    ----------
+    config : RunConfig
+    plant : FmuPlant
+    time : ndarray, shape (N+1,)
+        t_k = k h, s.
+    reference : ndarray, shape (N+1, p)
+    disturbance : Disturbance
+    noise : MeasurementNoise
+    unit : str
+        The tracked outputs' unit ("" when they differ or declare none).
+    """
+
+    def __init__(self, config: RunConfig, cache_dir: Path | None = None):
+        self.config, self.cache_dir = config, cache_dir
+        self.plant = open_plant(config)
+        try:
+            self.time = config.plant.time_grid()
+            self.reference = reference_trajectory(config)
+        except BaseException:
+            self.plant.close()
+            raise
+        self.disturbance, self.noise = disturbance(config), noise(config)
+        tracked = config.plant.tracked
+        self.unit = common_unit({name: self.plant.unit(name) for name in tracked}, tracked)
+        self._law: LearningLaw | None = None
+
+    @property
+    def law(self) -> LearningLaw:
+        if self._law is None:
+            self._law = build_law(self.config, self.plant, self.cache_dir)
+        return self._law
+
+    @law.setter
+    def law(self, law: LearningLaw) -> None:
+        self._law = law
+
+    def run(self, trials: int, history: list[TrialData] | None = None,
+            on_trial: Callable[[TrialOutcome], None] | None = None) -> list[TrialData]:
+        """Trials ``len(history)`` to ``trials - 1`` of the law on the plant
+        (``run_trials``, with the configuration's disturbance, noise and
+        divergence bound); returns the history."""
+        return run_trials(self.plant, self.law, self.reference, self.config.plant.tracked, trials, history,
+                          self.disturbance, self.noise, self.config.divergence_bound, on_trial, self.unit)
+
+    def close(self) -> None:
+        """Free the plant (before plotting: see ``IlcRun.run``)."""
+        self.plant.close()
+
+    def __enter__(self) -> Experiment:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 def learn(config: RunConfig, trials: int | None = None) -> list[TrialOutcome]:
     """Run the configured experiment in memory, without a run folder: every
     trial's ``TrialOutcome`` (signals, errors, factors), in order.
@@ -168,9 +235,6 @@ def learn(config: RunConfig, trials: int | None = None) -> list[TrialOutcome]:
         with it (use ``IlcRun`` to keep every finished trial on disk).
     """
     outcomes: list[TrialOutcome] = []
-    with open_plant(config) as plant:
-        law = build_law(config, plant)
-        run_trials(plant, law, reference_trajectory(config), config.plant.tracked, trials or config.trials,
-                   disturbance=disturbance(config), noise=noise(config), divergence_bound=config.divergence_bound,
-                   on_trial=outcomes.append)
+    with Experiment(config) as experiment:
+        experiment.run(trials or config.trials, on_trial=outcomes.append)
     return outcomes

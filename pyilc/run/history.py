@@ -97,6 +97,11 @@ def outputs_of_header(header: list[str]) -> list[str]:
     return [name.removeprefix("rms_error:") for name in header if name.startswith("rms_error:")]
 
 
+def _column(name: str, doc: str, dtype=float) -> property:
+    """A ``RunHistory`` column: ``name`` of every record, as a numpy array."""
+    return property(lambda history: np.array([getattr(m, name) for m in history.records], dtype=dtype), doc=doc)
+
+
 @dataclass
 class RunHistory:
     """The finished trials of a run, in order: one ``TrialMetrics`` each.
@@ -128,53 +133,22 @@ class RunHistory:
     def __getitem__(self, index: int) -> TrialMetrics:
         return self.records[index]
 
-    def _column(self, name: str, dtype=float) -> np.ndarray:
-        return np.array([getattr(m, name) for m in self.records], dtype=dtype)
-
-    @property
-    def trial(self) -> np.ndarray:
-        """Trial indices, from 0."""
-        return self._column("trial", int)
-
-    @property
-    def rms_error(self) -> np.ndarray:
-        return self._column("rms_error")
-
-    @property
-    def max_abs_error(self) -> np.ndarray:
-        return self._column("max_abs_error")
-
-    @property
-    def rms_error_after_half_s(self) -> np.ndarray:
-        return self._column("rms_error_after_half_s")
-
-    @property
-    def max_abs_error_after_half_s(self) -> np.ndarray:
-        return self._column("max_abs_error_after_half_s")
-
-    @property
-    def cos_beta(self) -> np.ndarray:
-        return self._column("cos_beta")
-
-    @property
-    def factor(self) -> np.ndarray:
-        return self._column("factor")
-
-    @property
-    def wall_s(self) -> np.ndarray:
-        """Wall time of each trial, s."""
-        return self._column("wall_s")
-
-    @property
-    def experiments(self) -> np.ndarray:
-        return self._column("experiments", int)
+    trial = _column("trial", "Trial indices, from 0.", int)
+    rms_error = _column("rms_error", "RMS error over all tracked outputs per trial (``unit``).")
+    max_abs_error = _column("max_abs_error", "Max |e| over all tracked outputs per trial (``unit``).")
+    rms_error_after_half_s = _column("rms_error_after_half_s", "RMS error from 0.5 s on per trial (``unit``).")
+    max_abs_error_after_half_s = _column("max_abs_error_after_half_s", "Max |e| from 0.5 s on per trial (``unit``).")
+    cos_beta = _column("cos_beta", "cos b of the angle factor applied in each trial.")
+    factor = _column("factor", "The angle factor 1 + cos b applied in each trial.")
+    wall_s = _column("wall_s", "Wall time of each trial (rewind plus stepping), s.")
+    experiments = _column("experiments", "Plant experiments each trial cost (itself and a gradient law's).", int)
 
     @property
     def saturated_fraction(self) -> np.ndarray | None:
         """Share of applied samples at a limit per trial (None without limits)."""
         if not self.records or self.records[0].saturated_fraction is None:
             return None
-        return self._column("saturated_fraction")
+        return np.array([m.saturated_fraction for m in self.records], dtype=float)
 
     def per_output(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(RMS, max |e|) of the tracked output ``name`` per trial."""

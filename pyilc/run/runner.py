@@ -18,12 +18,12 @@ from .. import __version__
 from ..experiment.config import RunConfig, has_input_limits
 from ..convergence import LearningSummary, summarise
 from ..errors import ConfigError, DivergenceError
-from ..experiment.setup import build_law, disturbance, noise, open_plant, reference_trajectory
-from ..experiment.trials import TrialOutcome, run_trials, zero_input_error
+from ..experiment.setup import Experiment
+from ..experiment.trials import TrialOutcome, zero_input_error
 from .plots import plot_tracking, save as save_figure
 from .history import RunHistory, TrialMetrics
 from .rundir import RunFolder, file_hashes
-from ..signals import ErrorMeasures, common_unit
+from ..signals import ErrorMeasures
 
 
 @dataclass
@@ -98,25 +98,24 @@ class IlcRun:
         result = RunResult(self.out_dir, RunHistory(outputs=list(outputs)))
         self.folder.check_destination()
         check_capacity(cfg, self.out_dir)
-        with open_plant(cfg) as plant:
-            y_d = reference_trajectory(cfg)
-            law = build_law(cfg, plant)
+        with Experiment(cfg) as experiment:
+            plant, law = experiment.plant, experiment.law
             result.law_details = law.details()
             if law.linearisation is not None:
                 result.law_details["linearisation"] = law.linearisation
             result.units = {name: plant.unit(name) for name in [*outputs, *cfg.plant.inputs]}
-            result.history.unit = common_unit(result.units, outputs)
+            result.history.unit = experiment.unit
             hashes = file_hashes(cfg)
             with self.folder.lock():
                 created = False
                 try:
                     created = self.folder.check_or_write_config(cfg, hashes)
-                    self._learn(plant, law, y_d, result, progress)
+                    self._learn(experiment, result, progress)
                 except BaseException:
                     if not result.metrics:
                         self.folder.discard(created)
                     raise
-                plant.close()  # before the plots: a library first imported beside a live FMU that embeds
+                experiment.close()  # before the plots: a library first imported beside a live FMU that embeds
                 # Python (pythonfmu's) has corrupted the heap
                 if result.ran or not (self.out_dir / "summary.json").exists():
                     self._write_products(result)
@@ -124,9 +123,9 @@ class IlcRun:
             raise DivergenceError(result.stopped, result)
         return result
 
-    def _learn(self, plant, law, y_d, result: RunResult, progress: bool) -> None:
+    def _learn(self, experiment: Experiment, result: RunResult, progress: bool) -> None:
         """The trials after the folder's intact ones, each saved as it finishes."""
-        cfg = self.config
+        cfg, plant, law, y_d = self.config, experiment.plant, experiment.law, experiment.reference
         outputs = cfg.plant.tracked
         finished = self.folder.load_finished(outputs, (plant.options.n_steps + 1, len(cfg.plant.inputs)),
                                              has_input_limits(cfg))
@@ -157,8 +156,7 @@ class IlcRun:
             bar.update()
 
         try:
-            run_trials(plant, law, y_d, outputs, cfg.trials, history, disturbance(cfg), noise(cfg),
-                       cfg.divergence_bound, on_trial=save, unit=result.history.unit)
+            experiment.run(cfg.trials, history, on_trial=save)
         except DivergenceError as exc:
             result.stopped = (f"stopped: {exc}; the {len(result.metrics)} finished trials are in "
                               f"{self.out_dir}")

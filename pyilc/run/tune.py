@@ -23,8 +23,7 @@ from tqdm import tqdm
 from ..experiment.config import RunConfig, to_toml, validate
 from ..convergence import no_rise_after_trial_3
 from ..errors import ConfigError, DivergenceError
-from ..experiment.setup import build_law, disturbance, noise, open_plant, reference_trajectory
-from ..experiment.trials import run_trials
+from ..experiment.setup import Experiment
 from ..laws.registry import law_entry, tunable_law_names
 
 def _flat_keys(grid: dict) -> list[str]:
@@ -106,12 +105,9 @@ def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
     """RMS error (over the tracked outputs) of each trial of ``config``'s law;
     stops early past the divergence bound."""
     rms: list[float] = []
-    with open_plant(config) as plant:
-        law = build_law(config, plant)
+    with Experiment(config) as experiment:
         try:
-            run_trials(plant, law, reference_trajectory(config), config.plant.tracked, trials, None,
-                       disturbance(config), noise(config), config.divergence_bound,
-                       on_trial=lambda o: rms.append(o.size.rms_error))
+            experiment.run(trials, on_trial=lambda o: rms.append(o.size.rms_error))
         except DivergenceError:
             pass
     return rms
