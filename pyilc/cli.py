@@ -10,8 +10,8 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from .experiment.config import RunConfig, for_law, from_dict, read_toml, with_settings
 from .errors import ConfigError, DivergenceError, PyilcError
+from .experiment.config import RunConfig, for_law, from_dict, read_toml, with_settings
 from .laws.registry import law_names, tunable_law_names
 from .run.rundir import check_output_folder
 from .run.runner import IlcRun, RunResult

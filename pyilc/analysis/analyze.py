@@ -26,8 +26,8 @@ from tqdm import tqdm
 
 from ..errors import ConfigError
 from ..experiment.setup import Experiment, build_law, initial_input
-from ..laws import LearningLaw, NormOptimalLaw, PDGains, PDLaw, TrialData
 from ..experiment.trials import TrialOutcome, run_trials
+from ..laws import LearningLaw, NormOptimalLaw, PDGains, PDLaw, TrialData
 from ..model.lifted import SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter, identify, linear_pd_of
 from ..plant.options import PlantOptions
 from ..signals import block_convolution, causal_convolution, \

@@ -25,14 +25,14 @@ from typing import Any
 
 from tqdm import tqdm
 
-from .analyze import Analysis, analyze
-from ..experiment.config import RunConfig, from_dict, validate, with_settings
 from ..convergence import largest_rise_after_trial_3, no_rise_after_trial_3
 from ..errors import ConfigError
+from ..experiment.config import RunConfig, from_dict, validate, with_settings
 from ..plant.fmu import fmu_file, parameter_info
-from ..run.rundir import file_sha256
 from ..run.plots import plot_sensitivity
+from ..run.rundir import file_sha256
 from ..signals import common_unit
+from .analyze import Analysis, analyze
 
 DEFAULT_STEP_SIZES = (1e-4, 2e-4, 0.5e-3, 1e-3, 2e-3, 5e-3)
 DEFAULT_N_MODES = (1, 2, 3, 4, 5)

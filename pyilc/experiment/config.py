@@ -15,11 +15,11 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..plant.options import TOML_KEYS, PlantOptions
 from ..laws import ANGLE_REALISATIONS, NORM_OPTIMAL_SOLVERS
-from .reference import ReferenceConfig, read_reference_csv
 from ..laws.registry import law_entry, law_names
+from ..plant.options import TOML_KEYS, PlantOptions
 from ..textfiles import read_series_after_time, read_time_series, read_user_text
+from .reference import ReferenceConfig, read_reference_csv
 
 REFERENCES = ("sine", "smooth-sine", "csv")
 

@@ -10,18 +10,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import GAIN_KEYS, RunConfig, gain_matrix
 from ..errors import ConfigError
 from ..feedback import LinearPD
 from ..laws import LearningLaw, PDGains, TrialData
-from .trials import Disturbance, MeasurementNoise, TrialOutcome, run_trials
+from ..laws.registry import law_entry
 from ..model.lifted import SUPERPOSITION_LIMIT, LiftedPlant, PlantExperiments, check_responds, identify
 from ..plant.fmu import FmuPlant
 from ..plant.options import PlantOptions
-from .reference import reference_signal
-from ..laws.registry import law_entry
 from ..signals import ZeroPhaseLowPass, common_unit
 from ..textfiles import time_series_on_grid
+from .config import GAIN_KEYS, RunConfig, gain_matrix
+from .reference import reference_signal
+from .trials import Disturbance, MeasurementNoise, TrialOutcome, run_trials
 
 
 def plant_options(config: RunConfig) -> PlantOptions:

@@ -31,8 +31,8 @@ from fmu_build.learned_controller import MODEL_IDENTIFIER, LearnedController, Si
 from fmu_build.system_files import Component, write_system_osp, write_system_ssp
 from fmu_build.variables import Unit
 
-from ..experiment.config import RunConfig, has_input_limits
 from ..errors import ConfigError
+from ..experiment.config import RunConfig, has_input_limits
 from ..experiment.setup import feedback_of, reference_trajectory
 from ..plant.fmu import variable_facts
 from ..run.history import TrialMetrics

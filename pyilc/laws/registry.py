@@ -25,8 +25,8 @@ import numpy as np
 from ..errors import ConfigError
 from . import (PD_LAW_GAINS, GradientLaw, LearningLaw, LinearExperiments, NormOptimalLaw, PDGains, PulseModel,
                    make_pd_law)
-from .realization import lifted_gain_squared
 from ..signals import ZeroPhaseLowPass
+from .realization import lifted_gain_squared
 
 
 class LawSetup(Protocol):

@@ -28,10 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from ..experiment.config import FILE_HASHES, RunConfig, defining_files, from_dict, read_toml, to_toml
 from ..errors import ConfigError, RunFolderError
-from .history import RunHistory, TrialMetrics, history_fields
+from ..experiment.config import FILE_HASHES, RunConfig, defining_files, from_dict, read_toml, to_toml
 from ..laws import TrialData
+from .history import RunHistory, TrialMetrics, history_fields
 
 try:
     import fcntl

@@ -15,15 +15,15 @@ from pathlib import Path
 from tqdm import tqdm
 
 from .. import __version__
-from ..experiment.config import RunConfig, has_input_limits
 from ..convergence import LearningSummary, summarise
 from ..errors import ConfigError, DivergenceError
+from ..experiment.config import RunConfig, has_input_limits
 from ..experiment.setup import Experiment
 from ..experiment.trials import TrialOutcome, zero_input_error
-from .plots import plot_tracking, save as save_figure
-from .history import RunHistory, TrialMetrics
-from .rundir import RunFolder, file_hashes
 from ..signals import ErrorMeasures
+from .history import RunHistory, TrialMetrics
+from .plots import plot_tracking, save as save_figure
+from .rundir import RunFolder, file_hashes
 
 
 @dataclass

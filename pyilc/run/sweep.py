@@ -38,8 +38,8 @@ import numpy as np
 from tqdm import tqdm
 
 from .. import __version__
-from ..plant.options import PlantOptions
 from ..experiment.config import ConfigError, RunConfig, from_dict, read_toml, with_settings
+from ..plant.options import PlantOptions
 from .plots import plot_heatmap, plot_sweep
 from .runner import IlcRun
 

@@ -20,9 +20,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..experiment.config import RunConfig, to_toml, validate
 from ..convergence import no_rise_after_trial_3
 from ..errors import ConfigError, DivergenceError
+from ..experiment.config import RunConfig, to_toml, validate
 from ..experiment.setup import Experiment
 from ..laws.registry import law_entry, tunable_law_names
 
