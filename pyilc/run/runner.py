@@ -78,6 +78,7 @@ class IlcRun:
         self.config = config
         self.out_dir = Path(out_dir)
         self.folder = RunFolder(self.out_dir)
+        self._last_trial: TrialOutcome | None = None
 
     def finished_metrics(self) -> list[TrialMetrics]:
         """Metrics of the intact trials already on disk."""
@@ -148,6 +149,7 @@ class IlcRun:
                                    e_measured=outcome.e_measured, recorded=outcome.trial.outputs, reference=y_d,
                                    output_names=list(outputs), recorded_names=list(plant.recorded),
                                    input_names=list(cfg.plant.inputs))
+            self._last_trial = outcome
             m = TrialMetrics.of_outcome(outcome, outputs, plant.input_limits)
             self.folder.append_history(m)
             result.metrics.append(m)
@@ -173,8 +175,13 @@ class IlcRun:
         if not result.metrics:
             return
         cfg = self.config
-        z = self.folder.load_trial(result.metrics[-1].trial)
-        self.folder.write_u_final(z["time"], z["u"], cfg.plant.inputs)
+        last = self._last_trial  # the final trial, if this call ran it; else from its file
+        if last is None or last.index != result.metrics[-1].trial:
+            z = self.folder.load_trial(result.metrics[-1].trial)
+            time_grid, u = z["time"], z["u"]
+        else:
+            time_grid, u = last.trial.time, last.trial.u
+        self.folder.write_u_final(time_grid, u, cfg.plant.inputs)
         m0, mN = result.metrics[0], result.metrics[-1]
         summary = {
             "config": cfg.to_dict(),
