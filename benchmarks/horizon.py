@@ -1,12 +1,14 @@
 """One long-horizon measurement in a process of its own, so that its peak
 memory is its own:
 
-    python -m benchmarks.horizon run|analyze FMU STEP_S STOP_S [--solver auto|dense]
+    python -m benchmarks.horizon run|analyze|constrained FMU STEP_S STOP_S [--solver auto|dense]
 
 prints one JSON line: the wall time of each stage (s) and the process's
 peak resident memory (MB). ``run``: a 5-trial norm-optimal run in memory
 (identification, the law's set-up, the trials); ``analyze``: ``pyilc
-analyze --trials 5`` of the default law with its lead kept in seconds.
+analyze --trials 5`` of the default law with its lead kept in seconds;
+``constrained``: norm-optimal ILC with |tau| <= 0.4 N.m, 3 trials, the
+wall time of each constrained update (the QP) and its iterations.
 """
 
 from __future__ import annotations
@@ -47,6 +49,27 @@ def norm_optimal_run(fmu: str, step: float, stop: float, solver: str) -> dict:
             "final_rms_rad": rms[-1], "peak_mb": peak_mb()}
 
 
+def constrained_run(fmu: str, step: float, stop: float) -> dict:
+    config = for_law({"trials": 3, "plant": {"fmu": fmu, "step_size": step, "stop_time": stop,
+                                             "input_min": -0.4, "input_max": 0.4}}, "norm-optimal")
+    updates, iterations, rms = [], [], []
+    with Experiment(config) as experiment:
+        law = experiment.law
+        solve = law.constrained_change
+
+        def timed(error, u):
+            start = time.perf_counter()
+            du = solve(error, u)
+            updates.append(time.perf_counter() - start)
+            iterations.append(law._constrained.iterations)
+            return du
+
+        law.constrained_change = timed
+        experiment.run(config.trials, on_trial=lambda outcome: rms.append(outcome.size.rms_error))
+    return {"samples": law.samples + 1, "qp": law.details()["constrained"]["qp"], "update_s": updates,
+            "iterations": iterations, "rms_rad": rms, "peak_mb": peak_mb()}
+
+
 def analysis(fmu: str, step: float, stop: float) -> dict:
     base = RunConfig()
     base.plant.fmu, base.plant.stop_time = fmu, stop
@@ -59,14 +82,18 @@ def analysis(fmu: str, step: float, stop: float) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("kind", choices=("run", "analyze"))
+    parser.add_argument("kind", choices=("run", "analyze", "constrained"))
     parser.add_argument("fmu")
     parser.add_argument("step", type=float)
     parser.add_argument("stop", type=float)
     parser.add_argument("--solver", default="auto")
     args = parser.parse_args(argv)
-    result = (norm_optimal_run(args.fmu, args.step, args.stop, args.solver) if args.kind == "run"
-              else analysis(args.fmu, args.step, args.stop))
+    if args.kind == "run":
+        result = norm_optimal_run(args.fmu, args.step, args.stop, args.solver)
+    elif args.kind == "constrained":
+        result = constrained_run(args.fmu, args.step, args.stop)
+    else:
+        result = analysis(args.fmu, args.step, args.stop)
     print(json.dumps(result))
     return 0
 

@@ -288,6 +288,18 @@ def horizon_scaling(fmu: Path, step_sizes: list[float], stop_time: float, dense_
             "exponent_run_setup": exponent("run", "setup_s"), "exponent_analyze": exponent("analyze", "wall_s")}
 
 
+def constrained_costs(fmu: Path, step_sizes: list[float], stop_time: float) -> list[dict]:
+    """Constrained norm-optimal ILC (|tau| <= 0.4 N.m, ``benchmarks.horizon
+    constrained``, a process per point): the wall time and interior-point
+    iterations of each constrained update, and the peak memory."""
+    rows = []
+    for h in step_sizes:
+        proc = subprocess.run([sys.executable, "-m", "benchmarks.horizon", "constrained", str(fmu), str(h),
+                               str(stop_time)], cwd=ROOT, capture_output=True, text=True, check=True)
+        rows.append({"step_size_ms": h * 1e3, **json.loads(proc.stdout.splitlines()[-1])})
+    return rows
+
+
 def nlogn_exponent(samples: list[float]) -> float:
     """The power k of N that N log N looks like over these N (a fit on log-log axes)."""
     n = np.asarray(samples, dtype=float)
@@ -349,7 +361,15 @@ def markdown(results: dict) -> str:
     lines += ["", f"Fitted power of N (wall time ~ N^k, for N + 1 from {min(z['samples']):.0f} on): the run k = {z['exponent_run']:.2f} (its set-up "
               f"{z['exponent_run_setup']:.2f}), analyze k = {z['exponent_analyze']:.2f}; N log N over this range "
               f"is k = {nlogn_exponent(z['samples']):.2f}.",
-              "", "## Targets", "", "| target | measured | met |", "| --- | --- | --- |"]
+              "", f"## 7. Constrained norm-optimal ILC (|tau| <= 0.4 N.m, {stop_time_of(results)} s trials)", "",
+              "Each update a QP (sparse, on the realisation; Clarabel), 3 trials, a process per point:", "",
+              "| step / ms | N + 1 | QP | update / s | iterations | RMS per trial / rad | peak / MB |",
+              "| --- | --- | --- | --- | --- | --- | --- |"]
+    for row in results["constrained"]:
+        lines.append(f"| {row['step_size_ms']:g} | {row['samples']} | {row['qp']} | "
+                     f"{', '.join(f'{x:.2f}' for x in row['update_s'])} | {', '.join(map(str, row['iterations']))} | "
+                     f"{', '.join(f'{x:.4g}' for x in row['rms_rad'])} | {row['peak_mb']:.0f} |")
+    lines += ["", "## Targets", "", "| target | measured | met |", "| --- | --- | --- |"]
     for row in results["targets"]:
         lines.append(f"| {row['target']} | {row['measured']} | {'yes' if row['met'] else 'no: ' + row['why']} |")
     return "\n".join(lines) + "\n"
@@ -393,6 +413,7 @@ def targets(results: dict) -> list[dict]:
     rows.append({"target": "state restore 100x faster than re-instantiation", "measured": f"{rewind:.0f}x",
                  "met": rewind >= TARGETS["reinstantiate_vs_state"], "why": f"only {rewind:.0f}x"})
     rows += horizon_targets(results["horizon"])
+    rows += constrained_targets(results["constrained"])
     rows.append({"target": "30-trial default run under 5 s", "measured": f"{d['wall_s']:.2f} s",
                  "met": d["trials"] == 30 and d["wall_s"] < TARGETS["default_run_s"],
                  "why": "not a 30-trial run (tiny mode)" if d["trials"] != 30 else f"{d['wall_s'] - 5:.2f} s over"})
@@ -403,6 +424,21 @@ DENSE_ANALYZE_1MS_S = 56.3
 """``pyilc analyze`` of the default experiment at 1 ms with the dense trial
 map (before the matrix-free analysis), measured on this machine type on
 2026-12-15 (the issue that asked for it measured 58-80 s)."""
+
+
+def stop_time_of(results: dict) -> float:
+    return results["constrained_stop_time_s"]
+
+
+def constrained_targets(rows: list[dict]) -> list[dict]:
+    one = next((row for row in rows if round(row["step_size_ms"], 6) == 1.0), None)
+    if one is None:
+        return [{"target": "1 ms: one constrained norm-optimal update within 2 s and 1 GB",
+                 "measured": "not run (tiny mode)", "met": False, "why": "tiny mode"}]
+    slowest = max(one["update_s"])
+    return [{"target": "1 ms (N = 6001): one constrained norm-optimal update within 2 s and 1 GB",
+             "measured": f"{slowest:.2f} s (slowest of {len(one['update_s'])}), {one['peak_mb']:.0f} MB",
+             "met": slowest <= 2.0 and one["peak_mb"] <= 1024, "why": "over a limit"}]
 
 
 def horizon_targets(z: dict) -> list[dict]:
@@ -465,6 +501,8 @@ def main(argv: list[str] | None = None) -> int:
                                          0.5 if tiny else 6.0),
             "horizon": horizon_scaling(fmus[2], [4e-3, 2e-3] if tiny else [4e-3, 2e-3, 1e-3, 5e-4, 2e-4, 1e-4],
                                        1.0 if tiny else 6.0, [4e-3] if tiny else [4e-3, 2e-3, 1e-3]),
+            "constrained_stop_time_s": 1.0 if tiny else 6.0,
+            "constrained": constrained_costs(fmus[2], [4e-3] if tiny else [5e-3, 1e-3], 1.0 if tiny else 6.0),
         }
         results["targets"] = targets(results)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -27,4 +27,7 @@ def test_benchmarks_run_on_a_tiny_case(tmp_path):
     assert [row["run"]["samples"] for row in horizon["rows"]] == [251, 501]  # 1 s at 4 and 2 ms
     assert horizon["rows"][0]["run_dense"]["solver"] == "dense" and horizon["rows"][1]["run"]["solver"] == "riccati"
     assert all(row["analyze"]["peak_mb"] > 0 for row in horizon["rows"])
+    constrained = results["constrained"][0]
+    assert constrained["samples"] == 251 and constrained["qp"] == "sparse, on the realisation"
+    assert len(constrained["update_s"]) == 2 and all(i > 0 for i in constrained["iterations"])
     assert "## Targets" in (tmp_path / "results.md").read_text()

@@ -9,6 +9,7 @@ from scipy.linalg import cho_factor, cho_solve, toeplitz
 
 from ..signals import ZeroPhaseLowPass
 from .base import LearningLaw, TrialData
+from .constrained import QP_TOLERANCE, ConstrainedUpdate
 from .realization import RiccatiTracker, lifted_gain_squared, power_iteration, realize_best
 
 
@@ -66,6 +67,7 @@ class NormOptimalLaw(LearningLaw):
         self.pulse = g
         self.G = None
         self.system = None
+        self._constrained: ConstrainedUpdate | None = None
         if solver in ("riccati", "auto"):
             try:
                 self.system = realize_best(g)
@@ -100,13 +102,29 @@ class NormOptimalLaw(LearningLaw):
         self._factor = cho_factor(gram, overwrite_a=True, check_finite=False)
 
     def learning_update(self, history: list[TrialData]) -> np.ndarray:
+        """The next input; with ``input_limits`` the constrained update
+        (``constrained.ConstrainedUpdate``): the same minimum, subject to
+        the limits on every sample."""
         last = history[-1]
         # unchecked: a non-finite error gives a non-finite input, which the plant refuses
         # and a prediction shows as NaN
         u = last.u.copy()
-        u[:-1] += self.input_change(last.e[1:])
+        if self.input_limits is None:
+            u[:-1] += self.input_change(last.e[1:])
+        else:
+            u[:-1] += self.constrained_change(last.e[1:], last.u[:-1])
         u[-1] = u[-2]
         return u
+
+    def constrained_change(self, error: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The input change (N, m) minimising the norm-optimal cost with
+        u + du inside ``input_limits`` on every sample: the sparse QP on the
+        realisation (Riccati solver), else the dense one on G."""
+        if self._constrained is None:
+            self._constrained = ConstrainedUpdate(self.weight, self.samples, self.inputs,
+                                                  system=self.system if self.solver_used == "riccati" else None,
+                                                  gain=self.G)
+        return self._constrained.input_change(error, u, *self.input_limits)
 
     def details(self) -> dict:
         """The solver used, the absolute weight and, for the Riccati solver,
@@ -114,6 +132,9 @@ class NormOptimalLaw(LearningLaw):
         largest identified value, and the Hankel singular values it was
         chosen from (relative to the largest, the first order + 2)."""
         out = {"solver": self.solver_used, "weight_absolute": self.weight}
+        if self.input_limits is not None:
+            out["constrained"] = {"qp": "sparse, on the realisation" if self.solver_used == "riccati" else "dense",
+                                  "qp_solver": "Clarabel", "tolerance": QP_TOLERANCE}
         if self.solver_used == "riccati":
             s = self.system.hankel_singular_values
             out["realisation"] = {"order": self.system.order, "pulse_error": self.system.pulse_error,

@@ -1,0 +1,110 @@
+"""Norm-optimal ILC inside actuator limits: each update solves
+
+    min |e - G du|^2 + w |du|^2   subject to   lower <= u + du <= upper
+
+exactly (to the QP solver's tolerance), as a sparse QP on a state-space
+realisation of the pulse responses: the input changes du_0..du_(N-1) and the
+states x_1..x_N are the variables and the dynamics x_(k+1) = A x_k + B du_k
+(x_0 = 0) equality constraints, so the problem grows as N, not N^2; without
+a realisation the input changes alone, with G's Gram matrix (dense, for
+short horizons).
+
+The solver is Clarabel, an interior-point QP solver: its iterations do not
+depend on how many limits are active, and it reaches 1e-8 in a few dozen of
+them (17-31 on the arm). OSQP, a first-order (ADMM) solver, was tried first:
+on the arm at 5 ms with |tau| <= 0.4 N.m (most samples at a limit in the
+first update) it took 4250 iterations and 1.8 s for a tolerance of 1e-6,
+and more than 10 minutes for 30 updates at 1e-10.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+
+QP_TOLERANCE = 1e-10
+"""Clarabel's feasibility and relative duality-gap tolerance."""
+
+
+class QpError(ValueError):
+    """The QP solver did not solve an update."""
+
+
+class ConstrainedUpdate:
+    """The constrained norm-optimal update of one trial.
+
+    Parameters
+    ----------
+    weight : float
+        w, absolute (output unit squared per input unit squared).
+    samples : int
+        N: input samples 0..N-1, error samples 1..N.
+    inputs : int
+        m.
+    system : realization.StateSpace, optional
+        A realisation of the pulse responses (y[k] = C x_k): the sparse QP.
+    gain : ndarray, optional
+        Without a realisation, G (N p by N m, rows output-major, columns
+        input-major): the dense QP.
+    """
+
+    def __init__(self, weight: float, samples: int, inputs: int, system=None, gain: np.ndarray | None = None):
+        self.samples, self.inputs = samples, inputs
+        self.system, self.gain = system, gain
+        n_du = samples * inputs
+        if system is not None:
+            a, b, c = (np.asarray(x, dtype=float) for x in (system.A, system.B, system.C))
+            order = a.shape[0]
+            steps = sparse.identity(samples, format="csc")
+            shift = sparse.eye(samples, k=-1, format="csc")  # x_k depends on x_(k-1)
+            self._p = sparse.block_diag([weight * sparse.identity(n_du), sparse.kron(steps, c.T @ c)], format="csc")
+            self._dynamics = sparse.hstack([-sparse.kron(steps, b), sparse.kron(steps, sparse.identity(order))
+                                            - sparse.kron(shift, a)], format="csc")
+            self._c = c
+        elif gain is not None:
+            self._p = sparse.csc_matrix(gain.T @ gain + weight * np.eye(n_du))
+            self._dynamics = sparse.csc_matrix((0, n_du))
+        else:
+            raise ValueError("a constrained update needs a realisation or the lifted matrix G")
+        self._p = sparse.triu(self._p, format="csc")
+        self.size = self._p.shape[0]
+        self.iterations = 0
+        """Interior-point iterations of the last update."""
+
+    def input_change(self, error: np.ndarray, u: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+        """du (N, m) for the error on samples 1..N, (N, p), and the input on
+        samples 0..N-1, (N, m), each input kept within [lower, upper] (m,)."""
+        import clarabel  # only a constrained update needs the QP solver
+
+        n, m = self.samples, self.inputs
+        low, high = np.asarray(lower)[None, :] - u, np.asarray(upper)[None, :] - u  # bounds on du, (N, m)
+        if self.system is not None:  # du sample-major, as in the dynamics
+            q = np.concatenate([np.zeros(n * m), -(error @ self._c).ravel()])  # -C^T e_k for x_k, k = 1..N
+            order = np.arange(n * m).reshape(n, m)
+        else:  # du input-major, as G's columns; the error output-major, as its rows
+            q = -(self.gain.T @ error.T.ravel())
+            order = np.arange(n * m).reshape(m, n).T
+        rows, bounds = [self._dynamics], [np.zeros(self._dynamics.shape[0])]
+        for sign, limit in ((1.0, high), (-1.0, low)):  # du <= high, -du <= -low; an infinite limit is no row
+            finite = np.isfinite(limit)
+            columns = order[finite]
+            rows.append(sparse.csc_matrix((np.full(len(columns), sign), (np.arange(len(columns)), columns)),
+                                          shape=(len(columns), self.size)))
+            bounds.append(sign * limit[finite])
+        constraints = sparse.vstack(rows, format="csc")
+        cones = [clarabel.ZeroConeT(self._dynamics.shape[0]),
+                 clarabel.NonnegativeConeT(constraints.shape[0] - self._dynamics.shape[0])]
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.tol_feas = settings.tol_gap_rel = settings.tol_gap_abs = QP_TOLERANCE
+        settings.max_iter = 200
+        settings.iterative_refinement_enable = False  # halves each update at 1 ms (2.2 s -> 1.2 s, 31 iterations);
+        # its termination tests the iterate's own residuals, so the solution is as accurate
+        solution = clarabel.DefaultSolver(self._p, q, constraints, np.concatenate(bounds), cones, settings).solve()
+        x = np.asarray(solution.x)
+        if str(solution.status) not in ("Solved", "AlmostSolved") or not np.isfinite(x).all():
+            raise QpError(f"the constrained norm-optimal update was not solved: Clarabel says {solution.status} "
+                          f"after {solution.iterations} iterations")
+        self.iterations = int(solution.iterations)
+        du = x[order]
+        return np.clip(du, low, high)  # within the solver's tolerance of the bounds: onto them exactly
