@@ -36,7 +36,6 @@ from . import compiled as compiled_loop
 from .options import PlantOptions
 
 
-
 @dataclass
 class Trial:
     """Signals of one trial on the grid t_k = k h, k = 0..N.

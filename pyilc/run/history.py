@@ -1,8 +1,9 @@
 """A run's history as one typed result: ``TrialMetrics``, the record of one
 finished trial (a row of ``history.csv``), and ``RunHistory``, the run's
-records in order with their columns as numpy arrays, ``to_csv`` /
-``from_csv`` (the one writer and reader of the ``history.csv`` format) and
-``plot``."""
+records in order with their columns as numpy arrays, ``to_csv`` (the one
+writer of the ``history.csv`` format), ``from_csv`` and ``plot``. Every
+reader of a row, ``from_csv`` and ``RunFolder.load_finished`` (which also
+recovers a run folder's torn rows), parses it with ``TrialMetrics.from_row``."""
 
 from __future__ import annotations
 
