@@ -235,8 +235,7 @@ def input_limits(config: RunConfig) -> tuple[list[float], list[float]]:
 
 
 def has_input_limits(config: RunConfig) -> bool:
-    """Whether any driven input has a finite limit."""
-    input_limits(config)
+    """Whether any driven input of the (validated) configuration has a finite limit."""
     return config.plant.input_limits() is not None
 
 
@@ -255,12 +254,6 @@ def validate(config: RunConfig) -> RunConfig:
     both = sorted(set(p.inputs) & set(p.tracked + p.record))
     _require(not both, f"{', '.join(both)} is named as an input and an output")
     _require(p.disturbance not in p.inputs, f"plant.disturbance = {p.disturbance!r} is also one of plant.inputs")
-    driven = sorted(set(p.fixed_inputs) & set(p.inputs))
-    _require(not driven, f"plant.fixed_inputs {', '.join(driven)} is also in plant.inputs: an input is driven by the "
-             "law or held, not both")
-    _require(not (p.disturbance in p.fixed_inputs and config.disturbance_amplitude != 0),
-             f"plant.fixed_inputs {p.disturbance} is also plant.disturbance, which disturbance_amplitude = "
-             f"{config.disturbance_amplitude} drives")
     _require(bool(p.disturbance) or config.disturbance_amplitude == 0,
              f"disturbance_amplitude = {config.disturbance_amplitude} needs an input for it: plant.disturbance is \"\"")
     _require(len(law.feedback_outputs) == len(p.tracked),
@@ -290,14 +283,10 @@ def validate(config: RunConfig) -> RunConfig:
         read_reference_csv(r.file, p.tracked, p.stop_time)
     if law.initial_input_file:
         read_time_series(law.initial_input_file, p.inputs, p.stop_time, "law.initial_input_file")
-    if p.exogenous_file:
-        names = read_series_after_time(p.exogenous_file, p.stop_time, "plant.exogenous_file")[0]
-        for kind, others in (("plant.inputs", p.inputs), ("plant.fixed_inputs", list(p.fixed_inputs))):
-            both = sorted(set(names) & set(others))
-            _require(not both, f"plant.exogenous_file {p.exogenous_file}: {', '.join(both)} is also in {kind}")
-        _require(not (p.disturbance in names and config.disturbance_amplitude != 0),
-                 f"plant.exogenous_file {p.exogenous_file}: {p.disturbance} is also plant.disturbance, which "
-                 f"disturbance_amplitude = {config.disturbance_amplitude} drives")
+    exogenous = read_series_after_time(p.exogenous_file, p.stop_time, "plant.exogenous_file")[0] \
+        if p.exogenous_file else []
+    conflict = p.held_input_conflict(exogenous, p.disturbance if config.disturbance_amplitude != 0 else "")
+    _require(not conflict, conflict)
     entry = law_entry(law.name)
     _require(law.angle in ANGLE_REALISATIONS, f"law.angle = {law.angle!r} must be one of {', '.join(ANGLE_REALISATIONS)}")
     _require(law.lead_samples >= 0, f"law.lead_samples = {law.lead_samples} must be >= 0")

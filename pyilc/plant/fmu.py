@@ -191,11 +191,11 @@ class FmuPlant:
         self.recorded: tuple[str, ...] = tuple(self.options.recorded(measured))
         """Every output recorded, in the order of a trial's columns (``PlantOptions.recorded``)."""
         try:
-            limits = self.options.limits_per_input()
+            limits = self.options.input_limits()
         except ValueError as exc:
             raise PlantError(str(exc)) from None
         self.input_limits: tuple[tuple[float, ...], tuple[float, ...]] | None = \
-            None if self.options.input_limits() is None else (tuple(limits[0]), tuple(limits[1]))
+            None if limits is None else (tuple(limits[0].tolist()), tuple(limits[1].tolist()))
         """(lower, upper) of each driven input's applied value, or None for no limits."""
         self.exogenous: dict[str, np.ndarray] = self.options.exogenous_series()
         """``PlantOptions.exogenous_file``'s inputs on the time grid."""
@@ -296,20 +296,13 @@ class FmuPlant:
         for kind, names in (("fixed input", opts.fixed_inputs), ("exogenous input", self.exogenous)):
             for name in names:
                 check(name, kind, ("input",))
-                if name in opts.inputs or name == opts.disturbance:
-                    raise PlantError(f"{kind} {name!r} is also driven (an input of the law or the disturbance)")
-        both = sorted(set(opts.fixed_inputs) & set(self.exogenous))
-        if both:
-            raise PlantError(f"{', '.join(both)} is both a fixed and an exogenous input")
-        if self.input_limits is not None:
+        conflict = opts.held_input_conflict(list(self.exogenous), opts.disturbance)
+        if conflict:
+            raise PlantError(conflict)
+        if self.input_limits is not None and not all(lo < hi for lo, hi in zip(*self.input_limits)):
             lower, upper = self.input_limits
-            if len(lower) != len(opts.inputs) or len(upper) != len(opts.inputs) or \
-                    not all(lo < hi for lo, hi in zip(lower, upper)):
-                raise PlantError(f"input limits {list(lower)}, {list(upper)} must be one lower < upper pair per "
-                                 f"driven input ({', '.join(opts.inputs)})")
-        for name, series in self.exogenous.items():
-            if np.shape(series) != (opts.n_steps + 1,) or not np.all(np.isfinite(series)):
-                raise PlantError(f"exogenous input {name!r} needs {opts.n_steps + 1} finite values, one per sample")
+            raise PlantError(f"input limits {list(lower)}, {list(upper)} must be one lower < upper pair per "
+                             f"driven input ({', '.join(opts.inputs)})")
         for name in self.recorded:
             check(name, "output", ("output", "local", "calculatedParameter"))
         for name, value in opts.parameters.items():

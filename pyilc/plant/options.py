@@ -102,6 +102,24 @@ class PlantOptions:
                 names.append(name)
         return names
 
+    def held_input_conflict(self, exogenous: list[str] | tuple[str, ...], disturbance: str) -> str:
+        """What is wrong with the inputs the law does not drive ("" when
+        nothing): a fixed input or one of the ``exogenous`` inputs (the
+        names ``exogenous_file`` gives) that the law also drives, or the
+        ``disturbance`` that the run drives ("" for none), or one both fixed
+        and exogenous."""
+        for name in self.fixed_inputs:
+            if name in self.inputs:
+                return f"plant.fixed_inputs {name} is also in plant.inputs: an input is driven by the law or held, not both"
+            if name == disturbance:
+                return f"plant.fixed_inputs {name} is also plant.disturbance, which the run's disturbance drives"
+        for kind, others in (("plant.inputs", self.inputs), ("plant.fixed_inputs", list(self.fixed_inputs)),
+                             ("plant.disturbance", [disturbance] if disturbance else [])):
+            both = sorted(set(exogenous) & set(others))
+            if both:
+                return f"plant.exogenous_file {self.exogenous_file}: {', '.join(both)} is also in {kind}"
+        return ""
+
     def limits_per_input(self) -> tuple[list[float], list[float]]:
         """``input_min`` and ``input_max`` as one value per driven input (a
         ValueError naming the key for a list of another length)."""

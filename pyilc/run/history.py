@@ -158,12 +158,14 @@ class RunHistory:
         pairs = np.array([m.per_output[name] for m in self.records], dtype=float).reshape(-1, 2)
         return pairs[:, 0], pairs[:, 1]
 
-    def csv_text(self) -> str:
-        """The history in the ``history.csv`` format."""
+    def csv_text(self, header: bool = True) -> str:
+        """The history in the ``history.csv`` format (its rows only, to
+        append to a file, without ``header``)."""
         buffer = io.StringIO(newline="")
         writer = csv.writer(buffer)
         limited = bool(self.records) and self.records[0].saturated_fraction is not None
-        writer.writerow(history_fields(self.outputs, limited))
+        if header:
+            writer.writerow(history_fields(self.outputs, limited))
         writer.writerows(m.row() for m in self.records)
         return buffer.getvalue()
 

@@ -307,10 +307,7 @@ class RunFolder:
     def append_history(self, m: TrialMetrics) -> None:
         new = not self.history_path.exists()
         with self.history_path.open("a", newline="") as f:
-            writer = csv.writer(f)
-            if new:
-                writer.writerow(history_fields(list(m.per_output), m.saturated_fraction is not None))
-            writer.writerow(m.row())
+            f.write(RunHistory([m], list(m.per_output)).csv_text(header=new))
             f.flush()
             os.fsync(f.fileno())
 
