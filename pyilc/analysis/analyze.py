@@ -405,7 +405,7 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
         lifted = identify(plant, cache_dir, outputs, initial_input(config))
         units = {name: plant.unit(name) for name in [*outputs, *options.inputs]}
         lifted_run = LiftedRun(lifted, experiment.reference, outputs, plant.recorded)
-        law = experiment.law = build_law(config, plant, lifted=lifted, experiment_plant=lifted_run.plant)
+        law = build_law(config, plant, lifted=lifted, experiment_plant=lifted_run.plant)
         exact = plant.real_values([MARKOV_VARIABLES[n] for n in plant.recorded if n in MARKOV_VARIABLES])
         recorded = plant.recorded
         limited = plant.input_limits is not None

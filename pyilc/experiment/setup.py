@@ -165,8 +165,10 @@ class Experiment:
 
     ``with Experiment(config) as experiment: experiment.run(trials)``. The
     law is built on the plant when first asked for (``build_law``; its
-    identification cached in ``cache_dir``); a command that sets the law up
-    otherwise (``analyze``, on an identified model) assigns its own.
+    identification cached in ``cache_dir``); a caller that sets the law up
+    otherwise (on a model it identified itself) assigns its own before
+    ``run``. ``analyze`` uses only the plant and the reference: its trials run
+    on the identified model.
 
     Attributes
     ----------
