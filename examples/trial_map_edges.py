@@ -9,7 +9,7 @@ import argparse
 
 import numpy as np
 
-from pyilc.analysis.analyze import LiftedRun, identify, with_factor
+from pyilc.analysis.analyze import LiftedRun, identify
 from pyilc.experiment.config import RunConfig
 from pyilc.experiment.setup import build_law, open_plant, reference_trajectory
 from pyilc.analysis.sensitivity import at_step_size
@@ -28,7 +28,7 @@ def main() -> None:
         with open_plant(config) as plant:
             lifted, law, recorded = identify(plant), build_law(config, plant), plant.recorded
         run = LiftedRun(lifted, reference_trajectory(config), tuple(config.plant.tracked), recorded)
-        T = run.trial_map(with_factor(law, args.factor))
+        T = run.trial_map(law.with_factor(args.factor))
         _, s, vt = np.linalg.svd(T @ np.eye(T.shape[0]))
         print(f"{h:g} | {T.shape[0]} | {s[0]:.3g}, {s[1]:.3g}, {s[2]:.3g} | {np.sum(vt[0, :20] ** 2):.3f}")
 

@@ -34,7 +34,8 @@ _MODULE_OF = {
     "plant.fmu": ("FmuPlant", "Trial"),
     "plant.options": ("PlantOptions",),
     "experiment.reference": ("read_reference_csv", "reference_signal"),
-    "laws.registry": ("LAW_NAMES", "LawEntry", "law_entry", "law_names", "register"),
+    "laws.registry": ("LAW_NAMES", "AnalysisSetting", "FrozenLaw", "LawAnalysis", "LawEntry", "law_entry", "law_names",
+                      "register"),
     "run.runner": ("IlcRun", "RunResult"),
     "signals": ("ZeroPhaseLowPass", "error_measures"),
 }
@@ -53,7 +54,8 @@ __all__ = [
     # the pieces
     "FmuPlant", "PlantOptions", "Trial",
     "reference_signal", "read_reference_csv",
-    "LAW_NAMES", "LawEntry", "register", "law_entry", "law_names", "LearningLaw", "PDLaw", "PDGains", "LinearPD", "PDFeedback",
+    "LAW_NAMES", "LawEntry", "register", "law_entry", "law_names", "LawAnalysis", "FrozenLaw", "AnalysisSetting",
+    "LearningLaw", "PDLaw", "PDGains", "LinearPD", "PDFeedback",
     "NormOptimalLaw", "TrialData", "make_pd_law",
     "GradientLaw", "LinearExperiments", "PulseModel", "PlantExperiments",
     "ZeroPhaseLowPass", "run_trials", "TrialOutcome", "zero_input_error", "Disturbance", "MeasurementNoise",

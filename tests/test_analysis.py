@@ -75,7 +75,7 @@ def test_markov_parameter_of_the_double_integrator_is_one():
 
 def test_norm_optimal_error_map_is_a_contraction():
     law = NormOptimalLaw(double_integrator().pulse("tip_angle"), H, weight=1e-6, solver="dense")
-    norm, exact = an.norm_optimal_error_norm(law)
+    norm, exact = law.error_map_two_norm(explicit_limit=2500, power_iterations=30)
     assert exact
     E = np.eye(N) - law.G @ np.linalg.solve(law.G.T @ law.G + law.weight * np.eye(N), law.G.T)
     assert norm == pytest.approx(np.linalg.norm(E, 2), rel=1e-6)
@@ -83,14 +83,12 @@ def test_norm_optimal_error_map_is_a_contraction():
 
 
 @pytest.mark.parametrize("weight", [1e-6, 1e-2])
-def test_beyond_the_explicit_limit_the_error_map_norm_is_a_close_lower_bound(monkeypatch, weight):
+def test_beyond_the_explicit_limit_the_error_map_norm_is_a_close_lower_bound(weight):
     """The power-iteration estimate against the exact eigenvalue on plants where both run (the limit lowered)."""
     for lifted in (first_order(), double_integrator()):
         law = NormOptimalLaw(lifted.pulse("tip_angle"), H, weight=weight, solver="dense")
-        exact, _ = an.norm_optimal_error_norm(law)
-        monkeypatch.setattr(an, "EXPLICIT_LIMIT", 10)
-        estimate, is_exact = an.norm_optimal_error_norm(law)
-        monkeypatch.undo()
+        exact, _ = law.error_map_two_norm(explicit_limit=2500, power_iterations=30)
+        estimate, is_exact = law.error_map_two_norm(explicit_limit=10, power_iterations=30)
         assert not is_exact and 0.99 * exact <= estimate <= exact * (1 + 1e-12)
 
 

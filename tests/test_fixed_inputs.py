@@ -14,7 +14,6 @@ from fmpy import simulate_fmu
 
 from pyilc.cli import main
 from pyilc.experiment.config import ConfigError, from_dict
-from pyilc.errors import PlantError
 from pyilc.plant import FmuPlant, PlantOptions
 from pyilc.run.runner import IlcRun
 

@@ -12,7 +12,8 @@ import pytest
 from pyilc.cli import main
 from pyilc.experiment.config import ConfigError, from_dict, load
 from pyilc.laws import LearningLaw
-from pyilc.laws.registry import LAW_NAMES, LawEntry, law_entry, law_names, register, unregister
+from pyilc.laws.registry import (LAW_NAMES, AnalysisSetting, FrozenLaw, LawAnalysis, LawEntry, law_entry, law_names,
+                                 register, unregister)
 from pyilc.run.runner import IlcRun
 
 NAME = "toy-lead-p"
@@ -33,6 +34,17 @@ class LeadP(LearningLaw):
         ahead[: len(last.e) - self.lead] = last.e[self.lead:]
         return last.u + self.gain * ahead
 
+    def feedforward_transpose(self, w):
+        """(F_u^T w, F_e^T w) of F(u, e) = u + gain lead(e): the lead's transpose is a lag."""
+        on_e = np.zeros_like(w)
+        on_e[self.lead:] = self.gain * w[: len(w) - self.lead]
+        return w.copy(), on_e
+
+
+def analyse_lead_p(law: LeadP, setting: AnalysisSetting) -> LawAnalysis:
+    """Its trial map (the law is a fixed map already) and a line of its own."""
+    return LawAnalysis([FrozenLaw(1.0, law)], notes=[f"toy law with a lead of {law.lead} samples"])
+
 
 def build_lead_p(setup) -> LeadP:
     options = setup.config.law.options
@@ -42,7 +54,8 @@ def build_lead_p(setup) -> LeadP:
 @pytest.fixture(scope="module", autouse=True)
 def toy_law():
     entry = register(LawEntry(NAME, "P-type learning with a lead (a test's own law)", build_lead_p,
-                              options={"gain": 0.05, "lead": 200}, tune_grid={"gain": [0.02, 0.05]}))
+                              options={"gain": 0.05, "lead": 200}, tune_grid={"gain": [0.02, 0.05]},
+                              analyse=analyse_lead_p))
     yield entry
     unregister(NAME)
 
@@ -123,7 +136,31 @@ def test_it_is_analysed_by_its_own_code_on_the_lifted_model(fmus):
     from pyilc.analysis.analyze import analyze
     analysis = analyze(from_dict(toy_data(fmus[2], 4)), trials=4)
     np.testing.assert_allclose(analysis.predicted.rms_error, expected_rms(fmus[2], 4), rtol=1e-6)
-    assert analysis.trial_maps == []  # the trial maps are the PD family's
+    assert "toy law with a lead of 200 samples" in analysis.notes
+
+
+def test_its_analysis_hook_gives_the_trial_map_of_its_own_update(fmus):
+    """The hook's frozen law is measured as a matrix built here: on u[0..N-1], T = R (I - gain S G) E with G
+    the pulse response's Toeplitz matrix, S the lead by 200 samples, E the extension of u by a copy of its
+    last sample (the plant records it so) and R the drop of the last sample."""
+    from scipy.linalg import toeplitz
+    from pyilc.analysis.analyze import analyze
+    from pyilc.model.lifted import identify
+    from pyilc.plant import FmuPlant, PlantOptions
+    analysis = analyze(from_dict(toy_data(fmus[2], 2)), trials=2)
+    [frozen] = analysis.trial_maps
+    options = PlantOptions(step_size=2e-3, stop_time=2.0, inputs=("tau",), tracked=("tip_angle",), record=())
+    with FmuPlant(fmus[2], options) as plant:
+        g = identify(plant).pulse("tip_angle")
+    n = len(g)
+    G = toeplitz(g, np.zeros(n))
+    S = np.eye(n, k=200)
+    E = np.vstack([np.eye(n - 1), np.eye(n - 1)[-1:]])
+    T = ((np.eye(n) - 0.05 * S @ G) @ E)[:-1]
+    assert frozen.factor == 1.0 and frozen.rho1 is None
+    assert frozen.two_norm == pytest.approx(np.linalg.norm(T, 2), rel=1e-6)
+    assert frozen.spectral_radius == pytest.approx(np.abs(np.linalg.eigvals(T)).max(), rel=1e-6)
+    assert frozen.converges == (frozen.spectral_radius < 1)
 
 
 def test_it_exports_its_feed_forward(fmus, tmp_path):

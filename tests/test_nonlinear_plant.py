@@ -7,7 +7,6 @@ PD-family laws, with gains in the plant's units, learn it."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from pyilc.cli import main

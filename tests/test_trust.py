@@ -119,7 +119,7 @@ def short_data(fmu: Path, trials: int = 4, **law) -> dict:
             "law": {"lead_samples": 100, **law}}
 
 
-def run(data: dict, out: Path) -> "RunResult":
+def run(data: dict, out: Path):
     from pyilc.experiment.config import from_dict
     from pyilc.run.runner import IlcRun
     return IlcRun(from_dict(data), out).run(progress=False)

@@ -20,18 +20,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.linalg import toeplitz
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, svds
 from tqdm import tqdm
 
 from ..errors import ConfigError
 from ..experiment.setup import Experiment, build_law, initial_input
 from ..experiment.trials import TrialOutcome, run_trials
-from ..laws import LearningLaw, NormOptimalLaw, PDGains, PDLaw, TrialData
+from ..laws import LearningLaw, NormOptimalLaw, PDLaw, TrialData
+from ..laws.registry import AnalysisSetting, LawAnalysis, law_entry
 from ..model.lifted import SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter, identify, linear_pd_of
 from ..plant.options import PlantOptions
-from ..signals import block_convolution, causal_convolution, \
-    causal_convolution_transpose, causal_inverse
+from ..signals import causal_convolution, causal_convolution_transpose, causal_inverse
 
 __all__ = ["Analysis", "FrequencyCheck", "LiftedPlant", "LiftedRun", "NormOptimalFloor", "Prediction", "TrialMap",
            "analyze", "identify", "spectral_radius", "two_norm"]
@@ -177,8 +176,8 @@ class TrialMap:
     two_norm: float
     converges: bool
     monotone_in_input: bool
-    rho1: float
-    rho2: float
+    rho1: float | None
+    rho2: float | None
     frequency_check: FrequencyCheck
 
 
@@ -283,10 +282,6 @@ parameter of each output's velocity (from its modal data)."""
 EXPLICIT_LIMIT = 2500
 """Largest horizon (samples) for which the trial map is built as a matrix."""
 
-POWER_ITERATIONS = 30
-"""Power iterations that estimate norm-optimal ILC's error-map norm beyond ``EXPLICIT_LIMIT``."""
-
-
 def spectral_radius(T: LinearOperator) -> float:
     """Largest |eigenvalue| of T.
 
@@ -306,12 +301,12 @@ def spectral_radius(T: LinearOperator) -> float:
             return float(np.abs(np.diag(matrix)).max())
         return float(np.abs(np.linalg.eigvals(matrix)).max())
     try:
-        values = eigs(T, k=1, which="LM", return_eigenvectors=False, maxiter=5000, tol=1e-8)
+        values = eigs(T, k=1, which="LM", return_eigenvectors=False, maxiter=5000, tol=1e-8, v0=start_vector(n))
         return float(np.abs(values).max())
     except ArpackNoConvergence as exc:
         if len(exc.eigenvalues):
             return float(np.abs(exc.eigenvalues).max())
-        v = np.random.default_rng(0).standard_normal(T.shape[0])
+        v = start_vector(n)
         for _ in range(500):
             w = T @ v
             v = w / np.linalg.norm(w)
@@ -320,58 +315,13 @@ def spectral_radius(T: LinearOperator) -> float:
 
 def two_norm(T: LinearOperator) -> float:
     """Largest singular value of T."""
-    return float(svds(T, k=1, return_singular_vectors=False, tol=1e-8)[0])
+    return float(svds(T, k=1, return_singular_vectors=False, tol=1e-8, v0=start_vector(min(T.shape)))[0])
 
 
-def norm_optimal_error_norm(law: NormOptimalLaw) -> tuple[float, bool]:
-    """2-norm of the error map e_{i+1} = E e_i of norm-optimal ILC without a Q
-    filter on samples 1..N: E = I - G (G^T G + w I)^-1 G^T = w (G G^T + w I)^-1,
-    so |E| = w / (s_min^2 + w) < 1 (s_min the smallest singular value of G),
-    and whether that is exact.
-
-    Up to ``EXPLICIT_LIMIT`` lifted samples exact, from G^T G as a matrix.
-    Beyond, G's smallest singular values cluster near 0 (Krylov solvers do
-    not converge on them: ARPACK ran 60,000 iterations at 6,000 samples), so
-    |E| is estimated by ``POWER_ITERATIONS`` power iterations on E itself,
-    applied by the law's own update and FFT convolutions: the Rayleigh
-    quotient, a lower bound of |E| that is as close to it as E's top
-    eigenvalues are to each other."""
-    g = law.pulse[1:]
-    size = law.inputs * law.samples
-    if size <= EXPLICIT_LIMIT:
-        G = law.G if law.G is not None else np.block(
-            [[toeplitz(g[:, o, i], np.zeros(law.samples)) for i in range(law.inputs)] for o in range(law.outputs)])
-        s_min_squared = max(float(np.linalg.eigvalsh(G.T @ G)[0]), 0.0)
-        return law.weight / (s_min_squared + law.weight), True
-    x = np.random.default_rng(0).standard_normal((law.samples, law.outputs))
-    value = 0.0
-    for _ in range(POWER_ITERATIONS):
-        x /= np.linalg.norm(x)
-        y = x - block_convolution(g, law.input_change(x))  # E x
-        value = float(np.sum(x * y))
-        x = y
-    return value, False
-
-
-def with_factor(law: PDLaw, factor: float) -> PDLaw:
-    """The law with its angle factor frozen at ``factor`` (both terms)."""
-    g = law.gains
-    gains = PDGains(factor * g.psi1, factor * g.phi1, factor * g.psi2, factor * g.phi2)
-    return PDLaw(law.name, gains, law.step_size, law.lead_samples, "none", law.feedback_indices, law.q_filter,
-                 law.feedback_delay)
-
-
-def paper_rho(law: PDLaw, markov: float, factor: float) -> dict[str, float]:
-    """The paper's eq. (19) with CB the velocity-level first Markov parameter:
-    rho1 = |1 + phi1 f CB|^-1, rho2 = |1 - phi2 f CB|.
-
-    Not literal: for the position output y the paper names, CB = 0 and
-    rho1 = rho2 = 1 for any gains; the substitution of the velocity's CB is
-    ours. Neither covers the lead or the Q filter (eq. 19 has neither)."""
-    phi1, phi2 = float(law.gains.phi1[0, 0]), float(law.gains.phi2[0, 0])
-    denominator = abs(1.0 + phi1 * factor * markov)
-    return {"rho1": float(1.0 / denominator) if denominator > 0 else float("inf"),
-            "rho2": float(abs(1.0 - phi2 * factor * markov)), "factor": factor}
+def start_vector(n: int) -> np.ndarray:
+    """ARPACK's start vector, seeded, so that an analysis repeats to the last
+    digit (ARPACK's own is random)."""
+    return np.random.default_rng(0).standard_normal(n)
 
 
 def as_dict(prediction: Prediction) -> dict[str, list[float]]:
@@ -384,15 +334,17 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
 
     Predicted errors per trial (the law's own code on the lifted model: exact
     for a linear plant and a fixed-factor law) and the floor norm-optimal
-    ILC reaches on the same plant, for any number of inputs and outputs. For
-    PD-family laws with one input and one tracked output also: the paper's
-    rho1, rho2 (eq. 19, read for the velocity; see ``paper_rho``) and the
-    spectral radius, 2-norm and frequency check of the trial-to-trial map T
-    of the input (for ``ocl-pd-beta`` at each frozen factor in ``factors``,
-    the range of 1 + cos b being [0, 2]); with more channels ``notes`` says
-    they are left out. For norm-optimal ILC itself, the 2-norm of its error
-    map (below 1: the error falls monotonically). ``progress`` shows a
-    progress bar of the stages on a terminal.
+    ILC reaches on the same plant, for any number of inputs and outputs.
+    What else is reported comes from the law's registry entry (its
+    ``analyse`` hook, ``laws.registry.LawAnalysis``): for the PD family with
+    one input and one tracked output the paper's rho1, rho2 (eq. 19, read
+    for the velocity; see ``PDLaw.paper_rho``) and the spectral radius,
+    2-norm and frequency check of the trial-to-trial map T of the input (for
+    ``ocl-pd-beta`` at each frozen factor in ``factors``, the range of
+    1 + cos b being [0, 2]; with more channels ``notes`` says they are left
+    out); for norm-optimal ILC without a Q filter the 2-norm of its error map
+    (below 1: the error falls monotonically). ``progress`` shows a progress
+    bar of the stages on a terminal.
     """
     if not factors or not all(0.0 <= f <= 2.0 for f in factors):
         raise ConfigError(f"angle factors {list(factors)} must be one or more values of 1 + cos b, in [0, 2]")
@@ -418,36 +370,24 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     markov_exact = {name: exact[MARKOV_VARIABLES[name]] for name in recorded
                     if MARKOV_VARIABLES.get(name) in exact}
     markov = {**estimated, **markov_exact}  # the exact value where the FMU has it
+    entry = law_entry(config.law.name)
+    setting = AnalysisSetting(lifted.inputs, len(outputs), tuple(factors), markov.get(outputs[0]) if one_channel
+                              else None)
+    part = entry.analyse(law, setting) if entry.analyse is not None else LawAnalysis()
+    notes.extend(part.notes)
     maps: list[TrialMap] = []
-    if isinstance(law, PDLaw) and one_channel:
-        frozen = factors if law.angle != "none" else (1.0,)
-        for f in frozen:
-            T = lifted_run.trial_map(with_factor(law, f))
-            rho, norm = spectral_radius(T), two_norm(T)
-            paper = paper_rho(law, markov[outputs[0]], f)
-            maps.append(TrialMap(f, rho, norm, rho < 1, norm < 1, paper["rho1"], paper["rho2"],
-                                 frequency_check(T, options.step_size)))
-            del T  # (N+1)^2 doubles a few times over: free before the next factor's map is built
-            bar.update()
-    elif isinstance(law, PDLaw):
-        notes.append(f"trial map, rho1/rho2 and frequency check left out: they are built for one input and one "
-                     f"tracked output, this plant has {lifted.inputs} and {len(outputs)}")
+    for frozen in part.frozen:
+        T = lifted_run.trial_map(frozen.law)
+        rho, norm = spectral_radius(T), two_norm(T)
+        maps.append(TrialMap(frozen.factor, rho, norm, rho < 1, norm < 1, frozen.rho1, frozen.rho2,
+                             frequency_check(T, options.step_size)))
+        del T  # (N+1)^2 doubles a few times over: free before the next factor's map is built
+        bar.update()
     if not markov_exact and one_channel:
         notes.append("the FMU has no exact first Markov parameter; rho1/rho2 use the estimate 2 g[1] / h^2")
-    error_map = None
-    if isinstance(law, NormOptimalLaw) and law.solver_used == "riccati":
-        r = law.details()["realisation"]
-        notes.append(f"norm-optimal ILC on an order-{r['order']} realisation of the identified pulse responses "
-                     f"(its pulse response within {r['pulse_error']:.2g} of the largest identified value)")
-    if isinstance(law, NormOptimalLaw) and law.q_filter is None:
-        error_map, exact_norm = norm_optimal_error_norm(law)
-        if not exact_norm:
-            notes.append(f"error_map_two_norm estimated by {POWER_ITERATIONS} power iterations (a lower bound: "
-                         f"G's smallest singular values cluster at {lifted.n} samples)")
-        floor_law = law  # the floor's own law, set up already
-    else:
-        floor_law = NormOptimalLaw(lifted.block(outputs), options.step_size, config.law.norm_optimal_weight,
-                                   solver=config.law.norm_optimal_solver)
+    floor_law = law if part.is_floor else NormOptimalLaw(
+        lifted.block(outputs), options.step_size, config.law.norm_optimal_weight,
+        solver=config.law.norm_optimal_solver)
     floor = lifted_run.run(floor_law, 100)
     bar.close()
     if lifted.superposition is not None:
@@ -460,8 +400,7 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
         notes.append("the predictions are the linear map's: they do not clip at plant.input_min / input_max, so a "
                      "trial that reaches a limit departs from them")
     return Analysis(config.law.name, options.step_size, lifted.n, list(options.inputs), list(outputs), units,
-                    markov, estimated, markov_exact, prediction,
-                    not (isinstance(law, PDLaw) and law.angle != "none"), notes,
+                    markov, estimated, markov_exact, prediction, part.prediction_exact, notes,
                     NormOptimalFloor(100, config.law.norm_optimal_weight, float(floor.rms_error[-1]),
                                      float(floor.max_abs_error[-1]), float(floor.rms_error_after_half_s[-1])),
-                    maps, error_map)
+                    maps, part.error_map_two_norm)

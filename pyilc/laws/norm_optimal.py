@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, toeplitz
 
-from ..signals import ZeroPhaseLowPass
+from ..signals import ZeroPhaseLowPass, block_convolution
 from .base import LearningLaw, TrialData
 from .constrained import QP_TOLERANCE, ConstrainedUpdate
 from .realization import RiccatiTracker, lifted_gain_squared, power_iteration, realize_best
@@ -140,6 +140,35 @@ class NormOptimalLaw(LearningLaw):
             out["realisation"] = {"order": self.system.order, "pulse_error": self.system.pulse_error,
                                   "hankel_singular_values": [float(x) for x in s[:self.system.order + 2] / s[0]]}
         return out
+
+    def error_map_two_norm(self, explicit_limit: int, power_iterations: int) -> tuple[float, bool]:
+        """2-norm of the error map e_{i+1} = E e_i without a Q filter on
+        samples 1..N: E = I - G (G^T G + w I)^-1 G^T = w (G G^T + w I)^-1, so
+        |E| = w / (s_min^2 + w) < 1 (s_min the smallest singular value of G),
+        and whether that is exact.
+
+        Up to ``explicit_limit`` lifted samples (m N) exact, from G^T G as a
+        matrix. Beyond, G's smallest singular values cluster near 0 (Krylov
+        solvers do not converge on them: ARPACK ran 60,000 iterations at
+        6,000 samples), so |E| is estimated by ``power_iterations`` power
+        iterations on E itself, applied by this law's own update and FFT
+        convolutions: the Rayleigh quotient, a lower bound of |E| that is as
+        close to it as E's top eigenvalues are to each other."""
+        g = self.pulse[1:]
+        if self.inputs * self.samples <= explicit_limit:
+            G = self.G if self.G is not None else np.block(
+                [[toeplitz(g[:, o, i], np.zeros(self.samples)) for i in range(self.inputs)]
+                 for o in range(self.outputs)])
+            s_min_squared = max(float(np.linalg.eigvalsh(G.T @ G)[0]), 0.0)
+            return self.weight / (s_min_squared + self.weight), True
+        x = np.random.default_rng(0).standard_normal((self.samples, self.outputs))
+        value = 0.0
+        for _ in range(power_iterations):
+            x /= np.linalg.norm(x)
+            y = x - block_convolution(g, self.input_change(x))  # E x
+            value = float(np.sum(x * y))
+            x = y
+        return value, False
 
     def input_change(self, error: np.ndarray) -> np.ndarray:
         """(G^T G + w I)^-1 G^T e for the error on samples 1..N, (N, p), by

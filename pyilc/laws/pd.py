@@ -169,6 +169,27 @@ class PDLaw(LearningLaw):
         return PDFeedback(LinearPD(reference, self.feedback_indices, g.psi1, g.phi1, self.step_size,
                                    self.factors(history).feedback, self.feedback_delay))
 
+    def with_factor(self, factor: float) -> "PDLaw":
+        """This law with its angle factor frozen at ``factor`` (both terms):
+        a fixed affine map of the input from trial to trial."""
+        g = self.gains
+        gains = PDGains(factor * g.psi1, factor * g.phi1, factor * g.psi2, factor * g.phi2)
+        return PDLaw(self.name, gains, self.step_size, self.lead_samples, "none", self.feedback_indices,
+                     self.q_filter, self.feedback_delay)
+
+    def paper_rho(self, markov: float, factor: float) -> tuple[float, float]:
+        """The paper's eq. (19) with CB the velocity-level first Markov
+        parameter ``markov`` (rad/s^2 per input unit over a step, one
+        channel): rho1 = |1 + phi1 f CB|^-1, rho2 = |1 - phi2 f CB|.
+
+        Not literal: for the position output y the paper names, CB = 0 and
+        rho1 = rho2 = 1 for any gains; the substitution of the velocity's CB
+        is ours. Neither covers the lead or the Q filter (eq. 19 has neither)."""
+        phi1, phi2 = float(self.gains.phi1[0, 0]), float(self.gains.phi2[0, 0])
+        denominator = abs(1.0 + phi1 * factor * markov)
+        rho1 = float(1.0 / denominator) if denominator > 0 else float("inf")
+        return rho1, float(abs(1.0 - phi2 * factor * markov))
+
 
 def make_pd_law(name: str, gains: PDGains, step_size: float, lead_samples: int = 1,
                 angle: str | None = None, feedback_indices: list[int] | int | None = None,

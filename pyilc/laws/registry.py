@@ -11,7 +11,10 @@ A new law is one module (its ``LearningLaw`` and a builder) and one call of
                       options={"gain": 0.5}, tune_grid={"gain": [0.25, 0.5, 1.0]}))
 
 The analysis needs nothing more: ``pyilc analyze`` runs the law's own code
-on the lifted model, and adds the trial maps where the law is a ``PDLaw``.
+on the lifted model for its predictions. A law that has more to say (its
+trial-to-trial map at frozen factors, the paper's rho1/rho2, the norm of its
+error map, notes) gives its entry an ``analyse`` hook returning a
+``LawAnalysis``.
 """
 
 from __future__ import annotations
@@ -23,8 +26,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..errors import ConfigError
-from . import (PD_LAW_GAINS, GradientLaw, LearningLaw, LinearExperiments, NormOptimalLaw, PDGains, PulseModel,
-                   make_pd_law)
+from . import (PD_LAW_GAINS, GradientLaw, LearningLaw, LinearExperiments, NormOptimalLaw, PDGains, PDLaw,
+               PulseModel, make_pd_law)
 from ..signals import ZeroPhaseLowPass
 from .realization import lifted_gain_squared
 
@@ -54,6 +57,54 @@ class LawSetup(Protocol):
 
     def plant_experiments(self) -> LinearExperiments:
         """G v and G^T w from experiments on the plant itself."""
+
+
+@dataclass(frozen=True)
+class AnalysisSetting:
+    """What a law's analysis hook is told of the lifted model ``pyilc
+    analyze`` built: its channels, the angle factors asked for, and the first
+    Markov parameter of the tracked output's velocity (one channel only; the
+    FMU's exact value where it has one, else the estimate 2 g[1] / h^2)."""
+
+    inputs: int
+    outputs: int
+    factors: tuple[float, ...]
+    markov: float | None
+
+    @property
+    def one_channel(self) -> bool:
+        return self.inputs == 1 and self.outputs == 1
+
+
+@dataclass(frozen=True)
+class FrozenLaw:
+    """The law at one frozen factor, a fixed affine map of the input from
+    trial to trial whose linear part ``analyze`` builds and measures; with
+    the paper's rho1 and rho2 at that factor where the law has them."""
+
+    factor: float
+    law: LearningLaw
+    rho1: float | None = None
+    rho2: float | None = None
+
+
+@dataclass
+class LawAnalysis:
+    """What a law adds to ``pyilc analyze``.
+
+    ``frozen``: laws whose trial maps to build (one input, one tracked
+    output); ``notes``: lines for the analysis' notes; ``error_map_two_norm``
+    with ``error_map_exact``: |E| of e_{i+1} = E e_i where the law has one;
+    ``is_floor``: the law is the norm-optimal floor of the plant itself (no
+    second one is set up); ``prediction_exact``: the predicted errors follow
+    a fixed map (False for a law whose factors move with the trials)."""
+
+    frozen: list[FrozenLaw] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    error_map_two_norm: float | None = None
+    error_map_exact: bool = True
+    is_floor: bool = False
+    prediction_exact: bool = True
 
 
 GridKey = str | tuple[str, ...]
@@ -91,6 +142,9 @@ class LawEntry:
     check : callable, optional
         ``check(config)`` raises ConfigError for what the law cannot run
         (``config`` a ``experiment.config.RunConfig``).
+    analyse : callable, optional
+        ``analyse(law, setting: AnalysisSetting) -> LawAnalysis``: what
+        ``pyilc analyze`` reports of the law beyond its predicted errors.
     """
 
     name: str
@@ -102,6 +156,7 @@ class LawEntry:
     feedback_gains: tuple[str, ...] = ()
     tune_grid: Mapping[GridKey, Sequence] | None = None
     check: Callable[[Any], None] | None = None
+    analyse: Callable[[LearningLaw, AnalysisSetting], LawAnalysis] | None = None
 
 
 _LAWS: dict[str, LawEntry] = {}
@@ -154,6 +209,44 @@ def _build_norm_optimal(setup: LawSetup) -> LearningLaw:
                               setup.q_filter(law.norm_optimal_q_cutoff_hz), law.norm_optimal_solver)
     except ValueError as exc:
         raise ConfigError(f"law.norm_optimal_solver = {law.norm_optimal_solver!r}: {exc}") from None
+
+
+def _analyse_pd(law: PDLaw, setting: AnalysisSetting) -> LawAnalysis:
+    """The trial map at each frozen factor (the configured factors for the
+    angle law, 1 for the others) with the paper's rho1/rho2; one channel only."""
+    if not setting.one_channel:
+        return LawAnalysis(notes=[f"trial map, rho1/rho2 and frequency check left out: they are built for one "
+                                  f"input and one tracked output, this plant has {setting.inputs} and "
+                                  f"{setting.outputs}"], prediction_exact=law.angle == "none")
+    frozen = []
+    for factor in setting.factors if law.angle != "none" else (1.0,):
+        rho1, rho2 = law.paper_rho(setting.markov, factor)
+        frozen.append(FrozenLaw(factor, law.with_factor(factor), rho1, rho2))
+    return LawAnalysis(frozen, prediction_exact=law.angle == "none")
+
+
+def _analyse_norm_optimal(law: NormOptimalLaw, setting: AnalysisSetting) -> LawAnalysis:
+    """The realisation it runs on, and without a Q filter its error map's
+    norm; then it is the plant's norm-optimal floor itself."""
+    notes = []
+    if law.solver_used == "riccati":
+        r = law.details()["realisation"]
+        notes.append(f"norm-optimal ILC on an order-{r['order']} realisation of the identified pulse responses "
+                     f"(its pulse response within {r['pulse_error']:.2g} of the largest identified value)")
+    if law.q_filter is not None:
+        return LawAnalysis(notes=notes)
+    norm, exact = law.error_map_two_norm(ERROR_MAP_EXPLICIT_LIMIT, ERROR_MAP_POWER_ITERATIONS)
+    if not exact:
+        notes.append(f"error_map_two_norm estimated by {ERROR_MAP_POWER_ITERATIONS} power iterations (a lower "
+                     f"bound: G's smallest singular values cluster at {law.samples + 1} samples)")
+    return LawAnalysis(notes=notes, error_map_two_norm=norm, error_map_exact=exact, is_floor=True)
+
+
+ERROR_MAP_EXPLICIT_LIMIT = 2500
+"""Largest lifted size m N for which norm-optimal ILC's error-map norm is exact."""
+
+ERROR_MAP_POWER_ITERATIONS = 30
+"""Power iterations that estimate that norm beyond ``ERROR_MAP_EXPLICIT_LIMIT``."""
 
 
 def _gradient_on_plant(config) -> bool:
@@ -214,9 +307,10 @@ _PD_LAWS = [
 for _name, _summary, _defaults, _grid in _PD_LAWS:
     _gains = PD_LAW_GAINS[_name]
     register(LawEntry(_name, _summary, _build_pd, _defaults, learning_gains=_gains,
-                      feedback_gains=tuple(g for g in _gains if g in ("psi1", "phi1")), tune_grid=_grid))
+                      feedback_gains=tuple(g for g in _gains if g in ("psi1", "phi1")), tune_grid=_grid,
+                      analyse=_analyse_pd))
 register(LawEntry("norm-optimal", "norm-optimal ILC on the lifted model identified from the plant",
-                  _build_norm_optimal, _NOT_PD))
+                  _build_norm_optimal, _NOT_PD, analyse=_analyse_norm_optimal))
 register(LawEntry("gradient", "gradient ILC: u += gamma G^T e", _build_gradient, _NOT_PD, check=_check_gradient))
 register(LawEntry("gradient-cg", "conjugate-gradient ILC across trials (CGLS on |e|^2)", _build_gradient, _NOT_PD,
                   check=_check_gradient))
