@@ -73,13 +73,19 @@ VARIABLES: tuple[Variable, ...] = (
     Variable("hub_accel_per_torque", CALC, FIXED, VarType.REAL,
              "d2(hub_angle)/dt2 per N.m of tau from rest: the first Markov parameter CB of the hub "
              "velocity, 1 / (J_t - c.c)", ACCEL_PER_TORQUE),
+    _parameter("hub_coulomb", NEWTON_METRE, 0.0, 0.0, 1e6,
+               "Coulomb friction torque at the hub, hub_coulomb tanh(hub_speed / coulomb_speed) (0: none)"),
+    _parameter("coulomb_speed", RAD_PER_S, 0.01, 1e-6, 1e6,
+               "hub speed over which the Coulomb friction turns (its tanh's scale)"),
+    _parameter("tau_max", NEWTON_METRE, 0.0, 0.0, 1e6,
+               "the motor's torque limit: it applies tau + tau_dist saturated at +-tau_max (0: no limit)"),
     Variable("n_modes", P, FIXED, VarType.INTEGER, "number of elastic modes", None, 3, 1, N_MODES_MAX),
 )
 
 FLEXIBLE_ARM = ModelSpec(
     model_identifier="FlexibleArm",
     description="Single flexible link on a motor hub with a tip payload "
-                "(assumed modes, Euler-Bernoulli), exact zero-order-hold steps",
+                "(assumed modes, Euler-Bernoulli), exact zero-order-hold steps without hub Coulomb friction",
     variables=VARIABLES,
     model_sources=(MODEL_DIR / "arm.c",),
     documentation=MODEL_DIR / "index.html",

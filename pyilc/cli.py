@@ -220,7 +220,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     config = _config(args)
     references = _names("--references", args.references, REFERENCES)
     notes: list[str] = []
-    variants = one_at_a_time(config, args.step_sizes, args.n_modes, references, notes)
+    variants = one_at_a_time(config, args.step_sizes, args.n_modes, references, notes, args.hub_coulomb, args.tau_max)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
     result = run_sensitivity(variants, args.out, config.trials, tuple(args.factors), progress=not args.quiet)
@@ -329,9 +329,11 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.set_defaults(func=cmd_analyze)
 
     sensitivity = sub.add_parser(
-        "sensitivity", help="how the analysis moves with step size, number of modes and reference",
+        "sensitivity", help="how the analysis moves with step size, number of modes, reference, friction and "
+                            "torque limit",
         description="Run pyilc analyze on the configuration and on one-at-a-time variants of it (each step "
-                    "size, number of modes and reference kind listed; the lead is kept in seconds) and "
+                    "size, number of modes, reference kind, Coulomb friction and torque limit listed; the lead is "
+                    "kept in seconds; the friction and limit variants, nonlinear, are also run on the FMU) and "
                     "write OUT/sensitivity.csv, .json, .md (a table) and .png (predicted RMS per trial). "
                     "Each variant's analysis is kept in OUT/variants/ and reused by a re-run.")
     _common(sensitivity)
@@ -342,6 +344,12 @@ def build_parser() -> argparse.ArgumentParser:
                              help="numbers of elastic modes ('' for none; default: %(default)s)")
     sensitivity.add_argument("--references", default="sine,smooth-sine",
                              help="reference kinds ('' for none; default: %(default)s)")
+    sensitivity.add_argument("--hub-coulomb", type=_number_list(float), default="0.05",
+                             help="the FMU's Coulomb friction hub_coulomb / N.m ('' for none; default: %(default)s); "
+                                  "such variants are also run on the FMU")
+    sensitivity.add_argument("--tau-max", type=_number_list(float), default="0.4",
+                             help="the FMU's motor torque limit tau_max / N.m ('' for none; default: %(default)s); "
+                                  "such variants are also run on the FMU")
     _factors(sensitivity)
     sensitivity.add_argument("--out", type=Path, default=Path("out/sensitivity"),
                              help="output folder (default: %(default)s)")

@@ -32,6 +32,9 @@ class Arm:
     J_tip: float = 0.021
     zeta: float = 0.01
     b_hub: float = 0.0
+    hub_coulomb: float = 0.0
+    coulomb_speed: float = 0.01
+    tau_max: float = 0.0
 
     @property
     def EI(self) -> float:
@@ -191,13 +194,21 @@ class ModalReference:
         return {"tip_angle": theta + w / self.arm.L, "hub_angle": theta,
                 "hub_speed": dtheta, "tip_deflection": w}
 
+    def hub_torque(self, torque: float, hub_speed: float) -> float:
+        """What acts on the hub: the motor's torque, saturated at +-tau_max
+        when tau_max > 0, less the smooth Coulomb friction
+        hub_coulomb tanh(hub_speed / coulomb_speed)."""
+        arm = self.arm
+        applied = min(max(torque, -arm.tau_max), arm.tau_max) if arm.tau_max > 0 else torque
+        return applied - arm.hub_coulomb * np.tanh(hub_speed / arm.coulomb_speed)
+
     def simulate(self, times: np.ndarray, torque: np.ndarray) -> dict[str, np.ndarray]:
         """Outputs at ``times`` with ``torque[k]`` held on [times[k], times[k+1])."""
         z = np.zeros(2 * (self.n + 1))
         states = [z]
         for k in range(len(times) - 1):
-            sol = solve_ivp(lambda t, x: self.A @ x + self.B * torque[k], (times[k], times[k + 1]), z,
-                            method="DOP853", rtol=1e-12, atol=1e-15)
+            sol = solve_ivp(lambda t, x: self.A @ x + self.B * self.hub_torque(torque[k], x[self.n + 1]),
+                            (times[k], times[k + 1]), z, method="DOP853", rtol=1e-12, atol=1e-15)
             z = sol.y[:, -1]
             states.append(z)
         return self.outputs(np.array(states).T)

@@ -48,6 +48,11 @@ PARAMETER_CASES = [
     ("d", float("nan"), "d = nan is not a finite number"),
     ("zeta", 2.0, "zeta = 2 is above its maximum 1"),
     ("m_tip", float("inf"), "m_tip = inf is not a finite number"),
+    ("hub_coulomb", -0.05, "hub_coulomb = -0.050000000000000003 is below its minimum 0 N.m"),
+    ("hub_coulomb", float("nan"), "hub_coulomb = nan is not a finite number"),
+    ("coulomb_speed", 0.0, "coulomb_speed = 0 is below its minimum 9.9999999999999995e-07 rad/s"),
+    ("tau_max", -0.4, "tau_max = -0.40000000000000002 is below its minimum 0 N.m"),
+    ("tau_max", float("nan"), "tau_max = nan is not a finite number"),
 ]
 
 

@@ -150,3 +150,19 @@ def test_rumoca_cannot_simulate_arm_with_free_inputs_even_with_start_values():
         model.simulate(0.01, dt=1e-3)
     with pytest.raises(rumoca.SimulationError, match="not yet available"):
         model.simulate(0.01, dt=1e-3, inputs={"tau": 0.0, "tau_dist": 0.0})
+
+
+def test_with_coulomb_friction_and_a_torque_limit_the_example_matches_the_fmu(fmus):
+    """The 1 N.m pulse saturated at 0.4 N.m, then stopped by 0.05 N.m of Coulomb and 0.01 N.m.s/rad of viscous
+    friction (the hub speed passes through the tanh's turn): rumoca's integration of Arm.mo against the FMU's
+    substepped Lawson Runge-Kutta step."""
+    nonlinear = {"hub_coulomb": 0.05, "b_hub": 0.01, "tau_max": 0.4}
+    model = load("FlexibleArm.Examples.TorquePulse", **{f"arm.{k}": v for k, v in nonlinear.items()})
+    t, r = columns(model.simulate(2.0, dt=1e-3, config=TIGHT))
+    times = np.round(np.arange(2001) * 1e-3, 12)
+    with Driver(fmus[2]) as d:
+        fmu = d.simulate(times, torque_pulse(times, 0.1, 0.2, 1.0), **nonlinear)
+    assert np.sign(fmu["hub_speed"]).min() < 0 < np.sign(fmu["hub_speed"]).max()  # it turned back
+    for name in ("tip_angle", "hub_angle"):
+        np.testing.assert_allclose(np.interp(times, t, r[f"arm.{name}"]), fmu[name], rtol=0, atol=1e-6,
+                                   err_msg=name)

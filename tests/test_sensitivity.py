@@ -145,8 +145,12 @@ def test_cli_writes_the_report(fmus, tmp_path, capsys):
                  "--n-modes", "", "--references", "", "--factors", "1", "--quiet", "--out", str(tmp_path / "s")])
     assert code == 0
     printed = capsys.readouterr().out
-    assert "| nominal |" in printed and "| step_size=0.01 |" in printed
-    assert np.isfinite([float(r["rms_final"]) for r in csv.DictReader((tmp_path / "s" / "sensitivity.csv").open())]).all()
+    assert "| nominal |" in printed and "| step_size=0.01 |" in printed and "| tau_max=0.4 |" in printed
+    rows = {r["variant"]: r for r in csv.DictReader((tmp_path / "s" / "sensitivity.csv").open())}
+    assert list(rows) == ["nominal", "step_size=0.01", "hub_coulomb=0.05", "tau_max=0.4"]  # the CLI's defaults
+    analysed = [r for r in rows.values() if not r["refused"]]
+    assert np.isfinite([float(r["rms_final"]) for r in analysed]).all() and len(analysed) >= 3
+    assert all(float(rows[name]["rms_final_run"]) > 0 for name in ("nominal", "hub_coulomb=0.05", "tau_max=0.4"))
 
 
 @pytest.mark.parametrize("kwargs, message", [
@@ -158,3 +162,41 @@ def test_cli_writes_the_report(fmus, tmp_path, capsys):
 def test_bad_variants_are_refused_before_any_analysis(fmus, kwargs, message):
     with pytest.raises(ConfigError, match=message):
         sens.one_at_a_time(base(fmus[2]), **{"step_sizes": (), "n_modes": (), "references": (), **kwargs})
+
+
+def test_friction_and_torque_limit_variants_are_analysed_and_run_on_the_fmu(fmus, tmp_path):
+    """A friction and a torque-limit variant: the latter with the master's limits at +-tau_max (the pulses fit
+    the motor), both and the nominal run on the FMU; their measured final RMS is a run's own, done here."""
+    from pyilc.experiment.setup import learn
+    notes = []
+    variants = sens.one_at_a_time(base(fmus[2]), step_sizes=(), n_modes=(), references=(), notes=notes,
+                                  hub_coulomb=(0.0, 0.05), tau_max=(0.4,))
+    assert [(v.name, v.measured) for v in variants] == [("nominal", True), ("hub_coulomb=0.05", True),
+                                                         ("tau_max=0.4", True)]
+    limited = variants[2].config.plant
+    assert limited.parameters == {"tau_max": 0.4} and [list(x) for x in limited.input_limits()] == [[-0.4], [0.4]]
+    assert variants[1].config.plant.parameters == {"hub_coulomb": 0.05} and variants[1].config.plant.input_limits() is None
+    assert notes == ["variant tau_max=0.4: plant.input_min/max set to -+0.4 N.m as well, so that the "
+                     "identification pulses fit inside the motor's limit"]
+    result = sens.run_sensitivity(variants, tmp_path, trials=4, factors=(1.0,))
+    rows = {r["variant"]: r for r in result["rows"]}
+    for variant in variants:
+        assert rows[variant.name]["rms_final_run"] == learn(variant.config, 4)[-1].size.rms_error
+    assert rows["hub_coulomb=0.05"]["rms_final_run"] != rows["nominal"]["rms_final_run"]
+    assert "RMS final, run on the FMU" in (tmp_path / "sensitivity.md").read_text()
+
+
+def test_a_negative_friction_variant_is_refused_before_any_analysis(fmus):
+    with pytest.raises(ConfigError, match=r"hub_coulomb = -0.1 N.m must be >= 0"):
+        sens.one_at_a_time(base(fmus[2]), step_sizes=(), n_modes=(), references=(), hub_coulomb=(-0.1,))
+
+
+def test_a_nonlinear_variant_whose_identification_is_refused_is_still_run(fmus, tmp_path):
+    """At 5 ms a 1 N.m pulse turns the hub past the friction's tanh: superposition fails, the variant's analysis
+    is refused with the reason in its row, and the run on the FMU is still reported."""
+    config = base(fmus[2], step_size=5e-3, lead_samples=20)
+    variants = sens.one_at_a_time(config, step_sizes=(), n_modes=(), references=(), hub_coulomb=(0.05,))
+    result = sens.run_sensitivity(variants, tmp_path, trials=3, factors=(1.0,))
+    row = {r["variant"]: r for r in result["rows"]}["hub_coulomb=0.05"]
+    assert row["spectral_radius"] is None and "differ by" in row["refused"] and row["rms_final_run"] > 0
+    assert "hub_coulomb=0.05" not in result["predicted_rms"] and (tmp_path / "sensitivity.png").stat().st_size

@@ -9,6 +9,12 @@ model Arm "Flexible link clamped to a motor hub, payload at the tip (assumed mod
   parameter Real J_tip(unit = "kg.m2", min = 0) = 0.021 "payload inertia about its own centre";
   parameter Real zeta(unit = "1", min = 0, max = 1) = 0.01 "modal damping ratio of every elastic (clamped) mode";
   parameter Real b_hub(unit = "N.m.s/rad", min = 0) = 0 "viscous friction at the hub";
+  parameter Real hub_coulomb(unit = "N.m", min = 0) = 0
+    "Coulomb friction torque at the hub, hub_coulomb tanh(hub_speed / coulomb_speed) (0: none)";
+  parameter Real coulomb_speed(unit = "rad/s", min = 1e-6) = 0.01
+    "hub speed over which the Coulomb friction turns (its tanh's scale)";
+  parameter Real tau_max(unit = "N.m", min = 0) = 0
+    "the motor's torque limit: it applies tau + tau_dist saturated at +-tau_max (0: no limit)";
   parameter Integer n_modes(min = 1, max = 8) = 3 "number of elastic modes";
 
   // modal data, computed from the physical parameters
@@ -39,17 +45,21 @@ model Arm "Flexible link clamped to a motor hub, payload at the tip (assumed mod
   Real q[n_modes](each start = 0, each fixed = true) "modal coordinates of the deflection";
   Real qd[n_modes](each start = 0, each fixed = true) "modal velocities";
   Real alpha(unit = "rad/s2") "hub angular acceleration";
+  Real tau_motor(unit = "N.m") "torque the motor applies: tau + tau_dist, saturated at +-tau_max if tau_max > 0";
+  Real tau_friction(unit = "N.m") "friction torque at the hub, viscous and Coulomb";
 protected
   constant Real Modelica_pi = 3.14159265358979323846;
 equation
   der(theta) = w;
   der(q) = qd;
   der(w) = alpha;
-  // Lagrange's equations, M x'' + D x' + K x = e_0 (tau + tau_dist) with M = [[J_t, c'], [c, I]]:
-  //   J_t alpha + sum_k c_k qd_k'                              = tau + tau_dist - b_hub w
+  tau_motor = if tau_max > 0 then min(max(tau + tau_dist, -tau_max), tau_max) else tau + tau_dist;
+  tau_friction = b_hub*w + hub_coulomb*tanh(w/coulomb_speed);
+  // Lagrange's equations, M x'' + D x' + K x = e_0 (tau_motor - Coulomb friction) with M = [[J_t, c'], [c, I]]:
+  //   J_t alpha + sum_k c_k qd_k'                              = tau_motor - tau_friction
   //   c_k alpha + qd_k' + 2 zeta omega_k qd_k + omega_k^2 q_k  = 0
   // solved for the accelerations (the second row substituted into the first):
-  (J_t - c*c)*alpha = tau + tau_dist - b_hub*w + sum(c[k]*(2*zeta*omega[k]*qd[k] + omega[k]^2*q[k]) for k in 1:n_modes);
+  (J_t - c*c)*alpha = tau_motor - tau_friction + sum(c[k]*(2*zeta*omega[k]*qd[k] + omega[k]^2*q[k]) for k in 1:n_modes);
   for k in 1:n_modes loop
     der(qd[k]) = -c[k]*alpha - 2*zeta*omega[k]*qd[k] - omega[k]^2*q[k];
   end for;
@@ -71,8 +81,9 @@ EI int phi_j'' phi_k'' dx = omega_k^2 delta_jk
 </pre>
 <p>Lagrange's equations for (theta, q):</p>
 <pre>
-J_t theta'' + sum_k c_k q_k''                               = tau + tau_dist - b_hub theta'
+J_t theta'' + sum_k c_k q_k''                               = tau_motor - b_hub theta' - hub_coulomb tanh(theta' / coulomb_speed)
 c_k theta'' + q_k'' + 2 zeta omega_k q_k' + omega_k^2 q_k   = 0
+tau_motor = tau + tau_dist, saturated at +-tau_max when tau_max > 0
 J_t = J_hub + rho_l L^3/3 + m_tip L^2 + J_tip
 c_k = rho_l int x phi_k dx + m_tip L phi_k(L) + J_tip phi_k'(L)
 </pre>

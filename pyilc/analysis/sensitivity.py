@@ -1,11 +1,20 @@
 """Sensitivity report: how the analysis of a law moves with the step size,
-the number of modes and the reference.
+the number of modes, the reference, and the arm's nonlinearities.
 
 One factor at a time around a base configuration: every variant is the base
-with one of the step size, the FMU's ``n_modes`` or the reference kind
-changed, and gets the full ``analysis.analyze`` (Markov parameters, the
-paper's rho1/rho2, spectral radius and 2-norm of the trial map, the
+with one of the step size, the FMU's ``n_modes``, the reference kind, the
+FMU's ``hub_coulomb`` (Coulomb friction) or its ``tau_max`` (motor torque
+limit) changed, and gets the full ``analysis.analyze`` (Markov parameters,
+the paper's rho1/rho2, spectral radius and 2-norm of the trial map, the
 frequency check, predicted errors per trial, the norm-optimal floor).
+
+The analysis is linear: on a friction or torque-limit variant it analyses
+the plant's linearisation at rest, which need not be what the plant does
+when it moves. Those variants and the nominal one are therefore also run on
+the FMU itself (``rms_final_run``, the measured RMS error of the last trial),
+so the report shows how far the linear predictions are off. A torque-limit
+variant also gets the master's input limits at +-tau_max (when the base has
+none), so that the identification pulses fit inside the motor's limit.
 
 Changing the step keeps the law physically the same: its gains are per
 second and its Q cut-off in Hz already, and the lead is kept in seconds
@@ -26,8 +35,9 @@ from typing import Any
 from tqdm import tqdm
 
 from ..convergence import largest_rise_after_trial_3, no_rise_after_trial_3
-from ..errors import ConfigError
+from ..errors import ConfigError, DivergenceError, IdentificationError
 from ..experiment.config import RunConfig, from_dict, validate, with_settings
+from ..experiment.setup import learn
 from ..plant.fmu import fmu_file, parameter_info
 from ..run.plots import plot_sensitivity
 from ..run.rundir import file_sha256
@@ -37,11 +47,13 @@ from .analyze import Analysis, analyze
 DEFAULT_STEP_SIZES = (1e-4, 2e-4, 0.5e-3, 1e-3, 2e-3, 5e-3)
 DEFAULT_N_MODES = (1, 2, 3, 4, 5)
 DEFAULT_REFERENCES = ("sine", "smooth-sine")
+NONLINEAR_DIMENSIONS = ("hub_coulomb", "tau_max")
+"""Dimensions whose variants are FMU parameters that make the plant nonlinear (run as well as analysed)."""
 ROW_FIELDS = ("variant", "dimension", "value", "step_size", "n_modes", "reference", "lead_samples",
               "markov", "markov_estimated", "markov_hub", "rho1", "rho2", "spectral_radius", "two_norm",
               "max_frequency_gain", "failing_frequencies", "error_map_two_norm", "rms_first", "rms_final", "max_abs_final",
               "rms_after_0.5s_final", "rms_min", "trial_of_min", "rises_after_trial_3", "largest_rise_after_trial_3",
-              "floor_rms", "floor_rms_after_0.5s")
+              "floor_rms", "floor_rms_after_0.5s", "rms_final_run", "refused")
 
 
 @dataclass
@@ -54,6 +66,8 @@ class Variant:
     value: str
     config: RunConfig
     n_modes: int | None
+    measured: bool = False
+    """Whether the variant is also run on the FMU (a nonlinear variant, or the nominal one beside them)."""
 
     @property
     def name(self) -> str:
@@ -86,11 +100,16 @@ def at_step_size(base: RunConfig, h: float) -> RunConfig:
 
 
 def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAULT_N_MODES,
-                  references=DEFAULT_REFERENCES, notes: list[str] | None = None) -> list[Variant]:
+                  references=DEFAULT_REFERENCES, notes: list[str] | None = None,
+                  hub_coulomb=(), tau_max=()) -> list[Variant]:
     """The nominal variant, then one per value of each dimension that differs
     from the base (the nominal row stands for the base's own value). The
-    number of modes is varied only on an FMU with a parameter ``n_modes``
-    (the arm); otherwise it is left out with a line in ``notes``.
+    number of modes, the Coulomb friction ``hub_coulomb`` (N.m) and the
+    torque limit ``tau_max`` (N.m) are varied only on an FMU with that
+    parameter (the arm); otherwise they are left out with a line in
+    ``notes``. No friction or torque-limit variant is made unless asked for
+    (``pyilc sensitivity`` asks for one of each by default); with one, the
+    nominal variant is run on the FMU too (``Variant.measured``).
 
     Raises
     ------
@@ -126,17 +145,60 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
     for kind in references:
         if kind != base.reference.kind:
             variants.append(Variant("reference", kind, _changed(base, {"reference.kind": kind}), nominal))
+    for name, values in (("hub_coulomb", hub_coulomb), ("tau_max", tau_max)):
+        variants += _nonlinear_variants(base, name, values, nominal, notes)
     if len(variants) == 1:
-        raise ConfigError("nothing to vary: give a step size, number of modes or reference kind that differs "
-                          f"from the configuration's (h = {h0} s, n_modes = {nominal}, "
+        raise ConfigError("nothing to vary: give a step size, number of modes, reference kind, friction or torque "
+                          f"limit that differs from the configuration's (h = {h0} s, n_modes = {nominal}, "
                           f"reference {base.reference.kind})")
+    if any(v.measured for v in variants):
+        variants[0].measured = True
     return variants
 
 
-def summarize(variant: Variant, analysis: Analysis) -> dict[str, Any]:
-    """One row of the report from a variant's ``Analysis``. For the
-    angle-corrected law the trial-map figures are the worst over its frozen
-    factors; fields that do not apply to the law are None."""
+def _nonlinear_variants(base: RunConfig, name: str, values, n_modes: int | None,
+                        notes: list[str] | None) -> list[Variant]:
+    """The variants with the FMU parameter ``name`` (``hub_coulomb`` or
+    ``tau_max``, N.m) at each of ``values`` that differs from the base's."""
+    if not values:
+        return []
+    variable = parameter_info(base.plant.fmu, name)
+    if variable is None:
+        if notes is not None:
+            notes.append(f"FMU {base.plant.fmu} has no parameter {name}: it is not varied")
+        return []
+    current = float(base.plant.parameters.get(name, variable.start or 0.0))
+    variants = []
+    for value in values:
+        value = float(value)
+        if not value >= 0:
+            raise ConfigError(f"{name} = {value:g} N.m must be >= 0")
+        if value == current:
+            continue
+        settings = {f"plant.parameters.{name}": value}
+        if name == "tau_max" and value > 0 and base.plant.input_limits() is None:
+            settings.update({"plant.input_min": -value, "plant.input_max": value})
+            if notes is not None:
+                notes.append(f"variant tau_max={value:g}: plant.input_min/max set to -+{value:g} N.m as well, so "
+                             "that the identification pulses fit inside the motor's limit")
+        variants.append(Variant(name, f"{value:g}", _changed(base, settings), n_modes, measured=True))
+    return variants
+
+
+def summarize(variant: Variant, analysis: Analysis | None, rms_final_run: float | None = None,
+              refused: str | None = None) -> dict[str, Any]:
+    """One row of the report from a variant's ``Analysis`` (and, for a
+    variant run on the FMU, the measured RMS error of its last trial). For
+    the angle-corrected law the trial-map figures are the worst over its
+    frozen factors; fields that do not apply to the law are None, and so is
+    every analysis field of a nonlinear variant whose identification was
+    refused (``refused`` says why)."""
+    config = variant.config
+    if analysis is None:
+        return {**dict.fromkeys(ROW_FIELDS), "variant": variant.name, "dimension": variant.dimension,
+                "value": variant.value, "step_size": config.plant.step_size, "n_modes": variant.n_modes,
+                "reference": config.reference.kind, "lead_samples": config.law.lead_samples,
+                "rms_final_run": rms_final_run, "refused": refused}
     output = variant.config.plant.tracked[0]
     predicted = analysis.predicted
     rms = [float(x) for x in predicted.rms_error]
@@ -144,7 +206,6 @@ def summarize(variant: Variant, analysis: Analysis) -> dict[str, Any]:
     floor = analysis.norm_optimal_floor
     worst = (lambda key: max(getattr(m, key) for m in maps)) if maps else (lambda key: None)
     trial_of_min = min(range(len(rms)), key=rms.__getitem__)
-    config = variant.config
     return {
         "variant": variant.name, "dimension": variant.dimension, "value": variant.value,
         "step_size": config.plant.step_size, "n_modes": variant.n_modes, "reference": config.reference.kind,
@@ -164,24 +225,48 @@ def summarize(variant: Variant, analysis: Analysis) -> dict[str, Any]:
         "rises_after_trial_3": not no_rise_after_trial_3(rms),
         "largest_rise_after_trial_3": largest_rise_after_trial_3(rms),
         "floor_rms": floor.rms_error, "floor_rms_after_0.5s": floor.rms_error_after_half_s,
+        "rms_final_run": rms_final_run, "refused": None,
     }
 
 
-def _analysis_of(variant: Variant, out: Path, trials: int, factors: tuple[float, ...]) -> Analysis:
-    """The variant's analysis, from ``out/variants`` when a previous run
-    analysed the same configuration and FMU file with the same trials and
-    factors."""
+def _analysis_of(variant: Variant, out: Path, trials: int,
+                 factors: tuple[float, ...]) -> tuple[Analysis | None, float | None, str | None]:
+    """The variant's analysis, for a measured variant the RMS error of its
+    last trial run on the FMU (None when the run diverged or its law could
+    not be set up), and why the analysis was refused (a nonlinear variant
+    whose identification is refused: the linearisation does not hold; None
+    otherwise); from ``out/variants`` when a previous run did the same for
+    the same configuration and FMU file with the same trials and factors."""
     fmu = file_sha256(fmu_file(variant.config.plant.fmu))
-    key = {"config": variant.config.to_dict(), "fmu_sha256": fmu, "trials": trials, "factors": list(factors)}
+    key = {"config": variant.config.to_dict(), "fmu_sha256": fmu, "trials": trials, "factors": list(factors),
+           "measured": variant.measured}
     path = out / "variants" / f"{variant.name}.json"
     if path.exists():
         kept = json.loads(path.read_text())
         if kept.get("key") == json.loads(json.dumps(key)):
-            return Analysis.from_dict(kept["analysis"])
-    analysis = analyze(variant.config, trials=trials, factors=factors, cache_dir=out / "cache")
+            analysis = kept["analysis"] and Analysis.from_dict(kept["analysis"])
+            return analysis, kept.get("rms_final_run"), kept.get("refused")
+    analysis, refused = None, None
+    try:
+        analysis = analyze(variant.config, trials=trials, factors=factors, cache_dir=out / "cache")
+    except IdentificationError as exc:
+        if variant.dimension not in NONLINEAR_DIMENSIONS:
+            raise
+        refused = str(exc)
+    measured = _final_rms_run(variant.config, trials) if variant.measured else None
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"key": key, "analysis": analysis.to_dict()}, indent=1))
-    return analysis
+    path.write_text(json.dumps({"key": key, "analysis": analysis and analysis.to_dict(), "rms_final_run": measured,
+                                "refused": refused}, indent=1))
+    return analysis, measured, refused
+
+
+def _final_rms_run(config: RunConfig, trials: int) -> float | None:
+    """The RMS error of trial ``trials`` of the configuration run on its FMU
+    (None when a trial passes ``divergence_bound``)."""
+    try:
+        return float(learn(config, trials)[-1].size.rms_error)
+    except (DivergenceError, IdentificationError):
+        return None
 
 
 def run_sensitivity(variants: list[Variant], out: Path, trials: int, factors: tuple[float, ...] = (0.5, 1.0, 2.0),
@@ -196,10 +281,11 @@ def run_sensitivity(variants: list[Variant], out: Path, trials: int, factors: tu
     bar = tqdm(variants, unit="variant", desc="sensitivity", leave=False, disable=not progress or None)
     for variant in bar:
         bar.set_postfix_str(variant.name)
-        analysis = _analysis_of(variant, out, trials, factors)
-        analyses.append(analysis)
-        rows.append(summarize(variant, analysis))
-        curves[variant.name] = [float(x) for x in analysis.predicted.rms_error]
+        analysis, measured, refused = _analysis_of(variant, out, trials, factors)
+        rows.append(summarize(variant, analysis, measured, refused))
+        if analysis is not None:
+            analyses.append(analysis)
+            curves[variant.name] = [float(x) for x in analysis.predicted.rms_error]
     with (out / "sensitivity.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, ROW_FIELDS)
         writer.writeheader()
@@ -234,10 +320,14 @@ def markdown_table(rows: list[dict[str, Any]], unit: str = "") -> str:
                ("rms_after_0.5s_final", f"final RMS after 0.5 s{unit}"),
                ("largest_rise_after_trial_3", "largest rise after trial 3"),
                ("floor_rms", f"norm-optimal floor{unit}")]
+    if any(r["rms_final_run"] is not None for r in rows):
+        columns.append(("rms_final_run", f"RMS final, run on the FMU{unit}"))
+    if any(r["refused"] for r in rows):
+        columns.append(("refused", "analysis refused"))
     percent = {"largest_rise_after_trial_3"}
     lines = ["| " + " | ".join(title for _, title in columns) + " |", "|" + " --- |" * len(columns)]
     for row in rows:
-        values = {**row, "ratio": row["rms_final"] / nominal["rms_final"]}
+        values = {**row, "ratio": None if row["rms_final"] is None else row["rms_final"] / nominal["rms_final"]}
         lines.append("| " + " | ".join((f"{100 * values[key]:.2g} %" if values[key] else "none") if key in percent
                                        else _fmt(values[key]) for key, _ in columns) + " |")
     return "\n".join(lines) + "\n"

@@ -115,23 +115,29 @@ def plot_sensitivity(report: dict, path: Path) -> None:
     """One column per varied dimension: above, the predicted RMS error per
     trial of each variant (dotted: its norm-optimal floor); below, its ratio
     to the nominal variant's, where the differences show. The nominal
-    variant is the black dashed line."""
+    variant is the black dashed line; a cross at the last trial is the RMS
+    error a variant gave when run on the FMU (the nonlinear variants')."""
     rows = report["rows"]
     nominal = next(r for r in rows if r["dimension"] == "nominal")
     reference = report["predicted_rms"][nominal["variant"]]
-    dimensions = [d for d in ("step_size", "n_modes", "reference") if any(r["dimension"] == d for r in rows)]
+    dimensions = [d for d in ("step_size", "n_modes", "reference", "hub_coulomb", "tau_max")
+                  if any(r["dimension"] == d and r["variant"] in report["predicted_rms"] for r in rows)]
     columns = max(len(dimensions), 1)
     fig, axes = _subplots(2, columns, figsize=(4.6 * columns, 7), sharex=True, sharey="row", squeeze=False)
-    titles = {"step_size": "step size h / s", "n_modes": "number of modes", "reference": "reference"}
+    titles = {"step_size": "step size h / s", "n_modes": "number of modes", "reference": "reference",
+              "hub_coulomb": "Coulomb friction / N.m", "tau_max": "torque limit / N.m"}
     for column, dimension in enumerate(dimensions):
         top, bottom = axes[0][column], axes[1][column]
-        for row in [r for r in rows if r["dimension"] == dimension] + [nominal]:
+        for row in [r for r in rows if r["dimension"] == dimension and r["variant"] in report["predicted_rms"]] \
+                + [nominal]:
             rms = report["predicted_rms"][row["variant"]]
             trials = range(1, len(rms) + 1)
             style = dict(color="k", ls="--", zorder=3) if row is nominal else dict(marker="o", ms=2.5)
-            label = f"{row[dimension]}" + (" (nominal)" if row is nominal else "")
+            label = f"{row.get(dimension, row['value'])}" + (" (nominal)" if row is nominal else "")
             line, = top.semilogy(trials, rms, label=label, **style)
             top.axhline(row["floor_rms"], color=line.get_color(), ls=":", lw=1)
+            if row.get("rms_final_run") is not None and dimension in ("hub_coulomb", "tau_max"):
+                top.plot([len(rms)], [row["rms_final_run"]], "x", color=line.get_color(), ms=8, mew=2)
             bottom.plot(trials, [a / b for a, b in zip(rms, reference)], **style)
         top.set_title(titles[dimension])
         top.legend(fontsize=8)

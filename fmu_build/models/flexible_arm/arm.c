@@ -16,9 +16,22 @@
  *     D = diag(b_hub, 2 zeta omega_k),
  *     J_t = J_hub + rho_l L^3/3 + m_tip L^2 + J_tip,
  *     c_k = rho_l int x phi_k dx + m_tip L phi_k(L) + J_tip phi_k'(L).
- * The step is the exact zero-order-hold discretisation exp(A h) of the
- * linear system, recomputed whenever the step size changes by more than
- * round-off (1e-12 relative).
+ * The motor applies u = tau + tau_dist, saturated at +-tau_max when
+ * tau_max > 0, and the hub has Coulomb friction hub_coulomb tanh(theta' /
+ * coulomb_speed), smooth so that the model stays Lipschitz:
+ *     M x'' + D x' + K x = [1 0 ... 0]^T (sat(u) - hub_coulomb tanh(theta' / v_c)).
+ *
+ * Without friction the step is the exact zero-order-hold discretisation
+ * exp(A h) of the linear system (the saturated input is held like any
+ * other), recomputed whenever the step size changes by more than round-off
+ * (1e-12 relative). With friction the step is split into substeps of at
+ * most SUBSTEP_MAX and at most STIFFNESS_LIMIT / lambda_f (lambda_f =
+ * hub_coulomb / (coulomb_speed (J_t - c.c)), the friction's largest rate),
+ * each a fourth-order Lawson (integrating-factor) Runge-Kutta step: the
+ * linear part and the held input are integrated exactly by exp(A s/2) and
+ * exp(A s), only the friction torque by the Runge-Kutta stages, so the
+ * link's stiff high modes set no step limit and with hub_coulomb = 0 the
+ * scheme is the exact step.
  *
  * The eigenfunctions are written in the basis cos(bx), sin(bx), exp(-bx),
  * exp(-b(L-x)): every term is bounded by 1 on [0, L], so high modes keep
@@ -37,6 +50,9 @@
 #define N_AUG_MAX (N_STATE_MAX + 1)
 #define QUAD_POINTS 48
 #define QUAD_PANELS 4
+#define SUBSTEP_MAX 1e-4        /* s: longest substep of a step with friction */
+#define STIFFNESS_LIMIT 0.5     /* largest substep times the friction's rate */
+#define SUBSTEPS_MAX 100000000L /* a step that would need more is refused */
 
 struct ModelData {
     int n;                         /* number of elastic modes */
@@ -51,6 +67,13 @@ struct ModelData {
     double phi_d[N_STATE_MAX * N_STATE_MAX];
     double gamma_d[N_STATE_MAX];
     double z[N_STATE_MAX];         /* state: theta, q_1..q_n, theta', q_1'..q_n' */
+    double coulomb;                /* hub_coulomb, N.m */
+    double coulomb_speed;          /* v_c, rad/s */
+    double tau_max;                /* N.m, 0: no saturation */
+    double h_substep_cached;       /* step size the substep matrices are for, 0 if none */
+    long substeps;                 /* substeps of that step */
+    double e_half[N_STATE_MAX * N_STATE_MAX], g_half[N_STATE_MAX]; /* exp(A s/2) and its input column */
+    double e_full[N_STATE_MAX * N_STATE_MAX], g_full[N_STATE_MAX]; /* exp(A s) and its input column */
 };
 
 size_t model_data_size(void)
@@ -60,7 +83,7 @@ size_t model_data_size(void)
 
 /* Physical parameters in SI units. */
 typedef struct {
-    double length, ei, rho, j_hub, m_tip, j_tip, zeta, b_hub;
+    double length, ei, rho, j_hub, m_tip, j_tip, zeta, b_hub, coulomb, coulomb_speed, tau_max;
 } ArmParameters;
 
 /* basis functions and their derivatives divided by beta^k, at u = beta x */
@@ -225,6 +248,9 @@ static void read_parameters(const double *reals, ArmParameters *p)
     p->j_tip = reals[R_J_tip];
     p->zeta = reals[R_zeta];
     p->b_hub = reals[R_b_hub];
+    p->coulomb = reals[R_hub_coulomb];
+    p->coulomb_speed = reals[R_coulomb_speed];
+    p->tau_max = reals[R_tau_max];
 }
 
 /* Hub-free natural frequencies: roots of the secular equation
@@ -294,6 +320,9 @@ int model_setup(ModelData *m, double *reals, const int32_t *ints,
 
     m->n = n;
     m->length = p.length;
+    m->coulomb = p.coulomb;
+    m->coulomb_speed = p.coulomb_speed;
+    m->tau_max = p.tau_max;
     gauss_legendre(QUAD_POINTS, xg, wg);
     for (int k = 0; k < n; k++) {
         double bc[16];
@@ -376,7 +405,9 @@ int model_setup(ModelData *m, double *reals, const int32_t *ints,
     return 0;
 }
 
-static void discretise(ModelData *m, double h)
+/* phi = exp(A h) and gamma = int_0^h exp(A s) b ds, from the exponential of
+ * the augmented matrix [[A h, b h], [0, 0]]. */
+static void zero_order_hold(const ModelData *m, double h, double *phi, double *gamma)
 {
     int ns = 2 * (m->n + 1), na = ns + 1;
     double aug[N_AUG_MAX * N_AUG_MAX], e[N_AUG_MAX * N_AUG_MAX];
@@ -388,10 +419,87 @@ static void discretise(ModelData *m, double h)
     }
     mat_exp((size_t)na, aug, e, work);
     for (int i = 0; i < ns; i++) {
-        for (int j = 0; j < ns; j++) m->phi_d[i * ns + j] = e[i * na + j];
-        m->gamma_d[i] = e[i * na + ns];
+        for (int j = 0; j < ns; j++) phi[i * ns + j] = e[i * na + j];
+        gamma[i] = e[i * na + ns];
     }
-    m->h_cached = h;
+}
+
+/* y = e x + g u for an ns-by-ns e. */
+static void affine(int ns, const double *e, const double *g, const double *x, double u, double *y)
+{
+    for (int i = 0; i < ns; i++) {
+        double s = g[i] * u;
+        for (int j = 0; j < ns; j++) s += e[i * ns + j] * x[j];
+        y[i] = s;
+    }
+}
+
+/* y = e x for an ns-by-ns e. */
+static void product(int ns, const double *e, const double *x, double *y)
+{
+    for (int i = 0; i < ns; i++) {
+        double s = 0.0;
+        for (int j = 0; j < ns; j++) s += e[i * ns + j] * x[j];
+        y[i] = s;
+    }
+}
+
+/* The state rate the friction adds at state z: -b hub_coulomb tanh(theta' / v_c). */
+static void friction_rate(const ModelData *m, const double *z, double *k)
+{
+    int ns = 2 * (m->n + 1);
+    double torque = m->coulomb * tanh(z[m->n + 1] / m->coulomb_speed);
+    for (int i = 0; i < ns; i++) k[i] = -m->b[i] * torque;
+}
+
+/* The substeps of a step of h with friction, and their matrices. */
+static int prepare_substeps(ModelData *m, double h, char *msg, size_t msg_len)
+{
+    double rate = m->coulomb * m->b[m->n + 1] / m->coulomb_speed; /* b[n+1] = 1 / (J_t - c.c) */
+    double longest = fmin(SUBSTEP_MAX, STIFFNESS_LIMIT / rate);
+    double count = ceil(h / longest * (1.0 - 1e-12));
+    if (!(count <= (double)SUBSTEPS_MAX)) {
+        snprintf(msg, msg_len, "a step of h = %g s with hub_coulomb = %g N.m and coulomb_speed = %g rad/s "
+                 "needs %g substeps of at most %g s (more than %ld): take shorter steps or a larger "
+                 "coulomb_speed", h, m->coulomb, m->coulomb_speed, count, longest, SUBSTEPS_MAX);
+        return 1;
+    }
+    m->substeps = count < 1.0 ? 1 : (long)count;
+    double s = h / (double)m->substeps;
+    zero_order_hold(m, 0.5 * s, m->e_half, m->g_half);
+    zero_order_hold(m, s, m->e_full, m->g_full);
+    m->h_substep_cached = h;
+    return 0;
+}
+
+/* One Lawson Runge-Kutta substep of s with the held input u:
+ *   k1 = f(z),                      z2 = E (z + s/2 k1) + G' u,
+ *   k2 = f(z2),                     z3 = E z + G' u + s/2 k2,
+ *   k3 = f(z3),                     z4 = E^2 z + G u + s E k3,
+ *   k4 = f(z4),
+ *   z+ = E^2 z + G u + s/6 (E^2 k1 + 2 E (k2 + k3) + k4),
+ * with E = exp(A s/2), E^2 = exp(A s), G' and G their input columns and f
+ * the friction's rate: classic RK4 on v = exp(-A t) (z - Gamma(t) u). */
+static void lawson_substep(const ModelData *m, double s, double u, double *z)
+{
+    int ns = 2 * (m->n + 1);
+    double k1[N_STATE_MAX], k2[N_STATE_MAX], k3[N_STATE_MAX], k4[N_STATE_MAX];
+    double x[N_STATE_MAX], half[N_STATE_MAX], full[N_STATE_MAX], y[N_STATE_MAX], w[N_STATE_MAX];
+    friction_rate(m, z, k1);
+    for (int i = 0; i < ns; i++) x[i] = z[i] + 0.5 * s * k1[i];
+    affine(ns, m->e_half, m->g_half, x, u, y);
+    friction_rate(m, y, k2);
+    affine(ns, m->e_half, m->g_half, z, u, half);
+    for (int i = 0; i < ns; i++) y[i] = half[i] + 0.5 * s * k2[i];
+    friction_rate(m, y, k3);
+    affine(ns, m->e_full, m->g_full, z, u, full);
+    product(ns, m->e_half, k3, w);
+    for (int i = 0; i < ns; i++) y[i] = full[i] + s * w[i];
+    friction_rate(m, y, k4);
+    product(ns, m->e_full, k1, x);
+    for (int i = 0; i < ns; i++) y[i] = k2[i] + k3[i];
+    product(ns, m->e_half, y, w);
+    for (int i = 0; i < ns; i++) z[i] = full[i] + s / 6.0 * (x[i] + 2.0 * w[i] + k4[i]);
 }
 
 int model_step(ModelData *m, double *reals, const int32_t *ints, double h,
@@ -401,14 +509,21 @@ int model_step(ModelData *m, double *reals, const int32_t *ints, double h,
     double u = reals[R_tau] + reals[R_tau_dist];
     double znew[N_STATE_MAX];
     (void)ints;
-    /* A step size that differs from the cached one only by round-off (as
-     * t[k+1] - t[k] of a time grid does) reuses the cached matrices: the
-     * difference is below 1e-12 h, an error at the level of round-off. */
-    if (!(fabs(h - m->h_cached) <= 1e-12 * h)) discretise(m, h);
-    for (int i = 0; i < ns; i++) {
-        double s = m->gamma_d[i] * u;
-        for (int j = 0; j < ns; j++) s += m->phi_d[i * ns + j] * m->z[j];
-        znew[i] = s;
+    if (m->tau_max > 0.0) u = fmax(-m->tau_max, fmin(m->tau_max, u));
+    if (m->coulomb > 0.0) {
+        if (!(fabs(h - m->h_substep_cached) <= 1e-12 * h) && prepare_substeps(m, h, msg, msg_len)) return 1;
+        double s = h / (double)m->substeps;
+        memcpy(znew, m->z, (size_t)ns * sizeof(double));
+        for (long k = 0; k < m->substeps; k++) lawson_substep(m, s, u, znew);
+    } else {
+        /* A step size that differs from the cached one only by round-off (as
+         * t[k+1] - t[k] of a time grid does) reuses the cached matrices: the
+         * difference is below 1e-12 h, an error at the level of round-off. */
+        if (!(fabs(h - m->h_cached) <= 1e-12 * h)) {
+            zero_order_hold(m, h, m->phi_d, m->gamma_d);
+            m->h_cached = h;
+        }
+        affine(ns, m->phi_d, m->gamma_d, m->z, u, znew);
     }
     for (int i = 0; i < ns; i++) {
         if (!isfinite(znew[i])) {
