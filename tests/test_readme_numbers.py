@@ -17,10 +17,15 @@ README = Path(__file__).parent.parent / "README.md"
 MARKER = "<!-- results-table: checked by tests/test_readme_numbers.py -->"
 
 
-def results_table() -> dict[str, list[str]]:
-    """Law name -> the cells of its row in the README's results table."""
+NONLINEAR_MARKER = "<!-- nonlinear-arm-table: checked by tests/test_readme_numbers.py -->"
+NONLINEAR_ARM = {"hub_coulomb": 0.05, "b_hub": 0.01, "tau_max": 0.4}
+"""The README's nonlinear arm: Coulomb and viscous friction at the hub, the motor's torque limit."""
+
+
+def results_table(marker: str = MARKER) -> dict[str, list[str]]:
+    """Law name -> the cells of its row in the README's table after ``marker``."""
     text = README.read_text()
-    lines = text[text.index(MARKER):].splitlines()[1:]
+    lines = text[text.index(marker):].splitlines()[1:]
     rows = {}
     for line in lines[2:]:
         if not line.startswith("|"):
@@ -53,3 +58,30 @@ def test_each_row_is_what_the_law_gives_today(fmus, tmp_path, law):
             f"{law}: column {column} says {cells[column]}, the run gives {value:.4g}"
     assert int(cells[7]) == s.settling_trial
     assert cells[10].startswith("none") == (s.largest_rise_after_trial_3 == 0.0)
+
+
+def test_the_nonlinear_arm_table_has_every_law():
+    assert list(results_table(NONLINEAR_MARKER)) == list(LAW_NAMES)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("law", LAW_NAMES)
+def test_each_nonlinear_arm_row_is_what_the_law_gives_today(fmus, tmp_path, law):
+    from pyilc.errors import IdentificationError
+    cells = results_table(NONLINEAR_MARKER)[law]
+    config = for_law({"plant": {"fmu": str(fmus[2]), "parameters": NONLINEAR_ARM}}, law)
+    if cells[1] == "refused":
+        with pytest.raises(IdentificationError, match="pulses of 1 N.m and 2 N.m on input tau differ by 50%"):
+            IlcRun(config, tmp_path / law).run(progress=False)
+        return
+    result = IlcRun(config, tmp_path / law).run(progress=False)
+    s = result.summary()
+    assert s.trials == 30 and s.rms_zero_input == pytest.approx(0.707, rel=1e-3)
+    if law in ("ocl-pd", "ocl-pd-beta"):  # the README: below 0.2 rad from trial 16 without the angle factors, 8 with
+        below = [m.trial + 1 for m in result.metrics if m.rms_error < 0.2]
+        assert below == list(range({"ocl-pd": 16, "ocl-pd-beta": 8}[law], 31))
+    for column, value in ((1, s.rms_first), (2, s.rms_at_early_trial), (3, s.rms_final), (4, s.reduction_vs_first),
+                          (5, s.reduction_vs_zero_input)):
+        assert number(cells[column]) == pytest.approx(value, rel=0.01), \
+            f"{law}: column {column} says {cells[column]}, the run gives {value:.4g}"
+    assert int(cells[6]) == s.settling_trial
