@@ -60,10 +60,12 @@ def test_fmu_state_restore_continues_identically(fmu):
     np.testing.assert_array_equal(tail_1, tail_2)
 
 
-def test_serialized_state_into_a_fresh_instance_continues_identically(fmu):
+@pytest.mark.parametrize("parameters", [dict(J_tip=0.05), dict(J_tip=0.05, hub_coulomb=0.05, tau_max=0.4)],
+                         ids=["linear", "friction-and-limit"])
+def test_serialized_state_into_a_fresh_instance_continues_identically(fmu, parameters):
     with Driver(fmu) as d:
         a = d.instance("a")
-        d.initialize(a, J_tip=0.05)
+        d.initialize(a, **parameters)
         half = len(TIMES) // 2
         d.run(a, TIMES[: half + 1], TORQUE[: half + 1])
         if d.version == 2:
@@ -86,7 +88,7 @@ def test_serialized_state_into_a_fresh_instance_continues_identically(fmu):
             state = b.deserializeFMUState(blob)
             b.setFMUState(state)
             b.freeFMUState(state)
-        assert d.get(b, "J_tip") == [0.05]
+        assert d.get(b, *parameters) == list(parameters.values())
         got = run_outputs(d, b, TIMES[half:], TORQUE[half:])
         b.freeInstance()
     np.testing.assert_array_equal(expected, got)
