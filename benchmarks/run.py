@@ -40,6 +40,8 @@ from pyilc.plant import FmuPlant, PlantOptions  # noqa: E402
 from pyilc.run.rundir import RunFolder  # noqa: E402
 from pyilc.run.runner import IlcRun  # noqa: E402
 
+from .startup import markdown as startup_markdown, startup_costs, startup_targets  # noqa: E402
+
 TARGETS = {
     "compiled_vs_c": 2.0,         # compiled loop with the PD feedback within 2x of a C master with it (goal 1.3x)
     "compiled_run_speedup": 5.0,  # the default 30-trial run at least 5x faster in process than with the Python loop
@@ -369,6 +371,8 @@ def markdown(results: dict) -> str:
         lines.append(f"| {row['step_size_ms']:g} | {row['samples']} | {row['qp']} | "
                      f"{', '.join(f'{x:.2f}' for x in row['update_s'])} | {', '.join(map(str, row['iterations']))} | "
                      f"{', '.join(f'{x:.4g}' for x in row['rms_rad'])} | {row['peak_mb']:.0f} |")
+    if "startup" in results:
+        lines += startup_markdown(results["startup"])
     lines += ["", "## Targets", "", "| target | measured | met |", "| --- | --- | --- |"]
     for row in results["targets"]:
         lines.append(f"| {row['target']} | {row['measured']} | {'yes' if row['met'] else 'no: ' + row['why']} |")
@@ -414,6 +418,8 @@ def targets(results: dict) -> list[dict]:
                  "met": rewind >= TARGETS["reinstantiate_vs_state"], "why": f"only {rewind:.0f}x"})
     rows += horizon_targets(results["horizon"])
     rows += constrained_targets(results["constrained"])
+    if "startup" in results:
+        rows += startup_targets(results["startup"])
     rows.append({"target": "30-trial default run under 5 s", "measured": f"{d['wall_s']:.2f} s",
                  "met": d["trials"] == 30 and d["wall_s"] < TARGETS["default_run_s"],
                  "why": "not a 30-trial run (tiny mode)" if d["trials"] != 30 else f"{d['wall_s'] - 5:.2f} s over"})
@@ -503,6 +509,7 @@ def main(argv: list[str] | None = None) -> int:
                                        1.0 if tiny else 6.0, [4e-3] if tiny else [4e-3, 2e-3, 1e-3]),
             "constrained_stop_time_s": 1.0 if tiny else 6.0,
             "constrained": constrained_costs(fmus[2], [4e-3] if tiny else [5e-3, 1e-3], 1.0 if tiny else 6.0),
+            "startup": startup_costs(fmus[2], work / "startup", 1 if tiny else 7),
         }
         results["targets"] = targets(results)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -9,13 +9,36 @@ import math
 import sys
 from pathlib import Path
 
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
 from . import __version__
 from .errors import ConfigError, DivergenceError, PyilcError
-from .experiment.config import RunConfig, for_law, from_dict, read_toml, with_settings
-from .laws.registry import law_names, tunable_law_names
-from .run.rundir import check_output_folder
-from .run.runner import IlcRun, RunResult
-from .signals import common_unit
+
+if TYPE_CHECKING:
+    from .experiment.config import RunConfig
+    from .run.runner import RunResult
+
+# Each command imports what it runs, when it runs: `pyilc --help` then loads no law, no scipy and no FMU code.
+
+
+class _LawNames(Sequence):
+    """The registered laws' names (``tunable``: those with a tune grid), read
+    from the registry only when argparse looks at them: a subcommand's help
+    or a ``--law`` value, not ``pyilc --help``."""
+
+    def __init__(self, tunable: bool = False):
+        self.tunable = tunable
+
+    def _names(self) -> tuple[str, ...]:
+        from .laws.registry import law_names, tunable_law_names
+        return tunable_law_names() if self.tunable else law_names()
+
+    def __getitem__(self, index):
+        return self._names()[index]
+
+    def __len__(self) -> int:
+        return len(self._names())
 
 
 def _name_value(option: str, example: str):
@@ -60,6 +83,17 @@ def _names(option: str, text: str, known: tuple[str, ...]) -> list[str]:
     return names
 
 
+def _no_plots(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--no-plots", action="store_true",
+                        help="write no figures (the PNG files), for scripted use: they are most of a short run's time")
+
+
+def _written(out: Path, names: list[str], figures: list[str], plots: bool) -> str:
+    """The line "wrote A, B and C" for the files a command wrote into ``out`` (its figures only with ``plots``)."""
+    paths = [str(out / name) for name in [*names, *(figures if plots else [])]]
+    return "wrote " + (", ".join(paths[:-1]) + " and " + paths[-1] if len(paths) > 1 else paths[0])
+
+
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", type=Path, help="TOML run configuration (default: the paper's experiment)")
     parser.add_argument("--trials", type=int, help="number of trials (default from the config: 30)")
@@ -99,6 +133,7 @@ def _config_data(args: argparse.Namespace) -> dict:
         settings["plant.record"] = args.record if args.record is not None else []
     elif args.record is not None:
         settings["plant.record"] = args.record
+    from .experiment.config import read_toml, with_settings
     data = with_settings(read_toml(args.config) if args.config else {}, settings)
     for key, values in (("parameters", args.param), ("fixed_inputs", args.fix)):
         if values:  # set directly: a variable's name may itself contain dots
@@ -107,10 +142,12 @@ def _config_data(args: argparse.Namespace) -> dict:
 
 
 def _config(args: argparse.Namespace) -> RunConfig:
+    from .experiment.config import from_dict
     return from_dict(_config_data(args))
 
 
 def _report(result: RunResult, outputs: list[str]) -> None:
+    from .signals import common_unit
     m0, mN = result.metrics[0], result.metrics[-1]
     u = common_unit(result.units, outputs)
     u = f" {u}" if u else ""
@@ -123,8 +160,9 @@ def _report(result: RunResult, outputs: list[str]) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from .run.runner import IlcRun
     config = _config(args)
-    result = IlcRun(config, args.out).run(progress=not args.quiet)
+    result = IlcRun(config, args.out).run(progress=not args.quiet, plots=not args.no_plots)
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
     _report(result, config.plant.tracked)
@@ -133,15 +171,19 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from .convergence import EARLY_TRIAL, LearningSummary
+    from .experiment.config import for_law
+    from .laws.registry import law_names
     from .run.plots import plot_convergence
+    from .run.runner import IlcRun
+    from .signals import common_unit
     data = _config_data(args)
     base = _config(args)  # the configuration as given must be valid
-    laws = _names("--laws", args.laws, law_names())
+    laws = _names("--laws", args.laws, law_names()) if args.laws is not None else list(law_names())
     results, failures = {}, {}
     for name in laws:
         try:
             config = for_law(data, name)
-            result = IlcRun(config, args.out / name).run(progress=not args.quiet)
+            result = IlcRun(config, args.out / name).run(progress=not args.quiet, plots=not args.no_plots)
         except ConfigError as exc:
             failures[name] = f"not run: {exc}"
             continue
@@ -169,8 +211,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
             summary = dataclasses.asdict(result.summary())
             writer.writerow([name, *[repr(summary[k]) if isinstance(summary[k], float) else summary[k] for k in fields],
                              result.stopped])
-    plot_convergence({name: result.metrics for name, result in results.items()}, args.out / "compare.png",
-                     common_unit(next(iter(results.values())).units, base.plant.tracked) if results else "")
+    if not args.no_plots:
+        plot_convergence({name: result.metrics for name, result in results.items()}, args.out / "compare.png",
+                         common_unit(next(iter(results.values())).units, base.plant.tracked) if results else "")
     print(f"\n{'law':<14} {'zero input':>10} {'trial 1':>9} {'final':>9} {'vs 1st':>7} {'vs zero':>7} "
           f"{'trial ' + str(EARLY_TRIAL):>9} {'settles':>7}")
     for name, result in results.items():
@@ -181,7 +224,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print("(RMS errors; 'settles': first trial from which the RMS stays within 10 % of the final one)")
     for name, message in failures.items():
         print(f"{name}: {message}", file=sys.stderr)
-    print(f"wrote {args.out / 'compare.csv'}, {args.out / 'compare_summary.csv'} and {args.out / 'compare.png'}")
+    print(_written(args.out, ["compare.csv", "compare_summary.csv"], ["compare.png"], not args.no_plots))
     return 0
 
 
@@ -194,23 +237,25 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     result = analyze(config, factors=tuple(args.factors), cache_dir=args.out / "cache", progress=not args.quiet)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "analysis.json").write_text(json.dumps(result.to_dict(), indent=2))
-    plot_analysis(result, args.out / "analysis.png")
+    if not args.no_plots:
+        plot_analysis(result, args.out / "analysis.png")
     for note in result.notes:
         print(f"note: {note}")
     for m in result.trial_maps:
         print(f"factor {m.factor:g}: spectral radius {m.spectral_radius:.4g} "
               f"({'converges' if m.converges else 'DIVERGES'}), 2-norm {m.two_norm:.4g} "
-              f"({'monotone' if m.monotone_in_input else 'not monotone'}); paper rho1 {m.rho1:.4g}, "
-              f"rho2 {m.rho2:.4g}")
+              f"({'monotone' if m.monotone_in_input else 'not monotone'})"
+              + (f"; paper rho1 {m.rho1:.4g}, rho2 {m.rho2:.4g}" if m.rho1 is not None else ""))
         fails = m.frequency_check.fails_at_hz
         print(f"  |T(f)| >= 1 at {len(fails)} of {len(m.frequency_check.gain)} frequencies"
               + (f", from {min(fails):.3g} to {max(fails):.3g} Hz" if fails else ""))
+    from .signals import common_unit
     rms = result.predicted.rms_error
     unit = common_unit(result.units, result.outputs)
     unit = f" {unit}" if unit else ""
     print(f"predicted RMS error: trial 1 {rms[0]:.4g}{unit}, trial {len(rms)} {rms[-1]:.4g}{unit}; "
           f"norm-optimal floor {result.norm_optimal_floor.rms_error:.4g}{unit}")
-    print(f"wrote {args.out / 'analysis.json'} and {args.out / 'analysis.png'}")
+    print(_written(args.out, ["analysis.json"], ["analysis.png"], not args.no_plots))
     return 0
 
 
@@ -223,10 +268,11 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     variants = one_at_a_time(config, args.step_sizes, args.n_modes, references, notes, args.hub_coulomb, args.tau_max)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
-    result = run_sensitivity(variants, args.out, config.trials, tuple(args.factors), progress=not args.quiet)
+    result = run_sensitivity(variants, args.out, config.trials, tuple(args.factors), progress=not args.quiet,
+                             plots=not args.no_plots)
     print((args.out / "sensitivity.md").read_text(), end="")
-    print(f"wrote {args.out / 'sensitivity.csv'}, {args.out / 'sensitivity.json'}, "
-          f"{args.out / 'sensitivity.md'} and {args.out / 'sensitivity.png'} ({len(result['rows'])} variants)")
+    print(_written(args.out, ["sensitivity.csv", "sensitivity.json", "sensitivity.md"], ["sensitivity.png"],
+                   not args.no_plots) + f" ({len(result['rows'])} variants)")
     return 0
 
 
@@ -304,7 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
                                      "summary.json, convergence.png, tracking.png and trials/ to --out. "
                                      "Resumes when --out holds a run with the same configuration.")
     _common(run)
-    run.add_argument("--law", choices=law_names(), help="learning law (default from the config: ocl-pd-beta)")
+    _no_plots(run)
+    run.add_argument("--law", choices=_LawNames(), metavar="LAW",
+                     help="learning law: %(choices)s (default from the config: ocl-pd-beta)")
     run.add_argument("--out", type=Path, default=Path("out/run"), help="output folder (default: %(default)s)")
     run.set_defaults(func=cmd_run)
 
@@ -312,8 +360,8 @@ def build_parser() -> argparse.ArgumentParser:
                              description="Run each law into OUT/<law>/ and write OUT/compare.csv and "
                                          "OUT/compare.png (max |e| and RMS per trial for all laws).")
     _common(compare)
-    compare.add_argument("--laws", default=",".join(law_names()),
-                         help="comma-separated law names (default: all: %(default)s)")
+    _no_plots(compare)
+    compare.add_argument("--laws", help="comma-separated law names (default: all registered laws)")
     compare.add_argument("--out", type=Path, default=Path("out/compare"), help="output folder (default: %(default)s)")
     compare.set_defaults(func=cmd_compare)
 
@@ -323,7 +371,9 @@ def build_parser() -> argparse.ArgumentParser:
                                          "paper's rho1/rho2, spectral radius and 2-norm of the trial map, "
                                          "predicted errors per trial and the norm-optimal floor.")
     _common(analyze)
-    analyze.add_argument("--law", choices=law_names(), help="learning law (default from the config)")
+    _no_plots(analyze)
+    analyze.add_argument("--law", choices=_LawNames(), metavar="LAW",
+                         help="learning law: %(choices)s (default from the config)")
     _factors(analyze)
     analyze.add_argument("--out", type=Path, default=Path("out/analysis"), help="output folder (default: %(default)s)")
     analyze.set_defaults(func=cmd_analyze)
@@ -337,7 +387,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "write OUT/sensitivity.csv, .json, .md (a table) and .png (predicted RMS per trial). "
                     "Each variant's analysis is kept in OUT/variants/ and reused by a re-run.")
     _common(sensitivity)
-    sensitivity.add_argument("--law", choices=law_names(), help="learning law (default from the config)")
+    _no_plots(sensitivity)
+    sensitivity.add_argument("--law", choices=_LawNames(), metavar="LAW",
+                             help="learning law: %(choices)s (default from the config)")
     sensitivity.add_argument("--step-sizes", type=_number_list(float), default="0.0001,0.0002,0.0005,0.001,0.002,0.005",
                              help="step sizes h / s ('' for none; default: %(default)s)")
     sensitivity.add_argument("--n-modes", type=_number_list(int), default="1,2,3,4,5",
@@ -361,7 +413,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "among the points with no rise after trial 3 on any. Writes OUT/tune.csv "
                                       "and OUT/tuned.toml (a config for pyilc run).")
     _common(tune)
-    tune.add_argument("--law", choices=tunable_law_names(),
+    tune.add_argument("--law", choices=_LawNames(tunable=True), metavar="LAW",
                       help="law to tune, one with a tune grid (default from the config)")
     tune.add_argument("--vary", type=_parse_variation, action="append", default=[], metavar="NAME=V1,V2",
                       help="FMU parameter values to be robust over; repeat for several (all combinations)")
@@ -399,6 +451,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if getattr(args, "out", None) is not None:
+            from .run.rundir import check_output_folder
             check_output_folder(args.out)
         return args.func(args)
     except PyilcError as exc:

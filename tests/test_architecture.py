@@ -142,13 +142,21 @@ def loaded_by(statement: str, candidates: set[str]) -> list[str]:
     return eval(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
 
 
-def test_the_command_line_does_not_load_the_fmu_builder_nor_matplotlib():
-    assert loaded_by("import pyilc.cli", {"fmu_build", "jinja2", "lxml", "matplotlib"}) == []
+def test_the_command_line_loads_nothing_heavy_until_a_command_runs():
+    """`pyilc --help` starts at once: the parser reads the law names from the registry only when asked."""
+    heavy = {"fmu_build", "jinja2", "lxml", "matplotlib", "numpy", "scipy", "fmpy", "pyilc.laws",
+             "pyilc.experiment.config"}
+    assert loaded_by("import pyilc.cli; pyilc.cli.build_parser()", heavy) == []
+    law_option = ("import pyilc.cli; run = pyilc.cli.build_parser()._subparsers._group_actions[0].choices['run']; "
+                  "law = next(a for a in run._actions if a.dest == 'law'); assert 'ocl-pd-beta' in law.choices")
+    assert loaded_by(law_option, {"pyilc.laws"}) == ["pyilc.laws"]  # read when asked
 
 
 def test_scipy_signal_is_loaded_with_the_laws_before_any_fmu_is_opened():
-    """Imported beside a live FMU that embeds Python (pythonfmu's), scipy.signal has corrupted the heap (2 of 18
-    parallel runs aborted): it is imported with the signals module, never first when a Q filter is built."""
+    """Imported beside a live FMU that embeds Python (pythonfmu's), scipy.signal corrupts the heap: with it
+    imported when the first Q filter is built, 3 of 216 parallel tune and run processes on the pythonfmu plants
+    aborted ("corrupted double-linked list", measured again 2026-12-15); imported with the signals module, 0 of
+    144. So it is imported with the laws, never first when a Q filter is built."""
     assert loaded_by("import pyilc.signals", {"scipy.signal"}) == ["scipy.signal"]
 
 

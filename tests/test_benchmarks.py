@@ -31,3 +31,7 @@ def test_benchmarks_run_on_a_tiny_case(tmp_path):
     assert constrained["samples"] == 251 and constrained["qp"] == "sparse, on the realisation"
     assert len(constrained["update_s"]) == 2 and all(i > 0 for i in constrained["iterations"])
     assert "## Targets" in (tmp_path / "results.md").read_text()
+    startup = results["startup"]
+    assert startup["repeat"] == 1 and 0 < startup["trials_s"] < startup["run_no_plots_s"]
+    assert {"help_ratio", "run_ratio", "run_no_plots_ratio"} <= set(startup)
+    assert "## 8. Start-up of the command line" in (tmp_path / "results.md").read_text()

@@ -49,6 +49,21 @@ def test_run_writes_every_product(fmus, tmp_path):
     assert summary["final"]["rms_error"] == pytest.approx(result.metrics[-1].rms_error)
 
 
+def test_without_plots_a_run_writes_everything_but_the_figures(fmus, tmp_path, capsys):
+    from pyilc.cli import main
+    plotted = IlcRun(short_config(fmus[2]), tmp_path / "plotted").run(progress=False)
+    assert main(["run", "--fmu", str(fmus[2]), "--param", "m_tip=0.1", "--trials", "4", "--no-plots", "--quiet",
+                 "--out", str(tmp_path / "bare")]) == 0  # the default experiment: its own, longer trials
+    bare = IlcRun(short_config(fmus[2]), tmp_path / "bare_api").run(progress=False, plots=False)
+    assert [m.rms_error for m in bare.metrics] == [m.rms_error for m in plotted.metrics]
+    for out in (tmp_path / "bare", tmp_path / "bare_api"):
+        assert not list(out.glob("*.png")) and (out / "summary.json").is_file() and (out / "u_final.csv").is_file()
+    assert main(["analyze", "--fmu", str(fmus[2]), "--config", str(tmp_path / "plotted" / "config.toml"),
+                 "--trials", "2", "--no-plots", "--quiet", "--out", str(tmp_path / "analysis")]) == 0
+    assert not list((tmp_path / "analysis").glob("*.png"))
+    assert "analysis.png" not in capsys.readouterr().out
+
+
 def test_u_final_replays_the_last_trial_in_fmpy_simulate(fmus, tmp_path):
     out = tmp_path / "run"
     IlcRun(short_config(fmus[2]), out).run(progress=False)

@@ -270,9 +270,9 @@ def _final_rms_run(config: RunConfig, trials: int) -> float | None:
 
 
 def run_sensitivity(variants: list[Variant], out: Path, trials: int, factors: tuple[float, ...] = (0.5, 1.0, 2.0),
-                    progress: bool = False) -> dict:
+                    progress: bool = False, plots: bool = True) -> dict:
     """Analyse every variant and write ``out/sensitivity.csv``,
-    ``sensitivity.json``, ``sensitivity.md`` and ``sensitivity.png``.
+    ``sensitivity.json``, ``sensitivity.md`` and (with ``plots``) ``sensitivity.png``.
     Returns the JSON-ready report: the rows and the predicted RMS per trial
     of every variant; ``progress`` shows a progress bar on a terminal."""
     out = Path(out)
@@ -294,7 +294,8 @@ def run_sensitivity(variants: list[Variant], out: Path, trials: int, factors: tu
               "predicted_rms": curves, "unit": common_unit(analyses[0].units, analyses[0].outputs)}
     (out / "sensitivity.json").write_text(json.dumps(result, indent=2))
     (out / "sensitivity.md").write_text(markdown_table(rows, result["unit"]))
-    plot_sensitivity(result, out / "sensitivity.png")
+    if plots:
+        plot_sensitivity(result, out / "sensitivity.png")
     return result
 
 

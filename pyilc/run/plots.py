@@ -15,16 +15,16 @@ from ..signals import common_unit
 def _subplots(*args, **kwargs):
     """A figure and its axes, as ``pyplot.subplots`` gives them, without
     pyplot (no global figure state, and 0.3 s less to import): the figure
-    draws on the Agg canvas when it is saved."""
+    draws on the Agg canvas when it is saved, and lays itself out then
+    (``layout="tight"``: once, at the draw, wherever it is drawn)."""
     from matplotlib.figure import Figure
     figure_keys = ("figsize",)
-    fig = Figure(**{k: kwargs.pop(k) for k in figure_keys if k in kwargs})
+    fig = Figure(layout="tight", **{k: kwargs.pop(k) for k in figure_keys if k in kwargs})
     return fig, fig.subplots(*args, **kwargs)
 
 
 def save(fig, path: Path) -> None:
     """Write a figure as PNG (the same size and resolution everywhere)."""
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
 
 
@@ -63,7 +63,6 @@ def convergence_figure(runs: dict, unit: str = ""):
         ax.set_ylabel(_with_unit("tracking error", unit))
         ax.grid(True, which="both", alpha=0.3)
     ax1.legend(fontsize=8)
-    fig.tight_layout()
     return fig
 
 

@@ -84,8 +84,10 @@ class IlcRun:
         """Metrics of the intact trials already on disk."""
         return self.folder.load_finished(self.config.plant.tracked, limited=has_input_limits(self.config)).metrics
 
-    def run(self, progress: bool = True) -> RunResult:
-        """Run (or resume) up to ``config.trials`` trials; write all outputs.
+    def run(self, progress: bool = True, plots: bool = True) -> RunResult:
+        """Run (or resume) up to ``config.trials`` trials; write all outputs
+        (without ``plots``, all but convergence.png and tracking.png: for
+        scripted use, where the figures are most of a short run's time).
 
         The destination, the FMU, its signals and the law are checked before
         anything is written; one process at a time writes the folder (a
@@ -119,7 +121,7 @@ class IlcRun:
                 experiment.close()  # before the plots: a library first imported beside a live FMU that embeds
                 # Python (pythonfmu's) has corrupted the heap
                 if result.ran or not (self.out_dir / "summary.json").exists():
-                    self._write_products(result)
+                    self._write_products(result, plots)
         if result.stopped:
             raise DivergenceError(result.stopped, result)
         return result
@@ -171,7 +173,7 @@ class IlcRun:
                                 "zone the inputs stay inside (gains too small for the plant's units?), an input held "
                                 "at 0 that the plant needs (plant.fixed_inputs), or saturation")
 
-    def _write_products(self, result: RunResult) -> None:
+    def _write_products(self, result: RunResult, plots: bool = True) -> None:
         if not result.metrics:
             return
         cfg = self.config
@@ -211,6 +213,8 @@ class IlcRun:
                                  f"{', '.join(after_half)}"] if after_half else []) + \
                 ([f"null (undefined for this run): {', '.join(others)}"] if others else [])
         self.folder.write_summary(summary)
+        if not plots:
+            return
         save_figure(result.history.plot(cfg.law.name), self.out_dir / "convergence.png")
         plot_tracking(self.folder, [m.trial for m in result.metrics], self.out_dir / "tracking.png",
                       {name: result.units.get(name, "") for name in cfg.plant.tracked})

@@ -1,0 +1,120 @@
+"""How long the command line takes to start and to finish a short run, each
+against a bare Python process importing what it cannot do without: whole
+processes, timed from outside, in pairs (a command, then its baseline) so
+that the machine's drift falls on both alike; the median of the pairs.
+
+    python -m benchmarks.startup [--repeat 7]
+
+prints the ratios; ``benchmarks.run`` reports them as its section 8.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+BARE = "import numpy, fmpy"
+BARE_WITH_PYPLOT = "import numpy, fmpy, matplotlib.pyplot"
+
+TARGETS = {
+    "help": 2.0,           # pyilc --help within 2x of a bare `import numpy, fmpy` (goal 1.3x)
+    "run": 2.0,            # the default pyilc run within 2x of a bare `import numpy, fmpy, matplotlib.pyplot` (goal 1.5x)
+    "run_no_plots": 1.5,   # pyilc run --no-plots within 1.5x of a bare `import numpy, fmpy` plus its trials
+}
+
+
+def wall(argv: list[str]) -> float:
+    """Wall time (s) of one process; a failing command is an error."""
+    start = time.perf_counter()
+    subprocess.run(argv, check=True, capture_output=True)
+    return time.perf_counter() - start
+
+
+def paired(command, baseline: list[str], repeat: int) -> tuple[list[float], list[float]]:
+    """``repeat`` pairs of (command, baseline) wall times; ``command`` is a
+    function of the pair's index giving its argv (a fresh output folder per
+    run)."""
+    ours, bare = [], []
+    for i in range(repeat):
+        ours.append(wall(command(i)))
+        bare.append(wall(baseline))
+    return ours, bare
+
+
+def trials_wall(run_dir: Path) -> float:
+    """The trials' own wall time (s) of a finished run: its summary's ``wall_s_total``."""
+    return float(json.loads((run_dir / "summary.json").read_text())["wall_s_total"])
+
+
+def startup_costs(fmu: Path, work: Path, repeat: int) -> dict:
+    """Median wall times (s) of ``pyilc --help``, the default ``pyilc run``
+    with and without its figures, and their baselines; the ratios the
+    targets read."""
+    python = sys.executable
+    pyilc = [python, "-m", "pyilc"]
+    work.mkdir(parents=True, exist_ok=True)
+    help_s, bare_s = paired(lambda i: [*pyilc, "--help"], [python, "-c", BARE], repeat)
+
+    def run(flags: list[str], tag: str):
+        return lambda i: [*pyilc, "run", "--fmu", str(fmu), "--quiet", *flags, "--out", str(work / f"{tag}{i}")]
+
+    run_s, bare_plt_s = paired(run([], "plots"), [python, "-c", BARE_WITH_PYPLOT], repeat)
+    no_plots_s, bare2_s = paired(run(["--no-plots"], "noplots"), [python, "-c", BARE], repeat)
+    trials_s = [trials_wall(work / f"noplots{i}") for i in range(repeat)]
+    median = statistics.median
+    out = {"repeat": repeat, "help_s": median(help_s), "bare_s": median(bare_s), "run_s": median(run_s),
+           "bare_with_pyplot_s": median(bare_plt_s), "run_no_plots_s": median(no_plots_s),
+           "bare_again_s": median(bare2_s), "trials_s": median(trials_s)}
+    out["help_ratio"] = median([a / b for a, b in zip(help_s, bare_s)])
+    out["run_ratio"] = median([a / b for a, b in zip(run_s, bare_plt_s)])
+    out["run_no_plots_ratio"] = median([a / (b + t) for a, b, t in zip(no_plots_s, bare2_s, trials_s)])
+    return out
+
+
+def startup_targets(s: dict) -> list[dict]:
+    rows = []
+    for key, target, text, baseline in (
+            ("help_ratio", TARGETS["help"], "`pyilc --help` within 2x of a bare `import numpy, fmpy` (goal 1.3x)",
+             f"{s['help_s']:.2f} s against {s['bare_s']:.2f} s"),
+            ("run_ratio", TARGETS["run"],
+             "the default `pyilc run` within 2x of a bare `import numpy, fmpy, matplotlib.pyplot` (goal 1.5x)",
+             f"{s['run_s']:.2f} s against {s['bare_with_pyplot_s']:.2f} s"),
+            ("run_no_plots_ratio", TARGETS["run_no_plots"],
+             "`pyilc run --no-plots` within 1.5x of a bare `import numpy, fmpy` plus its trials",
+             f"{s['run_no_plots_s']:.2f} s against {s['bare_again_s']:.2f} s + {s['trials_s']:.3f} s")):
+        rows.append({"target": text, "measured": f"{s[key]:.2f}x ({baseline})", "met": s[key] <= target,
+                     "why": f"{s[key]:.2f}x, over by {(s[key] / target - 1) * 100:.0f}%"})
+    return rows
+
+
+def markdown(s: dict) -> list[str]:
+    return ["", f"## 8. Start-up of the command line (whole processes, median of {s['repeat']} pairs)", "",
+            "| command | wall / s | baseline | baseline wall / s | ratio |", "| --- | --- | --- | --- | --- |",
+            f"| `pyilc --help` | {s['help_s']:.3f} | `{BARE}` | {s['bare_s']:.3f} | {s['help_ratio']:.2f} |",
+            f"| `pyilc run` (default, 30 trials, 2 figures) | {s['run_s']:.3f} | `{BARE_WITH_PYPLOT}` | "
+            f"{s['bare_with_pyplot_s']:.3f} | {s['run_ratio']:.2f} |",
+            f"| `pyilc run --no-plots` | {s['run_no_plots_s']:.3f} | `{BARE}` + the trials ({s['trials_s']:.3f} s) | "
+            f"{s['bare_again_s'] + s['trials_s']:.3f} | {s['run_no_plots_ratio']:.2f} |"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=7, help="pairs per command (default: %(default)s)")
+    parser.add_argument("--fmu", type=Path, default=Path("build/fmi2/FlexibleArm.fmu"))
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="startup_") as tmp:
+        s = startup_costs(args.fmu, Path(tmp), args.repeat)
+    print("\n".join(markdown(s)))
+    for row in startup_targets(s):
+        print(f"{row['target']}: {row['measured']}: {'met' if row['met'] else 'NOT met: ' + row['why']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
