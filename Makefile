@@ -5,14 +5,14 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: fmu test demo bench reference clean
+.PHONY: fmu test demo docs bench reference clean
 
 $(STAMP): pyproject.toml
 	@ldconfig -p | grep -q 'libtbb.so.12 ' || { echo "installing Debian's libtbb12 (the ecos importer tested by make test needs it)"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libtbb12; }
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,plot,sweep]'
+	$(PY) -m pip install --quiet -e '.[test,plot,sweep,docs]'
 	touch $(STAMP)
 
 fmu: $(STAMP)
@@ -25,6 +25,13 @@ test: $(STAMP)
 demo: fmu
 	rm -rf out/demo
 	$(VENV)/bin/pyilc run --out out/demo
+
+# The documentation site (Sphinx, MyST Markdown pages, the API from the docstrings) into docs/_build/html/;
+# a warning fails the build.
+docs: $(STAMP)
+	rm -rf docs/_build docs/generated
+	$(PY) -m sphinx -W --keep-going -b html -q docs docs/_build/html
+	@echo "wrote docs/_build/html/index.html"
 
 # Benchmarks: writes benchmarks/results.md (also printed) and benchmarks/results.json.
 bench: $(STAMP)

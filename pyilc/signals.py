@@ -213,7 +213,15 @@ class ErrorMeasures:
 
 def error_measures(e: np.ndarray, time: np.ndarray) -> ErrorMeasures:
     """RMS and max |e| of the error e (N+1,) or (N+1, p) on the time grid,
-    whole and settled."""
+    whole and settled (from ``SETTLED_AFTER_S`` on).
+
+    Examples
+    --------
+    >>> t = np.array([0.0, 0.25, 0.5, 0.75])
+    >>> m = error_measures(np.array([4.0, -2.0, 1.0, 1.0]), t)
+    >>> round(m.rms_error, 4), m.max_abs_error, m.rms_error_after_half_s  # sqrt(22 / 4); the last two samples
+    (2.3452, 4.0, 1.0)
+    """
     settled = e[np.asarray(time) >= SETTLED_AFTER_S]
     return ErrorMeasures(float(np.sqrt(np.mean(e ** 2))), float(np.abs(e).max()),
                          float(np.sqrt(np.mean(settled ** 2))) if settled.size else float("nan"),

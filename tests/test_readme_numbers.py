@@ -1,6 +1,8 @@
-"""The README's results table is what the code gives today: each law's
-default run on the default experiment, within 1 % (the settling trial
-exactly), so the README cannot drift from the code."""
+"""The results tables of the README and the docs are what the code gives
+today: each law's default run on the default experiment (docs/results.md)
+and on the nonlinear arm (docs/guide/nonlinear-arm.md), within 1 % (the
+settling trial exactly); the README's headline rows are those tables' cells.
+So neither can drift from the code."""
 
 from __future__ import annotations
 
@@ -13,18 +15,20 @@ from pyilc.experiment.config import LAW_DEFAULTS, for_law
 from pyilc.laws.registry import LAW_NAMES
 from pyilc.run.runner import IlcRun
 
-README = Path(__file__).parent.parent / "README.md"
+ROOT = Path(__file__).parent.parent
+README = ROOT / "README.md"
+RESULTS = ROOT / "docs" / "results.md"
+NONLINEAR_PAGE = ROOT / "docs" / "guide" / "nonlinear-arm.md"
 MARKER = "<!-- results-table: checked by tests/test_readme_numbers.py -->"
-
-
+HEADLINE_MARKER = "<!-- headline-table: checked by tests/test_readme_numbers.py -->"
 NONLINEAR_MARKER = "<!-- nonlinear-arm-table: checked by tests/test_readme_numbers.py -->"
 NONLINEAR_ARM = {"hub_coulomb": 0.05, "b_hub": 0.01, "tau_max": 0.4}
-"""The README's nonlinear arm: Coulomb and viscous friction at the hub, the motor's torque limit."""
+"""The nonlinear arm of the docs: Coulomb and viscous friction at the hub, the motor's torque limit."""
 
 
-def results_table(marker: str = MARKER) -> dict[str, list[str]]:
-    """Law name -> the cells of its row in the README's table after ``marker``."""
-    text = README.read_text()
+def results_table(marker: str = MARKER, page: Path = RESULTS) -> dict[str, list[str]]:
+    """Law name -> the cells of its row in ``page``'s table after ``marker``."""
+    text = page.read_text()
     lines = text[text.index(marker):].splitlines()[1:]
     rows = {}
     for line in lines[2:]:
@@ -61,14 +65,23 @@ def test_each_row_is_what_the_law_gives_today(fmus, tmp_path, law):
 
 
 def test_the_nonlinear_arm_table_has_every_law():
-    assert list(results_table(NONLINEAR_MARKER)) == list(LAW_NAMES)
+    assert list(results_table(NONLINEAR_MARKER, NONLINEAR_PAGE)) == list(LAW_NAMES)
+
+
+def test_the_readme_headline_rows_are_the_results_table_s():
+    """trial 1, trial 30, vs trial 1 and vs no input of each headline row equal the results table's cells."""
+    full = results_table()
+    headline = results_table(HEADLINE_MARKER, README)
+    assert set(headline) <= set(full) and len(headline) >= 3
+    for law, cells in headline.items():
+        assert [number(c) for c in cells[1:]] == [number(full[law][i]) for i in (2, 4, 5, 6)], law
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("law", LAW_NAMES)
 def test_each_nonlinear_arm_row_is_what_the_law_gives_today(fmus, tmp_path, law):
     from pyilc.errors import IdentificationError
-    cells = results_table(NONLINEAR_MARKER)[law]
+    cells = results_table(NONLINEAR_MARKER, NONLINEAR_PAGE)[law]
     config = for_law({"plant": {"fmu": str(fmus[2]), "parameters": NONLINEAR_ARM}}, law)
     if cells[1] == "refused":
         with pytest.raises(IdentificationError, match="pulses of 1 N.m and 2 N.m on input tau differ by 50%"):

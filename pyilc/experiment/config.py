@@ -44,26 +44,67 @@ an m-by-p matrix as a list of m rows (m inputs, p tracked outputs)."""
 
 @dataclass
 class LawConfig:
-    """Gains use the paper's names: psi (P) and phi (D), 1 = feedback in
-    trial i+1, 2 = learning from trial i; each is a number or an m-by-p
-    matrix (``Gain``). The defaults here are ``ocl-pd-beta``'s; ``from_dict``
-    gives every other law its own (``LAW_DEFAULTS``) for the keys a
-    configuration leaves out. ``feedback_outputs`` are the outputs the
-    closed-loop term reads, one per tracked output (its reference is that
-    output's; default: ``plant.outputs``); ``feedback_delay_samples``
-    the samples from a measurement to the feedback command that uses it (0:
-    the command for step k uses the measurement at t_k; 1: at t_(k-1), as a
-    digital controller with one sample of computation delay). ``q_cutoff_hz`` is the Q filter of
-    the PD-family laws, ``norm_optimal_q_cutoff_hz`` that of norm-optimal ILC
-    (0 = none); ``norm_optimal_weight`` is relative to |G|_2^2.
-    ``gradient_step`` is the ``gradient`` law's step times 1 / |G|_2^2 and
-    ``gradient_adjoint`` where the gradient laws get G^T e
-    (``GRADIENT_ADJOINTS``). ``initial_input_file`` is the first trial's
-    feed-forward, a CSV with header ``time,<input names>`` (an earlier run's
-    ``u_final.csv``; "" for zeros), about which the model-based laws identify
-    the plant. ``options`` holds the keys of the law's own
-    (``[law.options]``, declared by its registry entry; none for the
-    built-in laws)."""
+    """The ``[law]`` table: the learning law and its settings. Gains use the
+    paper's names, psi (P) and phi (D), 1 = feedback inside trial i+1, 2 =
+    learning from trial i. The defaults here are ``ocl-pd-beta``'s;
+    ``from_dict`` gives every other law its own (``LAW_DEFAULTS``) for the
+    keys a configuration leaves out.
+
+    Parameters
+    ----------
+    name : str
+        The law (``laws.registry.law_names()``).
+    psi1, phi1 : Gain
+        Feedback P and D gains (the paper's psi1, phi1), inside trial i+1:
+        input unit per output unit, and per output unit per second. Each
+        gain is a number (that gain on every channel: the number times the
+        identity, which needs m = p) or an m-by-p matrix, a list of m rows.
+    psi2, phi2 : Gain
+        Learning P and D gains (psi2, phi2), from trial i.
+    lead_samples : int
+        The learning term uses e_i[k + lead_samples] (below N).
+    angle : str
+        Causal realisation of ``ocl-pd-beta``'s angle factors: ``latest``
+        (both factors from the latest completed pair of trials; factor 1
+        until two trials exist; a zero norm gives cos b = 0) or ``none``.
+    feedback_outputs : list[str]
+        The outputs the closed-loop term reads, one per tracked output
+        (tracked output j's reference is used for the j-th); default
+        ``plant.outputs``. ``["hub_angle"]`` is the arm's collocated variant.
+    feedback_delay_samples : int
+        Samples from a measurement to the feedback command that uses it: 0,
+        the command for step k uses the measurement at t_k (the paper's
+        closed-loop term); 1, at t_(k-1), as a digital controller with one
+        sample of computation delay.
+    q_cutoff_hz : float
+        The zero-phase Butterworth Q filter of the PD-family laws, Hz of one
+        pass (0: none).
+    q_order : int
+        The Q filter's Butterworth order (of one pass).
+    norm_optimal_weight : float
+        Norm-optimal ILC's input-change weight, relative to |G|_2^2.
+    norm_optimal_q_cutoff_hz : float
+        Norm-optimal ILC's Q filter, Hz (0: none).
+    norm_optimal_solver : str
+        ``riccati`` (a Riccati recursion on a state-space realisation of the
+        identified pulse responses: O(N n^2) time), ``dense`` (the lifted
+        matrices: O((m N)^3)) or ``auto`` (riccati where the realisation
+        reproduces the pulse response to 1e-6, else dense up to m N = 8000).
+    gradient_step : float
+        The ``gradient`` law's step times 1 / |G|_2^2, in (0, 2).
+    gradient_adjoint : str
+        Where the gradient laws get G^T e (``GRADIENT_ADJOINTS``): ``plant``
+        (a time-reversed experiment; one input and one tracked output),
+        ``model`` (the identified pulse responses) or ``auto`` (plant where
+        it applies).
+    initial_input_file : str
+        The first trial's feed-forward, a CSV with header ``time,<input
+        names>`` covering the horizon (an earlier run's ``u_final.csv``; ""
+        for zeros). The model-based laws identify the plant about it.
+    options : dict
+        The keys of the law's own (``[law.options]``, declared by its
+        registry entry; none for the built-in laws).
+    """
 
     name: str = "ocl-pd-beta"
     psi1: Gain = 0.5
@@ -95,6 +136,27 @@ LIMIT_KEYS = {"plant.input_min", "plant.input_max"}
 
 @dataclass
 class RunConfig:
+    """A run configuration: what a TOML file holds, its tables ``[plant]``
+    (``PlantOptions``), ``[reference]`` (``ReferenceConfig``) and ``[law]``
+    (``LawConfig``), and these top-level keys.
+
+    Parameters
+    ----------
+    trials : int
+        Trials to run.
+    divergence_bound : float
+        A run stops when max |e| of a trial exceeds it (in the tracked
+        outputs' unit); the finished trials are kept.
+    disturbance_amplitude : float
+        Amplitude of the iteration-varying disturbance on
+        ``plant.disturbance`` (that input's unit; 0: none).
+    noise_std : float
+        Standard deviation of the measurement noise on every recorded
+        output (their unit; 0: none).
+    seed : int
+        Seed of the disturbance and the noise (>= 0).
+    """
+
     plant: PlantOptions = field(default_factory=PlantOptions)
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     law: LawConfig = field(default_factory=LawConfig)
@@ -349,7 +411,18 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
     """Build and validate a RunConfig from nested dictionaries. The law's
     keys that ``data`` leaves out take that law's defaults (``LAW_DEFAULTS``),
     ``law.feedback_outputs`` defaults to ``plant.outputs``; a run folder's
-    ``file_hashes`` table (``FILE_HASHES``) is not part of it."""
+    ``file_hashes`` table (``FILE_HASHES``) is not part of it.
+
+    Examples
+    --------
+    >>> config = from_dict({"trials": 10, "law": {"name": "p"}})
+    >>> config.trials, config.law.psi2, config.law.lead_samples  # p's own defaults
+    (10, 0.1, 1200)
+    >>> from_dict({"law": {"lead_samples": -1}})
+    Traceback (most recent call last):
+    ...
+    pyilc.errors.ConfigError: law.lead_samples = -1 must be >= 0
+    """
     sections = {"plant": PlantOptions, "reference": ReferenceConfig, "law": LawConfig}
     top = _check_section("", RunConfig, {k: v for k, v in data.items() if k not in sections and k != FILE_HASHES})
     built = {}

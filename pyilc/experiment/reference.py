@@ -13,12 +13,25 @@ from ..textfiles import read_time_series, time_series_on_grid
 
 @dataclass
 class ReferenceConfig:
-    """``sine``: y_d = amplitude sin(2 pi t / period), the paper's
-    sin(pi t/3) by default; ``smooth-sine``: the same after a quintic blend
-    from rest over ``blend_time`` seconds; ``amplitude`` (in each output's
-    unit) and ``period`` (s) are a number or one value per tracked output.
-    ``csv``: the CSV ``file`` with header ``time,<output names>`` and time
-    stamps covering [0, stop_time], linearly interpolated onto the grid."""
+    """The ``[reference]`` table: the path y_d(t) the tracked outputs follow.
+
+    Parameters
+    ----------
+    kind : str
+        ``sine``: y_d = amplitude sin(2 pi t / period), the paper's
+        sin(pi t/3) by default; ``smooth-sine``: the same after a quintic
+        blend from rest over ``blend_time``; ``csv``: the CSV ``file``.
+    amplitude : float or list[float]
+        In each tracked output's unit: a number, or one value per tracked output.
+    period : float or list[float]
+        s: a number, or one value per tracked output.
+    blend_time : float
+        ``smooth-sine``'s blend from rest, s.
+    file : str
+        ``csv``: header ``time,<output names>``, time stamps covering
+        [0, stop_time], linearly interpolated onto the grid (a path relative
+        to the working folder).
+    """
 
     kind: str = "sine"
     amplitude: float | list[float] = 1.0
@@ -47,6 +60,12 @@ def reference_signal(config: ReferenceConfig, names: list[str], time: np.ndarray
     s(t) = 10 x^3 - 15 x^4 + 6 x^5, x = t / blend_time (1 after blend_time),
     so position, velocity and acceleration start at 0.
     ``csv``: the file's columns, linearly interpolated onto the grid.
+
+    Examples
+    --------
+    >>> y = reference_signal(ReferenceConfig(), ["tip_angle"], np.array([0.0, 1.5, 3.0]))
+    >>> np.round(y[:, 0], 12)  # the paper's sin(pi t / 3)
+    array([0., 1., 0.])
     """
     t = np.asarray(time, dtype=float)
     p = len(names)

@@ -1,0 +1,67 @@
+"""The documentation's generated pages cover the code, its links resolve,
+and the examples in the main entry points' docstrings run."""
+
+from __future__ import annotations
+
+import dataclasses
+import doctest
+import importlib
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parent.parent
+sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+
+import reference_pages  # noqa: E402
+
+DOCTESTED = ("pyilc.experiment.config", "pyilc.signals", "pyilc.experiment.reference")
+
+
+def test_every_configuration_key_has_its_default_and_a_description():
+    rows = {key: (default, text) for key, default, text in reference_pages.configuration_keys()}
+    assert {"trials", "plant.fmu", "plant.outputs", "reference.kind", "law.psi1", "law.options"} <= set(rows)
+    assert rows["law.lead_samples"][0] == "450" and rows["plant.outputs"][0] == "['tip_angle']"
+    assert all(text for _, text in rows.values())
+    from pyilc.experiment.config import LawConfig, RunConfig
+    from pyilc.experiment.reference import ReferenceConfig
+    from pyilc.plant.options import PlantOptions
+    fields = sum(len([f for f in dataclasses.fields(c) if f.name not in ("plant", "reference", "law")])
+                 for c in (RunConfig, PlantOptions, ReferenceConfig, LawConfig))
+    assert len(rows) == fields
+
+
+def test_a_key_without_a_description_stops_the_docs_build(monkeypatch):
+    from pyilc.experiment.config import RunConfig
+    monkeypatch.setattr(RunConfig, "__doc__", RunConfig.__doc__.replace("    seed : int\n", "    sead : int\n"))
+    with pytest.raises(ValueError, match="configuration key seed has no description in RunConfig's docstring"):
+        reference_pages.configuration_keys()
+
+
+def test_the_api_page_names_every_public_name():
+    import pyilc
+    names = {q.rpartition(".")[2] for q, _ in reference_pages.public_names()}
+    assert set(pyilc.__all__) <= names and {"build_fmu", "LearnedController"} <= names
+
+
+def markdown_files() -> list[Path]:
+    return [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+
+
+@pytest.mark.parametrize("page", [p for p in markdown_files() if "_build" not in p.parts and "generated" not in p.parts],
+                         ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_relative_link_resolves(page):
+    for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", page.read_text()):
+        if re.match(r"[a-z]+://", target):
+            continue
+        resolved = page.parent / target
+        generated = (ROOT / "docs" / "generated" / resolved.name) if "generated" in target else None
+        assert resolved.exists() or generated is not None, f"{page.name}: {target}"
+
+
+@pytest.mark.parametrize("module", DOCTESTED)
+def test_the_docstring_examples_run(module):
+    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0
