@@ -5,6 +5,9 @@ its model structure, behaviour past the horizon, refusals."""
 
 from __future__ import annotations
 
+import csv
+import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -197,6 +200,18 @@ def test_past_the_horizon_the_tables_hold_and_a_wrong_step_is_an_fmi_error(direc
     from fmpy.fmi1 import FMICallException
     with pytest.raises(FMICallException):
         other.fmu.doStep(0.0, 2 * H)
+    sliver = Slave(export.fmus[2], "sliver")  # a master's accumulated time ends a run with a step of 1e-13 s
+    sliver.set("tip_angle", 0.1)
+    before = sliver.get("tau")
+    sliver.fmu.doStep(0.0, 1e-13)
+    assert sliver.get("tau") == before
+    sliver.fmu.doStep(1e-13, H)  # the next sample follows as if the sliver had not been
+    sliver.set("tip_angle", 0.1)
+    plain = Slave(export.fmus[2], "plain")
+    plain.set("tip_angle", 0.1)
+    plain.fmu.doStep(0.0, H)
+    plain.set("tip_angle", 0.1)
+    assert sliver.get("tau") == plain.get("tau")
 
 
 def test_a_mimo_run_on_a_plant_that_is_not_ours_exports_and_replays(foreign_fmus, tmp_path):
@@ -292,3 +307,27 @@ def test_a_law_without_feedback_exports_a_controller_without_inputs(fmus, tmp_pa
         controller.step(k)
         tip.append(plant.get("tip_angle"))
     np.testing.assert_allclose(tip, y[:, 0], rtol=0, atol=1e-9)
+
+
+def omsimulator() -> str | None:
+    """OMSimulator's program: $OMSIMULATOR, else on PATH (None when it is absent)."""
+    return os.environ.get("OMSIMULATOR") or shutil.which("OMSimulator")
+
+
+@pytest.mark.skipif(omsimulator() is None, reason="OMSimulator is not installed: set OMSIMULATOR to its program "
+                                                   "or put it on PATH")
+def test_omsimulator_replays_the_exported_system(direct, tmp_path):
+    """OMSimulator opens system.ssp (its vendor annotation: a fixed-step master that orders the loop by the
+    controller's declared feedthrough) and replays the run's final trial."""
+    export, y = direct
+    result = tmp_path / "result.csv"
+    proc = subprocess.run([omsimulator(), str(export.ssp), f"--stopTime={STOP}", f"--resultFile={result}"],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0 and "0 errors" in proc.stdout + proc.stderr, proc.stdout + proc.stderr
+    with result.open() as f:
+        rows = list(csv.DictReader(f))
+    tip = next(name for name in rows[0] if name.endswith(".plant.tip_angle"))
+    last_at = {round(float(r["time"]), 9): float(r[tip]) for r in rows}  # a time repeats at an event: its last row
+    replayed = np.array([last_at[round(k * H, 9)] for k in range(STEPS + 1)])
+    assert np.abs(y[:, 0]).max() > 0.5
+    np.testing.assert_allclose(replayed, y[:, 0], rtol=0, atol=1e-9)

@@ -11,7 +11,8 @@
  * recomputes it whenever the master sets the input. With DELAY >= 1 the
  * output after doStep(t_k, h) is u[k+1], computed from errors recorded at
  * earlier steps. Past the horizon (k > N) the tables hold their last
- * values. The communication step must be the tables' step. */
+ * values. The communication step must be the tables' step (a step shorter
+ * than a millionth of it changes nothing). */
 #include "model.h"
 
 #include <math.h>
@@ -102,6 +103,11 @@ int model_outputs(ModelData *m, double *reals, const int32_t *ints, char *msg, s
 int model_step(ModelData *m, double *reals, const int32_t *ints, double h, char *msg, size_t msg_len)
 {
     (void)ints;
+    if (h <= 1e-6 * STEP_SIZE) {
+        /* A sliver of a step, as a master's accumulated time leaves before its stop time (OMSimulator ends
+         * a 2 s run at 1 ms with a step of 1.1e-13 s): no sample of the tables lies in it, so it changes nothing. */
+        return 0;
+    }
     if (fabs(h - STEP_SIZE) > 1e-9 * STEP_SIZE) {
         snprintf(msg, msg_len, "communication step %.17g s is not the tables' step %.17g s", h, STEP_SIZE);
         return 1;
