@@ -7,9 +7,8 @@ import csv
 import dataclasses
 import math
 import sys
-from pathlib import Path
-
 from collections.abc import Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from . import __version__
