@@ -67,6 +67,15 @@ class ZeroPhaseLowPass:
         Sample time, s.
     order : int
         Butterworth order of one pass.
+
+    Examples
+    --------
+    >>> q = ZeroPhaseLowPass(1.5, 1e-3)
+    >>> t = np.arange(6001) * 1e-3
+    >>> slow, fast = np.sin(2 * np.pi * 0.2 * t), np.sin(2 * np.pi * 20 * t)
+    >>> middle = slice(2000, 4000)  # away from the ends, where the filter starts and stops
+    >>> bool(np.abs(q(slow) - slow)[middle].max() < 1e-3), bool(np.abs(q(fast))[middle].max() < 1e-4)
+    (True, True)
     """
 
     def __init__(self, cutoff_hz: float, step_size: float, order: int = 2):

@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT / "docs" / "_ext"))
 
 import reference_pages  # noqa: E402
 
-DOCTESTED = ("pyilc.experiment.config", "pyilc.signals", "pyilc.experiment.reference")
+DOCTESTED = ("pyilc.experiment.config", "pyilc.signals", "pyilc.experiment.reference", "pyilc.laws.pd")
 
 
 def test_every_configuration_key_has_its_default_and_a_description():

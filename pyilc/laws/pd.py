@@ -199,6 +199,17 @@ def make_pd_law(name: str, gains: PDGains, step_size: float, lead_samples: int =
     ``p``: psi2; ``d``: phi2; ``pd``: psi2, phi2 (Arimoto, feed-forward
     only); ``cl-pd``: psi1, phi1 (feedback only); ``ocl-pd``: all four;
     ``ocl-pd-beta``: all four with the angle factors (default ``latest``).
+
+    Examples
+    --------
+    >>> law = make_pd_law("p", PDGains(psi2=0.1), step_size=1e-3, lead_samples=0)
+    >>> e = np.array([0.0, 1.0, 2.0])
+    >>> law.learning_update([TrialData(np.zeros(3), -e, e)])[:, 0]  # u + psi2 e
+    array([0. , 0.1, 0.2])
+    >>> make_pd_law("d", PDGains(psi2=0.1), step_size=1e-3)
+    Traceback (most recent call last):
+    ...
+    ValueError: law 'd' uses phi2, all 0: it would not learn; set law.phi2
     """
     if name not in PD_LAW_GAINS:
         raise ValueError(f"law {name!r} is not one of {', '.join(PD_LAW_GAINS)}")
