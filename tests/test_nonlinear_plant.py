@@ -1,6 +1,7 @@
 """A nonlinear plant that is not ours (``examples/plants/valve_actuator.py``:
-a dead zone of 0.5 A, saturation at 3 A, a first-order spool and the
-orifice law on a supply pressure held by ``plant.fixed_inputs``). The
+a dead zone of 0.5 A, saturation at 3 A, a first-order spool with a pilot
+stage that opens at once (direct feedthrough) and the orifice law on a
+supply pressure held by ``plant.fixed_inputs``). The
 model-based laws refuse it in one line naming the input, the output and the
 likely cause; a law whose inputs never leave the dead zone says so; the
 PD-family laws, with gains in the plant's units, learn it."""
@@ -72,5 +73,35 @@ def test_the_pd_family_learns_the_nonlinear_valve(foreign_fmus, tmp_path, law):
     result = IlcRun(from_dict(valve_data(foreign_fmus["valve"], name=law, **GAINS)), tmp_path / law).run(
         progress=False)
     rms = [m.rms_error for m in result.metrics]
-    assert rms[-1] < rms[0] / 10, rms  # the issue's target; measured 60x (p) to 87x (ocl-pd-beta)
+    assert rms[-1] < rms[0] / 10, rms  # the issue's target; measured 55.8x (p) to 76.6x (ocl-pd)
     assert not result.notes
+
+
+def test_the_flow_responds_within_the_step_and_the_plant_records_it_before_the_next_input(foreign_fmus):
+    """Direct feedthrough: set a current and q moves before any step (the pilot's bypass 0.2 of the command).
+    pyilc reads y[k] after step k-1, the input of that step still held: with 2 A from t = 0, y[0] is the
+    start (no current set), and y[1] = c_v (x_1 + 0.2 * 1.5) sqrt(p) with x_1 = (1 - exp(-h / tau)) 1.5."""
+    import math
+    import numpy as np
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    fmu = foreign_fmus["valve"]
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="valve")
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.setReal([vr["p_supply"], vr["i"]], [2e7, 2.0])
+    assert slave.getReal([vr["q"]])[0] == pytest.approx(1e-7 * 0.2 * 1.5 * math.sqrt(2e7), rel=1e-12)
+    slave.terminate()
+    slave.freeInstance()
+    options = PlantOptions(step_size=0.002, stop_time=0.1, inputs=("i",), tracked=("q",), record=(),
+                           fixed_inputs={"p_supply": 2e7}, disturbance="")
+    with FmuPlant(fmu, options) as plant:
+        trial = plant.run_trial(np.full((51, 1), 2.0))
+    x1 = (1.0 - math.exp(-0.002 / 0.05)) * 1.5
+    assert trial.outputs[0, 0] == 0.0
+    assert trial.outputs[1, 0] == pytest.approx(1e-7 * (x1 + 0.2 * 1.5) * math.sqrt(2e7), rel=1e-12)
