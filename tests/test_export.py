@@ -331,3 +331,26 @@ def test_omsimulator_replays_the_exported_system(direct, tmp_path):
     replayed = np.array([last_at[round(k * H, 9)] for k in range(STEPS + 1)])
     assert np.abs(y[:, 0]).max() > 0.5
     np.testing.assert_allclose(replayed, y[:, 0], rtol=0, atol=1e-9)
+
+
+def test_a_run_under_an_exogenous_load_exports_a_controller_that_replays_the_load(fmus, tmp_path):
+    """The run's plant.exogenous_file (a load on tau_dist) becomes an output of the controller, connected to the
+    plant: a Gauss-Seidel loop over the two FMUs, the load included, replays the run's final trial; without it
+    connected the replay departs (the load matters)."""
+    import math
+    stamps = np.linspace(0.0, STOP, 41)
+    load = tmp_path / "load.csv"
+    load.write_text("time,tau_dist\n" + "".join(f"{a!r},{0.02 * math.sin(2 * math.pi * a / 1.3)!r}\n"
+                                                for a in stamps.tolist()))
+    data = {"trials": 4, "plant": {"fmu": str(fmus[2]), "stop_time": STOP, "exogenous_file": str(load)}, "law": {}}
+    result = IlcRun(for_law(data, "ocl-pd-beta"), tmp_path / "run").run(progress=False)
+    y = np.load(tmp_path / "run" / "trials" / f"trial_{result.metrics[-1].trial:04d}.npz")["y"]
+    export = export_run(tmp_path / "run")
+    assert ("controller", "tau_dist", "plant", "tau_dist") in export.connections
+    assert any("replayed by the controller" in note for note in export.notes)
+    tip = gauss_seidel(Slave(fmus[2], "plant"), Slave(export.fmus[2], "controller"), ["tau", "tau_dist"],
+                       ["tip_angle"])[:, 0]
+    np.testing.assert_allclose(tip, y[:, 0], rtol=0, atol=1e-9)
+    unloaded = gauss_seidel(Slave(fmus[2], "plant2"), Slave(export.fmus[2], "controller2"), ["tau"],
+                            ["tip_angle"])[:, 0]
+    assert np.abs(unloaded - y[:, 0]).max() > 1e-3

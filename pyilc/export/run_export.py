@@ -91,6 +91,7 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMet
         notes.append("the run had measurement noise or a disturbance; the system files have neither, so they "
                      "replay the learned controller, not the run's last trial")
     none = np.zeros((len(plant.inputs), 0))  # no measured outputs, no gains
+    exogenous = plant.exogenous_series()
     controller = LearnedController(
         drives=[_signal(facts[n]) for n in plant.inputs], measures=[_signal(facts[n]) for n in measured],
         tracked=[_signal(facts[n]) for n in plant.tracked], feedforward=trial["u_ff"],
@@ -99,7 +100,9 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMet
         delay=0 if pd is None else pd.delay,
         step_size=plant.step_size,
         description=f"The {config.law.name} controller learned in {Path(run_dir).name} (trial {final.trial}, "
-                    f"RMS error {final.rms_error:.4g})")
+                    f"RMS error {final.rms_error:.4g})",
+        exogenous=[_signal(facts[n]) for n in exogenous],
+        exogenous_table=np.column_stack(list(exogenous.values())) if exogenous else None)
     return controller, notes
 
 
@@ -163,7 +166,8 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
     plant = config.plant
     plant_fmu = Path(plant.fmu)
     facts = variable_facts(plant_fmu, list(dict.fromkeys([*plant.inputs, *plant.tracked, *config.law.feedback_outputs,
-                                                          *plant.parameters, *plant.fixed_inputs])))  # one read
+                                                          *plant.parameters, *plant.fixed_inputs,
+                                                          *plant.exogenous_series()])))  # one read
     controller, notes = controller_of(run_dir, config, facts, final)
     out = Path(out_dir) if out_dir is not None else run_dir / "export"
     check_output_folder(out)
@@ -175,19 +179,18 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
             built = {v: build_fmu(spec, v, work / f"fmi{v}" / f"{MODEL_IDENTIFIER}.fmu").path for v in (2, 3)}
         except (BuildError, CompileError, ValueError) as exc:  # VariableSpecError is a ValueError
             raise ExportError(f"the controller FMU could not be built: {exc}") from None
-        drive_names = [s.name for s in controller.drives]
+        drive_names = [s.name for s in controller.drives] + [s.name for s in controller.exogenous]
         measured_names = [s.name for s in controller.measures]
         connections = [(CONTROLLER, flat_name(n), PLANT, n) for n in drive_names]
         connections += [(PLANT, n, CONTROLLER, flat_name(n)) for n in measured_names]
         parameters = {name: int(value) if facts[name].type in INTEGER_TYPES else float(value)
                       for name, value in plant.parameters.items()}
         parameters.update({name: float(value) for name, value in plant.fixed_inputs.items()})  # start values held
-        exogenous = config.plant.exogenous_series()
-        if exogenous:
-            parameters.update({name: float(series[0]) for name, series in exogenous.items()})
-            notes.append(f"the run's exogenous inputs ({', '.join(exogenous)}, from {plant.exogenous_file}) follow a "
-                         "time series the system files do not carry: they start at its values at t = 0 and stay "
-                         "there; connect a source that replays the file to replay the run")
+        if controller.exogenous:  # their first values before initialisation, as the run set them
+            parameters.update({s.name: float(v) for s, v in zip(controller.exogenous, controller.exogenous_table[0])})
+            notes.append(f"the run's exogenous inputs ({', '.join(s.name for s in controller.exogenous)}, from "
+                         f"{plant.exogenous_file}) are replayed by the controller: outputs of the same names, "
+                         "connected to the plant")
         components = [
             Component(PLANT, plant_fmu, [(n, "input") for n in drive_names] + [(n, "output") for n in measured_names],
                       parameters),

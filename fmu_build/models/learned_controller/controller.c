@@ -10,7 +10,8 @@
  * (direct feedthrough, declared in the ModelStructure): model_outputs
  * recomputes it whenever the master sets the input. With DELAY >= 1 the
  * output after doStep(t_k, h) is u[k+1], computed from errors recorded at
- * earlier steps. Past the horizon (k > N) the tables hold their last
+ * earlier steps. Outputs named after the plant's exogenous inputs replay
+ * the run's time series: sample k at t_k. Past the horizon (k > N) the tables hold their last
  * values. The communication step must be the tables' step (a step shorter
  * than a millionth of it changes nothing). */
 #include "model.h"
@@ -74,6 +75,9 @@ static int write_outputs(const ModelData *m, double *reals, const double *now, c
     }
     for (int j2 = 0; j2 < N_REF; j2++) {
         reals[REF_INDEX[j2]] = REFERENCE[sample(k)][j2];
+    }
+    for (int x = 0; x < N_EXO; x++) {  /* the run's exogenous inputs, replayed */
+        reals[EXO_INDEX[x]] = EXOGENOUS[sample(k)][x];
     }
     return 0;
 }
