@@ -40,12 +40,18 @@ def test_fmu_manipulation_toolbox_checks_pass(fmu):
     assert "ERROR" not in log.upper().replace("NO SEMANTIC ERROR", ""), log
 
 
-def test_ecos_reproduces_fmpy(fmu):
+def ecos_tip(fmu: Path, parameters: dict | None = None) -> list[float]:
+    """The tip angle ecos steps the arm to under the torque pulse, ``parameters`` given as a parameter set."""
     from ecospy import EcosSimulation, EcosSimulationStructure
     structure = EcosSimulationStructure()
     structure.add_model("arm", str(fmu))
+    if parameters:
+        structure.add_parameter_set("given", {f"arm::{k}": v for k, v in parameters.items()})
     sim = EcosSimulation(structure=structure, step_size=1e-3)
-    sim.init()
+    if parameters:
+        sim.init(parameter_set="given")
+    else:
+        sim.init()
     tip = [sim.get_real("arm::tip_angle")]
     for k in range(STEPS):
         sim.set_real("arm::tau", pulse(k))
@@ -54,6 +60,11 @@ def test_ecos_reproduces_fmpy(fmu):
     assert sim.get_time() == pytest.approx(STEPS * 1e-3)
     sim.terminate()
     sim.free()
+    return tip
+
+
+def test_ecos_reproduces_fmpy(fmu):
+    tip = ecos_tip(fmu)
     expected = fmpy_tip(fmu)
     assert np.abs(expected).max() > 0.5  # the arm moved: not a silent all-zero run
     np.testing.assert_allclose(tip, expected, rtol=0, atol=1e-9)
@@ -63,3 +74,17 @@ def test_libcosim_reproduces_fmpy(fmus):
     fmu = fmus[2]
     tip = libcosim_outputs(fmu, "tau", np.array([pulse(k) for k in range(STEPS)]), "tip_angle")
     np.testing.assert_allclose(tip, fmpy_tip(fmu)[1:], rtol=0, atol=1e-9)
+
+
+def test_ecos_reproduces_fmpy_on_the_nonlinear_arm(fmu):
+    """The friction and torque-limit path of the FMU (its substepped step) in another importer: ecos with the
+    parameters as a parameter set, the 1 N.m pulse saturated at 0.4 N.m and stopped by the friction."""
+    nonlinear = {"hub_coulomb": 0.05, "b_hub": 0.01, "tau_max": 0.4}
+    tip = ecos_tip(fmu, nonlinear)
+    times = np.round(np.arange(STEPS + 1) * 1e-3, 12)
+    torque = np.array([pulse(k) for k in range(STEPS + 1)])
+    with Driver(fmu) as d:
+        expected = d.simulate(times, torque, **nonlinear)["tip_angle"]
+        linear = d.simulate(times, torque)["tip_angle"]
+    assert np.abs(expected - linear).max() > 0.1  # the friction and the limit act
+    np.testing.assert_allclose(tip, expected, rtol=0, atol=1e-9)
