@@ -122,11 +122,12 @@ def torque_pulse(times: np.ndarray, start: float = 0.1, width: float = 0.2, ampl
 
 
 
-def libcosim_outputs(fmu: Path, input_name: str, inputs: np.ndarray, output_name: str) -> np.ndarray:
+def libcosim_outputs(fmu: Path, input_name: str, inputs: np.ndarray, output_name: str,
+                     parameters: dict[str, float] | None = None) -> np.ndarray:
     """Steps an FMI 2 FMU alone in libcosim at 1 ms (whole nanoseconds),
     ``inputs[k]`` set through an override manipulator before step k; the
     last-value observer reads ``output_name`` after each step, so sample k is
-    the output at t_(k+1)."""
+    the output at t_(k+1). ``parameters`` are set as initial values."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
@@ -134,6 +135,8 @@ def libcosim_outputs(fmu: Path, input_name: str, inputs: np.ndarray, output_name
     vr = {v.name: v.valueReference for v in read_model_description(str(fmu)).modelVariables}
     execution = CosimExecution.from_step_size(step_size=1_000_000)
     index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="model"))
+    for name, value in (parameters or {}).items():
+        execution.real_initial_value(index, vr[name], float(value))
     override = CosimManipulator.create_override()
     execution.add_manipulator(override)
     observer = CosimObserver.create_last_value()

@@ -76,15 +76,28 @@ def test_libcosim_reproduces_fmpy(fmus):
     np.testing.assert_allclose(tip, fmpy_tip(fmu)[1:], rtol=0, atol=1e-9)
 
 
-def test_ecos_reproduces_fmpy_on_the_nonlinear_arm(fmu):
-    """The friction and torque-limit path of the FMU (its substepped step) in another importer: ecos with the
-    parameters as a parameter set, the 1 N.m pulse saturated at 0.4 N.m and stopped by the friction."""
-    nonlinear = {"hub_coulomb": 0.05, "b_hub": 0.01, "tau_max": 0.4}
-    tip = ecos_tip(fmu, nonlinear)
+NONLINEAR = {"hub_coulomb": 0.05, "b_hub": 0.01, "tau_max": 0.4}
+"""The nonlinear arm: the 1 N.m pulse saturated at 0.4 N.m and stopped by the hub's friction."""
+
+
+def fmpy_nonlinear_tip(fmu: Path) -> np.ndarray:
+    """fmpy's tip angle of the nonlinear arm under the pulse, after checking that the nonlinearity acts."""
     times = np.round(np.arange(STEPS + 1) * 1e-3, 12)
     torque = np.array([pulse(k) for k in range(STEPS + 1)])
     with Driver(fmu) as d:
-        expected = d.simulate(times, torque, **nonlinear)["tip_angle"]
+        expected = d.simulate(times, torque, **NONLINEAR)["tip_angle"]
         linear = d.simulate(times, torque)["tip_angle"]
     assert np.abs(expected - linear).max() > 0.1  # the friction and the limit act
-    np.testing.assert_allclose(tip, expected, rtol=0, atol=1e-9)
+    return expected
+
+
+def test_ecos_reproduces_fmpy_on_the_nonlinear_arm(fmu):
+    """The friction and torque-limit path of the FMU (its substepped step) in another importer: ecos with the
+    parameters as a parameter set."""
+    np.testing.assert_allclose(ecos_tip(fmu, NONLINEAR), fmpy_nonlinear_tip(fmu), rtol=0, atol=1e-9)
+
+
+def test_libcosim_reproduces_fmpy_on_the_nonlinear_arm(fmus):
+    """The same in libcosim (FMI 2), the parameters as initial values."""
+    tip = libcosim_outputs(fmus[2], "tau", np.array([pulse(k) for k in range(STEPS)]), "tip_angle", NONLINEAR)
+    np.testing.assert_allclose(tip, fmpy_nonlinear_tip(fmus[2])[1:], rtol=0, atol=1e-9)
