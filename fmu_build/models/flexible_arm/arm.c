@@ -424,21 +424,11 @@ static void zero_order_hold(const ModelData *m, double h, double *phi, double *g
     }
 }
 
-/* y = e x + g u for an ns-by-ns e. */
+/* y = e x + g u for an ns-by-ns e; y = e x when g is NULL. */
 static void affine(int ns, const double *e, const double *g, const double *x, double u, double *y)
 {
     for (int i = 0; i < ns; i++) {
-        double s = g[i] * u;
-        for (int j = 0; j < ns; j++) s += e[i * ns + j] * x[j];
-        y[i] = s;
-    }
-}
-
-/* y = e x for an ns-by-ns e. */
-static void product(int ns, const double *e, const double *x, double *y)
-{
-    for (int i = 0; i < ns; i++) {
-        double s = 0.0;
+        double s = g != NULL ? g[i] * u : 0.0;
         for (int j = 0; j < ns; j++) s += e[i * ns + j] * x[j];
         y[i] = s;
     }
@@ -493,12 +483,12 @@ static void lawson_substep(const ModelData *m, double s, double u, double *z)
     for (int i = 0; i < ns; i++) y[i] = half[i] + 0.5 * s * k2[i];
     friction_rate(m, y, k3);
     affine(ns, m->e_full, m->g_full, z, u, full);
-    product(ns, m->e_half, k3, w);
+    affine(ns, m->e_half, NULL, k3, 0.0, w);
     for (int i = 0; i < ns; i++) y[i] = full[i] + s * w[i];
     friction_rate(m, y, k4);
-    product(ns, m->e_full, k1, x);
+    affine(ns, m->e_full, NULL, k1, 0.0, x);
     for (int i = 0; i < ns; i++) y[i] = k2[i] + k3[i];
-    product(ns, m->e_half, y, w);
+    affine(ns, m->e_half, NULL, y, 0.0, w);
     for (int i = 0; i < ns; i++) z[i] = full[i] + s / 6.0 * (x[i] + 2.0 * w[i] + k4[i]);
 }
 
