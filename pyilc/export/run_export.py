@@ -69,12 +69,14 @@ def _signal(facts) -> Signal:
     return Signal(facts.name, unit)
 
 
-def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMetrics) -> tuple[LearnedController,
-                                                                                           list[str]]:
+def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMetrics,
+                  exogenous: dict[str, np.ndarray]) -> tuple[LearnedController, list[str]]:
     """The learned controller of the finished run in ``run_dir`` (its last
     trial, whose history row is ``final``, checked by ``check_finished``)
     and notes on what it does not carry; ``facts`` are the plant's
-    ``VariableFacts`` of its inputs, outputs and fed-back outputs."""
+    ``VariableFacts`` of its inputs, outputs, fed-back outputs and
+    ``exogenous`` inputs (``PlantOptions.exogenous_series``, which the
+    controller replays)."""
     folder = RunFolder(run_dir)
     trial = folder.load_trial(final.trial)
     if "u_ff" not in trial.files:
@@ -91,7 +93,6 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMet
         notes.append("the run had measurement noise or a disturbance; the system files have neither, so they "
                      "replay the learned controller, not the run's last trial")
     none = np.zeros((len(plant.inputs), 0))  # no measured outputs, no gains
-    exogenous = plant.exogenous_series()
     controller = LearnedController(
         drives=[_signal(facts[n]) for n in plant.inputs], measures=[_signal(facts[n]) for n in measured],
         tracked=[_signal(facts[n]) for n in plant.tracked], feedforward=trial["u_ff"],
@@ -165,10 +166,11 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
                           "the exported system would connect another plant")
     plant = config.plant
     plant_fmu = Path(plant.fmu)
+    exogenous = plant.exogenous_series()
     facts = variable_facts(plant_fmu, list(dict.fromkeys([*plant.inputs, *plant.tracked, *config.law.feedback_outputs,
                                                           *plant.parameters, *plant.fixed_inputs,
-                                                          *plant.exogenous_series()])))  # one read
-    controller, notes = controller_of(run_dir, config, facts, final)
+                                                          *exogenous])))  # one read
+    controller, notes = controller_of(run_dir, config, facts, final, exogenous)
     out = Path(out_dir) if out_dir is not None else run_dir / "export"
     check_output_folder(out)
     version = int(float(facts[plant.inputs[0]].fmi_version))
