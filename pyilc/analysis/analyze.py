@@ -280,7 +280,8 @@ MARKOV_VARIABLES = {"tip_angle": "tip_accel_per_torque", "hub_angle": "hub_accel
 parameter of each output's velocity (from its modal data)."""
 
 EXPLICIT_LIMIT = 2500
-"""Largest horizon (samples) for which the trial map is built as a matrix."""
+"""Largest lifted size (samples, m N) for which the trial map is built as a
+matrix and norm-optimal ILC's error-map norm computed exactly."""
 
 def spectral_radius(T: LinearOperator) -> float:
     """Largest |eigenvalue| of T.
@@ -372,7 +373,7 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     markov = {**estimated, **markov_exact}  # the exact value where the FMU has it
     entry = law_entry(config.law.name)
     setting = AnalysisSetting(lifted.inputs, len(outputs), tuple(factors), markov.get(outputs[0]) if one_channel
-                              else None)
+                              else None, EXPLICIT_LIMIT)
     part = entry.analyse(law, setting) if entry.analyse is not None else LawAnalysis()
     notes.extend(part.notes)
     maps: list[TrialMap] = []

@@ -62,14 +62,17 @@ class LawSetup(Protocol):
 @dataclass(frozen=True)
 class AnalysisSetting:
     """What a law's analysis hook is told of the lifted model ``pyilc
-    analyze`` built: its channels, the angle factors asked for, and the first
+    analyze`` built: its channels, the angle factors asked for, the first
     Markov parameter of the tracked output's velocity (one channel only; the
-    FMU's exact value where it has one, else the estimate 2 g[1] / h^2)."""
+    FMU's exact value where it has one, else the estimate 2 g[1] / h^2), and
+    the largest lifted size (m N) up to which ``analyze`` computes its
+    figures exactly, from explicit matrices."""
 
     inputs: int
     outputs: int
     factors: tuple[float, ...]
     markov: float | None
+    explicit_limit: int
 
     @property
     def one_channel(self) -> bool:
@@ -235,18 +238,16 @@ def _analyse_norm_optimal(law: NormOptimalLaw, setting: AnalysisSetting) -> LawA
                      f"(its pulse response within {r['pulse_error']:.2g} of the largest identified value)")
     if law.q_filter is not None:
         return LawAnalysis(notes=notes)
-    norm, exact = law.error_map_two_norm(ERROR_MAP_EXPLICIT_LIMIT, ERROR_MAP_POWER_ITERATIONS)
+    norm, exact = law.error_map_two_norm(setting.explicit_limit, ERROR_MAP_POWER_ITERATIONS)
     if not exact:
         notes.append(f"error_map_two_norm estimated by {ERROR_MAP_POWER_ITERATIONS} power iterations (a lower "
                      f"bound: G's smallest singular values cluster at {law.samples + 1} samples)")
     return LawAnalysis(notes=notes, error_map_two_norm=norm, error_map_exact=exact, is_floor=True)
 
 
-ERROR_MAP_EXPLICIT_LIMIT = 2500
-"""Largest lifted size m N for which norm-optimal ILC's error-map norm is exact."""
-
 ERROR_MAP_POWER_ITERATIONS = 30
-"""Power iterations that estimate that norm beyond ``ERROR_MAP_EXPLICIT_LIMIT``."""
+"""Power iterations that estimate norm-optimal ILC's error-map norm beyond
+``AnalysisSetting.explicit_limit``."""
 
 
 def _gradient_on_plant(config) -> bool:
