@@ -253,18 +253,20 @@ def _analysis_of(variant: Variant, out: Path, trials: int,
         if variant.dimension not in NONLINEAR_DIMENSIONS:
             raise
         refused = str(exc)
-    measured = _final_rms_run(variant.config, trials) if variant.measured else None
+    measured = _final_rms_run(variant.config, trials, out / "cache") if variant.measured else None
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({"key": key, "analysis": analysis and analysis.to_dict(), "rms_final_run": measured,
                                 "refused": refused}, indent=1))
     return analysis, measured, refused
 
 
-def _final_rms_run(config: RunConfig, trials: int) -> float | None:
+def _final_rms_run(config: RunConfig, trials: int, cache_dir: Path) -> float | None:
     """The RMS error of trial ``trials`` of the configuration run on its FMU
-    (None when a trial passes ``divergence_bound``)."""
+    (None when a trial passes ``divergence_bound`` or the law's model is
+    refused); the identification the analysis cached in ``cache_dir`` is
+    reused."""
     try:
-        return float(learn(config, trials)[-1].size.rms_error)
+        return float(learn(config, trials, cache_dir)[-1].size.rms_error)
     except (DivergenceError, IdentificationError):
         return None
 

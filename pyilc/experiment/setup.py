@@ -226,9 +226,10 @@ class Experiment:
         self.close()
 
 
-def learn(config: RunConfig, trials: int | None = None) -> list[TrialOutcome]:
+def learn(config: RunConfig, trials: int | None = None, cache_dir: Path | None = None) -> list[TrialOutcome]:
     """Run the configured experiment in memory, without a run folder: every
-    trial's ``TrialOutcome`` (signals, errors, factors), in order.
+    trial's ``TrialOutcome`` (signals, errors, factors), in order; a
+    model-based law's identification is cached in ``cache_dir``.
 
     Raises
     ------
@@ -237,6 +238,6 @@ def learn(config: RunConfig, trials: int | None = None) -> list[TrialOutcome]:
         with it (use ``IlcRun`` to keep every finished trial on disk).
     """
     outcomes: list[TrialOutcome] = []
-    with Experiment(config) as experiment:
+    with Experiment(config, cache_dir) as experiment:
         experiment.run(trials or config.trials, on_trial=outcomes.append)
     return outcomes
