@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import ctypes
 import itertools
+import os
 import re
+import secrets
 import shutil
 import tempfile
 import time
@@ -200,8 +202,12 @@ class FmuPlant:
         self.exogenous: dict[str, np.ndarray] = self.options.exogenous_series()
         """``PlantOptions.exogenous_file``'s inputs on the time grid."""
         md = read_fmu_description(self.fmu)  # refuses a file that is not an FMU, or a hostile one, before extracting
-        self._unzipdir = tempfile.mkdtemp(prefix="pyilc_fmu_")
+        # Named before it exists, so that an interrupt at any point after the folder is made removes it (with
+        # tempfile.mkdtemp, a Ctrl-C between its mkdir and the assignment left the folder behind). 128 random bits:
+        # the name is not another folder's.
+        self._unzipdir = os.path.join(tempfile.gettempdir(), f"pyilc_fmu_{secrets.token_hex(16)}")
         try:
+            os.mkdir(self._unzipdir, 0o700)
             extract(str(self.fmu), unzipdir=self._unzipdir)
             self._open(md)
         except BaseException:  # Ctrl-C included: nothing extracted is left behind
