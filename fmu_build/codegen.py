@@ -4,6 +4,7 @@ the engine checks every set against)."""
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -26,10 +27,30 @@ def _c_double(value: float | int | None, missing: str = "0.0") -> str:
     return repr(float(value))
 
 
+def c_string(value: str) -> str:
+    """A C string literal of ``value`` (UTF-8; quotes, backslashes and
+    control characters escaped as octal)."""
+    out = []
+    for byte in value.encode():
+        char = chr(byte)
+        out.append(f"\\{byte:03o}" if byte < 32 or byte >= 127 or char in '"\\?' else char)
+    return '"' + "".join(out) + '"'
+
+
+def c_number(x: float) -> str:
+    """A C double literal of ``x`` that reads back exactly (``HUGE_VAL`` for infinities)."""
+    return repr(float(x)) if math.isfinite(x) else ("HUGE_VAL" if x > 0 else "-HUGE_VAL")
+
+
+def c_rows(table) -> str:
+    """The rows of a 2-D table as the initialiser lines of a C array of arrays."""
+    return ",\n".join("    {" + ", ".join(c_number(x) for x in row) + "}" for row in table)
+
+
 def _environment() -> jinja2.Environment:
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
                              keep_trailing_newline=True)
-    env.globals.update(c_enum=_c_enum, c_double=_c_double)
+    env.globals.update(c_enum=_c_enum, c_double=_c_double, c_string=c_string)
     return env
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .model_spec import DefaultExperiment, ModelSpec
+from .model_spec import NOTHING_AT_END, DefaultExperiment, ModelSpec
 from .variables import Causality, Unit, Variability, Variable, VarType
 
 MODEL_DIR = Path(__file__).parent / "models" / "flexible_arm"
@@ -87,7 +87,7 @@ FLEXIBLE_ARM = ModelSpec(
     description="Single flexible link on a motor hub with a tip payload "
                 "(assumed modes, Euler-Bernoulli), exact zero-order-hold steps without hub Coulomb friction",
     variables=VARIABLES,
-    model_sources=(MODEL_DIR / "arm.c",),
+    model_sources=(MODEL_DIR / "arm.c", NOTHING_AT_END),
     documentation=MODEL_DIR / "index.html",
     default_experiment=DefaultExperiment(0.0, 6.0, 1e-3),
     version="0.1.0",

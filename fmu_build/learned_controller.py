@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .model_spec import DefaultExperiment, ModelSpec
+from .codegen import c_rows
+from .model_spec import NOTHING_AT_END, PD_FEEDBACK, DefaultExperiment, ModelSpec
 from .variables import Causality, Unit, Variability, Variable, VarType
 
 MODEL_DIR = Path(__file__).parent / "models" / "learned_controller"
@@ -130,12 +131,19 @@ class LearnedController:
     def gain_names(self, kind: str) -> list[list[str]]:
         """Parameter names of ``psi``/``phi`` entries: the bare name for one
         channel, ``psi_<input>_<output>`` otherwise."""
-        if len(self.drives) == 1 and len(self.measures) == 1:
-            return [[kind]]
-        return [[f"{kind}_{flat_name(d.name)}_{flat_name(o.name)}" for o in self.measures] for d in self.drives]
+        return gain_names(kind, self.drives, self.measures)
 
 
-def _gain_unit(drive: Unit | None, measured: Unit | None, per_second: bool) -> Unit | None:
+def gain_names(kind: str, drives: list[Signal], measures: list[Signal]) -> list[list[str]]:
+    """Parameter names of the entries of an m-by-p gain ``kind`` (``psi``,
+    ``psi1``, ...) from ``measures`` to ``drives``: the bare name for one
+    channel, ``<kind>_<input>_<output>`` otherwise."""
+    if len(drives) == 1 and len(measures) == 1:
+        return [[kind]]
+    return [[f"{kind}_{flat_name(d.name)}_{flat_name(o.name)}" for o in measures] for d in drives]
+
+
+def gain_unit(drive: Unit | None, measured: Unit | None, per_second: bool) -> Unit | None:
     if drive is None or measured is None:
         return None
     exponents = dict(drive.exponents)
@@ -145,10 +153,6 @@ def _gain_unit(drive: Unit | None, measured: Unit | None, per_second: bool) -> U
         exponents["s"] = exponents.get("s", 0) + 1
     exponents = {k: v for k, v in exponents.items() if v}
     return Unit(f"{drive.name}.s/{measured.name}" if per_second else f"{drive.name}/{measured.name}", exponents)
-
-
-def _c_array(rows: np.ndarray) -> str:
-    return ",\n".join("    {" + ", ".join(repr(float(x)) for x in row) + "}" for row in rows)
 
 
 def _tables_header(controller: LearnedController, variables: dict[str, Variable]) -> str:
@@ -175,19 +179,15 @@ def _tables_header(controller: LearnedController, variables: dict[str, Variable]
         f"static const int PSI_INDEX[N_OUT][IN_SLOTS] = {{{psi_rows}}};",
         f"static const int PHI_INDEX[N_OUT][IN_SLOTS] = {{{phi_rows}}};",
         f"static const int EXO_INDEX[EXO_SLOTS] = {index_row([flat_name(x.name) for x in c.exogenous])};", "",
-        "static const double FEEDFORWARD[N_SAMPLES][N_OUT] = {", _c_array(c.feedforward), "};", "",
-        "static const double REFERENCE[N_SAMPLES][N_REF] = {", _c_array(c.reference), "};", "",
+        "static const double FEEDFORWARD[N_SAMPLES][N_OUT] = {", c_rows(c.feedforward), "};", "",
+        "static const double REFERENCE[N_SAMPLES][N_REF] = {", c_rows(c.reference), "};", "",
         "static const double EXOGENOUS[N_SAMPLES][EXO_SLOTS] = {",
-        _c_array(c.exogenous_table if c.exogenous else np.zeros((c.samples, 1))), "};", "",
+        c_rows(c.exogenous_table if c.exogenous else np.zeros((c.samples, 1))), "};", "",
         "#endif", ""])
 
 
 def _documentation(controller: LearnedController, spec_variables: tuple[Variable, ...]) -> str:
     c = controller
-    rows = "\n".join(f"<tr><td>{html.escape(v.name)}</td><td>{v.causality.value}</td>"
-                     f"<td>{html.escape(v.unit.name) if v.unit else ''}</td>"
-                     f"<td>{'' if v.start is None else repr(v.start)}</td>"
-                     f"<td>{html.escape(v.description)}</td></tr>" for v in spec_variables)
     timing = ("the output at t_k depends on the input at t_k (direct feedthrough, declared in the "
               "ModelStructure): a master must set the measured outputs before it reads the commands, as a "
               "Gauss-Seidel master ordered by the dependencies does" if c.delay == 0 else
@@ -196,13 +196,7 @@ def _documentation(controller: LearnedController, spec_variables: tuple[Variable
     exogenous = (f" The outputs {html.escape(', '.join(x.name for x in c.exogenous))} replay the run's "
                  "exogenous inputs: their value at t_k is the series' sample k, as the run set it before step k."
                  if c.exogenous else "")
-    return f"""<!DOCTYPE html>
-<html lang="en">
-<head><meta charset="utf-8"><title>{MODEL_IDENTIFIER}</title></head>
-<body>
-<h1>{MODEL_IDENTIFIER}</h1>
-<p>{html.escape(c.description)}.</p>
-<p>The feed-forward input ff and the reference r are tables over t_k = k h, h = {c.step_size!r} s,
+    body = f"""<p>The feed-forward input ff and the reference r are tables over t_k = k h, h = {c.step_size!r} s,
 k = 0..{c.samples - 1}, compiled into the FMU. The commands are</p>
 <pre>
 u[k] = ff[k] + factor (psi e[j] + phi (e[j] - e[j-1]) / h),   j = k - {c.delay},
@@ -210,13 +204,46 @@ e[j] = r[j] - measured output at t_j
 </pre>
 <p>with no feedback while j &lt; 0 and no derivative term at j = 0; {timing}. The communication step must be h.
 Past the horizon the tables hold their last values (ff[N], r[N]).{exogenous}</p>
-<table>
-<tr><th>name</th><th>causality</th><th>unit</th><th>start</th><th>description</th></tr>
-{rows}
-</table>
+"""
+    return documentation_page(MODEL_IDENTIFIER, c.description, body, spec_variables)
+
+
+def documentation_page(identifier: str, description: str, body: str, variables: tuple[Variable, ...]) -> str:
+    """An FMU's ``documentation/index.html``: its name, its one line, ``body``
+    (HTML) and the table of its variables."""
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head><meta charset="utf-8"><title>{identifier}</title></head>
+<body>
+<h1>{identifier}</h1>
+<p>{html.escape(description)}.</p>
+{body}{variables_table(variables)}
 </body>
 </html>
 """
+
+
+def variables_table(variables: tuple[Variable, ...]) -> str:
+    """An HTML table of the variables for an FMU's documentation page."""
+    rows = "\n".join(f"<tr><td>{html.escape(v.name)}</td><td>{v.causality.value}</td>"
+                     f"<td>{html.escape(v.unit.name) if v.unit else ''}</td>"
+                     f"<td>{'' if v.start is None else html.escape(repr(v.start))}</td>"
+                     f"<td>{html.escape(v.description)}</td></tr>" for v in variables)
+    return ("<table>\n<tr><th>name</th><th>causality</th><th>unit</th><th>start</th><th>description</th></tr>\n"
+            f"{rows}\n</table>")
+
+
+def connection_variables(measures: list[Signal], drives: list[Signal], others: list[str], what: str) -> list[Variable]:
+    """The inputs (named after the plant outputs ``measures``) and outputs
+    (after the plant inputs ``drives``) of an FMU in a loop with the plant;
+    a ValueError when their flat names, or those and ``others``, clash."""
+    names = [flat_name(s.name) for s in [*drives, *measures]] + others
+    if len(set(names)) != len(names):
+        raise ValueError(f"the {what}'s variable names {names} are not distinct")
+    variables = [Variable(flat_name(s.name), Causality.INPUT, Variability.CONTINUOUS, VarType.REAL,
+                          f"measured {s.name}", s.unit, 0.0) for s in measures]
+    return variables + [Variable(flat_name(d.name), Causality.OUTPUT, Variability.DISCRETE, VarType.REAL,
+                                 f"command for {d.name}", d.unit) for d in drives]
 
 
 def learned_controller_spec(controller: LearnedController, work_dir: Path) -> ModelSpec:
@@ -225,14 +252,8 @@ def learned_controller_spec(controller: LearnedController, work_dir: Path) -> Mo
     c = controller
     work_dir = Path(work_dir)
     work_dir.mkdir(parents=True, exist_ok=True)
-    names = [flat_name(s.name) for s in [*c.drives, *c.measures, *c.exogenous]] + \
-        [flat_name(t.name) + "_reference" for t in c.tracked]
-    if len(set(names)) != len(names):
-        raise ValueError(f"the controller's variable names {names} are not distinct")
-    variables = [Variable(flat_name(s.name), Causality.INPUT, Variability.CONTINUOUS, VarType.REAL,
-                          f"measured {s.name}", s.unit, 0.0) for s in c.measures]
-    variables += [Variable(flat_name(d.name), Causality.OUTPUT, Variability.DISCRETE, VarType.REAL,
-                           f"command for {d.name}", d.unit) for d in c.drives]
+    variables = connection_variables(c.measures, c.drives, [flat_name(x.name) for x in c.exogenous]
+                                     + [flat_name(t.name) + "_reference" for t in c.tracked], "controller")
     variables += [Variable(flat_name(t.name) + "_reference", Causality.OUTPUT, Variability.DISCRETE, VarType.REAL,
                            f"reference of {t.name}", t.unit) for t in c.tracked]
     variables += [Variable(flat_name(x.name), Causality.OUTPUT, Variability.DISCRETE, VarType.REAL,
@@ -246,7 +267,7 @@ def learned_controller_spec(controller: LearnedController, work_dir: Path) -> Mo
                 variables.append(Variable(name, Causality.PARAMETER, Variability.FIXED, VarType.REAL,
                                           f"feedback {'D' if per_second else 'P'} gain, {c.drives[i].name} from "
                                           f"{c.measures[j].name}",
-                                          _gain_unit(c.drives[i].unit, c.measures[j].unit, per_second),
+                                          gain_unit(c.drives[i].unit, c.measures[j].unit, per_second),
                                           float(gains[i, j])))
     variables.append(Variable("factor", Causality.PARAMETER, Variability.FIXED, VarType.REAL,
                               "angle factor 1 + cos b multiplying the gains", Unit("1", {}), float(c.factor)))
@@ -257,6 +278,6 @@ def learned_controller_spec(controller: LearnedController, work_dir: Path) -> Mo
     documentation.write_text(_documentation(c, tuple(variables)))
     feedthrough = ({flat_name(d.name): tuple(flat_name(s.name) for s in c.measures) for d in c.drives}
                    if c.delay == 0 and c.measures else {})
-    return ModelSpec(MODEL_IDENTIFIER, c.description, tuple(variables), (MODEL_DIR / "controller.c", header),
+    return ModelSpec(MODEL_IDENTIFIER, c.description, tuple(variables), (MODEL_DIR / "controller.c", PD_FEEDBACK, NOTHING_AT_END, header),
                      documentation, DefaultExperiment(0.0, (c.samples - 1) * c.step_size, c.step_size), "1.0",
                      feedthrough=feedthrough)

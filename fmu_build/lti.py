@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .model_spec import DefaultExperiment, ModelSpec
+from .model_spec import NOTHING_AT_END, DefaultExperiment, ModelSpec
 from .variables import Causality, Unit, Variability, Variable, VariableSpecError, VarType
 
 MODEL_DIR = Path(__file__).parent / "models" / "lti"
@@ -321,5 +321,5 @@ def lti_spec(system: LtiSystem, work_dir: Path) -> ModelSpec:
                    for i, (name, _) in enumerate(system.outputs)}
     feedthrough = {k: v for k, v in feedthrough.items() if v}
     return ModelSpec(system.name, system.description or "A linear time-invariant plant", tuple(variables),
-                     (MODEL_DIR / "lti.c", work_dir / "lti_matrices.h"), work_dir / "index.html",
+                     (MODEL_DIR / "lti.c", NOTHING_AT_END, work_dir / "lti_matrices.h"), work_dir / "index.html",
                      DefaultExperiment(0.0, system.stop_time, system.step_size), "1.0", feedthrough=feedthrough)

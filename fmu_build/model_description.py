@@ -63,6 +63,8 @@ def _default_experiment(spec: ModelSpec, parent: etree._Element) -> None:
 
 def _value_attributes(v: Variable) -> dict[str, str]:
     attributes = {}
+    if isinstance(v.start, str):  # FMI 2 writes it as an attribute; FMI 3 as a <Start> element
+        return {"start": v.start}
     if v.start is not None:
         attributes["start"] = _number(v.start)
     if v.unit is not None:
@@ -106,8 +108,8 @@ def fmi2_model_description(spec: ModelSpec, token: str, source_files: list[str])
     cs = etree.SubElement(root, "CoSimulation", {
         "modelIdentifier": spec.model_identifier,
         "canHandleVariableCommunicationStepSize": "true",
-        "canGetAndSetFMUstate": "true",
-        "canSerializeFMUstate": "true",
+        "canGetAndSetFMUstate": str(spec.can_get_state).lower(),
+        "canSerializeFMUstate": str(spec.can_get_state).lower(),
         "canNotUseMemoryManagementFunctions": "true",
     })
     files = etree.SubElement(cs, "SourceFiles")
@@ -145,8 +147,8 @@ def fmi3_model_description(spec: ModelSpec, token: str) -> bytes:
     etree.SubElement(root, "CoSimulation", {
         "modelIdentifier": spec.model_identifier,
         "canHandleVariableCommunicationStepSize": "true",
-        "canGetAndSetFMUState": "true",
-        "canSerializeFMUState": "true",
+        "canGetAndSetFMUState": str(spec.can_get_state).lower(),
+        "canSerializeFMUState": str(spec.can_get_state).lower(),
         "hasEventMode": "false",
     })
     _unit_definitions(spec, root)
@@ -157,7 +159,12 @@ def fmi3_model_description(spec: ModelSpec, token: str) -> bytes:
     etree.SubElement(variables, "Float64", _TIME_ATTRIBUTES, unit=SECOND.name)
     for v in spec.ordered():
         attributes = _common_attributes(spec, v)
-        attributes.update(_value_attributes(v))
+        values = _value_attributes(v)
+        if isinstance(v.start, str):
+            element = etree.SubElement(variables, v.type.fmi3, attributes)
+            etree.SubElement(element, "Start", value=values["start"])
+            continue
+        attributes.update(values)
         etree.SubElement(variables, v.type.fmi3, attributes)
 
     structure = etree.SubElement(root, "ModelStructure")

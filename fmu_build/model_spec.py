@@ -9,6 +9,12 @@ from pathlib import Path
 
 from .variables import Causality, Unit, Variable, VariableSpecError, VarType
 
+COMMON_SOURCES = Path(__file__).parent / "models" / "common"
+NOTHING_AT_END = COMMON_SOURCES / "nothing_at_end.h"
+"""model.h's end of a simulation for a model with nothing to do then (every model but the learner)."""
+PD_FEEDBACK = COMMON_SOURCES / "pd_feedback.h"
+"""The PD feedback's C, shared by the exported controller and the learner."""
+
 
 @dataclass(frozen=True)
 class DefaultExperiment:
@@ -29,7 +35,8 @@ class ModelSpec:
         One line shown by importers.
     variables : tuple[Variable, ...]
         All variables. Value references are assigned here: the real
-        variables first, numbered from 1 in order, then the integers.
+        variables first, numbered from 1 in order, then the integers, then
+        the strings.
     model_sources : tuple[Path, ...]
         C files with the model's physics (implementing ``model.h``).
     documentation : Path
@@ -75,6 +82,16 @@ class ModelSpec:
         return tuple(v for v in self.variables if v.type is VarType.INTEGER)
 
     @property
+    def strings(self) -> tuple[Variable, ...]:
+        return tuple(v for v in self.variables if v.type is VarType.STRING)
+
+    @property
+    def can_get_state(self) -> bool:
+        """Whether the FMU offers FMU states: not with String variables, whose
+        values live outside the engine's plain data."""
+        return not self.strings
+
+    @property
     def first_real_vr(self) -> int:
         return 1
 
@@ -82,14 +99,20 @@ class ModelSpec:
     def first_int_vr(self) -> int:
         return self.first_real_vr + len(self.reals)
 
+    @property
+    def first_string_vr(self) -> int:
+        return self.first_int_vr + len(self.ints)
+
     def ordered(self) -> tuple[Variable, ...]:
         """Variables in value-reference order (the order of the XML)."""
-        return self.reals + self.ints
+        return self.reals + self.ints + self.strings
 
     def value_reference(self, variable: Variable) -> int:
         if variable.type is VarType.REAL:
             return self.first_real_vr + self.reals.index(variable)
-        return self.first_int_vr + self.ints.index(variable)
+        if variable.type is VarType.INTEGER:
+            return self.first_int_vr + self.ints.index(variable)
+        return self.first_string_vr + self.strings.index(variable)
 
     def value_references(self) -> dict[str, int]:
         """Name to value reference, for every variable."""

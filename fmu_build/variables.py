@@ -38,6 +38,7 @@ class VarType(str, Enum):
 
     REAL = "Real"
     INTEGER = "Integer"
+    STRING = "String"
 
     @property
     def fmi2(self) -> str:
@@ -45,7 +46,7 @@ class VarType(str, Enum):
 
     @property
     def fmi3(self) -> str:
-        return {"Real": "Float64", "Integer": "Int32"}[self.value]
+        return {"Real": "Float64", "Integer": "Int32", "String": "String"}[self.value]
 
 
 @dataclass(frozen=True)
@@ -90,9 +91,10 @@ class Variable:
     type : VarType
     description : str
     unit : Unit or None
-    start : float or int or None
+    start : float or int or str or None
         Start value; required for inputs and parameters, absent for computed
-        variables (``initial="calculated"``).
+        variables (``initial="calculated"``). A String variable (a
+        parameter: the only kind the engine has) starts from a str.
     min, max : float or int or None
         Inclusive range, checked by the FMU on every set.
     """
@@ -103,7 +105,7 @@ class Variable:
     type: VarType = VarType.REAL
     description: str = ""
     unit: Unit | None = None
-    start: float | int | None = None
+    start: float | int | str | None = None
     min: float | int | None = None
     max: float | int | None = None
 
@@ -115,6 +117,12 @@ class Variable:
             raise VariableSpecError(f"{self.name}: an {self.causality.value} needs a start value")
         if not needs_start and self.start is not None:
             raise VariableSpecError(f"{self.name}: a computed variable carries no start value")
+        if self.type is VarType.STRING:
+            if self.causality is not Causality.PARAMETER or not isinstance(self.start, str):
+                raise VariableSpecError(f"{self.name}: a String variable is a parameter with a str start value")
+            if self.unit is not None or self.min is not None or self.max is not None:
+                raise VariableSpecError(f"{self.name}: a String variable has no unit, min or max")
+            return
         lo = -math.inf if self.min is None else self.min
         hi = math.inf if self.max is None else self.max
         if lo > hi:

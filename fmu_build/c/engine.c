@@ -35,8 +35,11 @@ struct Instance {
     bool inputs_changed;   /* an input was set since the outputs were last computed */
     double reals[N_REAL_SLOTS];
     int32_t ints[N_INT_SLOTS];
+    char *strings[N_STRING_SLOTS];  /* malloc'd copies; NULL in unused slots */
     ModelData *model;
 };
+
+#define MAX_STRING_LENGTH 4096
 
 static const char *state_name(int state)
 {
@@ -82,12 +85,39 @@ static size_t variable_count(int kind)
     return kind == 0 ? N_REALS : N_INTS;
 }
 
-static void apply_start_values(Instance *inst)
+static size_t string_count(void)
+{
+    return N_STRINGS;
+}
+
+static char *copy_string(const char *text)
+{
+    char *copy = malloc(strlen(text) + 1);
+    if (copy) strcpy(copy, text);
+    return copy;
+}
+
+static void free_strings(Instance *inst)
+{
+    for (size_t i = 0; i < N_STRING_SLOTS; i++) {
+        free(inst->strings[i]);
+        inst->strings[i] = NULL;
+    }
+}
+
+/* Returns false when memory for the string start values ran out. */
+static bool apply_start_values(Instance *inst)
 {
     for (size_t i = 0; i < variable_count(0); i++) inst->reals[i] = REAL_VARIABLES[i].start;
     for (size_t i = 0; i < variable_count(1); i++) inst->ints[i] = (int32_t)INT_VARIABLES[i].start;
+    free_strings(inst);
+    for (size_t i = 0; i < string_count(); i++) {
+        inst->strings[i] = copy_string(STRING_VARIABLES[i].start);
+        if (!inst->strings[i]) return false;
+    }
     inst->time = 0.0;
     inst->setup_done = false;
+    return true;
 }
 
 Instance *engine_instantiate(const char *instance_name, const char *token,
@@ -118,7 +148,13 @@ Instance *engine_instantiate(const char *instance_name, const char *token,
         return NULL;
     }
     strcpy(inst->name, name);
-    apply_start_values(inst);
+    if (!apply_start_values(inst)) {
+        free_strings(inst);
+        free(inst->name);
+        free(inst->model);
+        free(inst);
+        return NULL;
+    }
     engine_log(inst, ENG_OK, LOG_EVENTS, "instantiated %s (token %s)", MODEL_IDENTIFIER, token);
     return inst;
 }
@@ -126,6 +162,8 @@ Instance *engine_instantiate(const char *instance_name, const char *token,
 void engine_free(Instance *inst)
 {
     if (!inst) return;
+    model_release(inst->model);
+    free_strings(inst);
     free(inst->model);
     free(inst->name);
     free(inst);
@@ -160,7 +198,7 @@ static EngineStatus ensure_setup(Instance *inst)
 {
     char msg[MSG_LEN] = "";
     if (inst->setup_done) return ENG_OK;
-    if (model_setup(inst->model, inst->reals, inst->ints, msg, sizeof(msg))) {
+    if (model_setup(inst->model, inst->reals, inst->ints, (const char *const *)inst->strings, msg, sizeof(msg))) {
         return ERROR(inst, "%s", msg);
     }
     inst->setup_done = true;
@@ -237,8 +275,21 @@ EngineStatus engine_do_step(Instance *inst, const char *fn, double t, double h)
 
 EngineStatus engine_terminate(Instance *inst, const char *fn)
 {
+    char msg[MSG_LEN] = "";
     if (!allowed(inst, fn, ST_STEP | ST_INITIALIZATION)) return ENG_ERROR;
+    int result = inst->setup_done ? model_terminate(inst->model, inst->reals, inst->ints,
+                                                    (const char *const *)inst->strings, inst->time, msg,
+                                                    sizeof(msg)) : 0;
     inst->state = ST_TERMINATED;
+    if (result > 0) {
+        inst->state = ST_ERROR;
+        return ERROR(inst, "%s: %s", fn, msg);
+    }
+    if (result < 0) {  /* logged as a warning; the call succeeds (OMSimulator fails on a warning here) */
+        engine_log(inst, ENG_WARNING, LOG_WARNING, "%s: %s", fn, msg);
+        return ENG_OK;
+    }
+    if (msg[0]) engine_log(inst, ENG_OK, LOG_EVENTS, "%s", msg);  /* what the model did at the end */
     return ENG_OK;
 }
 
@@ -247,9 +298,13 @@ EngineStatus engine_reset(Instance *inst, const char *fn)
     if (!allowed(inst, fn, ST_INSTANTIATED | ST_INITIALIZATION | ST_STEP | ST_TERMINATED | ST_ERROR)) {
         return ENG_ERROR;
     }
-    apply_start_values(inst);
+    model_release(inst->model);
     memset(inst->model, 0, model_data_size());
     inst->state = ST_INSTANTIATED;
+    if (!apply_start_values(inst)) {
+        inst->state = ST_ERROR;
+        return ERROR(inst, "%s: out of memory for the String start values", fn);
+    }
     return ENG_OK;
 }
 
@@ -353,7 +408,62 @@ EngineStatus engine_set_int(Instance *inst, const char *fn, const uint32_t vr[],
     return set_values(inst, fn, 1, vr, n, NULL, values);
 }
 
+static long lookup_string(uint32_t vr)
+{
+    if (vr >= VR_FIRST_STRING && vr - VR_FIRST_STRING < string_count()) return (long)(vr - VR_FIRST_STRING);
+    return -1;
+}
+
+EngineStatus engine_get_string(Instance *inst, const char *fn, const uint32_t vr[], size_t n, const char *values[])
+{
+    if (!allowed(inst, fn, ST_INSTANTIATED | GET_STATES)) return ENG_ERROR;
+    if (n > 0 && (!vr || !values)) return ERROR(inst, "%s: NULL argument with nvr = %zu", fn, n);
+    for (size_t i = 0; i < n; i++) {
+        long idx = lookup_string(vr[i]);
+        if (idx < 0) return ERROR(inst, "%s: unknown value reference %u", fn, (unsigned)vr[i]);
+        values[i] = inst->strings[idx];
+    }
+    return ENG_OK;
+}
+
+EngineStatus engine_set_string(Instance *inst, const char *fn, const uint32_t vr[], size_t n,
+                               const char *const values[])
+{
+    if (!inst) return ENG_ERROR;
+    if (n > 0 && (!vr || !values)) return ERROR(inst, "%s: NULL argument with nvr = %zu", fn, n);
+    for (size_t i = 0; i < n; i++) {
+        long idx = lookup_string(vr[i]);
+        if (idx < 0) return ERROR(inst, "%s: unknown value reference %u", fn, (unsigned)vr[i]);
+        const StringInfo *v = &STRING_VARIABLES[idx];
+        int states = v->variability == VARIABILITY_TUNABLE ? ST_INSTANTIATED | ST_INITIALIZATION | ST_STEP
+                                                            : ST_INSTANTIATED | ST_INITIALIZATION;
+        if (!(inst->state & states)) {
+            return ERROR(inst, "%s: %s cannot be set in state %s", fn, v->name, state_name(inst->state));
+        }
+        if (!values[i]) return ERROR(inst, "%s: %s = NULL is not a string", fn, v->name);
+        size_t length = strlen(values[i]);
+        if (length > MAX_STRING_LENGTH) {
+            return ERROR(inst, "%s: %s is %zu characters long; at most %d", fn, v->name, length, MAX_STRING_LENGTH);
+        }
+        char *copy = copy_string(values[i]);
+        if (!copy) return ERROR(inst, "%s: out of memory for %s", fn, v->name);
+        free(inst->strings[idx]);
+        inst->strings[idx] = copy;
+        inst->setup_done = false;
+    }
+    return ENG_OK;
+}
+
 /* ---- FMU states: a header followed by the model's data ---- */
+
+/* An FMU with String variables offers no FMU states (canGetAndSetFMUstate
+ * is false): their values are not plain data a snapshot can copy. */
+static bool states_offered(Instance *inst, const char *fn)
+{
+    if (string_count() == 0) return true;
+    engine_log(inst, ENG_ERROR, LOG_ERROR, "%s: this FMU offers no FMU states (it has String variables)", fn);
+    return false;
+}
 
 size_t engine_serialized_size(void)
 {
@@ -363,6 +473,7 @@ size_t engine_serialized_size(void)
 EngineStatus engine_get_state(Instance *inst, const char *fn, void **state)
 {
     if (!allowed(inst, fn, ST_INSTANTIATED | ST_INITIALIZATION | ST_STEP | ST_TERMINATED | ST_ERROR)) return ENG_ERROR;
+    if (!states_offered(inst, fn)) return ENG_ERROR;
     if (!state) return ERROR(inst, "%s: FMUstate pointer is NULL", fn);
     uint8_t *buf = *state ? (uint8_t *)*state : malloc(engine_serialized_size());
     if (!buf) return ERROR(inst, "%s: out of memory", fn);
@@ -401,6 +512,7 @@ EngineStatus engine_set_state(Instance *inst, const char *fn, const void *state)
 {
     SnapshotHeader h;
     if (!allowed(inst, fn, ST_INSTANTIATED | ST_INITIALIZATION | ST_STEP | ST_TERMINATED | ST_ERROR)) return ENG_ERROR;
+    if (!states_offered(inst, fn)) return ENG_ERROR;
     if (check_snapshot(inst, fn, state, engine_serialized_size()) != ENG_OK) return ENG_ERROR;
     memcpy(&h, state, sizeof(h));
     inst->state = h.state;

@@ -47,6 +47,12 @@ EngineStatus engine_set_real(Instance *inst, const char *fn, const uint32_t vr[]
 EngineStatus engine_get_int(Instance *inst, const char *fn, const uint32_t vr[], size_t n, int32_t values[]);
 EngineStatus engine_set_int(Instance *inst, const char *fn, const uint32_t vr[], size_t n, const int32_t values[]);
 
+/* String variables: a get hands out the instance's own copies, valid until
+ * the next set or the instance is freed; a set copies the value. */
+EngineStatus engine_get_string(Instance *inst, const char *fn, const uint32_t vr[], size_t n, const char *values[]);
+EngineStatus engine_set_string(Instance *inst, const char *fn, const uint32_t vr[], size_t n,
+                               const char *const values[]);
+
 /* FMU states: opaque snapshots of everything that determines the future. */
 EngineStatus engine_get_state(Instance *inst, const char *fn, void **state);
 EngineStatus engine_set_state(Instance *inst, const char *fn, const void *state);

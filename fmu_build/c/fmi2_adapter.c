@@ -123,7 +123,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     return to_fmi2(engine_set_int(ENGINE(c), "fmi2SetInteger", vr, nvr, value));
 }
 
-/* This FMU has no Boolean or String variables: any value reference is unknown. */
+/* This FMU has no Boolean variables: any value reference is unknown. */
 static fmi2Status no_such_variables(fmi2Component c, const char *fn, size_t nvr)
 {
     if (nvr == 0) return ENGINE(c) ? fmi2OK : fmi2Error;
@@ -145,14 +145,12 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
-    (void)vr; (void)value;
-    return no_such_variables(c, "fmi2GetString", nvr);
+    return to_fmi2(engine_get_string(ENGINE(c), "fmi2GetString", vr, nvr, value));
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
-    (void)vr; (void)value;
-    return no_such_variables(c, "fmi2SetString", nvr);
+    return to_fmi2(engine_set_string(ENGINE(c), "fmi2SetString", vr, nvr, value));
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)

@@ -218,7 +218,6 @@ NO_VARIABLES_GET(fmi3GetUInt32, fmi3UInt32)
 NO_VARIABLES_GET(fmi3GetInt64, fmi3Int64)
 NO_VARIABLES_GET(fmi3GetUInt64, fmi3UInt64)
 NO_VARIABLES_GET(fmi3GetBoolean, fmi3Boolean)
-NO_VARIABLES_GET(fmi3GetString, fmi3String)
 NO_VARIABLES_SET(fmi3SetFloat32, fmi3Float32)
 NO_VARIABLES_SET(fmi3SetInt8, fmi3Int8)
 NO_VARIABLES_SET(fmi3SetUInt8, fmi3UInt8)
@@ -228,7 +227,22 @@ NO_VARIABLES_SET(fmi3SetUInt32, fmi3UInt32)
 NO_VARIABLES_SET(fmi3SetInt64, fmi3Int64)
 NO_VARIABLES_SET(fmi3SetUInt64, fmi3UInt64)
 NO_VARIABLES_SET(fmi3SetBoolean, fmi3Boolean)
-NO_VARIABLES_SET(fmi3SetString, fmi3String)
+
+fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                         size_t nValueReferences, fmi3String values[], size_t nValues)
+{
+    const char *fn = "fmi3GetString";
+    if (!scalar_counts(instance, fn, nValueReferences, nValues)) return fmi3Error;
+    return to_fmi3(engine_get_string(ENGINE(instance), fn, valueReferences, nValueReferences, values));
+}
+
+fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                         size_t nValueReferences, const fmi3String values[], size_t nValues)
+{
+    const char *fn = "fmi3SetString";
+    if (!scalar_counts(instance, fn, nValueReferences, nValues)) return fmi3Error;
+    return to_fmi3(engine_set_string(ENGINE(instance), fn, valueReferences, nValueReferences, values));
+}
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                          size_t nValueReferences, size_t valueSizes[], fmi3Binary values[], size_t nValues)

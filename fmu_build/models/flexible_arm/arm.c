@@ -37,6 +37,7 @@
  * exp(-b(L-x)): every term is bounded by 1 on [0, L], so high modes keep
  * their digits (cosh/sinh would grow like exp(bL)). */
 #include "model.h"
+#include "nothing_at_end.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -296,9 +297,10 @@ static void update_outputs(const ModelData *m, double *reals)
     reals[R_tip_angle] = m->z[0] + w_tip / m->length;
 }
 
-int model_setup(ModelData *m, double *reals, const int32_t *ints,
+int model_setup(ModelData *m, double *reals, const int32_t *ints, const char *const *strings,
                 char *msg, size_t msg_len)
 {
+    (void)strings;
     const double pi = 3.14159265358979323846;
     ArmParameters p;
     double lambda[N_MODES_MAX], c[N_MODES_MAX];

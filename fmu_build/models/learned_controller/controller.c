@@ -15,12 +15,14 @@
  * values. The communication step must be the tables' step (a step shorter
  * than a millionth of it changes nothing). */
 #include "model.h"
+#include "nothing_at_end.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "learned_tables.h"
+#include "pd_feedback.h"
 
 #define RING (DELAY + 2)
 
@@ -55,16 +57,13 @@ static int write_outputs(const ModelData *m, double *reals, const double *now, c
         double u = 0.0;
         if (j >= 0 && N_IN > 0) {
             const double *e = DELAY == 0 ? now : m->errors[j % RING];
-            double factor = reals[R_factor];
-            double p_term = 0.0, d_term = 0.0;
+            double psi[IN_SLOTS], phi[IN_SLOTS];
             for (int c = 0; c < N_IN; c++) {
-                p_term += factor * reals[PSI_INDEX[i][c]] * e[c];
-                if (j >= 1) {
-                    double kd = factor * reals[PHI_INDEX[i][c]] / STEP_SIZE;
-                    d_term += kd * (e[c] - m->errors[(j - 1) % RING][c]);
-                }
+                psi[c] = reals[PSI_INDEX[i][c]];
+                phi[c] = reals[PHI_INDEX[i][c]];
             }
-            u = p_term + d_term;
+            u = pd_feedback(N_IN, e, j >= 1 ? m->errors[(j - 1) % RING] : NULL, psi, phi, reals[R_factor],
+                            STEP_SIZE);
         }
         u = FEEDFORWARD[sample(k)][i] + u;
         if (!isfinite(u)) {
@@ -82,8 +81,10 @@ static int write_outputs(const ModelData *m, double *reals, const double *now, c
     return 0;
 }
 
-int model_setup(ModelData *m, double *reals, const int32_t *ints, char *msg, size_t msg_len)
+int model_setup(ModelData *m, double *reals, const int32_t *ints, const char *const *strings,
+                char *msg, size_t msg_len)
 {
+    (void)strings;
     (void)ints;
     memset(m, 0, sizeof(*m));
     if (!isfinite(reals[R_factor])) {

@@ -8,6 +8,7 @@
  * outputs depend on the inputs at the same instant (declared in the
  * ModelStructure; model_outputs recomputes them when an input is set). */
 #include "model.h"
+#include "nothing_at_end.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -59,8 +60,10 @@ static void update_outputs(const ModelData *m, double *reals)
     }
 }
 
-int model_setup(ModelData *m, double *reals, const int32_t *ints, char *msg, size_t msg_len)
+int model_setup(ModelData *m, double *reals, const int32_t *ints, const char *const *strings,
+                char *msg, size_t msg_len)
 {
+    (void)strings;
     (void)ints;
     memset(m, 0, sizeof(*m));
     if (fill(A_ENTRIES, N_X * N_X, reals, m->a, "A", msg, msg_len) ||

@@ -3,6 +3,7 @@
  *     e_k = r(t_k) - angle,   tau = kp e_k + kd (e_k - e_{k-1}) / h   (no D term at the first step),
  * tau is the output after the step: the master applies it over the next step. */
 #include "model.h"
+#include "nothing_at_end.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -25,8 +26,10 @@ static double reference(const double *reals, double t)
     return reals[R_amplitude] * sin(2.0 * pi * t / reals[R_period]);
 }
 
-int model_setup(ModelData *m, double *reals, const int32_t *ints, char *msg, size_t msg_len)
+int model_setup(ModelData *m, double *reals, const int32_t *ints, const char *const *strings,
+                char *msg, size_t msg_len)
 {
+    (void)strings;
     (void)ints;
     memset(m, 0, sizeof(*m));
     if (!(reals[R_period] > 0.0)) {
