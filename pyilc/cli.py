@@ -1,4 +1,5 @@
-"""Command line: ``pyilc run``, ``compare``, ``analyze``, ``sensitivity``, ``tune``, ``sweep`` and ``export``."""
+"""Command line: ``pyilc run``, ``compare``, ``analyze``, ``sensitivity``, ``tune``, ``sweep``, ``export`` and
+``learner``."""
 
 from __future__ import annotations
 
@@ -323,6 +324,18 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_learner(args: argparse.Namespace) -> int:
+    from .export.learner import build_learner
+    result = build_learner(_config(args), args.out)
+    for version, path in sorted(result.fmus.items()):
+        print(f"wrote {path} (FMI {version}.0)")
+    print(f"wrote {result.ssp}" + (f" and {result.osp}" if result.osp else ""))
+    for note in result.notes:
+        print(f"note: {note}")
+    print(f"each simulation of {result.ssp} is one trial, e.g. `OMSimulator {result.ssp}` thirty times")
+    return 0
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     from .export.run_export import export_run
     result = export_run(args.run_dir, args.out)
@@ -443,6 +456,19 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("run_dir", type=Path, help="the run folder (pyilc run --out)")
     export.add_argument("--out", type=Path, help="output folder (default: RUN_DIR/export)")
     export.set_defaults(func=cmd_export)
+
+    learner = sub.add_parser("learner", help="the learning law as an FMU that learns one trial per simulation",
+                             description="Build the learner FMU (FMI 2 and 3, native C) of a PD-family law into "
+                                         "OUT/fmi2/ and OUT/fmi3/, and OUT/system.ssp (and OUT/osp/ for an FMI 2 "
+                                         "plant) connecting the configured plant to it. Each simulation of the "
+                                         "system is one trial: the learner keeps its feed-forward and history in "
+                                         "the folder its store parameter names (default ilc_store, in the "
+                                         "simulating process's working directory).")
+    _common(learner)
+    learner.add_argument("--law", choices=_LawNames(), metavar="LAW",
+                         help="learning law, of the PD family (default from the config)")
+    learner.add_argument("--out", type=Path, default=Path("learner"), help="output folder (default: %(default)s)")
+    learner.set_defaults(func=cmd_learner)
     return parser
 
 

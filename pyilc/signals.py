@@ -89,6 +89,16 @@ class ZeroPhaseLowPass:
         taps = 2 * len(self._sos) + 1 - min(int((self._sos[:, 2] == 0).sum()), int((self._sos[:, 5] == 0).sum()))
         self.padlen = 3 * taps
 
+    @property
+    def sections(self) -> np.ndarray:
+        """The Butterworth filter's second-order sections (scipy's ``sos``, (s, 6))."""
+        return self._sos.copy()
+
+    def steady_state(self) -> np.ndarray:
+        """Each section's state at rest under a unit input (``sosfilt_zi``,
+        (s, 2)): the start of both passes, scaled by their first sample."""
+        return sosfilt_zi(self._sos)
+
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Filter along the first axis (columns of a matrix independently)."""
         return sosfiltfilt(self._sos, x, axis=0, padtype="odd", padlen=self.padlen)

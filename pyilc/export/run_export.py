@@ -18,35 +18,25 @@ the run. With 1 (or more) there is no feedthrough and a Jacobi master
 from __future__ import annotations
 
 import json
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from fmu_build.builder import BuildError, build_fmu
-from fmu_build.compiler import CompileError
-from fmu_build.learned_controller import MODEL_IDENTIFIER, LearnedController, Signal, flat_name, learned_controller_spec
-from fmu_build.system_files import Component, write_system_osp, write_system_ssp
+from fmu_build.learned_controller import LearnedController, Signal, learned_controller_spec
 from fmu_build.variables import Unit
 
-from ..errors import ConfigError
 from ..experiment.config import RunConfig, has_input_limits
 from ..experiment.setup import feedback_of, reference_trajectory
 from ..plant.fmu import variable_facts
 from ..run.history import TrialMetrics
-from ..run.rundir import FinishedTrials, RunFolder, check_output_folder, copy_files_into, file_hashes
+from ..run.rundir import FinishedTrials, RunFolder, check_output_folder, file_hashes
+from .loop_files import ExportError, write_loop
 
-PLANT, CONTROLLER = "plant", "controller"
-"""The element names of the system files."""
+CONTROLLER = "controller"
+"""The controller's element name in the system files (the plant's is ``loop_files.PLANT``)."""
 
 INTEGER_TYPES = ("Integer", "Int8", "Int16", "Int32", "Int64", "UInt8", "UInt16", "UInt32", "UInt64")
-
-
-class ExportError(ConfigError):
-    """The run folder cannot be exported (not a finished run, a plant file
-    that is gone, a trial file without its feed-forward)."""
 
 
 @dataclass
@@ -64,9 +54,20 @@ class Export:
     notes: list[str] = field(default_factory=list)
 
 
-def _signal(facts) -> Signal:
+def signal_of(facts) -> Signal:
+    """The plant variable of ``facts`` (its ``VariableFacts``) as the builder names it: name and unit."""
     unit = Unit(facts.unit, facts.exponents) if facts.unit and facts.exponents is not None else None
     return Signal(facts.name, unit)
+
+
+def plant_parameters(plant, facts: dict) -> dict[str, float | int]:
+    """The values a system file sets on the plant (``PlantOptions``): its
+    parameters (an Integer one as an int) and the start values of its fixed
+    inputs, which the plant holds; ``facts`` its ``VariableFacts`` of them."""
+    parameters = {name: int(value) if facts[name].type in INTEGER_TYPES else float(value)
+                  for name, value in plant.parameters.items()}
+    parameters.update({name: float(value) for name, value in plant.fixed_inputs.items()})
+    return parameters
 
 
 def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMetrics,
@@ -94,15 +95,15 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMet
                      "replay the learned controller, not the run's last trial")
     none = np.zeros((len(plant.inputs), 0))  # no measured outputs, no gains
     controller = LearnedController(
-        drives=[_signal(facts[n]) for n in plant.inputs], measures=[_signal(facts[n]) for n in measured],
-        tracked=[_signal(facts[n]) for n in plant.tracked], feedforward=trial["u_ff"],
+        drives=[signal_of(facts[n]) for n in plant.inputs], measures=[signal_of(facts[n]) for n in measured],
+        tracked=[signal_of(facts[n]) for n in plant.tracked], feedforward=trial["u_ff"],
         reference=reference_trajectory(config), psi=none if pd is None else pd.psi,
         phi=none if pd is None else pd.phi, factor=1.0 if pd is None else pd.factor,
         delay=0 if pd is None else pd.delay,
         step_size=plant.step_size,
         description=f"The {config.law.name} controller learned in {Path(run_dir).name} (trial {final.trial}, "
                     f"RMS error {final.rms_error:.4g})",
-        exogenous=[_signal(facts[n]) for n in exogenous],
+        exogenous=[signal_of(facts[n]) for n in exogenous],
         exogenous_table=np.column_stack(list(exogenous.values())) if exogenous else None)
     return controller, notes
 
@@ -174,47 +175,14 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
     out = Path(out_dir) if out_dir is not None else run_dir / "export"
     check_output_folder(out)
     version = int(float(facts[plant.inputs[0]].fmi_version))
-    with tempfile.TemporaryDirectory(prefix="pyilc_export_") as tmp:
-        work = Path(tmp)
-        try:
-            spec = learned_controller_spec(controller, work / "model")
-            built = {v: build_fmu(spec, v, work / f"fmi{v}" / f"{MODEL_IDENTIFIER}.fmu").path for v in (2, 3)}
-        except (BuildError, CompileError, ValueError) as exc:  # VariableSpecError is a ValueError
-            raise ExportError(f"the controller FMU could not be built: {exc}") from None
-        drive_names = [s.name for s in controller.drives] + [s.name for s in controller.exogenous]
-        measured_names = [s.name for s in controller.measures]
-        connections = [(CONTROLLER, flat_name(n), PLANT, n) for n in drive_names]
-        connections += [(PLANT, n, CONTROLLER, flat_name(n)) for n in measured_names]
-        parameters = {name: int(value) if facts[name].type in INTEGER_TYPES else float(value)
-                      for name, value in plant.parameters.items()}
-        parameters.update({name: float(value) for name, value in plant.fixed_inputs.items()})  # start values held
-        if controller.exogenous:  # their first values before initialisation, as the run set them
-            parameters.update({s.name: float(v) for s, v in zip(controller.exogenous, controller.exogenous_table[0])})
-            notes.append(f"the run's exogenous inputs ({', '.join(s.name for s in controller.exogenous)}, from "
-                         f"{plant.exogenous_file}) are replayed by the controller: outputs of the same names, "
-                         "connected to the plant")
-        components = [
-            Component(PLANT, plant_fmu, [(n, "input") for n in drive_names] + [(n, "output") for n in measured_names],
-                      parameters),
-            Component(CONTROLLER, built[version], [(flat_name(n), "input") for n in measured_names]
-                      + [(flat_name(n), "output") for n in drive_names])]
-        system = work / "system"
-        ssp = write_system_ssp(system / "system.ssp", "LearnedLoop", components, connections, plant.stop_time,
-                               plant.step_size, "RunParameters")
-        osp = None
-        if version == 2:
-            osp = write_system_osp(system / "osp", components, connections, plant.step_size)
-        else:
-            notes.append("the plant is an FMI 3 FMU: no OSP structure (libcosim loads FMI 2)")
-        # everything is built: only now does anything go into the output folder
-        out.mkdir(parents=True, exist_ok=True)
-        fmus = {}
-        for v, path in built.items():
-            (out / f"fmi{v}").mkdir(exist_ok=True)
-            fmus[v] = Path(shutil.copyfile(path, out / f"fmi{v}" / path.name))
-        final_ssp = Path(shutil.copyfile(ssp, out / "system.ssp"))
-        final_osp = None
-        if osp is not None:  # only the files it writes are replaced: a user's own files in osp/ stay
-            copy_files_into(system / "osp", out / "osp")
-            final_osp = out / "osp" / "OspSystemStructure.xml"
-    return Export(fmus, final_ssp, final_osp, connections, controller.delay, notes)
+    drive_names = [s.name for s in controller.drives] + [s.name for s in controller.exogenous]
+    parameters = plant_parameters(plant, facts)
+    if controller.exogenous:  # their first values before initialisation, as the run set them
+        parameters.update({s.name: float(v) for s, v in zip(controller.exogenous, controller.exogenous_table[0])})
+        notes.append(f"the run's exogenous inputs ({', '.join(s.name for s in controller.exogenous)}, from "
+                     f"{plant.exogenous_file}) are replayed by the controller: outputs of the same names, "
+                     "connected to the plant")
+    files = write_loop(lambda work: learned_controller_spec(controller, work), CONTROLLER, plant_fmu, version,
+                       drive_names, [s.name for s in controller.measures], parameters, plant.stop_time,
+                       plant.step_size, "LearnedLoop", "RunParameters", out)
+    return Export(files.fmus, files.ssp, files.osp, files.connections, controller.delay, notes + files.notes)

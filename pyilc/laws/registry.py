@@ -148,6 +148,10 @@ class LawEntry:
     analyse : callable, optional
         ``analyse(law, setting: AnalysisSetting) -> LawAnalysis``: what
         ``pyilc analyze`` reports of the law beyond its predicted errors.
+    learner : callable, optional
+        ``learner(law) -> PDLaw``: the PD-family law the learner FMU
+        (``pyilc learner``) compiles in for the built law; None for a law
+        the learner cannot run.
     """
 
     name: str
@@ -160,6 +164,7 @@ class LawEntry:
     tune_grid: Mapping[GridKey, Sequence] | None = None
     check: Callable[[Any], None] | None = None
     analyse: Callable[[LearningLaw, AnalysisSetting], LawAnalysis] | None = None
+    learner: Callable[[LearningLaw], PDLaw] | None = None
 
 
 _LAWS: dict[str, LawEntry] = {}
@@ -305,11 +310,18 @@ _PD_LAWS = [
      _OPEN_CLOSED_GRID),
 ]
 
+def _pd_learner(law: LearningLaw) -> PDLaw:
+    """A PD-family law runs in the learner as it is."""
+    if not isinstance(law, PDLaw):
+        raise TypeError(f"{type(law).__name__} is not a PD-family law")
+    return law
+
+
 for _name, _summary, _defaults, _grid in _PD_LAWS:
     _gains = PD_LAW_GAINS[_name]
     register(LawEntry(_name, _summary, _build_pd, _defaults, learning_gains=_gains,
                       feedback_gains=tuple(g for g in _gains if g in ("psi1", "phi1")), tune_grid=_grid,
-                      analyse=_analyse_pd))
+                      analyse=_analyse_pd, learner=_pd_learner))
 register(LawEntry("norm-optimal", "norm-optimal ILC on the lifted model identified from the plant",
                   _build_norm_optimal, _NOT_PD, analyse=_analyse_norm_optimal))
 register(LawEntry("gradient", "gradient ILC: u += gamma G^T e", _build_gradient, _NOT_PD, check=_check_gradient))

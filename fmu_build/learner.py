@@ -1,0 +1,253 @@
+"""The learner as a model of the builder: a PD-family ILC law that learns one
+trial per simulation inside any co-simulation engine
+(``models/learner/learner.c``; its header says what it computes and how it
+keeps its store).
+
+What the law is (the reference, the first trial's feed-forward, the lead,
+the Q filter's sections, the angle realisation, the limits, the
+configuration it came from) is compiled in; its gains are parameters and
+the String parameter ``store`` names the folder that carries the learning
+from one simulation to the next. pyilc's ``pyilc learner`` fills in
+``Learner`` from a run configuration; nothing here knows pyilc.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .codegen import c_number, c_rows, c_string
+from .learned_controller import Signal, connection_variables, flat_name, documentation_page, gain_names, gain_unit
+from .model_spec import PD_FEEDBACK, DefaultExperiment, ModelSpec
+from .variables import Causality, Variability, Variable, VarType
+
+MODEL_DIR = Path(__file__).parent / "models" / "learner"
+MODEL_IDENTIFIER = "IlcLearner"
+DEFAULT_STORE = "ilc_store"
+GAINS = ("psi1", "phi1", "psi2", "phi2")
+"""The law's gains: feedback P and D (psi1, phi1, on the fed-back outputs)
+and learning P and D (psi2, phi2, on the tracked outputs)."""
+
+
+@dataclass
+class Learner:
+    """What a learning configuration hands to the builder.
+
+    Parameters
+    ----------
+    drives : list[Signal]
+        The m plant inputs the law drives; the learner's outputs are named
+        after them.
+    measures : list[Signal]
+        The plant outputs the learner reads (its inputs, named after them):
+        the tracked ones, then any other fed-back one.
+    tracked, fed_back : list[int]
+        Positions in ``measures`` of the p tracked outputs and of the p
+        fed-back ones (fed-back output j uses tracked output j's reference;
+        empty for a law without feedback).
+    reference : ndarray, shape (N+1, p)
+    initial_feedforward : ndarray, shape (N+1, m)
+        The first trial's feed-forward.
+    gains : dict[str, ndarray]
+        ``GAINS`` to m-by-p matrices; ``used`` of them become parameters,
+        the others are 0.
+    used : tuple[str, ...]
+    lead : int
+        Samples the learning term leads by (>= 0).
+    angle : bool
+        The angle factors 1 + cos b of ocl-pd-beta (``latest``
+        realisation), or factor 1.
+    delay : int
+        Samples from a measurement to the feedback command that uses it.
+    step_size : float
+        h, s.
+    q_sections, q_initial : ndarray, shape (s, 6) and (s, 2)
+        The Q filter's second-order sections (scipy's ``sos``) and their
+        steady state for a unit input (``sosfilt_zi``); s = 0 for none.
+    q_padlen : int
+        Samples of odd extension at each end.
+    lower, upper : ndarray, shape (m,)
+        Limits of the applied input (-inf, inf for none), also projected on
+        the learned feed-forward.
+    limited : bool
+        Whether the run has limits (``history.csv`` then has its
+        ``saturated_fraction`` column).
+    configuration : str
+        The configuration the learner was made from (TOML), written into the
+        store as ``config.toml``.
+    configuration_sha256 : str
+        Its identity: a store of another is refused.
+    history_header : str
+        The header of ``history.csv`` (without the newline).
+    settled_after_s : float
+        Where the "after" columns of the history start, s.
+    description : str
+    """
+
+    drives: list[Signal]
+    measures: list[Signal]
+    tracked: list[int]
+    fed_back: list[int]
+    reference: np.ndarray
+    initial_feedforward: np.ndarray
+    gains: dict[str, np.ndarray]
+    used: tuple[str, ...]
+    lead: int
+    angle: bool
+    delay: int
+    step_size: float
+    q_sections: np.ndarray
+    q_initial: np.ndarray
+    q_padlen: int
+    lower: np.ndarray
+    upper: np.ndarray
+    limited: bool
+    configuration: str
+    configuration_sha256: str
+    history_header: str
+    settled_after_s: float = 0.5
+    description: str = "A PD-family ILC law that learns one trial per simulation"
+
+    def __post_init__(self) -> None:
+        m, p = len(self.drives), len(self.tracked)
+        self.reference = np.asarray(self.reference, dtype=float).reshape(-1, p)
+        self.initial_feedforward = np.asarray(self.initial_feedforward, dtype=float).reshape(-1, m)
+        n = len(self.reference)
+        if self.initial_feedforward.shape != (n, m) or n < 3:
+            raise ValueError(f"tables of shape {self.reference.shape} and {self.initial_feedforward.shape} for {p} "
+                             f"tracked outputs and {m} inputs (at least 3 samples)")
+        if self.fed_back and len(self.fed_back) != p:
+            raise ValueError(f"{len(self.fed_back)} fed-back outputs for {p} tracked ones: one each")
+        for key in GAINS:
+            value = np.asarray(self.gains.get(key, np.zeros((m, p))), dtype=float)
+            if value.shape != (m, p) or not np.isfinite(value).all():
+                raise ValueError(f"{key} of shape {value.shape} (expected ({m}, {p}), finite)")
+            self.gains[key] = value
+        if any(key not in GAINS for key in self.used):
+            raise ValueError(f"used gains {self.used} are not among {GAINS}")
+        if {"psi1", "phi1"} & set(self.used) and not self.fed_back:
+            raise ValueError("feedback gains without fed-back outputs")
+        if self.lead < 0 or self.delay < 0 or self.q_padlen < 0:
+            raise ValueError(f"lead {self.lead}, delay {self.delay} and padlen {self.q_padlen} must be >= 0")
+        if len(self.q_sections) and n <= self.q_padlen:
+            raise ValueError(f"the Q filter needs more than {self.q_padlen} samples, not {n}")
+        if not (np.isfinite(self.reference).all() and np.isfinite(self.initial_feedforward).all()):
+            raise ValueError("the tables are not finite")
+
+    @property
+    def samples(self) -> int:
+        return len(self.reference)
+
+    def gain_parameters(self) -> list[tuple[str, int, int, str]]:
+        """(parameter name, i, j, gain) of every entry of the used gains."""
+        out = []
+        for key in self.used:
+            measures = [self.measures[j] for j in (self.fed_back if key in ("psi1", "phi1") else self.tracked)]
+            for i, row in enumerate(gain_names(key, self.drives, measures)):
+                for j, name in enumerate(row):
+                    out.append((name, i, j, key))
+        return out
+
+
+def _tables_header(c: Learner, variables: dict[str, Variable]) -> str:
+    m, p, n_in = len(c.drives), len(c.tracked), len(c.measures)
+    sections = len(c.q_sections)
+    parameters = {(key, i, j): name for name, i, j, key in c.gain_parameters()}
+
+    def index_table(key):
+        rows = ["{" + ", ".join(f"R_{variables[parameters[key, i, j]].c_name}" if (key, i, j) in parameters else "-1"
+                                for j in range(p)) + "}" for i in range(m)]
+        return "{" + ", ".join(rows) + "}"
+
+    def names(signals):
+        return "{" + ", ".join(c_string(s) for s in signals) + "}"
+
+    gain_list = c.gain_parameters() or [("", 0, 0, "")]
+    config_lines = c.configuration.splitlines(keepends=True) or [""]
+    return "\n".join([
+        "/* Generated by fmu_build from a learning configuration: do not edit. */",
+        "#ifndef LEARNER_TABLES_H", "#define LEARNER_TABLES_H", "", "#include <math.h>", "",
+        '#include "variables.h"', "",
+        f"#define N_SAMPLES {c.samples}L", f"#define N_OUT {m}", f"#define N_IN {n_in}", f"#define N_REF {p}",
+        f"#define N_FB {len(c.fed_back)}", f"#define FB_SLOTS {max(len(c.fed_back), 1)}",
+        f"#define DELAY {c.delay}", f"#define LEAD {c.lead}L", f"#define ANGLE {int(c.angle)}",
+        f"#define STEP_SIZE {float(c.step_size)!r}", f"#define SETTLED_AFTER_S {float(c.settled_after_s)!r}",
+        f"#define N_SECTIONS {sections}", f"#define SECTION_SLOTS {max(sections, 1)}", f"#define PADLEN {c.q_padlen}L",
+        f"#define LIMITED {int(c.limited)}", f"#define N_GAINS {len(c.gain_parameters())}",
+        f"#define N_CONFIG_LINES {len(config_lines)}", "",
+        f"static const int IN_INDEX[N_IN] = {{{', '.join(f'R_{flat_name(s.name)}' for s in c.measures)}}};",
+        f"static const int OUT_INDEX[N_OUT] = {{{', '.join(f'R_{flat_name(s.name)}' for s in c.drives)}}};",
+        f"static const int TRACKED[N_REF] = {{{', '.join(map(str, c.tracked))}}};",
+        f"static const int FED_BACK[FB_SLOTS] = {{{', '.join(map(str, c.fed_back or [0]))}}};",
+        *[f"static const int {key.upper()}_INDEX[N_OUT][N_REF] = {index_table(key)};" for key in GAINS],
+        f"static const char *const GAIN_NAMES[] = {names([g[0] for g in gain_list])};",
+        "static const int GAIN_INDEX[] = {" + ", ".join(f"R_{variables[g[0]].c_name}" if g[0] else "0"
+                                                          for g in gain_list) + "};",
+        f"static const char *const INPUT_NAMES[N_OUT] = {names([s.name for s in c.drives])};",
+        f"static const char CONFIG_SHA256[] = {c_string(c.configuration_sha256)};",
+        f"static const char U_FF_HEADER[] = {c_string('time,' + ','.join(s.name for s in c.drives) + chr(10))};",
+        "static const char LAST_TRIAL_HEADER[] = "
+        + c_string("time," + ",".join([s.name for s in c.drives] + [c.measures[j].name for j in c.tracked]) + "\n")
+        + ";",
+        f"static const char HISTORY_HEADER[] = {c_string(c.history_header + chr(10))};",
+        "static const char *const CONFIG_LINES[N_CONFIG_LINES] = {",
+        ",\n".join("    " + c_string(line) for line in config_lines), "};", "",
+        f"static const double U_MIN[N_OUT] = {{{', '.join(c_number(x) for x in c.lower)}}};",
+        f"static const double U_MAX[N_OUT] = {{{', '.join(c_number(x) for x in c.upper)}}};",
+        "static const double SOS[SECTION_SLOTS][6] = {",
+        c_rows(c.q_sections if sections else np.zeros((1, 6))), "};",
+        "static const double ZI[SECTION_SLOTS][2] = {", c_rows(c.q_initial if sections else np.zeros((1, 2))), "};",
+        "static const double REFERENCE[N_SAMPLES][N_REF] = {", c_rows(c.reference), "};",
+        "static const double INITIAL_FF[N_SAMPLES][N_OUT] = {", c_rows(c.initial_feedforward), "};", "",
+        "#endif", ""])
+
+
+def _documentation(c: Learner, variables: tuple[Variable, ...]) -> str:
+    timing = ("the command at t_k uses the measurement at t_k (direct feedthrough, declared in the ModelStructure): "
+              "a Gauss-Seidel master that sets the measured outputs before it reads the commands runs the law"
+              if c.delay == 0 and c.fed_back else
+              f"the command for step k uses measurements up to t_(k-{c.delay}); no direct feedthrough")
+    body = f"""<p>Each simulation from 0 to {(c.samples - 1) * c.step_size!r} s at the communication step
+h = {c.step_size!r} s is one trial of iterative learning control. The learner reads the folder named by
+the String parameter <code>store</code> (relative to the simulating process's working directory) when it
+is initialised, applies the feed-forward stored there plus its PD feedback ({timing}), and when the
+simulation ends at its stop time it applies the learning law and writes the store again:
+<code>u_ff.csv</code> (the next trial's feed-forward), <code>history.csv</code> (one row per trial),
+<code>last_trial.csv</code>, <code>config.toml</code> and <code>learner.txt</code>. A simulation that
+ends early does not count; one killed at any moment leaves the store as it was; a second simulation on
+a store in use is refused, as is a store from another configuration or other gains. The master must
+set the learner's inputs after the last step (as OMSimulator does) so that it sees the outputs at the
+stop time.</p>
+"""
+    return documentation_page(MODEL_IDENTIFIER, c.description, body, variables)
+
+
+def learner_spec(learner: Learner, work_dir: Path) -> ModelSpec:
+    """The builder's model of ``learner``; its generated table header and
+    documentation are written into ``work_dir`` (kept until the build)."""
+    c = learner
+    work_dir = Path(work_dir)
+    work_dir.mkdir(parents=True, exist_ok=True)
+    variables = connection_variables(c.measures, c.drives, ["store"], "learner")
+    for name, i, j, key in c.gain_parameters():
+        measured = c.measures[(c.fed_back if key in ("psi1", "phi1") else c.tracked)[j]]
+        per_second = key.startswith("phi")
+        what = {"psi1": "feedback P", "phi1": "feedback D", "psi2": "learning P", "phi2": "learning D"}[key]
+        variables.append(Variable(name, Causality.PARAMETER, Variability.FIXED, VarType.REAL,
+                                  f"{what} gain, {c.drives[i].name} from {measured.name}",
+                                  gain_unit(c.drives[i].unit, measured.unit, per_second), float(c.gains[key][i, j])))
+    variables.append(Variable("store", Causality.PARAMETER, Variability.FIXED, VarType.STRING,
+                              "the folder the learning is kept in from one simulation to the next, relative to the "
+                              "working directory", start=DEFAULT_STORE))
+    by_name = {v.name: v for v in variables}
+    header = work_dir / "learner_tables.h"
+    header.write_text(_tables_header(c, by_name))
+    documentation = work_dir / "index.html"
+    documentation.write_text(_documentation(c, tuple(variables)))
+    feedthrough = ({flat_name(d.name): tuple(flat_name(c.measures[j].name) for j in c.fed_back) for d in c.drives}
+                   if c.delay == 0 and c.fed_back else {})
+    return ModelSpec(MODEL_IDENTIFIER, c.description, tuple(variables), (MODEL_DIR / "learner.c", PD_FEEDBACK, header),
+                     documentation, DefaultExperiment(0.0, (c.samples - 1) * c.step_size, c.step_size), "1.0",
+                     feedthrough=feedthrough)

@@ -1,0 +1,149 @@
+"""The learning leaves Python: ``pyilc learner --config F --out DIR`` builds,
+from a run configuration, the learner FMU (FMI 2 and 3, native C: the
+configured PD-family law, learning one trial per simulation, see
+``fmu_build.learner``) and the system files that connect the configured
+plant to it: ``DIR/system.ssp`` (with OMSimulator's annotation) and, for an
+FMI 2 plant, ``DIR/osp/`` (libcosim).
+
+Each simulation of the system from 0 to ``plant.stop_time`` is one trial;
+the learner keeps what it learned in the folder its String parameter
+``store`` names (``ilc_store`` in the working directory by default). Thirty
+simulations give the learning curve of ``pyilc run --trials 30``: the
+learner's update is pyilc's, operation for operation
+(``tests/test_learner.py`` checks it).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fmu_build.learner import DEFAULT_STORE, GAINS, Learner, learner_spec
+
+from ..errors import ConfigError
+from ..experiment.config import RunConfig, has_input_limits, to_toml
+from ..experiment.setup import Experiment
+from ..laws.pd import PD_LAW_GAINS
+from ..laws.registry import law_entry, law_names
+from ..plant.fmu import variable_facts
+from ..run.history import history_fields
+from ..run.rundir import check_output_folder, file_hashes
+from ..signals import SETTLED_AFTER_S
+from .loop_files import write_loop
+from .run_export import plant_parameters, signal_of
+
+LEARNER = "learner"
+"""The learner's element name in the system files (the plant's is ``loop_files.PLANT``)."""
+
+
+@dataclass
+class LearnerBuild:
+    """What ``build_learner`` wrote: the learner FMUs by FMI version, the
+    SSP, the OSP structure (None for an FMI 3 plant), the connections (from
+    element, variable, to element, variable), the configuration's identity
+    (``configuration_sha256``, kept in every store) and notes."""
+
+    fmus: dict[int, Path]
+    ssp: Path
+    osp: Path | None
+    connections: list[tuple[str, str, str, str]]
+    configuration_sha256: str
+    notes: list[str] = field(default_factory=list)
+
+
+def configuration_sha256(config: RunConfig) -> str:
+    """The identity of what a learner learns: the configuration (without
+    ``trials``, which the simulations count) and the contents of the files
+    it names."""
+    data = config.to_dict()
+    data.pop("trials", None)
+    text = json.dumps({"configuration": data, "files": file_hashes(config)}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _check_learnable(config: RunConfig) -> None:
+    """A ConfigError for what the learner cannot run, before anything is built."""
+    entry = law_entry(config.law.name)
+    if entry.learner is None:
+        pd_family = [name for name in law_names() if law_entry(name).learner is not None]
+        raise ConfigError(f"law.name = {config.law.name!r}: the learner FMU runs the PD family ({', '.join(pd_family)}); "
+                          "run this law with `pyilc run`, or export its learned controller with `pyilc export`")
+    if config.noise_std or config.disturbance_amplitude:
+        raise ConfigError(f"noise_std = {config.noise_std:g} and disturbance_amplitude = "
+                          f"{config.disturbance_amplitude:g}: the learner FMU learns on the plant as the system "
+                          "connects it, without pyilc's simulated noise and disturbance; set both to 0")
+    if config.plant.exogenous_file:
+        raise ConfigError(f"plant.exogenous_file = {config.plant.exogenous_file!r}: the learner's system files do not "
+                          "replay exogenous series yet; hold such inputs with plant.fixed_inputs, or learn with "
+                          "`pyilc run`")
+
+
+def learner_of(config: RunConfig) -> tuple[Learner, dict]:
+    """The learner of ``config`` and the plant's ``VariableFacts`` of the
+    signals the system connects (ConfigError for a configuration the
+    learner cannot run, PlantError for an FMU without the signals)."""
+    _check_learnable(config)
+    with Experiment(config) as experiment:
+        law = law_entry(config.law.name).learner(experiment.law)
+        recorded, reference = list(experiment.plant.recorded), experiment.reference
+    plant = config.plant
+    uses_feedback = any(law.gains.used(k) for k in law_entry(config.law.name).feedback_gains)
+    fed_back_names = [recorded[c] for c in law.feedback_indices] if uses_feedback else []
+    measured = list(dict.fromkeys([*plant.tracked, *fed_back_names]))
+    facts = variable_facts(Path(plant.fmu), list(dict.fromkeys([*plant.inputs, *measured, *plant.parameters,
+                                                                *plant.fixed_inputs])))
+    n, m = plant.n_steps + 1, len(plant.inputs)
+    q = law.q_filter
+    limits = plant.input_limits()
+    lower, upper = limits if limits is not None else (np.full(m, -np.inf), np.full(m, np.inf))
+    learner = Learner(
+        drives=[signal_of(facts[name]) for name in plant.inputs],
+        measures=[signal_of(facts[name]) for name in measured],
+        tracked=[measured.index(name) for name in plant.tracked],
+        fed_back=[measured.index(name) for name in fed_back_names],
+        reference=reference,
+        initial_feedforward=law.initial_input if law.initial_input is not None else np.zeros((n, m)),
+        gains={key: getattr(law.gains, key) for key in GAINS}, used=PD_LAW_GAINS[config.law.name],
+        lead=law.lead_samples, angle=law.angle == "latest", delay=law.feedback_delay, step_size=plant.step_size,
+        q_sections=q.sections if q is not None else np.zeros((0, 6)),
+        q_initial=q.steady_state() if q is not None else np.zeros((0, 2)), q_padlen=q.padlen if q is not None else 0,
+        lower=np.asarray(lower, dtype=float), upper=np.asarray(upper, dtype=float), limited=has_input_limits(config),
+        configuration=to_toml(config), configuration_sha256=configuration_sha256(config),
+        history_header=",".join(history_fields(list(plant.tracked), has_input_limits(config))),
+        settled_after_s=SETTLED_AFTER_S,
+        description=f"The {config.law.name} law, learning one trial per simulation of {Path(plant.fmu).name}")
+    return learner, facts
+
+
+def build_learner(config: RunConfig, out_dir: Path | str) -> LearnerBuild:
+    """Build the learner of ``config`` into ``out_dir``: ``fmi2/`` and
+    ``fmi3/`` ``IlcLearner.fmu``, ``system.ssp`` and (an FMI 2 plant)
+    ``osp/``. Nothing is written when the configuration cannot be learned
+    in the learner.
+
+    Raises
+    ------
+    ConfigError
+        A law outside the PD family, simulated noise or a disturbance, an
+        exogenous series, or an output folder that is a file.
+    """
+    out = Path(out_dir)
+    check_output_folder(out)
+    learner, facts = learner_of(config)
+    plant = config.plant
+    version = int(float(facts[plant.inputs[0]].fmi_version))
+    files = write_loop(lambda work: learner_spec(learner, work), LEARNER, Path(plant.fmu), version,
+                       [s.name for s in learner.drives], [s.name for s in learner.measures],
+                       plant_parameters(plant, facts), plant.stop_time, plant.step_size, "LearningLoop", "Parameters",
+                       out)
+    notes = files.notes
+    if learner.delay == 0 and learner.fed_back:
+        notes.append("the learner's feedback has direct feedthrough (law.feedback_delay_samples = 0): run the system "
+                     "in a master that orders the loop by its dependencies (OMSimulator does)")
+    notes.append(f"each simulation is one trial; the learning is kept in the folder the learner's store parameter "
+                 f"names (default {DEFAULT_STORE!r}, in the working directory)")
+    return LearnerBuild(files.fmus, files.ssp, files.osp, files.connections, learner.configuration_sha256, notes)

@@ -1,0 +1,252 @@
+"""The learner FMU (``pyilc learner``): thirty simulations of the configured
+plant and the learner, in a master of our own (Gauss-Seidel with direct
+feedthrough, Jacobi with a delayed feedback) and in OMSimulator where it is
+installed, reproduce ``pyilc run``'s learning curve; the store survives a
+simulation that ends early or is killed, refuses a second simulation at
+once and a store of another configuration or other gains."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cosim_master import Element, Simulation
+from fmpy.validation import validate_fmu
+from test_export import omsimulator
+
+from pyilc.errors import ConfigError
+from pyilc.experiment.config import for_law
+from pyilc.export.learner import build_learner
+from pyilc.run.history import RunHistory
+from pyilc.run.runner import IlcRun
+
+TRIALS = 30
+STOP = 2.0
+"""A 2 s horizon (2000 steps of 1 ms): thirty simulations in a few seconds."""
+
+
+def configuration(arm: Path, law: str, **law_keys):
+    return for_law({"trials": TRIALS, "plant": {"fmu": str(arm), "stop_time": STOP}, "law": law_keys}, law)
+
+
+def simulate(build, version: int, store: Path, config, jacobi: bool = False, stop_after: int | None = None,
+             parameters: dict | None = None) -> None:
+    """One simulation of the plant and the learner in our own master."""
+    learner = Element("learner", build.fmus[version], {"store": str(store), **(parameters or {})})
+    plant = Element("plant", Path(config.plant.fmu))
+    Simulation([learner, plant], build.connections, config.plant.step_size).run(config.plant.n_steps, jacobi,
+                                                                                 stop_after)
+
+
+def store_history(store: Path) -> RunHistory:
+    return RunHistory.from_csv(store / "history.csv")
+
+
+@pytest.fixture(scope="module")
+def runs(fmus, tmp_path_factory):
+    """For each case, the learner built from its configuration and ``pyilc run``'s history of it."""
+    out = tmp_path_factory.mktemp("learner")
+    cases = {"ocl-pd-beta": (2, configuration(fmus[2], "ocl-pd-beta")),
+             "cl-pd": (2, configuration(fmus[2], "cl-pd")),
+             "ocl-pd-beta-delayed": (3, configuration(fmus[3], "ocl-pd-beta", feedback_delay_samples=1))}
+    built = {}
+    for name, (version, config) in cases.items():
+        build = build_learner(config, out / name / "learner")
+        history = IlcRun(config, out / name / "run").run(progress=False, plots=False).history
+        built[name] = (version, config, build, history)
+    return built
+
+
+@pytest.mark.parametrize("case", ["ocl-pd-beta", "cl-pd", "ocl-pd-beta-delayed"])
+def test_thirty_simulations_reproduce_pyilc_run(runs, case, tmp_path):
+    """Gauss-Seidel (the feedback at t_k uses y at t_k, declared as feedthrough) for the first two, Jacobi with
+    feedback_delay_samples = 1 and FMI 3 for the third: the store's history is pyilc's, RMS and max |e| per trial to
+    1e-9 relative, and the angle factors too."""
+    version, config, build, expected = runs[case]
+    for _ in range(TRIALS):
+        simulate(build, version, tmp_path / "store", config, jacobi=case.endswith("delayed"))
+    got = store_history(tmp_path / "store")
+    assert list(got.trial) == list(range(TRIALS))
+    assert np.ptp(expected.rms_error) > 0.1 * expected.rms_error[0]  # the learning moves the error
+    np.testing.assert_allclose(got.rms_error, expected.rms_error, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(got.max_abs_error, expected.max_abs_error, rtol=1e-9, atol=0)
+    # cos b is an inner product with y_i - y_(i-1), the difference of two nearly equal trials once the learning
+    # settles: its round-off grows with the cancellation (4e-9 measured on this horizon), unlike the RMS's
+    np.testing.assert_allclose(got.factor, expected.factor, rtol=0, atol=1e-7)
+    if case.startswith("ocl-pd-beta"):
+        assert np.ptp(got.factor) > 0.5  # the angle factors moved
+
+
+def test_the_learner_fmus_validate_and_name_their_variables(runs):
+    _, _, build, _ = runs["ocl-pd-beta"]
+    for version, path in build.fmus.items():
+        assert validate_fmu(str(path)) == [], version
+    from fmpy import read_model_description
+    variables = {v.name: v for v in read_model_description(str(build.fmus[3])).modelVariables}
+    assert variables["store"].type == "String" and variables["store"].start == "ilc_store"
+    assert variables["tau"].causality == "output" and variables["tip_angle"].causality == "input"
+    assert {"psi1", "phi1", "psi2", "phi2"} <= set(variables)
+
+
+def test_a_simulation_that_ends_early_does_not_count(runs, tmp_path):
+    version, config, build, expected = runs["cl-pd"]
+    store = tmp_path / "store"
+    simulate(build, version, store, config)
+    before = {name: (store / name).read_bytes() for name in ("u_ff.csv", "history.csv", "learner.txt")}
+    simulate(build, version, store, config, stop_after=config.plant.n_steps // 2)
+    assert {name: (store / name).read_bytes() for name in before} == before
+    for _ in range(2):
+        simulate(build, version, store, config)
+    np.testing.assert_allclose(store_history(store).rms_error, expected.rms_error[:3], rtol=1e-9)
+
+
+KILLED = """
+import sys
+sys.path.insert(0, {tests!r})
+from pathlib import Path
+import cosim_master
+from cosim_master import Element, Simulation
+
+terminate = cosim_master.FMU2Slave.terminate
+def announced(self):
+    print("terminating", flush=True)
+    terminate(self)
+cosim_master.FMU2Slave.terminate = announced
+Simulation([Element("learner", Path({learner!r}), {{"store": {store!r}}}), Element("plant", Path({plant!r}))],
+           {connections!r}, {h!r}).run({steps})
+print("done", flush=True)
+"""
+
+
+def test_a_simulation_killed_at_any_moment_leaves_the_store_whole(runs, tmp_path):
+    """A simulation is killed (SIGKILL) at moments spread over its terminate, where the learner writes and
+    commits the store: each time the store is the one before or the one after the trial, never a mixture, and
+    the simulations after the kills continue pyilc's learning curve."""
+    version, config, build, expected = runs["cl-pd"]
+    store = tmp_path / "store"
+    script = KILLED.format(tests=str(Path(__file__).parent), learner=str(build.fmus[2]), store=str(store),
+                           plant=str(config.plant.fmu), connections=build.connections, h=config.plant.step_size,
+                           steps=config.plant.n_steps)
+    trials, kills = 0, 0
+    for delay in np.linspace(0.0, 0.02, 9):
+        proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+        assert proc.stdout.readline().strip() == "terminating"
+        time.sleep(float(delay))
+        os.kill(proc.pid, signal.SIGKILL)
+        finished = "done" in proc.stdout.read()
+        proc.wait()
+        kills += not finished
+        simulate(build, version, store, config)  # a whole simulation after the kill: it finds a whole store
+        history = store_history(store)
+        trials = len(history)
+        state = (store / "learner.txt").read_text()
+        assert f"trials {trials}\n" in state
+        assert not (store / "pending").exists() and not (store / "commit").exists()
+        np.testing.assert_allclose(history.rms_error, expected.rms_error[:trials], rtol=1e-9)
+    assert kills > 0
+
+
+def learner_instance(fmu: Path, name: str, store: Path, messages: list[str], parameters: dict | None = None):
+    """An FMI 3 learner in initialisation mode on ``store``, its messages into ``messages``."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+    description = read_model_description(str(fmu))
+    references = {v.name: v.valueReference for v in description.modelVariables}
+    slave = FMU3Slave(guid=description.instantiationToken, unzipDirectory=extract(str(fmu)),
+                      modelIdentifier="IlcLearner", instanceName=name)
+    slave.instantiate(loggingOn=True, logMessage=lambda env, status, category, message:
+                      messages.append(message.decode()))
+    slave.setString([references["store"]], [str(store)])
+    for key, value in (parameters or {}).items():
+        slave.setFloat64([references[key]], [value])
+    slave.enterInitializationMode(startTime=0.0)
+    return slave
+
+
+def test_a_second_simulation_on_a_store_in_use_is_refused(runs, tmp_path):
+    _, _, build, _ = runs["cl-pd"]
+    messages: list[str] = []
+    store = tmp_path / "store"
+    first = learner_instance(build.fmus[3], "first", store, messages)
+    first.exitInitializationMode()
+    second = learner_instance(build.fmus[3], "second", store, messages)
+    with pytest.raises(Exception, match="ExitInitializationMode"):
+        second.exitInitializationMode()
+    assert any("in use by another simulation" in m for m in messages), messages
+    second.freeInstance()
+    first.terminate()  # ends at t = 0: nothing written, the lock released
+    assert any("does not count" in m for m in messages), messages
+    first.freeInstance()
+    third = learner_instance(build.fmus[3], "third", store, messages)
+    third.exitInitializationMode()  # the store is free again
+    third.freeInstance()
+    assert not (store / "history.csv").exists()
+
+
+def test_a_store_of_another_configuration_or_other_gains_is_refused(runs, fmus, tmp_path):
+    """Each refusal is an FMI error at initialisation whose logged message says why; the store keeps its trial."""
+    version, config, build, _ = runs["cl-pd"]
+    store = tmp_path / "store"
+    simulate(build, version, store, config)
+    other = build_learner(configuration(fmus[2], "cl-pd", psi1=4.0), tmp_path / "other")
+    for fmu, parameters, reason in [(other.fmus[3], {}, "learned by a learner of another configuration"),
+                                    (build.fmus[3], {"psi1": 4.0}, "learned with other gains")]:
+        messages: list[str] = []
+        slave = learner_instance(fmu, "refused", store, messages, parameters)
+        with pytest.raises(Exception, match="ExitInitializationMode"):
+            slave.exitInitializationMode()
+        slave.freeInstance()
+        assert any(reason in m for m in messages), messages
+    assert len(store_history(store)) == 1
+
+
+def test_what_the_learner_cannot_run_is_refused_and_nothing_written(fmus, tmp_path):
+    for config, match in [(configuration(fmus[2], "norm-optimal"), "PD family"),
+                          (for_law({"plant": {"fmu": str(fmus[2])}, "noise_std": 1e-4, "law": {}}, "cl-pd"),
+                           "noise_std")]:
+        with pytest.raises(ConfigError, match=match):
+            build_learner(config, tmp_path / "out")
+        assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.skipif(omsimulator() is None, reason="OMSimulator is not installed: set OMSIMULATOR to its program "
+                                                   "or put it on PATH")
+def test_thirty_runs_of_the_system_in_omsimulator_reproduce_pyilc_run(runs, tmp_path):
+    """`OMSimulator --stopTime=T system.ssp`, thirty times in one working directory: its ilc_store holds pyilc's
+    history. (OMSimulator's command line sets its own stop time, 1 s by default, over the system's.)"""
+    _, config, build, expected = runs["ocl-pd-beta"]
+    for _ in range(TRIALS):
+        proc = subprocess.run([omsimulator(), f"--stopTime={STOP:g}", str(build.ssp)], capture_output=True, text=True,
+                              cwd=tmp_path, timeout=300)
+        assert proc.returncode == 0 and "0 errors" in proc.stdout + proc.stderr, proc.stdout + proc.stderr
+    got = store_history(tmp_path / "ilc_store")
+    np.testing.assert_allclose(got.rms_error, expected.rms_error, rtol=1e-9, atol=0)
+    assert list(csv.reader((tmp_path / "ilc_store" / "u_ff.csv").open()))[0] == ["time", "tau"]
+
+
+def test_the_store_parameter_is_checked_and_fmu_states_are_not_offered(runs, tmp_path):
+    """The String parameter reads back as set; an empty one is refused at initialisation with a logged reason; an
+    FMU with a String variable declares no FMU states and refuses a get with a logged message."""
+    from fmpy import read_model_description
+    _, _, build, _ = runs["cl-pd"]
+    description = read_model_description(str(build.fmus[3]))
+    assert description.coSimulation.canGetAndSetFMUstate is False
+    messages: list[str] = []
+    slave = learner_instance(build.fmus[3], "strings", tmp_path / "a store", messages)
+    store_vr = next(v.valueReference for v in description.modelVariables if v.name == "store")
+    assert slave.getString([store_vr]) == [str(tmp_path / "a store")]
+    with pytest.raises(Exception):
+        slave.getFMUState()
+    assert any("offers no FMU states" in m for m in messages), messages
+    slave.setString([store_vr], [""])
+    with pytest.raises(Exception, match="ExitInitializationMode"):
+        slave.exitInitializationMode()
+    assert any("store = '' must name a folder" in m for m in messages), messages
+    slave.freeInstance()
