@@ -217,9 +217,9 @@ simulation ends at its stop time it applies the learning law and writes the stor
 <code>u_ff.csv</code> (the next trial's feed-forward), <code>history.csv</code> (one row per trial),
 <code>last_trial.csv</code>, <code>config.toml</code> and <code>learner.txt</code>. A simulation that
 ends early does not count; one killed at any moment leaves the store as it was; a second simulation on
-a store in use is refused, as is a store from another configuration or other gains. The master must
-set the learner's inputs after the last step (as OMSimulator does) so that it sees the outputs at the
-stop time.</p>
+a store in use is refused, as is a store from another configuration or other gains. The learner needs
+the outputs at the stop time: a master must set its inputs after the last step (as OMSimulator does), or
+simulate one step past the stop time; a simulation that gives it neither does not count.</p>
 """
     return documentation_page(MODEL_IDENTIFIER, c.description, body, variables)
 

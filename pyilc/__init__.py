@@ -6,7 +6,9 @@ The pieces a user needs, from the highest level to the lowest:
   the FMU, its inputs and tracked outputs, the reference and the law;
   ``IlcRun(config, out_dir).run()`` runs it into a run folder (resumable),
   ``learn(config)`` in memory, ``analyze(config)`` predicts it on the lifted
-  model identified from the FMU;
+  model identified from the FMU; ``build_learner(config, out_dir)`` makes the
+  law an FMU that learns inside another co-simulation tool, and
+  ``read_store`` reads what it learned;
 - or piece by piece: ``FmuPlant(fmu, PlantOptions(inputs=..., tracked=..., record=...))``,
   a reference array (``reference_signal``, ``read_reference_csv`` or your
   own), a law (``make_pd_law``, ``NormOptimalLaw``, or a ``LearningLaw`` of
@@ -25,6 +27,8 @@ _MODULE_OF = {
     "errors": ("ConfigError", "DivergenceError", "PlantError", "PyilcError"),
     "experiment.setup": ("Experiment", "build_law", "learn", "open_plant", "plant_options", "reference_trajectory"),
     "export.run_export": ("Export", "ExportError", "export_run"),
+    "export.learner": ("LearnerBuild", "build_learner"),
+    "export.learner_store": ("LearnerStore", "StoreError", "export_store", "read_store"),
     "feedback": ("LinearPD", "PDFeedback"),
     "run.history": ("RunHistory", "TrialMetrics"),
     "laws": ("GradientLaw", "LearningLaw", "LinearExperiments", "NormOptimalLaw", "PDGains", "PDLaw",
@@ -50,6 +54,7 @@ __all__ = [
     # configured experiments
     "RunConfig", "from_dict", "for_law", "load", "to_toml", "LAW_DEFAULTS",
     "IlcRun", "RunResult", "RunHistory", "TrialMetrics", "learn", "analyze", "Analysis", "export_run", "Export",
+    "build_learner", "LearnerBuild", "read_store", "LearnerStore", "export_store",
     "Experiment", "open_plant", "plant_options", "reference_trajectory", "build_law",
     # the pieces
     "FmuPlant", "PlantOptions", "Trial",
@@ -61,7 +66,7 @@ __all__ = [
     "ZeroPhaseLowPass", "run_trials", "TrialOutcome", "zero_input_error", "Disturbance", "MeasurementNoise",
     "LiftedPlant", "identify", "error_measures", "LearningSummary", "summarise",
     # errors
-    "PyilcError", "ConfigError", "PlantError", "DivergenceError", "ExportError",
+    "PyilcError", "ConfigError", "PlantError", "DivergenceError", "ExportError", "StoreError",
 ]
 
 

@@ -325,8 +325,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_learner(args: argparse.Namespace) -> int:
+    if args.report is not None:
+        return _report_store(args.report, args.out)
     from .export.learner import build_learner
-    result = build_learner(_config(args), args.out)
+    result = build_learner(_config(args), args.out if args.out is not None else Path("learner"))
     for version, path in sorted(result.fmus.items()):
         print(f"wrote {path} (FMI {version}.0)")
     print(f"wrote {result.ssp}" + (f" and {result.osp}" if result.osp else ""))
@@ -336,9 +338,29 @@ def cmd_learner(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report_store(store_dir: Path, out: Path | None) -> int:
+    """``pyilc learner --report STORE``: the store's learning as pyilc reports a run's."""
+    from .export.learner_store import read_store
+    from .run.plots import save as save_figure
+    store = read_store(store_dir)
+    h = store.history
+    out = out or store.path
+    if not len(h):
+        print(f"{store.path}: no trial finished yet")
+        return 0
+    print(f"{store.path}: {len(h)} trials of {store.config.law.name}; RMS error {h.rms_error[0]:.4g} -> "
+          f"{h.rms_error[-1]:.4g} ({h.rms_error[0] / h.rms_error[-1]:.3g}x), max |e| {h.max_abs_error[0]:.4g} -> "
+          f"{h.max_abs_error[-1]:.4g}")
+    out.mkdir(parents=True, exist_ok=True)
+    save_figure(h.plot(f"{store.config.law.name} (learner)"), out / "convergence.png")
+    print(f"wrote {out / 'convergence.png'}")
+    return 0
+
+
 def cmd_export(args: argparse.Namespace) -> int:
+    from .export.learner_store import export_store, is_store
     from .export.run_export import export_run
-    result = export_run(args.run_dir, args.out)
+    result = (export_store if is_store(args.run_dir) else export_run)(args.run_dir, args.out)
     for version, path in sorted(result.fmus.items()):
         print(f"wrote {path} (FMI {version}.0)")
     print(f"wrote {result.ssp}" + (f" and {result.osp}" if result.osp else ""))
@@ -452,8 +474,9 @@ def build_parser() -> argparse.ArgumentParser:
                                         "finished run learned (its last feed-forward and reference as tables, "
                                         "the law's feedback with its last angle factor) into OUT/fmi2/ and "
                                         "OUT/fmi3/, and OUT/system.ssp and OUT/osp/ connecting the run's plant "
-                                        "to it.")
-    export.add_argument("run_dir", type=Path, help="the run folder (pyilc run --out)")
+                                        "to it. From a learner's store: the controller of the trial the store "
+                                        "would run next.")
+    export.add_argument("run_dir", type=Path, help="the run folder (pyilc run --out) or a learner's store")
     export.add_argument("--out", type=Path, help="output folder (default: RUN_DIR/export)")
     export.set_defaults(func=cmd_export)
 
@@ -467,7 +490,11 @@ def build_parser() -> argparse.ArgumentParser:
     _common(learner)
     learner.add_argument("--law", choices=_LawNames(), metavar="LAW",
                          help="learning law, of the PD family (default from the config)")
-    learner.add_argument("--out", type=Path, default=Path("learner"), help="output folder (default: %(default)s)")
+    learner.add_argument("--out", type=Path, default=None,
+                         help="output folder (default: learner; with --report, the store)")
+    learner.add_argument("--report", type=Path, metavar="STORE",
+                         help="instead of building: report the learning a store holds (the trials, the RMS error "
+                              "first and last) and draw its convergence.png")
     learner.set_defaults(func=cmd_learner)
     return parser
 

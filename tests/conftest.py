@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parent.parent / "examples"))  # fmpy_master, the co-simulation master
 
 from fmu_build.builder import build_all  # noqa: E402
 from fmu_build.flexible_arm import FLEXIBLE_ARM  # noqa: E402

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cosim_master import Element, Simulation
+from fmpy_master import Element, Simulation, ssp_simulation
 from fmpy.validation import validate_fmu
 from test_export import omsimulator
 
@@ -37,12 +37,13 @@ def configuration(arm: Path, law: str, **law_keys):
 
 
 def simulate(build, version: int, store: Path, config, jacobi: bool = False, stop_after: int | None = None,
-             parameters: dict | None = None) -> None:
-    """One simulation of the plant and the learner in our own master."""
+             parameters: dict | None = None) -> np.ndarray:
+    """One simulation of the plant and the learner in our own master; the plant's tracked output at every
+    communication point."""
     learner = Element("learner", build.fmus[version], {"store": str(store), **(parameters or {})})
     plant = Element("plant", Path(config.plant.fmu))
-    Simulation([learner, plant], build.connections, config.plant.step_size).run(config.plant.n_steps, jacobi,
-                                                                                 stop_after)
+    return np.array(Simulation([learner, plant], build.connections, config.plant.step_size).run(
+        config.plant.n_steps, jacobi, stop_after, ("plant", config.plant.tracked[0])))
 
 
 def store_history(store: Path) -> RunHistory:
@@ -84,6 +85,20 @@ def test_thirty_simulations_reproduce_pyilc_run(runs, case, tmp_path):
         assert np.ptp(got.factor) > 0.5  # the angle factors moved
 
 
+def test_the_fmpy_master_runs_the_system_file_thirty_times(runs, tmp_path, monkeypatch):
+    """examples/fmpy_master.py reads system.ssp itself (its elements, connections, step and stop time) and orders
+    the loop by the learner's declared feedthrough: thirty runs, the store in the working directory, give pyilc's
+    history."""
+    _, config, build, expected = runs["ocl-pd-beta"]
+    monkeypatch.chdir(tmp_path)
+    for i in range(TRIALS):
+        simulation, step, stop = ssp_simulation(build.ssp, tmp_path / f"ssp{i}")
+        assert (step, stop) == (config.plant.step_size, config.plant.stop_time)
+        assert [e.name for e in simulation.elements] == ["learner", "plant"]  # the learner's feedthrough first
+        simulation.run(int(round(stop / step)))
+    np.testing.assert_allclose(store_history(tmp_path / "ilc_store").rms_error, expected.rms_error, rtol=1e-9)
+
+
 def test_the_learner_fmus_validate_and_name_their_variables(runs):
     _, _, build, _ = runs["ocl-pd-beta"]
     for version, path in build.fmus.items():
@@ -109,16 +124,16 @@ def test_a_simulation_that_ends_early_does_not_count(runs, tmp_path):
 
 KILLED = """
 import sys
-sys.path.insert(0, {tests!r})
+sys.path.insert(0, {examples!r})
 from pathlib import Path
-import cosim_master
-from cosim_master import Element, Simulation
+import fmpy_master
+from fmpy_master import Element, Simulation
 
-terminate = cosim_master.FMU2Slave.terminate
+terminate = fmpy_master.FMU2Slave.terminate
 def announced(self):
     print("terminating", flush=True)
     terminate(self)
-cosim_master.FMU2Slave.terminate = announced
+fmpy_master.FMU2Slave.terminate = announced
 Simulation([Element("learner", Path({learner!r}), {{"store": {store!r}}}), Element("plant", Path({plant!r}))],
            {connections!r}, {h!r}).run({steps})
 print("done", flush=True)
@@ -131,8 +146,8 @@ def test_a_simulation_killed_at_any_moment_leaves_the_store_whole(runs, tmp_path
     the simulations after the kills continue pyilc's learning curve."""
     version, config, build, expected = runs["cl-pd"]
     store = tmp_path / "store"
-    script = KILLED.format(tests=str(Path(__file__).parent), learner=str(build.fmus[2]), store=str(store),
-                           plant=str(config.plant.fmu), connections=build.connections, h=config.plant.step_size,
+    script = KILLED.format(examples=str(Path(__file__).parent.parent / "examples"), learner=str(build.fmus[2]),
+                           store=str(store), plant=str(config.plant.fmu), connections=build.connections, h=config.plant.step_size,
                            steps=config.plant.n_steps)
     trials, kills = 0, 0
     for delay in np.linspace(0.0, 0.02, 9):
@@ -207,6 +222,34 @@ def test_a_store_of_another_configuration_or_other_gains_is_refused(runs, fmus, 
     assert len(store_history(store)) == 1
 
 
+def test_a_store_reads_as_a_run_and_exports_the_controller_of_its_next_trial(runs, tmp_path):
+    """read_store gives the store's history and configuration; `pyilc export STORE` builds the controller the
+    learner would apply next (its feed-forward, the feedback with the next angle factor), and that controller in
+    a loop with the plant gives the learner's next simulation exactly."""
+    from pyilc.cli import main
+    from pyilc.export.learner_store import read_store
+    version, config, build, expected = runs["ocl-pd-beta"]
+    store = tmp_path / "store"
+    for _ in range(4):
+        simulate(build, version, store, config)
+    read = read_store(store)
+    assert read.trials == 4 and read.config.law.name == "ocl-pd-beta" and read.factor != 1.0
+    np.testing.assert_allclose(read.history.rms_error, expected.rms_error[:4], rtol=1e-9)
+    assert main(["export", str(store), "--out", str(tmp_path / "export")]) == 0
+    from pyilc.export.run_export import CONTROLLER
+    controller = Element(CONTROLLER, tmp_path / "export" / "fmi2" / "LearnedController.fmu")
+    # the controller's variables are named as the learner's (the plant's names, flattened)
+    connections = [(CONTROLLER if a == "learner" else a, av, CONTROLLER if b == "learner" else b, bv)
+                   for a, av, b, bv in build.connections]
+    replayed = np.array(Simulation([controller, Element("plant", Path(config.plant.fmu))], connections,
+                                   config.plant.step_size).run(config.plant.n_steps,
+                                                               record=("plant", config.plant.tracked[0])))
+    learned = simulate(build, version, store, config)  # the learner's trial 4
+    assert np.abs(learned).max() > 0.5
+    np.testing.assert_allclose(replayed, learned, rtol=0, atol=1e-12)
+    assert main(["learner", "--report", str(store)]) == 0 and (store / "convergence.png").exists()
+
+
 def test_what_the_learner_cannot_run_is_refused_and_nothing_written(fmus, tmp_path):
     for config, match in [(configuration(fmus[2], "norm-optimal"), "PD family"),
                           (for_law({"plant": {"fmu": str(fmus[2])}, "noise_std": 1e-4, "law": {}}, "cl-pd"),
@@ -214,6 +257,24 @@ def test_what_the_learner_cannot_run_is_refused_and_nothing_written(fmus, tmp_pa
         with pytest.raises(ConfigError, match=match):
             build_learner(config, tmp_path / "out")
         assert not (tmp_path / "out").exists()
+
+
+def test_thirty_runs_of_the_system_in_ecos_reproduce_pyilc_run(runs, tmp_path, monkeypatch):
+    """ecos loads system.ssp itself (its connections, the plant's parameters): thirty simulations, the store in
+    the working directory, give pyilc's history. ecos is a Jacobi master, so the law's feedback is delayed by a
+    sample (feedback_delay_samples = 1); with direct feedthrough it would not reproduce the run."""
+    from ecospy import EcosSimulation
+    _, config, build, expected = runs["ocl-pd-beta-delayed"]
+    monkeypatch.chdir(tmp_path)
+    for _ in range(TRIALS):
+        sim = EcosSimulation(step_size=config.plant.step_size, ssp_path=str(build.ssp))
+        sim.init()
+        sim.step_until(config.plant.stop_time)
+        sim.terminate()
+        sim.free()
+    got = store_history(tmp_path / "ilc_store")
+    assert list(got.trial) == list(range(TRIALS))
+    np.testing.assert_allclose(got.rms_error, expected.rms_error, rtol=1e-9, atol=0)
 
 
 @pytest.mark.skipif(omsimulator() is None, reason="OMSimulator is not installed: set OMSIMULATOR to its program "

@@ -33,6 +33,7 @@ struct Instance {
     double time;
     bool setup_done;       /* model_setup succeeded with the current parameters */
     bool inputs_changed;   /* an input was set since the outputs were last computed */
+    bool inputs_set;       /* an input was set since the last step */
     double reals[N_REAL_SLOTS];
     int32_t ints[N_INT_SLOTS];
     char *strings[N_STRING_SLOTS];  /* malloc'd copies; NULL in unused slots */
@@ -270,6 +271,7 @@ EngineStatus engine_do_step(Instance *inst, const char *fn, double t, double h)
     }
     inst->time = t + h;
     inst->inputs_changed = false;  /* model_step wrote the outputs for the held inputs */
+    inst->inputs_set = false;
     return ENG_OK;
 }
 
@@ -278,8 +280,8 @@ EngineStatus engine_terminate(Instance *inst, const char *fn)
     char msg[MSG_LEN] = "";
     if (!allowed(inst, fn, ST_STEP | ST_INITIALIZATION)) return ENG_ERROR;
     int result = inst->setup_done ? model_terminate(inst->model, inst->reals, inst->ints,
-                                                    (const char *const *)inst->strings, inst->time, msg,
-                                                    sizeof(msg)) : 0;
+                                                    (const char *const *)inst->strings, inst->time,
+                                                    inst->inputs_set, msg, sizeof(msg)) : 0;
     inst->state = ST_TERMINATED;
     if (result > 0) {
         inst->state = ST_ERROR;
@@ -383,7 +385,7 @@ static EngineStatus set_values(Instance *inst, const char *fn, int kind, const u
         if (check_set(inst, fn, v, value) != ENG_OK) return ENG_ERROR;
         if (kind == 0) inst->reals[idx] = dvalues[i]; else inst->ints[idx] = ivalues[i];
         if (v->causality == CAUSALITY_PARAMETER) inst->setup_done = false;
-        if (v->causality == CAUSALITY_INPUT) inst->inputs_changed = true;
+        if (v->causality == CAUSALITY_INPUT) inst->inputs_changed = inst->inputs_set = true;
     }
     return ENG_OK;
 }

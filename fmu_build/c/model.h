@@ -4,6 +4,7 @@
 #ifndef MODEL_H
 #define MODEL_H
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -35,13 +36,15 @@ int model_outputs(ModelData *m, double *reals, const int32_t *ints,
                   char *msg, size_t msg_len);
 
 /* The simulation ends (fmi2Terminate / fmi3Terminate) at time t, s, after a
- * successful setup, with the inputs as the master last set them. Returns 0
+ * successful setup, with the inputs as the master last set them; inputs_set
+ * says whether it set any since the last step (a master that propagates the
+ * outputs at the stop time before it terminates does). Returns 0
  * (a message in msg, if any, is logged as an event), a negative number for
  * a warning (msg logged as one; the call still succeeds, since OMSimulator
  * takes a warning from terminate for a failure) or a positive one for an
  * error (msg logged). A model with nothing to do at the end returns 0. */
 int model_terminate(ModelData *m, double *reals, const int32_t *ints, const char *const *strings,
-                    double t, char *msg, size_t msg_len);
+                    double t, bool inputs_set, char *msg, size_t msg_len);
 
 /* The instance is freed or reset: give back what model_setup took besides
  * ModelData (open files, locks). Called whether or not setup succeeded or

@@ -33,8 +33,7 @@ from ..plant.fmu import variable_facts
 from ..run.history import history_fields
 from ..run.rundir import check_output_folder, file_hashes
 from ..signals import SETTLED_AFTER_S
-from .loop_files import write_loop
-from .run_export import plant_parameters, signal_of
+from .loop_files import plant_parameters, signal_of, write_loop
 
 LEARNER = "learner"
 """The learner's element name in the system files (the plant's is ``loop_files.PLANT``)."""

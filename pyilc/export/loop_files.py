@@ -15,9 +15,10 @@ from pathlib import Path
 
 from fmu_build.builder import BuildError, build_fmu
 from fmu_build.compiler import CompileError
-from fmu_build.learned_controller import flat_name
+from fmu_build.learned_controller import Signal, flat_name
 from fmu_build.model_spec import ModelSpec
 from fmu_build.system_files import Component, write_system_osp, write_system_ssp
+from fmu_build.variables import Unit
 
 from ..errors import ConfigError
 from ..run.rundir import copy_files_into
@@ -25,10 +26,28 @@ from ..run.rundir import copy_files_into
 PLANT = "plant"
 """The plant's element name in the system files."""
 
+INTEGER_TYPES = ("Integer", "Int8", "Int16", "Int32", "Int64", "UInt8", "UInt16", "UInt32", "UInt64")
+
 
 class ExportError(ConfigError):
     """What was asked cannot be exported (not a finished run, a plant file
     that is gone, an FMU that does not build)."""
+
+
+def signal_of(facts) -> Signal:
+    """The plant variable of ``facts`` (its ``VariableFacts``) as the builder names it: name and unit."""
+    unit = Unit(facts.unit, facts.exponents) if facts.unit and facts.exponents is not None else None
+    return Signal(facts.name, unit)
+
+
+def plant_parameters(plant, facts: dict) -> dict[str, float | int]:
+    """The values a system file sets on the plant (``PlantOptions``): its
+    parameters (an Integer one as an int) and the start values of its fixed
+    inputs, which the plant holds; ``facts`` its ``VariableFacts`` of them."""
+    parameters = {name: int(value) if facts[name].type in INTEGER_TYPES else float(value)
+                  for name, value in plant.parameters.items()}
+    parameters.update({name: float(value) for name, value in plant.fixed_inputs.items()})
+    return parameters
 
 
 @dataclass

@@ -23,21 +23,17 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_build.learned_controller import LearnedController, Signal, learned_controller_spec
-from fmu_build.variables import Unit
+from fmu_build.learned_controller import LearnedController, learned_controller_spec
 
 from ..experiment.config import RunConfig, has_input_limits
 from ..experiment.setup import feedback_of, reference_trajectory
 from ..plant.fmu import variable_facts
 from ..run.history import TrialMetrics
 from ..run.rundir import FinishedTrials, RunFolder, check_output_folder, file_hashes
-from .loop_files import ExportError, write_loop
+from .loop_files import ExportError, plant_parameters, signal_of, write_loop
 
 CONTROLLER = "controller"
 """The controller's element name in the system files (the plant's is ``loop_files.PLANT``)."""
-
-INTEGER_TYPES = ("Integer", "Int8", "Int16", "Int32", "Int64", "UInt8", "UInt16", "UInt32", "UInt64")
-
 
 @dataclass
 class Export:
@@ -52,22 +48,6 @@ class Export:
     connections: list[tuple[str, str, str, str]]
     delay: int
     notes: list[str] = field(default_factory=list)
-
-
-def signal_of(facts) -> Signal:
-    """The plant variable of ``facts`` (its ``VariableFacts``) as the builder names it: name and unit."""
-    unit = Unit(facts.unit, facts.exponents) if facts.unit and facts.exponents is not None else None
-    return Signal(facts.name, unit)
-
-
-def plant_parameters(plant, facts: dict) -> dict[str, float | int]:
-    """The values a system file sets on the plant (``PlantOptions``): its
-    parameters (an Integer one as an int) and the start values of its fixed
-    inputs, which the plant holds; ``facts`` its ``VariableFacts`` of them."""
-    parameters = {name: int(value) if facts[name].type in INTEGER_TYPES else float(value)
-                  for name, value in plant.parameters.items()}
-    parameters.update({name: float(value) for name, value in plant.fixed_inputs.items()})
-    return parameters
 
 
 def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMetrics,
@@ -165,14 +145,23 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
     if recorded is not None and recorded != file_hashes(config)["plant.fmu"]:
         raise ExportError(f"the run's plant {config.plant.fmu} has other contents than the FMU the run learned on; "
                           "the exported system would connect another plant")
-    plant = config.plant
-    plant_fmu = Path(plant.fmu)
-    exogenous = plant.exogenous_series()
-    facts = variable_facts(plant_fmu, list(dict.fromkeys([*plant.inputs, *plant.tracked, *config.law.feedback_outputs,
-                                                          *plant.parameters, *plant.fixed_inputs,
-                                                          *exogenous])))  # one read
+    exogenous = config.plant.exogenous_series()
+    facts = plant_facts(config, exogenous)
     controller, notes = controller_of(run_dir, config, facts, final, exogenous)
-    out = Path(out_dir) if out_dir is not None else run_dir / "export"
+    return write_export(controller, config, facts, Path(out_dir) if out_dir is not None else run_dir / "export", notes)
+
+
+def plant_facts(config: RunConfig, exogenous) -> dict:
+    """The plant's ``VariableFacts`` of every signal an exported system connects or sets, in one read."""
+    plant, law = config.plant, config.law
+    return variable_facts(Path(plant.fmu), list(dict.fromkeys([*plant.inputs, *plant.tracked, *law.feedback_outputs,
+                                                               *plant.parameters, *plant.fixed_inputs, *exogenous])))
+
+
+def write_export(controller: LearnedController, config: RunConfig, facts: dict, out: Path,
+                  notes: list[str]) -> Export:
+    """The controller's FMUs and the system files that connect the configured plant to it, into ``out``."""
+    plant = config.plant
     check_output_folder(out)
     version = int(float(facts[plant.inputs[0]].fmi_version))
     drive_names = [s.name for s in controller.drives] + [s.name for s in controller.exogenous]
@@ -182,7 +171,7 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
         notes.append(f"the run's exogenous inputs ({', '.join(s.name for s in controller.exogenous)}, from "
                      f"{plant.exogenous_file}) are replayed by the controller: outputs of the same names, "
                      "connected to the plant")
-    files = write_loop(lambda work: learned_controller_spec(controller, work), CONTROLLER, plant_fmu, version,
+    files = write_loop(lambda work: learned_controller_spec(controller, work), CONTROLLER, Path(plant.fmu), version,
                        drive_names, [s.name for s in controller.measures], parameters, plant.stop_time,
                        plant.step_size, "LearnedLoop", "RunParameters", out)
     return Export(files.fmus, files.ssp, files.osp, files.connections, controller.delay, notes + files.notes)

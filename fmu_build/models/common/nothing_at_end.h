@@ -7,9 +7,9 @@
 #include "model.h"
 
 int model_terminate(ModelData *m, double *reals, const int32_t *ints, const char *const *strings,
-                    double t, char *msg, size_t msg_len)
+                    double t, bool inputs_set, char *msg, size_t msg_len)
 {
-    (void)m; (void)reals; (void)ints; (void)strings; (void)t; (void)msg; (void)msg_len;
+    (void)m; (void)reals; (void)ints; (void)strings; (void)t; (void)inputs_set; (void)msg; (void)msg_len;
     return 0;
 }
 

@@ -15,7 +15,9 @@
  *     e = r - the fed-back outputs, and records u[k] and the tracked outputs
  *     y[k] (the inputs as the master set them before the step from t_k);
  *   - at terminate, when the simulation reached t_N, it takes y[N] from the
- *     inputs (the master set them after the last step), computes
+ *     inputs (a master that does not set them after the last step leaves
+ *     y[N] unknown: the trial does not count; one that simulates a step
+ *     past t_N gave it at that step), computes
  *         ff_(i+1) = clip(Q(u_i + f lead(psi2 e_i + phi2 de_i/dt))),
  *     f = 1 + cos b with cos b = <e_(i-1), y_i - y_(i-1)> / (|.| |.|) for
  *     ocl-pd-beta (1 for the others), and commits the store: u_ff.csv,
@@ -707,7 +709,7 @@ static int commit(ModelData *m, const double *reals, double cos_next, char *msg,
 }
 
 int model_terminate(ModelData *m, double *reals, const int32_t *ints, const char *const *strings,
-                    double t, char *msg, size_t msg_len)
+                    double t, bool inputs_set, char *msg, size_t msg_len)
 {
     (void)ints; (void)strings;
     double stop = (N_SAMPLES - 1) * STEP_SIZE;
@@ -716,7 +718,16 @@ int model_terminate(ModelData *m, double *reals, const int32_t *ints, const char
                  "does not count, store %s is unchanged", t, stop, m->trial, m->store);
         return -1;
     }
-    if (m->k == N_SAMPLES - 1) record(m, reals);  /* y[N]: the inputs the master set after the last step */
+    if (m->k == N_SAMPLES - 1) {  /* y[N]: the inputs the master set after the last step */
+        if (!inputs_set) {
+            snprintf(msg, msg_len, "the master did not set the learner's inputs after the last step, so the outputs "
+                     "at the stop time %g s are unknown: trial %ld does not count, store %s is unchanged (simulate "
+                     "one step longer, to %g s, or use a master that sets them, as OMSimulator does)", stop, m->trial,
+                     m->store, stop + STEP_SIZE);
+            return -1;
+        }
+        record(m, reals);
+    }
     for (int i = 0; i < N_OUT; i++) m->u[N_SAMPLES - 1][i] = m->u[N_SAMPLES - 2][i];  /* pyilc's u[N] = u[N-1] */
     for (long k = 0; k < N_SAMPLES; k++) {
         for (int j = 0; j < N_REF; j++) m->e[k][j] = REFERENCE[k][j] - m->y[k][j];

@@ -1,0 +1,184 @@
+"""A learner's store read back in pyilc: the folder the learner FMU keeps its
+learning in (``u_ff.csv``, ``last_trial.csv``, ``history.csv``,
+``config.toml``, ``learner.txt``; ``fmu_build/models/learner/learner.c``
+writes them). ``read_store`` reads it as pyilc reads a run folder: the
+history as a ``RunHistory`` (``.plot()``, ``.to_csv()``), the configuration,
+the next trial's feed-forward and the last trial; ``pyilc export STORE``
+exports the controller it learned and ``pyilc learner --report STORE``
+draws its convergence.
+
+Reading takes the store's lock, as the learner does, so a store is not read
+while a simulation writes it; a commit the last simulation made and did not
+move into place is finished first, as the learner's next setup would."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fmu_build.learned_controller import LearnedController, gain_names
+
+from ..errors import RunFolderError
+from ..experiment.config import RunConfig, from_dict, read_toml
+from ..experiment.setup import feedback_of, reference_trajectory
+from ..run.history import RunHistory
+from ..run.rundir import RunFolder
+from .learner import configuration_sha256
+from .loop_files import ExportError, signal_of
+from .run_export import Export, plant_facts, write_export
+
+STATE_FILE = "learner.txt"
+STORE_FILES = ("u_ff.csv", "last_trial.csv", "history.csv", "config.toml", STATE_FILE)
+"""The store's files, in the order a commit moves them in (the state, which counts the trials, last)."""
+
+
+class StoreError(RunFolderError):
+    """A folder is not a learner's store, or not a whole one."""
+
+
+@dataclass
+class LearnerStore:
+    """What a learner's store holds.
+
+    Attributes
+    ----------
+    path : Path
+    config : RunConfig
+        The configuration the learner was made from.
+    history : RunHistory
+        One record per trial the learner finished.
+    configuration_sha256 : str
+    cos_beta : float
+        cos b of the angle factor the next trial applies (0 for the laws without).
+    gains : dict[str, float]
+        The learner's gain parameters as the simulations set them.
+    feedforward : ndarray, shape (N+1, m)
+        The next trial's feed-forward, in the inputs' units.
+    last_u, last_y : ndarray, shape (N+1, m) and (N+1, p)
+        The last trial's applied input and tracked outputs.
+    """
+
+    path: Path
+    config: RunConfig
+    history: RunHistory
+    configuration_sha256: str
+    cos_beta: float
+    gains: dict[str, float]
+    feedforward: np.ndarray
+    last_u: np.ndarray
+    last_y: np.ndarray
+
+    @property
+    def trials(self) -> int:
+        return len(self.history)
+
+    @property
+    def factor(self) -> float:
+        """The angle factor 1 + cos b the next trial applies (1 for a law without angle factors)."""
+        return 1.0 + self.cos_beta
+
+
+def is_store(path: Path | str) -> bool:
+    """Whether ``path`` is a learner's store (it has ``learner.txt``)."""
+    return (Path(path) / STATE_FILE).is_file()
+
+
+def _finish_commit(path: Path) -> None:
+    commit, pending = path / "commit", path / "pending"
+    if commit.is_dir():
+        for name in STORE_FILES:
+            if (commit / name).exists():
+                os.replace(commit / name, path / name)
+        commit.rmdir()
+    if pending.is_dir():
+        shutil.rmtree(pending)
+
+
+def _table(path: Path, columns: int, rows: int) -> np.ndarray:
+    try:
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise StoreError(f"{path} cannot be read as the store's table ({exc})") from None
+    if table.shape != (rows, 1 + columns):
+        raise StoreError(f"{path} holds a table of shape {table.shape}; the store's configuration makes it "
+                         f"({rows}, {1 + columns})")
+    return table[:, 1:]
+
+
+def read_store(path: Path | str) -> LearnerStore:
+    """The learner's store at ``path`` (a StoreError for a folder that is
+    not one, or not whole; a RunFolderError while a simulation holds it)."""
+    path = Path(path)
+    if not is_store(path):
+        raise StoreError(f"{path} is not a learner's store: it has no {STATE_FILE} (a store is made by the first "
+                         "simulation of a pyilc learner FMU)")
+    with RunFolder(path).lock():
+        _finish_commit(path)
+        state: dict[str, str] = {}
+        gains: dict[str, float] = {}
+        for line in (path / STATE_FILE).read_text().splitlines()[1:]:
+            key, _, value = line.partition(" ")
+            if key == "gain":
+                name, _, number = value.partition(" ")
+                gains[name] = float(number)
+            else:
+                state[key] = value
+        config = from_dict(read_toml(path / "config.toml", "the store's config.toml"))
+        history = RunHistory.from_csv(path / "history.csv")
+        if str(len(history)) != state.get("trials"):
+            raise StoreError(f"{path}: {STATE_FILE} counts {state.get('trials')} trials, history.csv holds "
+                             f"{len(history)}; the store is not as the learner left it")
+        n, m, p = config.plant.n_steps + 1, len(config.plant.inputs), len(config.plant.tracked)
+        feedforward = _table(path / "u_ff.csv", m, n)
+        last = _table(path / "last_trial.csv", m + p, n)
+    return LearnerStore(path, config, history, state.get("configuration_sha256", ""),
+                        float(state.get("cos_beta", "0")), gains, feedforward, last[:, :m], last[:, m:])
+
+
+def export_store(store_dir: Path | str, out_dir: Path | str | None = None) -> Export:
+    """Export the controller a learner FMU learned in its store ``store_dir``
+    (``pyilc learner``): the feed-forward of the trial the store would run
+    next, the law's feedback with that trial's angle factor and the gains the
+    simulations set. Into ``out_dir`` (default ``store_dir/export``), as
+    ``export_run`` writes; nothing is written when the store cannot be read.
+
+    Raises
+    ------
+    StoreError, ExportError
+        Not a whole store, or its plant FMU is not where its configuration says.
+    """
+    store = read_store(store_dir)
+    config = store.config
+    if not Path(config.plant.fmu).exists():
+        raise ExportError(f"the store's plant {config.plant.fmu} is not there (paths are relative to the folder the "
+                          "learner was made in)")
+    if not store.trials:
+        raise ExportError(f"{store.path} holds no finished trial to export")
+    if configuration_sha256(config) != store.configuration_sha256:
+        raise ExportError(f"{store.path} was learned on other files than {config.plant.fmu} and the configuration's "
+                          "other files hold now; the exported system would connect another plant")
+    plant = config.plant
+    facts = plant_facts(config, {})
+    drives = [signal_of(facts[n]) for n in plant.inputs]
+    pd = feedback_of(config, store.factor)
+    measures = [signal_of(facts[n]) for n in config.law.feedback_outputs] if pd is not None else []
+    gains = {}
+    for kind in ("psi1", "phi1"):
+        names = gain_names(kind, drives, measures)
+        gains[kind] = np.array([[store.gains[name] for name in row] for row in names]) if measures else \
+            np.zeros((len(drives), 0))
+    final = store.history[-1]
+    controller = LearnedController(
+        drives=drives, measures=measures, tracked=[signal_of(facts[n]) for n in plant.tracked],
+        feedforward=store.feedforward, reference=reference_trajectory(config), psi=gains["psi1"], phi=gains["phi1"],
+        factor=store.factor if pd is not None else 1.0, delay=pd.delay if pd is not None else 0,
+        step_size=plant.step_size,
+        description=f"The {config.law.name} controller a learner learned in {store.path.name} ({store.trials} "
+                    f"trials, the last at RMS error {final.rms_error:.4g})")
+    notes = [f"the controller applies the feed-forward of trial {store.trials}, the trial the store would run next"]
+    return write_export(controller, config, facts, Path(out_dir) if out_dir is not None else store.path / "export",
+                         notes)
