@@ -85,11 +85,13 @@ class Simulation:
                     self._set(b, bv, self._get(a, av))
 
     def run(self, steps: int, jacobi: bool = False, stop_after: int | None = None,
-            record: tuple[str, str] | None = None) -> list[float]:
+            record: tuple[str, str] | None = None, propagate_at_end: bool = True) -> list[float]:
         """Simulate ``steps`` steps (or stop after ``stop_after``: a
         simulation that ends early), then terminate and free every FMU;
         returns the values of ``record`` (element, variable) at every
-        communication point (none without it)."""
+        communication point (none without it). Without
+        ``propagate_at_end`` the inputs are not set after the last step (as
+        masters that set them only before a step do)."""
         order = [e.name for e in self.elements]
         recorded: list[float] = []
         try:
@@ -116,11 +118,12 @@ class Simulation:
                         self._set(b, bv, value)
                 for name in order:
                     self.slaves[name].doStep(currentCommunicationPoint=k * self.h, communicationStepSize=self.h)
-                if not jacobi:
+                last = k == (steps if stop_after is None else stop_after) - 1
+                if not jacobi and (propagate_at_end or not last):
                     self._propagate(order)
                 if record:
                     recorded.append(self._get(*record))
-            if jacobi:
+            if jacobi and propagate_at_end:
                 self._propagate(order)
             for name in order:
                 self.slaves[name].terminate()

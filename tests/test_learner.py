@@ -122,6 +122,25 @@ def test_a_simulation_that_ends_early_does_not_count(runs, tmp_path):
     np.testing.assert_allclose(store_history(store).rms_error, expected.rms_error[:3], rtol=1e-9)
 
 
+def test_a_master_that_does_not_set_the_inputs_at_the_stop_time_gets_no_trial_counted(runs, tmp_path):
+    """Without the outputs at the stop time the trial is not counted (the store stays as it was); simulating one
+    step longer gives the learner that sample before the extra step, and the trial counts as pyilc's."""
+    version, config, build, expected = runs["cl-pd"]
+    store = tmp_path / "store"
+    n = config.plant.n_steps
+
+    def run(steps):
+        Simulation([Element("learner", build.fmus[version], {"store": str(store)}),
+                    Element("plant", Path(config.plant.fmu))], build.connections,
+                   config.plant.step_size).run(steps, propagate_at_end=False)
+
+    run(n)
+    assert not (store / "history.csv").exists()
+    run(n + 1)
+    run(n + 1)
+    np.testing.assert_allclose(store_history(store).rms_error, expected.rms_error[:2], rtol=1e-9)
+
+
 KILLED = """
 import sys
 sys.path.insert(0, {examples!r})
