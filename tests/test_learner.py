@@ -99,6 +99,27 @@ def test_the_fmpy_master_runs_the_system_file_thirty_times(runs, tmp_path, monke
     np.testing.assert_allclose(store_history(tmp_path / "ilc_store").rms_error, expected.rms_error, rtol=1e-9)
 
 
+def test_a_foreign_plant_with_a_fixed_input_and_feedthrough_learns_through_the_system_file(foreign_fmus, tmp_path,
+                                                                                             monkeypatch):
+    """Any FMU pyilc can open: the nonlinear valve (pythonfmu), its supply pressure held by plant.fixed_inputs (a
+    parameter binding of system.ssp, set before initialisation) and its flow responding within the step. The
+    plant's feedthrough and the learner's would make an algebraic loop, so the law's feedback is delayed by a
+    sample and the master is Jacobi; ten simulations of the system file give pyilc's history."""
+    from test_nonlinear_plant import GAINS, valve_data
+    from pyilc.experiment.config import from_dict
+    config = from_dict(valve_data(foreign_fmus["valve"], trials=10, name="ocl-pd", feedback_delay_samples=1,
+                                  **GAINS))
+    build = build_learner(config, tmp_path / "learner")
+    expected = IlcRun(config, tmp_path / "run").run(progress=False, plots=False).history
+    assert expected.rms_error[-1] < 0.1 * expected.rms_error[0]  # it learns
+    monkeypatch.chdir(tmp_path)
+    for i in range(10):
+        simulation, step, stop = ssp_simulation(build.ssp, tmp_path / f"ssp{i}")
+        assert simulation.elements[0].parameters == {"p_supply": 2e7}
+        simulation.run(int(round(stop / step)), jacobi=True)
+    np.testing.assert_allclose(store_history(tmp_path / "ilc_store").rms_error, expected.rms_error, rtol=1e-9)
+
+
 def test_the_learner_fmus_validate_and_name_their_variables(runs):
     _, _, build, _ = runs["ocl-pd-beta"]
     for version, path in build.fmus.items():
