@@ -1,7 +1,12 @@
 """The text files a user gives pyilc (a run configuration, time series such
 as a CSV reference or an initial input): UTF-8, with or without the
 byte-order mark spreadsheet programs write; any other content is a
-ConfigError naming the file and where it goes wrong."""
+ConfigError naming the file and where it goes wrong.
+
+A CSV is parsed once per process for as long as its contents stay as they
+were (the same file, modification time and size): the check of a
+configuration, the set-up of its experiment and an export all read the
+parse the first of them made."""
 
 from __future__ import annotations
 
@@ -79,9 +84,36 @@ def read_series_after_time(path: Path | str, stop_time: float, key: str) -> tupl
     return header[1:], *_columns(path, key, header, body, header[1:], stop_time)
 
 
-def _header_and_rows(path: Path, key: str) -> tuple[list[str], list[list[str]]]:
-    rows = list(csv.reader(io.StringIO(read_user_text(path, key), newline="")))
+_PARSED: dict[tuple, tuple[list[str], list[list[str]]]] = {}
+"""Parsed CSVs by the identity of their contents (``_file_identity``)."""
+_PARSED_KEPT = 16
+
+
+def _file_identity(path: Path) -> tuple | None:
+    """What changes when the file's contents may have: its resolved path, inode, modification time (ns) and size."""
+    try:
+        st = path.stat()
+        return str(path.resolve()), st.st_ino, st.st_mtime_ns, st.st_size
+    except OSError:
+        return None
+
+
+def _parse_csv(text: str) -> tuple[list[str], list[list[str]]]:
+    rows = list(csv.reader(io.StringIO(text, newline="")))
     return ([h.strip().strip('"') for h in rows[0]], rows[1:]) if rows else ([], [])
+
+
+def _header_and_rows(path: Path, key: str) -> tuple[list[str], list[list[str]]]:
+    identity = _file_identity(path)
+    if identity not in _PARSED:
+        parsed = _parse_csv(read_user_text(path, key))  # an unreadable file raises here, and is not kept
+        if identity is not None:
+            if len(_PARSED) >= _PARSED_KEPT:
+                _PARSED.pop(next(iter(_PARSED)))
+            _PARSED[identity] = parsed
+        return parsed
+    header, rows = _PARSED[identity]
+    return list(header), rows
 
 
 def _columns(path: Path, key: str, header: list[str], body: list[list[str]], names: list[str],

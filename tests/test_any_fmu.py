@@ -224,3 +224,23 @@ def test_an_fmi3_array_variable_is_refused_by_name(fmus, tmp_path):
         FmuPlant(array_fmu, PlantOptions(stop_time=0.1, tracked=("tip_angle",), record=()))
     with FmuPlant(array_fmu, PlantOptions(stop_time=0.1, tracked=("hub_angle",), record=())) as plant:  # scalars still work
         assert plant.run_trial(np.zeros(101)).outputs.shape == (101, 1)
+
+
+def test_a_run_parses_its_csv_reference_once_and_a_rewritten_file_again(foreign_fmus, tmp_path, monkeypatch):
+    """The configuration's check and the experiment's set-up read one parse of the reference CSV; a file
+    rewritten with other contents is parsed anew (its values, not the kept ones, are the reference)."""
+    from pyilc import textfiles
+    from pyilc.experiment.setup import reference_trajectory
+    parses = []
+    parse = textfiles._parse_csv
+    monkeypatch.setattr(textfiles, "_parse_csv", lambda text: parses.append(text) or parse(text))
+    path = tmp_path / "x_ref.csv"
+    t = np.linspace(0.0, 5.0, 51)
+    np.savetxt(path, np.column_stack([t, 0.05 * np.sin(t)]), delimiter=",", header="time,x", comments="")
+    config = from_dict({**msd_data(foreign_fmus, path, name="p"), "trials": 2})
+    IlcRun(config, tmp_path / "run").run(progress=False, plots=False)
+    assert len(parses) == 1
+    np.savetxt(path, np.column_stack([t, 0.07 * np.sin(t)]), delimiter=",", header="time,x", comments="")
+    y = reference_trajectory(config)
+    assert len(parses) == 2
+    np.testing.assert_allclose(y[::10, 0], 0.07 * np.sin(t), rtol=1e-12, atol=1e-15)

@@ -81,10 +81,10 @@ def feedback_of(config: RunConfig, factor: float) -> LinearPD | None:
     gains = pd_gains(config)
     if not any(gains.used(k) for k in law_entry(config.law.name).feedback_gains):
         return None
-    law, plant = config.law, config.plant
+    law = config.law
     columns = [config.recorded_outputs.index(name) for name in law.feedback_outputs]
-    return LinearPD(reference_trajectory(config), columns, gains.psi1, gains.phi1, plant.step_size, factor,
-                    law.feedback_delay_samples)
+    return gains.feedback(reference_trajectory(config), columns, config.plant.step_size, factor,
+                          law.feedback_delay_samples)
 
 
 class ExperimentSetup:

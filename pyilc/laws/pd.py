@@ -83,6 +83,15 @@ class PDGains:
     def used(self, key: str) -> bool:
         return bool(np.any(getattr(self, key) != 0))
 
+    def feedback(self, reference: np.ndarray, columns: list[int], step_size: float, factor: float = 1.0,
+                 delay: int = 0) -> LinearPD | None:
+        """The feedback psi1, phi1 describe, on the recorded outputs'
+        ``columns`` with the angle ``factor`` (None when both are 0): what
+        a PD-family law runs inside a trial and what ``pyilc export`` carries."""
+        if not (self.used("psi1") or self.used("phi1")):
+            return None
+        return LinearPD(reference, columns, self.psi1, self.phi1, step_size, factor, delay)
+
 
 class PDLaw(LearningLaw):
     """P-, D-, PD-type (Arimoto), closed-loop PD and open-closed-loop PD
@@ -163,11 +172,9 @@ class PDLaw(LearningLaw):
         return through_q, on_e
 
     def feedback(self, history: list[TrialData], reference: np.ndarray) -> PDFeedback | None:
-        g = self.gains
-        if not (g.used("psi1") or g.used("phi1")):
-            return None
-        return PDFeedback(LinearPD(reference, self.feedback_indices, g.psi1, g.phi1, self.step_size,
-                                   self.factors(history).feedback, self.feedback_delay))
+        pd = self.gains.feedback(reference, self.feedback_indices, self.step_size, self.factors(history).feedback,
+                                 self.feedback_delay)
+        return PDFeedback(pd) if pd is not None else None
 
     def with_factor(self, factor: float) -> "PDLaw":
         """This law with its angle factor frozen at ``factor`` (both terms):
