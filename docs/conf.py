@@ -18,7 +18,7 @@ author = "the pyilc developers"
 copyright = "2026, the pyilc developers"
 release = version = __import__("pyilc").__version__
 
-extensions = ["myst_parser", "sphinx.ext.autodoc", "numpydoc", "sphinx.ext.mathjax"]
+extensions = ["myst_parser", "sphinx.ext.autodoc", "numpydoc", "sphinx.ext.mathjax", "sphinx_gallery.gen_gallery"]
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 exclude_patterns = ["_build", "_ext", "generated/README.md"]
 myst_heading_anchors = 3
@@ -30,6 +30,20 @@ autodoc_member_order = "bysource"
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
+
+sphinx_gallery_conf = {
+    "image_scrapers": ("gallery_scraper.figures_in_namespace", "matplotlib"),  # docs/_ext
+    "capture_repr": (),
+    # docs/gallery/plot_*.py run at every build; their output and figures go into the generated pages
+    "examples_dirs": "gallery",
+    "gallery_dirs": "generated/gallery",
+    "filename_pattern": r"/plot_",
+    "within_subsection_order": "FileNameSortKey",
+    "download_all_examples": False,
+    "write_computation_times": False,
+    "matplotlib_animations": False,
+    "abort_on_example_error": True,
+}
 
 html_theme = "pydata_sphinx_theme"
 html_title = f"pyilc {release}"

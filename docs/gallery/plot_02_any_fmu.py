@@ -1,0 +1,57 @@
+"""
+Any FMU
+=======
+
+An FMU that is not ours: a mass-spring-damper written in Python and exported
+with pythonfmu (``examples/plants/mass_spring_damper.py``: input ``F``,
+outputs ``x`` and ``v``), learning a CSV reference. The configuration names
+the FMU's signals and gives the gains in its units.
+"""
+
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+import pyilc
+
+PLANTS = Path(pyilc.__file__).parent.parent / "examples" / "plants"
+work = Path(tempfile.mkdtemp(prefix="pyilc_gallery_"))
+# sphinx_gallery_start_ignore
+import atexit  # noqa: E402
+import shutil  # noqa: E402
+
+atexit.register(shutil.rmtree, work, True)  # the temporary folder goes when the docs build ends
+# sphinx_gallery_end_ignore
+subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(PLANTS / "mass_spring_damper.py"),
+                "--dest", str(work)], check=True, capture_output=True)
+
+t = np.linspace(0.0, 5.0, 51)  # the reference at 0.1 s stamps, interpolated onto the 10 ms grid
+np.savetxt(work / "x_reference.csv", np.column_stack([t, 0.05 * (1 - np.cos(2 * np.pi * t / 5))]),
+           delimiter=",", header="time,x", comments="")
+config = pyilc.from_dict({
+    "trials": 15,
+    "plant": {"fmu": str(work / "MassSpringDamper.fmu"), "inputs": ["F"], "outputs": ["x"], "record": ["v"],
+              "disturbance": "", "step_size": 0.01, "stop_time": 5.0},
+    "reference": {"kind": "csv", "file": str(work / "x_reference.csv")},
+    "law": {"name": "ocl-pd-beta", "psi1": 1.0, "phi1": 0.5, "psi2": 2.0, "phi2": 1.0, "lead_samples": 20,
+            "q_cutoff_hz": 2.0},
+})
+result = pyilc.IlcRun(config, work / "run").run(progress=False, plots=False)
+print(f"RMS error of x: {result.history.rms_error[0]:.3g} -> {result.history.rms_error[-1]:.3g} m")
+
+# %%
+# The first and the last trial against the reference, read from the run folder.
+import matplotlib.pyplot as plt  # noqa: E402
+
+last = np.load(work / "run" / "trials" / f"trial_{result.history.trial[-1]:04d}.npz")
+first = np.load(work / "run" / "trials" / "trial_0000.npz")
+fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
+ax.plot(last["time"], last["reference"][:, 0], "k--", label="reference")
+ax.plot(first["time"], first["y"][:, 0], label="trial 1")
+ax.plot(last["time"], last["y"][:, 0], label=f"trial {len(result.history)}")
+ax.set_xlabel("time / s")
+ax.set_ylabel("x / m")
+ax.legend()
