@@ -201,10 +201,10 @@ def test_compare_tune_and_sensitivity_run_on_a_foreign_fmu(foreign_fmus, referen
     assert len((tmp_path / "s" / "sensitivity.md").read_text().splitlines()) == 2 + 3
 
 
-def test_an_fmi3_array_variable_is_refused_by_name(fmus, tmp_path):
-    """FMI 3 arrays are refused with an error naming the variable (pyilc
-    drives and reads scalars): the arm's FMI 3 FMU with tip_angle declared
-    as an array of 3."""
+def test_an_fmi3_array_named_whole_to_the_plant_is_refused_with_its_elements_names(fmus, tmp_path):
+    """FmuPlant takes channels: an array variable named whole (the arm's FMI 3 FMU with tip_angle declared as an
+    array of 3) is refused with the names of its elements; a run configuration expands it itself
+    (tests/test_fmi3_arrays.py)."""
     import zipfile
 
     from lxml import etree
@@ -220,7 +220,8 @@ def test_an_fmi3_array_variable_is_refused_by_name(fmus, tmp_path):
                 etree.SubElement(variable, "Dimension", start="3")
                 data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
             dst.writestr(item, data)
-    with pytest.raises(PlantError, match=r"output 'tip_angle' is an array variable \(FMI 3 dimensions \[3\]\)"):
+    with pytest.raises(PlantError, match=r"output 'tip_angle' is an array variable \(FMI 3 dimensions \[3\]\): "
+                                         r"name its elements, tip_angle\[1\] to tip_angle\[3\]"):
         FmuPlant(array_fmu, PlantOptions(stop_time=0.1, tracked=("tip_angle",), record=()))
     with FmuPlant(array_fmu, PlantOptions(stop_time=0.1, tracked=("hub_angle",), record=())) as plant:  # scalars still work
         assert plant.run_trial(np.zeros(101)).outputs.shape == (101, 1)

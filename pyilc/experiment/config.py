@@ -187,6 +187,15 @@ def _finite(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
+def _finite_array(value: Any) -> bool:
+    """A non-empty list of finite numbers, or of such lists of one length (an array's values, row-major)."""
+    if not isinstance(value, list) or not value:
+        return False
+    if all(isinstance(v, list) for v in value):
+        return len({len(v) for v in value}) == 1 and all(_finite_array(v) for v in value)
+    return all(_finite(v) for v in value)
+
+
 def _limit(value: Any) -> bool:
     """A number that is not NaN (an infinite limit is none)."""
     return isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isnan(value)
@@ -246,8 +255,9 @@ def _check_value(where: str, default: Any, value: Any) -> Any:
         if not isinstance(value, dict):
             raise ConfigError(f"{where} must be a table of NAME = VALUE")
         for k, v in value.items():
-            if not _finite(v):
-                raise ConfigError(f"{where}.{k} = {v!r} must be a finite number")
+            if not (_finite(v) or _finite_array(v)):
+                raise ConfigError(f"{where}.{k} = {v!r} must be a finite number (or, for an FMI 3 array variable, "
+                                  "a list of them, nested per dimension)")
         return dict(value)
     return value
 
@@ -434,7 +444,31 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
             entry = law_entry(values.get("name", LawConfig.name))
             values = {**entry.defaults, **values, "options": _law_options(entry, values.get("options", {}))}
         built[name] = cls(**_check_section(name, cls, values))
-    return validate(RunConfig(**built, **top))
+    return validate(expand_arrays(RunConfig(**built, **top)))
+
+
+def expand_arrays(config: RunConfig) -> RunConfig:
+    """``config`` with every name of an FMI 3 array variable among the
+    driven inputs, the tracked, recorded and fed-back outputs replaced by
+    its elements' channels (``u`` by ``u[1]`` .. ``u[n]``,
+    ``plant.channels.expand``), read from the FMU's model description; a
+    configuration whose FMU is not there, or has no arrays, is unchanged."""
+    fmu = Path(config.plant.fmu)
+    if not fmu.is_file():
+        return config  # the plant, opened later, says what is wrong
+    from ..plant.channels import expand
+    from ..plant.fmu import read_fmu_description
+    try:
+        variables = {v.name: v for v in read_fmu_description(fmu).modelVariables}
+    except Exception:  # not an FMU, or a hostile one: FmuPlant refuses it with the reason
+        return config
+    if not any(getattr(v, "dimensions", None) for v in variables.values()):
+        return config
+    p, law = config.plant, config.law
+    feedback_default = law.feedback_outputs == list(p.tracked)
+    p.inputs, p.tracked, p.record = (expand(list(names), variables) for names in (p.inputs, p.tracked, p.record))
+    law.feedback_outputs = list(p.tracked) if feedback_default else expand(list(law.feedback_outputs), variables)
+    return config
 
 
 def _law_options(entry, given: Any) -> dict[str, Any]:

@@ -35,6 +35,7 @@ from fmpy.logging import addLoggerProxy
 from ..errors import PlantError
 from ..feedback import Feedback, LinearPD, linear_pd_of
 from . import compiled as compiled_loop
+from .channels import Access, array_size, channel, is_array, start_values
 from .options import PlantOptions
 
 
@@ -75,6 +76,20 @@ def clip_to_limits(values: list[float], lower, upper) -> list[float]:
             x = hi
         out.append(x)
     return out
+
+
+def _check_size(name: str, dimensions: list[int], value, key: str) -> None:
+    """A PlantError unless ``value`` has one number per element: a number for
+    a scalar (``dimensions`` empty), a list, nested per dimension, for an array."""
+    size = int(np.prod(dimensions)) if dimensions else 1
+    if np.size(np.asarray(value, dtype=float)) != size or (not dimensions and np.ndim(value) != 0):
+        raise PlantError(f"{key} {name} = {value!r}: " + (f"{name} is an array of dimensions {dimensions}; give "
+                         f"{size} numbers, a list nested per dimension, row-major" if dimensions else
+                         f"{name} is a scalar; give a number"))
+
+
+def _dimensions(variable) -> list[int]:
+    return [int(d.start) for d in getattr(variable, "dimensions", None) or []]
 
 
 def fmu_file(path: Path | str) -> Path:
@@ -277,19 +292,25 @@ class FmuPlant:
     def _check_variables(self) -> None:
         """Every name the options give exists with the right causality and type."""
         opts, variables = self.options, self._variables
+        variables_by_vr = {v.valueReference: v for v in variables.values() if v.causality == "input"}
         real = ("Real", "Float64")
 
         def known(causality: str) -> str:
             names = [v.name for v in variables.values() if v.causality == causality]
             return ", ".join(names[:20]) + (" ..." if len(names) > 20 else "") if names else "none"
 
-        def check(name: str, what: str, causalities: tuple[str, ...]) -> None:
-            v = variables.get(name)
+        def check(name: str, what: str, causalities: tuple[str, ...], elements: bool = True) -> None:
+            found = channel(name, variables) if elements else None
+            v = found.variable if found is not None else variables.get(name)
             if v is None:
                 raise PlantError(f"{self.fmu} has no {what} {name!r}; its {causalities[0]}s: {known(causalities[0])}")
-            if getattr(v, "dimensions", None):
+            if is_array(v) and not elements:
                 raise PlantError(f"{self.fmu}: {what} {name!r} is an array variable (FMI 3 dimensions "
-                                 f"{[d.start for d in v.dimensions]}); pyilc drives and reads scalar variables only")
+                                 f"{_dimensions(v)}); pyilc takes a scalar here")
+            if is_array(v) and found is None:
+                raise PlantError(f"{self.fmu}: {what} {name!r} is an array variable (FMI 3 dimensions "
+                                 f"{_dimensions(v)}): name its elements, {name}[1] to {name}[{array_size(v)}] (a run "
+                                 "configuration that names the array means all of them)")
             if v.causality not in causalities:
                 raise PlantError(f"{self.fmu}: {name!r} has causality {v.causality}, not {' or '.join(causalities)}")
             if v.type not in real:
@@ -298,13 +319,38 @@ class FmuPlant:
         for name in opts.inputs:
             check(name, "input", ("input",))
         if opts.disturbance:
-            check(opts.disturbance, "input", ("input",))
-        for kind, names in (("fixed input", opts.fixed_inputs), ("exogenous input", self.exogenous)):
-            for name in names:
-                check(name, kind, ("input",))
+            check(opts.disturbance, "input", ("input",), elements=False)
+        for name in self.exogenous:
+            check(name, "exogenous input", ("input",), elements=False)
+        held_elements: dict[tuple[int, int], str] = {}
+        self._held: dict[int, tuple[object, list[float]]] = {}
+        """The fixed inputs by value reference: the variable and all its elements' values (an array's elements
+        that no fixed input names at their start values)."""
+        for name, value in opts.fixed_inputs.items():
+            found = channel(name, variables) if name not in variables else None
+            v = found.variable if found is not None else variables.get(name)
+            if v is None:
+                raise PlantError(f"{self.fmu} has no fixed input {name!r}; its inputs: {known('input')}")
+            if v.causality != "input":
+                raise PlantError(f"{self.fmu}: {name!r} has causality {v.causality}, not input")
+            held = self._held.setdefault(v.valueReference, (v, start_values(v)))[1]
+            if found is not None:  # one element of an array
+                _check_size(name, [], value, "plant.fixed_inputs")
+                held[found.index] = float(value)
+                held_elements[v.valueReference, found.index] = name
+            else:
+                _check_size(name, _dimensions(v), value, "plant.fixed_inputs")
+                held[:] = [float(x) for x in np.ravel(value)]
+                held_elements.update({(v.valueReference, k): name for k in range(array_size(v))})
         conflict = opts.held_input_conflict(list(self.exogenous), opts.disturbance)
         if conflict:
             raise PlantError(conflict)
+        for name in opts.inputs:  # an element held through its array's name, or the reverse
+            c = channel(name, variables)
+            holder = held_elements.get((c.variable.valueReference, c.index))
+            if holder is not None:
+                raise PlantError(f"plant.fixed_inputs {holder} holds {name}, which plant.inputs drives: an input is "
+                                 "driven by the law or held, not both")
         if self.input_limits is not None and not all(lo < hi for lo, hi in zip(*self.input_limits)):
             lower, upper = self.input_limits
             raise PlantError(f"input limits {list(lower)}, {list(upper)} must be one lower < upper pair per "
@@ -318,10 +364,21 @@ class FmuPlant:
             if v.type not in (*real, "Integer", "Int32"):
                 raise PlantError(f"{self.fmu}: parameter {name!r} is of type {v.type}; pyilc sets real and "
                                  "integer parameters only")
+            _check_size(name, _dimensions(v), value, "plant.parameters")
+        self._in_access = Access.of([channel(n, variables) for n in opts.inputs])
+        self._out_access = Access.of([channel(n, variables) for n in self.recorded])
+        offset = 0
+        for vr in self._in_access.value_references:  # a driven array's held elements keep their fixed values
+            size = array_size(variables_by_vr[vr])
+            if vr in self._held:
+                self._in_access.template[offset:offset + size] = self._held[vr][1]
+            offset += size
 
     def unit(self, name: str) -> str:
-        """The unit the FMU declares for variable ``name`` ("" if none)."""
-        v = self._variables[name]
+        """The unit the FMU declares for variable ``name`` ("" if none; an
+        array element's is its array's)."""
+        found = channel(name, self._variables)
+        v = found.variable if found is not None else self._variables[name]
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
         return unit or ""
 
@@ -338,21 +395,24 @@ class FmuPlant:
     def _set_start_values(self) -> None:
         """The parameters and the fixed inputs, before initialisation."""
         setter = self._slave.setReal if self.fmi_version == 2 else self._slave.setFloat64
-        held = {**self.options.fixed_inputs, **{name: series[0] for name, series in self.exogenous.items()}}
-        for name, value in held.items():
+        for vr, (_, values) in self._held.items():  # an array's elements, row-major
+            self._call(lambda: setter([vr], values))
+        for name, series in self.exogenous.items():
             vr = [self._variables[name].valueReference]
-            self._call(lambda: setter(vr, [float(value)]))
+            self._call(lambda: setter(vr, [float(series[0])]))
         for name, value in self.options.parameters.items():
             v = self._variables[name]
             vr = [v.valueReference]
             if v.type in ("Integer", "Int32"):
-                if float(value) != int(value):
+                values = [float(x) for x in np.ravel(value)]
+                if any(x != int(x) for x in values):
                     raise PlantError(f"parameter {name} = {value} must be an integer")
                 setter = self._slave.setInteger if self.fmi_version == 2 else self._slave.setInt32
-                self._call(lambda: setter(vr, [int(value)]))
+                self._call(lambda: setter(vr, [int(x) for x in values]))
             else:
                 setter = self._slave.setReal if self.fmi_version == 2 else self._slave.setFloat64
-                self._call(lambda: setter(vr, [float(value)]))
+                values = [float(x) for x in np.ravel(value)]
+                self._call(lambda: setter(vr, values))
 
     def _initialize(self) -> None:
         s = self._slave
@@ -374,12 +434,11 @@ class FmuPlant:
 
         v = self._variables
         self._component = self._slave.component
-        m = len(opts.inputs)
-        self._vr_in = (ctypes.c_uint32 * m)(*[v[n].valueReference for n in opts.inputs])
-        self._val_in = (ctypes.c_double * m)()
-        n_out = len(self.recorded)
-        self._vr_out = (ctypes.c_uint32 * n_out)(*[v[n].valueReference for n in self.recorded])
-        self._val_out = (ctypes.c_double * n_out)()
+        a_in, a_out = self._in_access, self._out_access  # one value reference per channel unless grouped
+        self._vr_in = (ctypes.c_uint32 * len(a_in.value_references))(*a_in.value_references)
+        self._val_in = (ctypes.c_double * a_in.n_values)(*a_in.template.tolist())
+        self._vr_out = (ctypes.c_uint32 * len(a_out.value_references))(*a_out.value_references)
+        self._val_out = (ctypes.c_double * a_out.n_values)()
         self._vr_dist = None
         if opts.disturbance:
             self._vr_dist = (ctypes.c_uint32 * 1)(v[opts.disturbance].valueReference)
@@ -408,7 +467,8 @@ class FmuPlant:
         """Current values of the FMU's real variables among ``names`` (for
         instance calculated parameters after initialisation); a name the FMU
         does not have, or not as a real, is left out."""
-        present = [n for n in names if n in self._variables and self._variables[n].type in ("Real", "Float64")]
+        present = [n for n in names if n in self._variables and self._variables[n].type in ("Real", "Float64")
+                   and not is_array(self._variables[n])]
         if not present:
             return {}
         getter = self._slave.getReal if self.fmi_version == 2 else self._slave.getFloat64
@@ -496,8 +556,18 @@ class FmuPlant:
         inputs = ", ".join(opts.inputs)
 
         base = ctypes.addressof(buffer)
+        a_in, a_out = self._in_access, self._out_access
+        grouped_out = a_out.grouped
+        n_vr_out, n_vr_in, n_val_in = len(a_out.value_references), len(a_in.value_references), a_in.n_values
+        if grouped_out:  # FMI 3 arrays: every element of the recorded variables, then the channels picked out
+            values_out, picks = self._val_out, a_out.positions
+            values_out_address = ctypes.addressof(values_out)
 
         def read(k):
+            if grouped_out:
+                status = get(comp, vr_out, n_vr_out, values_out_address, a_out.n_values)
+                outputs[k] = [values_out[i] for i in picks]
+                return status
             target = base + k * row_bytes
             return get(comp, vr_out, n_out, target, n_out) if fmi3 else get(comp, vr_out, n_out, target)
 
@@ -510,10 +580,14 @@ class FmuPlant:
             uk = [a + b for a, b in zip(ff[k], feedback(k, outputs[k]))] if feedback is not None else ff[k]
             if limits is not None:
                 uk = clip_to_limits(uk, *limits)
-            for j in range(m):
-                val_in[j] = uk[j]
+            if a_in.grouped:
+                for j, position in enumerate(a_in.positions):
+                    val_in[position] = uk[j]
+            else:
+                for j in range(m):
+                    val_in[j] = uk[j]
             u[k] = uk
-            status = set_(comp, vr_in, m, val_in, m) if fmi3 else set_(comp, vr_in, m, val_in)
+            status = set_(comp, vr_in, n_vr_in, val_in, n_val_in) if fmi3 else set_(comp, vr_in, m, val_in)
             if status > 1:
                 raise self._fail(f"setting {inputs} = {[float(x) for x in uk]!r}", k, status)
             if dist is not None:
@@ -548,6 +622,11 @@ class FmuPlant:
         if loop not in ("auto", "compiled", "python"):
             raise PlantError(f"loop = {loop!r} is not one of auto, compiled, python")
         if loop == "python":
+            return None
+        if self._in_access.grouped or self._out_access.grouped:
+            if loop == "compiled":
+                raise PlantError("the compiled trial loop cannot run this trial: it steps scalar variables, and the "
+                                 "FMU's driven or recorded variables are arrays (set plant.loop to auto or python)")
             return None
         runnable = feedback is None or (form is not None and len(form.indices) <= compiled_loop.MAX_FEEDBACK_CHANNELS)
         module = compiled_loop.load() if runnable else None
@@ -661,6 +740,12 @@ def variable_facts(fmu: Path | str, names: list[str] | tuple[str, ...]) -> dict[
     """
     md = read_fmu_description(fmu_file(fmu))
     variables = {v.name: v for v in md.modelVariables}
+    elements = [n for n in names if n not in variables and channel(n, variables) is not None]
+    if elements or any(is_array(variables[n]) for n in names if n in variables):
+        arrays = elements or [n for n in names if n in variables and is_array(variables[n])]
+        raise PlantError(f"{fmu}: {', '.join(arrays)} {'are' if len(arrays) > 1 else 'is'} (of) an FMI 3 array "
+                         "variable; the exported and learner FMUs and their system files connect scalar variables "
+                         "only")
     missing = [n for n in names if n not in variables]
     if missing:
         raise PlantError(f"{fmu} has no variable {', '.join(missing)}")

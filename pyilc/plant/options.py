@@ -28,9 +28,13 @@ class PlantOptions:
     fmu : str
         The FMU file.
     inputs : list[str]
-        The m inputs the law drives (real variables).
+        The m inputs the law drives (real variables). An FMI 3 array
+        variable ``u`` means all its elements, ``u[1]`` to ``u[n]``
+        (row-major, 1-based); ``u[2]`` names one (a run configuration
+        expands an array's name; ``FmuPlant`` takes the elements' names).
     tracked : list[str]
-        [``outputs``] The p outputs that track the reference.
+        [``outputs``] The p outputs that track the reference (an array's
+        name means its elements, as for ``inputs``).
     record : list[str]
         More outputs recorded at every communication point. The plant
         records ``recorded()``: the tracked outputs, those a feedback
@@ -44,11 +48,15 @@ class PlantOptions:
         Trial length T, s; N = round(T/h) steps.
     parameters : dict
         FMU parameter values set before initialisation (in the units the
-        FMU declares).
+        FMU declares); an FMI 3 array parameter takes a list, nested per
+        dimension (row-major): ``A = [[-1.0, 0.4], [0.3, -3.0]]``.
     fixed_inputs : dict
         Inputs the law does not drive, held at these values (their units) in
         every trial, e.g. a supply pressure or a load: set before
         initialisation, with the parameters, so both rewinds restore them.
+        A whole FMI 3 array takes a list; one element (``u[1] = 0.5``) a
+        number, the array's other elements keeping their start values or
+        the values the law drives.
     exogenous_file : str
         A CSV (header ``time,<input names>``) of inputs the law does not
         drive that follow a time series, the same every trial: the first
@@ -75,8 +83,8 @@ class PlantOptions:
     disturbance: str = "tau_dist"
     step_size: float = 1e-3
     stop_time: float = 6.0
-    parameters: dict[str, float] = field(default_factory=dict)
-    fixed_inputs: dict[str, float] = field(default_factory=dict)
+    parameters: dict[str, float | list] = field(default_factory=dict)
+    fixed_inputs: dict[str, float | list] = field(default_factory=dict)
     exogenous_file: str = ""
     input_min: float | list[float] = -math.inf
     input_max: float | list[float] = math.inf
