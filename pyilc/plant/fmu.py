@@ -743,9 +743,9 @@ def variable_facts(fmu: Path | str, names: list[str] | tuple[str, ...]) -> dict[
     elements = [n for n in names if n not in variables and channel(n, variables) is not None]
     if elements or any(is_array(variables[n]) for n in names if n in variables):
         arrays = elements or [n for n in names if n in variables and is_array(variables[n])]
-        raise PlantError(f"{fmu}: {', '.join(arrays)} {'are' if len(arrays) > 1 else 'is'} (of) an FMI 3 array "
-                         "variable; the exported and learner FMUs and their system files connect scalar variables "
-                         "only")
+        what = "elements of an" if elements else "an"
+        raise PlantError(f"{fmu}: {', '.join(arrays)}: {what} FMI 3 array variable; the exported and learner FMUs "
+                         "and their system files connect scalar variables only")
     missing = [n for n in names if n not in variables]
     if missing:
         raise PlantError(f"{fmu} has no variable {', '.join(missing)}")
