@@ -1,5 +1,6 @@
-"""The learner as a model of the builder: a PD-family ILC law that learns one
-trial per simulation inside any co-simulation engine
+"""The learner as a model of the builder: an ILC law (the PD family, or
+norm-optimal ILC by its Riccati recursions) that learns one trial per
+simulation inside any co-simulation engine
 (``models/learner/learner.c``; its header says what it computes and how it
 keeps its store).
 
@@ -29,6 +30,28 @@ DEFAULT_STORE = "ilc_store"
 GAINS = ("psi1", "phi1", "psi2", "phi2")
 """The law's gains: feedback P and D (psi1, phi1, on the fed-back outputs)
 and learning P and D (psi2, phi2, on the tracked outputs)."""
+
+
+@dataclass
+class RiccatiUpdate:
+    """Norm-optimal ILC as the learner runs it: the input change v[0..N-1]
+    of the finite-horizon LQ tracking problem on a realisation x[k+1] = A
+    x[k] + B u[k], y[k] = C x[k] of the plant's identified pulse responses,
+    by two recursions over the trial (backward for the costate from the
+    error, forward from rest for the states), with the target-independent
+    Riccati gains K_k and solves J_k compiled in.
+
+    Parameters
+    ----------
+    a, b, c : ndarray, shapes (n, n), (n, m), (p, n)
+    gains, solves : ndarray, shape (N, m, n)
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    gains: np.ndarray
+    solves: np.ndarray
 
 
 @dataclass
@@ -83,7 +106,14 @@ class Learner:
         The header of ``history.csv`` (without the newline).
     settled_after_s : float
         Where the "after" columns of the history start, s.
+    divergence_bound : float
+        A trial whose |e| passes it (or is not finite) is recorded and
+        stops the learning, as in ``pyilc run``.
     description : str
+    riccati : RiccatiUpdate, optional
+        Norm-optimal ILC instead of the PD family: its update replaces
+        u_i + f lead(psi2 e + phi2 de/dt) (no gains, lead, angle or
+        feedback then).
     """
 
     drives: list[Signal]
@@ -108,10 +138,24 @@ class Learner:
     configuration_sha256: str
     history_header: str
     settled_after_s: float = 0.5
+    divergence_bound: float = 100.0
     description: str = "A PD-family ILC law that learns one trial per simulation"
+    riccati: RiccatiUpdate | None = None
 
     def __post_init__(self) -> None:
         m, p = len(self.drives), len(self.tracked)
+        if self.riccati is not None:
+            r = self.riccati
+            order, samples = r.a.shape[0], len(self.reference) - 1
+            shapes = {"a": (order, order), "b": (order, m), "c": (p, order), "gains": (samples, m, order),
+                      "solves": (samples, m, order)}
+            for key, shape in shapes.items():
+                value = np.asarray(getattr(r, key), dtype=float)
+                if value.shape != shape or not np.isfinite(value).all():
+                    raise ValueError(f"the Riccati update's {key} has shape {value.shape}; expected {shape}, finite")
+                setattr(r, key, value)
+            if self.used or self.fed_back or self.angle:
+                raise ValueError("a norm-optimal learner has no PD gains, feedback or angle factors")
         self.reference = np.asarray(self.reference, dtype=float).reshape(-1, p)
         self.initial_feedforward = np.asarray(self.initial_feedforward, dtype=float).reshape(-1, m)
         n = len(self.reference)
@@ -174,6 +218,7 @@ def _tables_header(c: Learner, variables: dict[str, Variable]) -> str:
         f"#define N_FB {len(c.fed_back)}", f"#define FB_SLOTS {max(len(c.fed_back), 1)}",
         f"#define DELAY {c.delay}", f"#define LEAD {c.lead}L", f"#define ANGLE {int(c.angle)}",
         f"#define STEP_SIZE {float(c.step_size)!r}", f"#define SETTLED_AFTER_S {float(c.settled_after_s)!r}",
+        f"#define DIVERGENCE_BOUND {c_number(c.divergence_bound)}",
         f"#define N_SECTIONS {sections}", f"#define SECTION_SLOTS {max(sections, 1)}", f"#define PADLEN {c.q_padlen}L",
         f"#define LIMITED {int(c.limited)}", f"#define N_GAINS {len(c.gain_parameters())}",
         f"#define N_CONFIG_LINES {len(config_lines)}", "",
@@ -201,7 +246,26 @@ def _tables_header(c: Learner, variables: dict[str, Variable]) -> str:
         "static const double ZI[SECTION_SLOTS][2] = {", c_rows(c.q_initial if sections else np.zeros((1, 2))), "};",
         "static const double REFERENCE[N_SAMPLES][N_REF] = {", c_rows(c.reference), "};",
         "static const double INITIAL_FF[N_SAMPLES][N_OUT] = {", c_rows(c.initial_feedforward), "};", "",
-        "#endif", ""])
+        *_riccati_tables(c.riccati, m, p), "#endif", ""])
+
+
+def _riccati_tables(r: RiccatiUpdate | None, m: int, p: int) -> list[str]:
+    """The norm-optimal update's tables (NORM_OPTIMAL 0 and placeholders for a PD-family learner)."""
+    if r is None:
+        return ["#define NORM_OPTIMAL 0", "#define ORDER 1",
+                "static const double RA[1][1] = {{0.0}}, RB[1][N_OUT] = {{0.0}}, RC[N_REF][1] = {{0.0}};",
+                "static const double RGAINS[1][N_OUT][1] = {{{0.0}}}, RSOLVES[1][N_OUT][1] = {{{0.0}}};", ""]
+
+    def blocks(table):  # (N, m, n) as nested initialisers
+        return ",\n".join("    {" + ", ".join("{" + ", ".join(c_number(x) for x in row) + "}" for row in block) + "}"
+                           for block in table)
+
+    return ["#define NORM_OPTIMAL 1", f"#define ORDER {r.a.shape[0]}",
+            "static const double RA[ORDER][ORDER] = {", c_rows(r.a), "};",
+            "static const double RB[ORDER][N_OUT] = {", c_rows(r.b), "};",
+            "static const double RC[N_REF][ORDER] = {", c_rows(r.c), "};",
+            "static const double RGAINS[N_SAMPLES - 1][N_OUT][ORDER] = {", blocks(r.gains), "};",
+            "static const double RSOLVES[N_SAMPLES - 1][N_OUT][ORDER] = {", blocks(r.solves), "};", ""]
 
 
 def _documentation(c: Learner, variables: tuple[Variable, ...]) -> str:

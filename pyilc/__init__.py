@@ -38,8 +38,8 @@ _MODULE_OF = {
     "plant.fmu": ("FmuPlant", "Trial"),
     "plant.options": ("PlantOptions",),
     "experiment.reference": ("read_reference_csv", "reference_signal"),
-    "laws.registry": ("LAW_NAMES", "AnalysisSetting", "FrozenLaw", "LawAnalysis", "LawEntry", "law_entry", "law_names",
-                      "register"),
+    "laws.registry": ("LAW_NAMES", "AnalysisSetting", "FrozenLaw", "LawAnalysis", "LawEntry", "LearnerLaw", "law_entry",
+                      "law_names", "register"),
     "run.runner": ("IlcRun", "RunResult"),
     "signals": ("ZeroPhaseLowPass", "error_measures"),
 }
@@ -60,6 +60,7 @@ __all__ = [
     "FmuPlant", "PlantOptions", "Trial",
     "reference_signal", "read_reference_csv",
     "LAW_NAMES", "LawEntry", "register", "law_entry", "law_names", "LawAnalysis", "FrozenLaw", "AnalysisSetting",
+    "LearnerLaw",
     "LearningLaw", "PDLaw", "PDGains", "LinearPD", "PDFeedback",
     "NormOptimalLaw", "TrialData", "make_pd_law",
     "GradientLaw", "LinearExperiments", "PulseModel", "PlantExperiments",

@@ -481,7 +481,8 @@ def build_parser() -> argparse.ArgumentParser:
     export.set_defaults(func=cmd_export)
 
     learner = sub.add_parser("learner", help="the learning law as an FMU that learns one trial per simulation",
-                             description="Build the learner FMU (FMI 2 and 3, native C) of a PD-family law into "
+                             description="Build the learner FMU (FMI 2 and 3, native C) of a PD-family law or "
+                                         "norm-optimal ILC into "
                                          "OUT/fmi2/ and OUT/fmi3/, and OUT/system.ssp (and OUT/osp/ for an FMI 2 "
                                          "plant) connecting the configured plant to it. Each simulation of the "
                                          "system is one trial: the learner keeps its feed-forward and history in "
@@ -489,7 +490,7 @@ def build_parser() -> argparse.ArgumentParser:
                                          "simulating process's working directory).")
     _common(learner)
     learner.add_argument("--law", choices=_LawNames(), metavar="LAW",
-                         help="learning law, of the PD family (default from the config)")
+                         help="learning law: the PD family or norm-optimal (default from the config)")
     learner.add_argument("--out", type=Path, default=None,
                          help="output folder (default: learner; with --report, the store)")
     learner.add_argument("--report", type=Path, metavar="STORE",

@@ -120,6 +120,50 @@ def test_a_foreign_plant_with_a_fixed_input_and_feedthrough_learns_through_the_s
     np.testing.assert_allclose(store_history(tmp_path / "ilc_store").rms_error, expected.rms_error, rtol=1e-9)
 
 
+def test_norm_optimal_ilc_learns_inside_the_learner_as_in_pyilc_run(fmus, tmp_path):
+    """The stretch: pyilc identifies the plant, realises it and computes the Riccati gains when it builds the
+    learner; the learner runs the two recursions of each update. Ten simulations give pyilc run's history (its
+    Riccati solver) to 1e-9; with input limits (a QP) the learner is refused by name."""
+    config = configuration(fmus[2], "norm-optimal")
+    config.trials = 10
+    build = build_learner(config, tmp_path / "learner")
+    expected = IlcRun(config, tmp_path / "run").run(progress=False, plots=False).history
+    assert expected.rms_error[-1] < 0.01 * expected.rms_error[0]
+    for _ in range(10):
+        simulate(build, 2, tmp_path / "store", config)
+    np.testing.assert_allclose(store_history(tmp_path / "store").rms_error, expected.rms_error, rtol=1e-9, atol=0)
+    limited = for_law({"plant": {"fmu": str(fmus[2]), "stop_time": STOP, "input_min": -1.0, "input_max": 1.0},
+                       "law": {}}, "norm-optimal")
+    with pytest.raises(ConfigError, match="the learner does not run norm-optimal ILC's constrained update"):
+        build_learner(limited, tmp_path / "limited")
+    assert not (tmp_path / "limited").exists()
+
+
+def test_a_diverging_trial_is_recorded_and_stops_the_learning_as_in_pyilc_run(fmus, tmp_path):
+    """divergence_bound: the trial that passes it is recorded (as pyilc run records it before it stops), the
+    store says it stopped, the next simulation is refused with the reason, and the store is not exported."""
+    from pyilc.errors import DivergenceError
+    from pyilc.export.learner_store import export_store, read_store
+    from pyilc.export.loop_files import ExportError
+    config = for_law({"plant": {"fmu": str(fmus[2]), "stop_time": STOP}, "divergence_bound": 0.05, "law": {}}, "cl-pd")
+    build = build_learner(config, tmp_path / "learner")
+    with pytest.raises(DivergenceError) as stopped:
+        IlcRun(config, tmp_path / "run").run(progress=False, plots=False)
+    expected = stopped.value.result.history
+    store = tmp_path / "store"
+    simulate(build, 2, store, config)
+    np.testing.assert_allclose(store_history(store).rms_error, expected.rms_error, rtol=1e-9)
+    assert read_store(store).stopped
+    messages: list[str] = []
+    slave = learner_instance(build.fmus[3], "after", store, messages)
+    with pytest.raises(Exception, match="ExitInitializationMode"):
+        slave.exitInitializationMode()
+    slave.freeInstance()
+    assert any("the learning diverged at trial 0" in m for m in messages), messages
+    with pytest.raises(ExportError, match="diverged at trial 0"):
+        export_store(store, tmp_path / "export")
+
+
 def test_the_learner_fmus_validate_and_name_their_variables(runs):
     _, _, build, _ = runs["ocl-pd-beta"]
     for version, path in build.fmus.items():
@@ -291,7 +335,7 @@ def test_a_store_reads_as_a_run_and_exports_the_controller_of_its_next_trial(run
 
 
 def test_what_the_learner_cannot_run_is_refused_and_nothing_written(fmus, tmp_path):
-    for config, match in [(configuration(fmus[2], "norm-optimal"), "PD family"),
+    for config, match in [(configuration(fmus[2], "gradient"), "the learner FMU runs p, d, pd, cl-pd"),
                           (for_law({"plant": {"fmu": str(fmus[2])}, "noise_std": 1e-4, "law": {}}, "cl-pd"),
                            "noise_std")]:
         with pytest.raises(ConfigError, match=match):

@@ -1,7 +1,7 @@
 """The learning leaves Python: ``pyilc learner --config F --out DIR`` builds,
 from a run configuration, the learner FMU (FMI 2 and 3, native C: the
-configured PD-family law, learning one trial per simulation, see
-``fmu_build.learner``) and the system files that connect the configured
+configured PD-family law, or norm-optimal ILC with the Riccati gains pyilc
+computes, learning one trial per simulation, see ``fmu_build.learner``) and the system files that connect the configured
 plant to it: ``DIR/system.ssp`` (with OMSimulator's annotation) and, for an
 FMI 2 plant, ``DIR/osp/`` (libcosim).
 
@@ -22,12 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_build.learner import DEFAULT_STORE, GAINS, Learner, learner_spec
+from fmu_build.learner import DEFAULT_STORE, Learner, RiccatiUpdate, learner_spec
 
 from ..errors import ConfigError
 from ..experiment.config import RunConfig, has_input_limits, to_toml
 from ..experiment.setup import Experiment
-from ..laws.pd import PD_LAW_GAINS
 from ..laws.registry import law_entry, law_names
 from ..plant.fmu import variable_facts
 from ..run.history import history_fields
@@ -68,9 +67,9 @@ def _check_learnable(config: RunConfig) -> None:
     """A ConfigError for what the learner cannot run, before anything is built."""
     entry = law_entry(config.law.name)
     if entry.learner is None:
-        pd_family = [name for name in law_names() if law_entry(name).learner is not None]
-        raise ConfigError(f"law.name = {config.law.name!r}: the learner FMU runs the PD family ({', '.join(pd_family)}); "
-                          "run this law with `pyilc run`, or export its learned controller with `pyilc export`")
+        learnable = [name for name in law_names() if law_entry(name).learner is not None]
+        raise ConfigError(f"law.name = {config.law.name!r}: the learner FMU runs {', '.join(learnable)}; run this "
+                          "law with `pyilc run`, or export its learned controller with `pyilc export`")
     if config.noise_std or config.disturbance_amplitude:
         raise ConfigError(f"noise_std = {config.noise_std:g} and disturbance_amplitude = "
                           f"{config.disturbance_amplitude:g}: the learner FMU learns on the plant as the system "
@@ -87,11 +86,11 @@ def learner_of(config: RunConfig) -> tuple[Learner, dict]:
     learner cannot run, PlantError for an FMU without the signals)."""
     _check_learnable(config)
     with Experiment(config) as experiment:
-        law = law_entry(config.law.name).learner(experiment.law)
+        built = experiment.law
+        law = law_entry(config.law.name).learner(built)
         recorded, reference = list(experiment.plant.recorded), experiment.reference
     plant = config.plant
-    uses_feedback = any(law.gains.used(k) for k in law_entry(config.law.name).feedback_gains)
-    fed_back_names = [recorded[c] for c in law.feedback_indices] if uses_feedback else []
+    fed_back_names = [recorded[c] for c in law.feedback_columns]
     measured = list(dict.fromkeys([*plant.tracked, *fed_back_names]))
     facts = variable_facts(Path(plant.fmu), list(dict.fromkeys([*plant.inputs, *measured, *plant.parameters,
                                                                 *plant.fixed_inputs])))
@@ -105,16 +104,17 @@ def learner_of(config: RunConfig) -> tuple[Learner, dict]:
         tracked=[measured.index(name) for name in plant.tracked],
         fed_back=[measured.index(name) for name in fed_back_names],
         reference=reference,
-        initial_feedforward=law.initial_input if law.initial_input is not None else np.zeros((n, m)),
-        gains={key: getattr(law.gains, key) for key in GAINS}, used=PD_LAW_GAINS[config.law.name],
-        lead=law.lead_samples, angle=law.angle == "latest", delay=law.feedback_delay, step_size=plant.step_size,
+        initial_feedforward=built.initial_input if built.initial_input is not None else np.zeros((n, m)),
+        gains=dict(law.gains), used=law.used, lead=law.lead, angle=law.angle, delay=law.delay,
+        step_size=plant.step_size,
         q_sections=q.sections if q is not None else np.zeros((0, 6)),
         q_initial=q.steady_state() if q is not None else np.zeros((0, 2)), q_padlen=q.padlen if q is not None else 0,
         lower=np.asarray(lower, dtype=float), upper=np.asarray(upper, dtype=float), limited=has_input_limits(config),
         configuration=to_toml(config), configuration_sha256=configuration_sha256(config),
         history_header=",".join(history_fields(list(plant.tracked), has_input_limits(config))),
-        settled_after_s=SETTLED_AFTER_S,
-        description=f"The {config.law.name} law, learning one trial per simulation of {Path(plant.fmu).name}")
+        settled_after_s=SETTLED_AFTER_S, divergence_bound=config.divergence_bound,
+        description=f"The {config.law.name} law, learning one trial per simulation of {Path(plant.fmu).name}",
+        riccati=RiccatiUpdate(*law.riccati) if law.riccati is not None else None)
     return learner, facts
 
 
@@ -127,7 +127,8 @@ def build_learner(config: RunConfig, out_dir: Path | str) -> LearnerBuild:
     Raises
     ------
     ConfigError
-        A law outside the PD family, simulated noise or a disturbance, an
+        A law the learner does not run (gradient ILC; norm-optimal ILC
+        without its Riccati solver or with input limits), simulated noise or a disturbance, an
         exogenous series, or an output folder that is a file.
     """
     out = Path(out_dir)

@@ -60,6 +60,9 @@ class LearnerStore:
         The next trial's feed-forward, in the inputs' units.
     last_u, last_y : ndarray, shape (N+1, m) and (N+1, p)
         The last trial's applied input and tracked outputs.
+    stopped : bool
+        The last trial diverged (passed ``divergence_bound``): the learner
+        runs no more trials in this store.
     """
 
     path: Path
@@ -71,6 +74,7 @@ class LearnerStore:
     feedforward: np.ndarray
     last_u: np.ndarray
     last_y: np.ndarray
+    stopped: bool = False
 
     @property
     def trials(self) -> int:
@@ -136,7 +140,8 @@ def read_store(path: Path | str) -> LearnerStore:
         feedforward = _table(path / "u_ff.csv", m, n)
         last = _table(path / "last_trial.csv", m + p, n)
     return LearnerStore(path, config, history, state.get("configuration_sha256", ""),
-                        float(state.get("cos_beta", "0")), gains, feedforward, last[:, :m], last[:, m:])
+                        float(state.get("cos_beta", "0")), gains, feedforward, last[:, :m], last[:, m:],
+                        "stopped" in state)
 
 
 def export_store(store_dir: Path | str, out_dir: Path | str | None = None) -> Export:
@@ -158,6 +163,9 @@ def export_store(store_dir: Path | str, out_dir: Path | str | None = None) -> Ex
                           "learner was made in)")
     if not store.trials:
         raise ExportError(f"{store.path} holds no finished trial to export")
+    if store.stopped:
+        raise ExportError(f"the learning in {store.path} diverged at trial {store.trials - 1}; its controller is not "
+                          "exported")
     if configuration_sha256(config) != store.configuration_sha256:
         raise ExportError(f"{store.path} was learned on other files than {config.plant.fmu} and the configuration's "
                           "other files hold now; the exported system would connect another plant")

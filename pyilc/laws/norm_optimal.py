@@ -116,6 +116,13 @@ class NormOptimalLaw(LearningLaw):
         u[-1] = u[-2]
         return u
 
+    @property
+    def riccati_tracker(self) -> RiccatiTracker:
+        """The Riccati solver's tracker (its gains and solves), for the learner FMU; the Riccati solver only."""
+        if self.solver_used != "riccati":
+            raise ValueError("the dense solver has no Riccati tracker")
+        return self._tracker
+
     def constrained_change(self, error: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The input change (N, m) minimising the norm-optimal cost with
         u + du inside ``input_limits`` on every sample: the sparse QP on the

@@ -116,6 +116,25 @@ GridKey = str | tuple[str, ...]
 
 
 @dataclass(frozen=True)
+class LearnerLaw:
+    """A law as the learner FMU (``pyilc learner``) compiles it in, in plain
+    arrays: the PD gains (m-by-p, by name) and which of them are the law's,
+    the lead (samples), the angle factors (``latest``) or none, the feedback
+    delay and fed-back columns (of the recorded outputs; empty for no
+    feedback), the Q filter, and for norm-optimal ILC its realisation and
+    Riccati tables (A, B, C, gains K_k, solves J_k) instead."""
+
+    gains: dict[str, np.ndarray]
+    used: tuple[str, ...]
+    lead: int
+    angle: bool
+    delay: int
+    feedback_columns: list[int]
+    q_filter: ZeroPhaseLowPass | None
+    riccati: tuple[np.ndarray, ...] | None = None
+
+
+@dataclass(frozen=True)
 class LawEntry:
     """One learning law.
 
@@ -149,9 +168,9 @@ class LawEntry:
         ``analyse(law, setting: AnalysisSetting) -> LawAnalysis``: what
         ``pyilc analyze`` reports of the law beyond its predicted errors.
     learner : callable, optional
-        ``learner(law) -> PDLaw``: the PD-family law the learner FMU
-        (``pyilc learner``) compiles in for the built law; None for a law
-        the learner cannot run.
+        ``learner(law) -> LearnerLaw``: the built law as the learner FMU
+        (``pyilc learner``) compiles it in (a ConfigError for a set-up it
+        cannot run); None for a law the learner cannot run.
     """
 
     name: str
@@ -164,7 +183,7 @@ class LawEntry:
     tune_grid: Mapping[GridKey, Sequence] | None = None
     check: Callable[[Any], None] | None = None
     analyse: Callable[[LearningLaw, AnalysisSetting], LawAnalysis] | None = None
-    learner: Callable[[LearningLaw], PDLaw] | None = None
+    learner: Callable[[LearningLaw], LearnerLaw] | None = None
 
 
 _LAWS: dict[str, LawEntry] = {}
@@ -310,11 +329,32 @@ _PD_LAWS = [
      _OPEN_CLOSED_GRID),
 ]
 
-def _pd_learner(law: LearningLaw) -> PDLaw:
-    """A PD-family law runs in the learner as it is."""
+def _pd_learner(law: LearningLaw) -> LearnerLaw:
+    """A PD-family law as the learner runs it: its gains, lead, angle, feedback and Q filter."""
     if not isinstance(law, PDLaw):
         raise TypeError(f"{type(law).__name__} is not a PD-family law")
-    return law
+    g = law.gains
+    uses_feedback = g.used("psi1") or g.used("phi1")
+    return LearnerLaw({k: getattr(g, k) for k in ("psi1", "phi1", "psi2", "phi2")}, PD_LAW_GAINS[law.name],
+                      law.lead_samples, law.angle == "latest", law.feedback_delay,
+                      law.feedback_indices if uses_feedback else [], law.q_filter)
+
+
+def _norm_optimal_learner(law: LearningLaw) -> LearnerLaw:
+    """Norm-optimal ILC as the learner runs it: the Riccati solver's realisation and gains, computed here and
+    compiled in (the learner runs the two recursions of each update)."""
+    if not isinstance(law, NormOptimalLaw):
+        raise TypeError(f"{type(law).__name__} is not norm-optimal ILC")
+    if law.solver_used != "riccati":
+        raise ConfigError("law.norm_optimal_solver: the learner runs norm-optimal ILC by its Riccati recursion, and "
+                          "this plant's realisation was not good enough for it (pyilc run uses the dense solver); "
+                          "run this law with `pyilc run`")
+    if law.input_limits is not None:
+        raise ConfigError("plant.input_min / input_max: the learner does not run norm-optimal ILC's constrained "
+                          "update (a QP); run it with `pyilc run`, or use a PD-family law in the learner")
+    tracker = law.riccati_tracker
+    return LearnerLaw({}, (), 0, False, 0, [], law.q_filter,
+                      (law.system.A, law.system.B, law.system.C, tracker.gains, tracker.solves))
 
 
 for _name, _summary, _defaults, _grid in _PD_LAWS:
@@ -323,7 +363,7 @@ for _name, _summary, _defaults, _grid in _PD_LAWS:
                       feedback_gains=tuple(g for g in _gains if g in ("psi1", "phi1")), tune_grid=_grid,
                       analyse=_analyse_pd, learner=_pd_learner))
 register(LawEntry("norm-optimal", "norm-optimal ILC on the lifted model identified from the plant",
-                  _build_norm_optimal, _NOT_PD, analyse=_analyse_norm_optimal))
+                  _build_norm_optimal, _NOT_PD, analyse=_analyse_norm_optimal, learner=_norm_optimal_learner))
 register(LawEntry("gradient", "gradient ILC: u += gamma G^T e", _build_gradient, _NOT_PD, check=_check_gradient))
 register(LawEntry("gradient-cg", "conjugate-gradient ILC across trials (CGLS on |e|^2)", _build_gradient, _NOT_PD,
                   check=_check_gradient))
