@@ -328,13 +328,15 @@ def cmd_learner(args: argparse.Namespace) -> int:
     if args.report is not None:
         return _report_store(args.report, args.out)
     from .export.learner import build_learner
-    result = build_learner(_config(args), args.out if args.out is not None else Path("learner"))
+    config = _config(args)
+    result = build_learner(config, args.out if args.out is not None else Path("learner"))
     for version, path in sorted(result.fmus.items()):
         print(f"wrote {path} (FMI {version}.0)")
     print(f"wrote {result.ssp}" + (f" and {result.osp}" if result.osp else ""))
     for note in result.notes:
         print(f"note: {note}")
-    print(f"each simulation of {result.ssp} is one trial, e.g. `OMSimulator {result.ssp}` thirty times")
+    print(f"each simulation of {result.ssp} is one trial: run `OMSimulator --stopTime={config.plant.stop_time:g} "
+          f"{result.ssp}` (or examples/fmpy_master.py) once per trial")
     return 0
 
 
