@@ -361,6 +361,33 @@ def test_thirty_runs_of_the_system_in_ecos_reproduce_pyilc_run(runs, tmp_path, m
     np.testing.assert_allclose(got.rms_error, expected.rms_error, rtol=1e-9, atol=0)
 
 
+def test_libcosim_running_the_osp_file_a_step_past_the_stop_time_reproduces_pyilc_run(fmus, tmp_path, monkeypatch):
+    """libcosim (FMI 2, Jacobi) loads osp/ itself. It does not set the learner's inputs after its last step, so a
+    simulation that ends at the stop time does not count (the learner logs why and how to fix it); one step past
+    it gives the learner the last sample, and ten such simulations give pyilc run's history (feedback delayed by a
+    sample, as a Jacobi master needs)."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    log_output_level(CosimLogLevel.WARNING)
+    config = configuration(fmus[2], "ocl-pd-beta", feedback_delay_samples=1)
+    config.trials = 10
+    build = build_learner(config, tmp_path / "learner")
+    expected = IlcRun(config, tmp_path / "run").run(progress=False, plots=False).history
+    monkeypatch.chdir(tmp_path)
+
+    def simulate_libcosim(steps):
+        execution = CosimExecution.from_osp_config_file(str(build.osp.parent))
+        for _ in range(steps):
+            assert execution.step()
+        del execution  # terminates and frees the FMUs
+
+    simulate_libcosim(config.plant.n_steps)
+    assert not (tmp_path / "ilc_store" / "history.csv").exists()
+    for _ in range(10):
+        simulate_libcosim(config.plant.n_steps + 1)
+    np.testing.assert_allclose(store_history(tmp_path / "ilc_store").rms_error, expected.rms_error, rtol=1e-9)
+
+
 @pytest.mark.skipif(omsimulator() is None, reason="OMSimulator is not installed: set OMSIMULATOR to its program "
                                                    "or put it on PATH")
 def test_thirty_runs_of_the_system_in_omsimulator_reproduce_pyilc_run(runs, tmp_path):
