@@ -14,7 +14,7 @@ from one simulation to the next. pyilc's ``pyilc learner`` fills in
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -114,6 +114,11 @@ class Learner:
         Norm-optimal ILC instead of the PD family: its update replaces
         u_i + f lead(psi2 e + phi2 de/dt) (no gains, lead, angle or
         feedback then).
+    exogenous : list[Signal]
+        Plant inputs the law does not drive that follow a time series (the
+        configuration's ``plant.exogenous_file``): the learner replays them
+        as outputs named after them, value k at t_k.
+    exogenous_table : ndarray, shape (N+1, len(exogenous)), optional
     """
 
     drives: list[Signal]
@@ -141,9 +146,15 @@ class Learner:
     divergence_bound: float = 100.0
     description: str = "A PD-family ILC law that learns one trial per simulation"
     riccati: RiccatiUpdate | None = None
+    exogenous: list[Signal] = field(default_factory=list)
+    exogenous_table: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         m, p = len(self.drives), len(self.tracked)
+        table = np.zeros((len(self.reference), 0)) if self.exogenous_table is None else self.exogenous_table
+        self.exogenous_table = np.asarray(table, dtype=float).reshape(len(self.reference), len(self.exogenous))
+        if not np.isfinite(self.exogenous_table).all():
+            raise ValueError("the exogenous table is not finite")
         if self.riccati is not None:
             r = self.riccati
             order, samples = r.a.shape[0], len(self.reference) - 1
@@ -231,6 +242,11 @@ def _tables_header(c: Learner, variables: dict[str, Variable]) -> str:
         "static const int GAIN_INDEX[] = {" + ", ".join(f"R_{variables[g[0]].c_name}" if g[0] else "0"
                                                           for g in gain_list) + "};",
         f"static const char *const INPUT_NAMES[N_OUT] = {names([s.name for s in c.drives])};",
+        f"#define N_EXO {len(c.exogenous)}", f"#define EXO_SLOTS {max(len(c.exogenous), 1)}",
+        "static const int EXO_INDEX[EXO_SLOTS] = {" + (", ".join(f"R_{flat_name(x.name)}" for x in c.exogenous)
+                                                     or "0") + "};",
+        "static const double EXOGENOUS[N_SAMPLES][EXO_SLOTS] = {",
+        c_rows(c.exogenous_table if c.exogenous else np.zeros((c.samples, 1))), "};",
         f"static const char CONFIG_SHA256[] = {c_string(c.configuration_sha256)};",
         f"static const char U_FF_HEADER[] = {c_string('time,' + ','.join(s.name for s in c.drives) + chr(10))};",
         "static const char LAST_TRIAL_HEADER[] = "
@@ -294,7 +310,11 @@ def learner_spec(learner: Learner, work_dir: Path) -> ModelSpec:
     c = learner
     work_dir = Path(work_dir)
     work_dir.mkdir(parents=True, exist_ok=True)
-    variables = connection_variables(c.measures, c.drives, ["store"], "learner")
+    variables = connection_variables(c.measures, c.drives, ["store"] + [flat_name(x.name) for x in c.exogenous],
+                                     "learner")
+    variables += [Variable(flat_name(x.name), Causality.OUTPUT, Variability.DISCRETE, VarType.REAL,
+                           f"{x.name} as the configuration's time series holds it (plant.exogenous_file)", x.unit)
+                  for x in c.exogenous]
     for name, i, j, key in c.gain_parameters():
         measured = c.measures[(c.fed_back if key in ("psi1", "phi1") else c.tracked)[j]]
         per_second = key.startswith("phi")

@@ -334,6 +334,31 @@ def test_a_store_reads_as_a_run_and_exports_the_controller_of_its_next_trial(run
     assert main(["learner", "--report", str(store)]) == 0 and (store / "convergence.png").exists()
 
 
+def test_an_exogenous_series_is_replayed_by_the_learner(fmus, tmp_path, monkeypatch):
+    """plant.exogenous_file (a load on tau_dist): the learner replays it through an output of the same name,
+    connected to the plant, its first value bound as the plant's start value; five simulations give pyilc run's
+    history, and without the load the arm learns another curve (it matters)."""
+    import math
+    stamps = np.linspace(0.0, STOP, 41)
+    load = tmp_path / "load.csv"
+    load.write_text("time,tau_dist\n" + "".join(f"{a!r},{0.05 + 0.05 * math.sin(2 * math.pi * a / 1.3)!r}\n"
+                                                for a in stamps.tolist()))
+    config = for_law({"trials": 5, "plant": {"fmu": str(fmus[2]), "stop_time": STOP, "exogenous_file": str(load)},
+                      "law": {}}, "ocl-pd-beta")
+    build = build_learner(config, tmp_path / "learner")
+    assert ("learner", "tau_dist", "plant", "tau_dist") in build.connections
+    expected = IlcRun(config, tmp_path / "run").run(progress=False, plots=False).history
+    unloaded = IlcRun(for_law({**config.to_dict(), "plant": {**config.to_dict()["plant"], "exogenous_file": ""}},
+                              "ocl-pd-beta"), tmp_path / "unloaded").run(progress=False, plots=False).history
+    assert np.abs(unloaded.rms_error / expected.rms_error - 1).max() > 1e-3
+    monkeypatch.chdir(tmp_path)
+    for i in range(5):  # the system file itself: its connections and the load's first value bound on the plant
+        simulation, step, stop = ssp_simulation(build.ssp, tmp_path / f"ssp{i}")
+        assert next(e for e in simulation.elements if e.name == "plant").parameters == {"tau_dist": 0.05}
+        simulation.run(int(round(stop / step)))
+    np.testing.assert_allclose(store_history(tmp_path / "ilc_store").rms_error, expected.rms_error, rtol=1e-9)
+
+
 def test_what_the_learner_cannot_run_is_refused_and_nothing_written(fmus, tmp_path):
     for config, match in [(configuration(fmus[2], "gradient"), "the learner FMU runs p, d, pd, cl-pd"),
                           (for_law({"plant": {"fmu": str(fmus[2])}, "noise_std": 1e-4, "law": {}}, "cl-pd"),

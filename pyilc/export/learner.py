@@ -32,7 +32,7 @@ from ..plant.fmu import variable_facts
 from ..run.history import history_fields
 from ..run.rundir import check_output_folder, file_hashes
 from ..signals import SETTLED_AFTER_S
-from .loop_files import plant_parameters, signal_of, write_loop
+from .loop_files import exogenous_note, plant_parameters, signal_of, write_loop
 
 LEARNER = "learner"
 """The learner's element name in the system files (the plant's is ``loop_files.PLANT``)."""
@@ -74,10 +74,6 @@ def _check_learnable(config: RunConfig) -> None:
         raise ConfigError(f"noise_std = {config.noise_std:g} and disturbance_amplitude = "
                           f"{config.disturbance_amplitude:g}: the learner FMU learns on the plant as the system "
                           "connects it, without pyilc's simulated noise and disturbance; set both to 0")
-    if config.plant.exogenous_file:
-        raise ConfigError(f"plant.exogenous_file = {config.plant.exogenous_file!r}: the learner's system files do not "
-                          "replay exogenous series yet; hold such inputs with plant.fixed_inputs, or learn with "
-                          "`pyilc run`")
 
 
 def learner_of(config: RunConfig) -> tuple[Learner, dict]:
@@ -92,8 +88,9 @@ def learner_of(config: RunConfig) -> tuple[Learner, dict]:
     plant = config.plant
     fed_back_names = [recorded[c] for c in law.feedback_columns]
     measured = list(dict.fromkeys([*plant.tracked, *fed_back_names]))
+    exogenous = plant.exogenous_series()
     facts = variable_facts(Path(plant.fmu), list(dict.fromkeys([*plant.inputs, *measured, *plant.parameters,
-                                                                *plant.fixed_inputs])))
+                                                                *plant.fixed_inputs, *exogenous])))
     n, m = plant.n_steps + 1, len(plant.inputs)
     q = law.q_filter
     limits = plant.input_limits()
@@ -114,7 +111,9 @@ def learner_of(config: RunConfig) -> tuple[Learner, dict]:
         history_header=",".join(history_fields(list(plant.tracked), has_input_limits(config))),
         settled_after_s=SETTLED_AFTER_S, divergence_bound=config.divergence_bound,
         description=f"The {config.law.name} law, learning one trial per simulation of {Path(plant.fmu).name}",
-        riccati=RiccatiUpdate(*law.riccati) if law.riccati is not None else None)
+        riccati=RiccatiUpdate(*law.riccati) if law.riccati is not None else None,
+        exogenous=[signal_of(facts[name]) for name in exogenous],
+        exogenous_table=np.column_stack(list(exogenous.values())) if exogenous else None)
     return learner, facts
 
 
@@ -128,19 +127,20 @@ def build_learner(config: RunConfig, out_dir: Path | str) -> LearnerBuild:
     ------
     ConfigError
         A law the learner does not run (gradient ILC; norm-optimal ILC
-        without its Riccati solver or with input limits), simulated noise or a disturbance, an
-        exogenous series, or an output folder that is a file.
+        without its Riccati solver or with input limits), simulated noise or a
+        disturbance, or an output folder that is a file.
     """
     out = Path(out_dir)
     check_output_folder(out)
     learner, facts = learner_of(config)
     plant = config.plant
     version = int(float(facts[plant.inputs[0]].fmi_version))
+    exogenous = {s.name: learner.exogenous_table[:, j] for j, s in enumerate(learner.exogenous)}
     files = write_loop(lambda work: learner_spec(learner, work), LEARNER, Path(plant.fmu), version,
-                       [s.name for s in learner.drives], [s.name for s in learner.measures],
-                       plant_parameters(plant, facts), plant.stop_time, plant.step_size, "LearningLoop", "Parameters",
-                       out)
-    notes = files.notes
+                       [s.name for s in learner.drives] + list(exogenous), [s.name for s in learner.measures],
+                       plant_parameters(plant, facts, exogenous), plant.stop_time, plant.step_size, "LearningLoop",
+                       "Parameters", out)
+    notes = files.notes + ([exogenous_note(plant, exogenous, "learner")] if exogenous else [])
     if learner.delay == 0 and learner.fed_back:
         notes.append("the learner's feedback has direct feedthrough (law.feedback_delay_samples = 0): run the system "
                      "in a master that orders the loop by its dependencies (OMSimulator does)")

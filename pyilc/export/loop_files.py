@@ -13,6 +13,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from fmu_build.builder import BuildError, build_fmu
 from fmu_build.compiler import CompileError
 from fmu_build.learned_controller import Signal, flat_name
@@ -40,14 +42,23 @@ def signal_of(facts) -> Signal:
     return Signal(facts.name, unit)
 
 
-def plant_parameters(plant, facts: dict) -> dict[str, float | int]:
+def plant_parameters(plant, facts: dict, exogenous: dict[str, np.ndarray] | None = None) -> dict[str, float | int]:
     """The values a system file sets on the plant (``PlantOptions``): its
-    parameters (an Integer one as an int) and the start values of its fixed
-    inputs, which the plant holds; ``facts`` its ``VariableFacts`` of them."""
+    parameters (an Integer one as an int), the start values of its fixed
+    inputs, which the plant holds, and the first values of its ``exogenous``
+    series (name to (N+1,)), as a run sets them before initialisation;
+    ``facts`` its ``VariableFacts`` of them."""
     parameters = {name: int(value) if facts[name].type in INTEGER_TYPES else float(value)
                   for name, value in plant.parameters.items()}
     parameters.update({name: float(value) for name, value in plant.fixed_inputs.items()})
+    parameters.update({name: float(series[0]) for name, series in (exogenous or {}).items()})
     return parameters
+
+
+def exogenous_note(plant, exogenous: dict, element: str) -> str:
+    """What the user should know of the series ``element`` replays."""
+    return (f"the exogenous inputs ({', '.join(exogenous)}, from {plant.exogenous_file}) are replayed by the "
+            f"{element}: outputs of the same names, connected to the plant")
 
 
 @dataclass

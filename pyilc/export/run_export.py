@@ -30,7 +30,7 @@ from ..experiment.setup import feedback_of, reference_trajectory
 from ..plant.fmu import variable_facts
 from ..run.history import TrialMetrics
 from ..run.rundir import FinishedTrials, RunFolder, check_output_folder, file_hashes
-from .loop_files import ExportError, plant_parameters, signal_of, write_loop
+from .loop_files import ExportError, exogenous_note, plant_parameters, signal_of, write_loop
 
 CONTROLLER = "controller"
 """The controller's element name in the system files (the plant's is ``loop_files.PLANT``)."""
@@ -165,12 +165,10 @@ def write_export(controller: LearnedController, config: RunConfig, facts: dict, 
     check_output_folder(out)
     version = int(float(facts[plant.inputs[0]].fmi_version))
     drive_names = [s.name for s in controller.drives] + [s.name for s in controller.exogenous]
-    parameters = plant_parameters(plant, facts)
-    if controller.exogenous:  # their first values before initialisation, as the run set them
-        parameters.update({s.name: float(v) for s, v in zip(controller.exogenous, controller.exogenous_table[0])})
-        notes.append(f"the run's exogenous inputs ({', '.join(s.name for s in controller.exogenous)}, from "
-                     f"{plant.exogenous_file}) are replayed by the controller: outputs of the same names, "
-                     "connected to the plant")
+    exogenous = {s.name: controller.exogenous_table[:, j] for j, s in enumerate(controller.exogenous)}
+    parameters = plant_parameters(plant, facts, exogenous)
+    if exogenous:
+        notes.append(exogenous_note(plant, exogenous, "controller"))
     files = write_loop(lambda work: learned_controller_spec(controller, work), CONTROLLER, Path(plant.fmu), version,
                        drive_names, [s.name for s in controller.measures], parameters, plant.stop_time,
                        plant.step_size, "LearnedLoop", "RunParameters", out)

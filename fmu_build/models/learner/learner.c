@@ -7,6 +7,8 @@
  * grid t_k = k h, k = 0..N, the first trial's feed-forward, the lead, the
  * zero-phase Q filter's sections, the angle realisation, the input limits.
  * The gains are parameters; the String parameter ``store`` names a folder.
+ * Outputs named after the plant's exogenous inputs replay the
+ * configuration's time series (sample k at t_k).
  *
  * A simulation from 0 to N h is trial i:
  *   - at setup the learner locks the store, reads the feed-forward ff_i the
@@ -131,6 +133,7 @@ static int write_commands(ModelData *m, double *reals, const double *now, char *
         }
         reals[OUT_INDEX[i]] = u;
     }
+    for (int x = 0; x < N_EXO; x++) reals[EXO_INDEX[x]] = EXOGENOUS[sample(k)][x];  /* the series, replayed */
     return 0;
 }
 
