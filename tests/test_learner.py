@@ -428,6 +428,44 @@ def test_thirty_runs_of_the_system_in_omsimulator_reproduce_pyilc_run(runs, tmp_
     assert list(csv.reader((tmp_path / "ilc_store" / "u_ff.csv").open()))[0] == ["time", "tau"]
 
 
+def test_a_reset_learner_runs_the_next_trial_in_the_same_instance(runs, tmp_path):
+    """fmi3Reset between simulations (a master that keeps its instances): the reset gives back the store's lock
+    and the next initialisation reads the store again, so two simulations of one pair of instances are trials 0
+    and 1, as pyilc run's."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+    version, config, build, expected = runs["cl-pd"]
+    arm = Path(config.plant.fmu).parent.parent / "fmi3" / "FlexibleArm.fmu"
+    slaves, refs = {}, {}
+    for name, path in (("learner", build.fmus[3]), ("plant", arm)):
+        md = read_model_description(str(path))
+        refs[name] = {v.name: v.valueReference for v in md.modelVariables}
+        slaves[name] = FMU3Slave(guid=md.instantiationToken, unzipDirectory=extract(str(path)),
+                                 modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        slaves[name].instantiate()
+    learner, plant = slaves["learner"], slaves["plant"]
+    ours, arms = refs["learner"], refs["plant"]
+    for trial in range(2):
+        learner.setString([ours["store"]], [str(tmp_path / "store")])
+        for slave in (learner, plant):
+            slave.enterInitializationMode(startTime=0.0)
+            slave.exitInitializationMode()
+        for k in range(config.plant.n_steps + 1):
+            learner.setFloat64([ours["tip_angle"]], plant.getFloat64([arms["tip_angle"]]))
+            if k == config.plant.n_steps:
+                break  # the outputs at the stop time are set: the trial is whole
+            plant.setFloat64([arms["tau"]], learner.getFloat64([ours["tau"]]))
+            for slave in (plant, learner):
+                slave.doStep(currentCommunicationPoint=k * config.plant.step_size,
+                             communicationStepSize=config.plant.step_size)
+        for slave in (learner, plant):
+            slave.terminate()
+            slave.reset()
+    for slave in (learner, plant):
+        slave.freeInstance()
+    np.testing.assert_allclose(store_history(tmp_path / "store").rms_error, expected.rms_error[:2], rtol=1e-9)
+
+
 def test_the_store_parameter_is_checked_and_fmu_states_are_not_offered(runs, tmp_path):
     """The String parameter reads back as set; an empty one is refused at initialisation with a logged reason; an
     FMU with a String variable declares no FMU states and refuses a get with a logged message."""
