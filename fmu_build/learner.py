@@ -27,6 +27,11 @@ from .variables import Causality, Variability, Variable, VarType
 MODEL_DIR = Path(__file__).parent / "models" / "learner"
 MODEL_IDENTIFIER = "IlcLearner"
 DEFAULT_STORE = "ilc_store"
+STATE_FILE = "learner.txt"
+STORE_FILES = ("u_ff.csv", "last_trial.csv", "history.csv", "config.toml", STATE_FILE)
+"""The store's files, in the order a commit moves them into place: the
+state, which counts the trials, last (``learner.c`` and pyilc's
+``read_store`` both follow it)."""
 GAINS = ("psi1", "phi1", "psi2", "phi2")
 """The law's gains: feedback P and D (psi1, phi1, on the fed-back outputs)
 and learning P and D (psi2, phi2, on the tracked outputs)."""
@@ -242,6 +247,8 @@ def _tables_header(c: Learner, variables: dict[str, Variable]) -> str:
         "static const int GAIN_INDEX[] = {" + ", ".join(f"R_{variables[g[0]].c_name}" if g[0] else "0"
                                                           for g in gain_list) + "};",
         f"static const char *const INPUT_NAMES[N_OUT] = {names([s.name for s in c.drives])};",
+        f"#define N_STORE_FILES {len(STORE_FILES)}",
+        f"static const char *const STORE_FILES[N_STORE_FILES] = {names(STORE_FILES)};",
         f"#define N_EXO {len(c.exogenous)}", f"#define EXO_SLOTS {max(len(c.exogenous), 1)}",
         "static const int EXO_INDEX[EXO_SLOTS] = {" + (", ".join(f"R_{flat_name(x.name)}" for x in c.exogenous)
                                                      or "0") + "};",

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from fmu_build.learned_controller import LearnedController, gain_names
+from fmu_build.learner import STATE_FILE, STORE_FILES
 
 from ..errors import RunFolderError
 from ..experiment.config import RunConfig, from_dict, read_toml
@@ -31,9 +32,6 @@ from .learner import configuration_sha256
 from .loop_files import ExportError, signal_of
 from .run_export import Export, plant_facts, write_export
 
-STATE_FILE = "learner.txt"
-STORE_FILES = ("u_ff.csv", "last_trial.csv", "history.csv", "config.toml", STATE_FILE)
-"""The store's files, in the order a commit moves them in (the state, which counts the trials, last)."""
 
 
 class StoreError(RunFolderError):

@@ -145,9 +145,8 @@ static void store_path(const ModelData *m, const char *name, char *path)
     snprintf(path, PATH_LEN, "%s/%.40s", m->store, name);
 }
 
-static const char *const STORE_FILES[] = {"u_ff.csv", "last_trial.csv", "history.csv", "config.toml",
-                                           "learner.txt"};  /* learner.txt last: it counts the trials */
-#define N_STORE_FILES (sizeof(STORE_FILES) / sizeof(STORE_FILES[0]))
+/* STORE_FILES and N_STORE_FILES (learner_tables.h): the store's files in the order a commit moves them in,
+ * learner.txt, which counts the trials, last */
 
 /* store/folder/name */
 static void folder_path(const ModelData *m, const char *folder, const char *name, char *path)
@@ -653,16 +652,24 @@ static void write_double(FILE *f, double x)
     if (isnan(x)) fputs("nan", f); else fprintf(f, "%.17g", x);
 }
 
+/* store/pending/name, opened for writing (NULL when it cannot be) */
+static FILE *open_pending(const ModelData *m, const char *name)
+{
+    char path[PATH_LEN];
+    folder_path(m, "pending", name, path);
+    return fopen(path, "w");
+}
+
+/* Flush, sync and close a file open_pending gave; non-zero when any of it, or the open, failed. */
 static int finish_file(FILE *f)
 {
+    if (!f) return 1;
     int failed = fflush(f) != 0 || fsync(fileno(f)) != 0;
     return fclose(f) != 0 || failed;
 }
 
-static int write_table(const char *path, const char *header, const double *values, int columns)
+static void write_table(FILE *f, const char *header, const double *values, int columns)
 {
-    FILE *f = fopen(path, "w");
-    if (!f) return 1;
     fputs(header, f);
     for (long k = 0; k < N_SAMPLES; k++) {
         write_double(f, k * STEP_SIZE);
@@ -672,7 +679,6 @@ static int write_table(const char *path, const char *header, const double *value
         }
         fputc('\n', f);
     }
-    return finish_file(f);
 }
 
 /* The history row of this trial, in pyilc's history.csv columns. */
@@ -733,7 +739,7 @@ static int commit(ModelData *m, const double *reals, double cos_next, int stoppe
 {
     const double (*e)[N_REF] = (const double (*)[N_REF])m->e;
     double (*last)[N_OUT + N_REF] = m->table;
-    char pending[PATH_LEN], committed[PATH_LEN], path[PATH_LEN], old[PATH_LEN], gains[4096];
+    char pending[PATH_LEN], committed[PATH_LEN], old[PATH_LEN], gains[4096];
     store_path(m, "pending", pending);
     store_path(m, "commit", committed);
     remove_folder(m, "pending");
@@ -742,44 +748,35 @@ static int commit(ModelData *m, const double *reals, double cos_next, int stoppe
         return 1;
     }
     int failed = 0;
-    folder_path(m, "pending", "u_ff.csv", path);
-    failed |= write_table(path, U_FF_HEADER, &m->next[0][0], N_OUT);
+    FILE *f = open_pending(m, "u_ff.csv");
+    if (f) write_table(f, U_FF_HEADER, &m->next[0][0], N_OUT);
+    failed |= finish_file(f);
     for (long k = 0; k < N_SAMPLES; k++) {
         for (int i = 0; i < N_OUT; i++) last[k][i] = m->u[k][i];
         for (int j = 0; j < N_REF; j++) last[k][N_OUT + j] = m->y[k][j];
     }
-    folder_path(m, "pending", "last_trial.csv", path);
-    failed |= write_table(path, LAST_TRIAL_HEADER, &last[0][0], N_OUT + N_REF);
-    folder_path(m, "pending", "history.csv", path);
-    FILE *f = fopen(path, "w");
+    f = open_pending(m, "last_trial.csv");
+    if (f) write_table(f, LAST_TRIAL_HEADER, &last[0][0], N_OUT + N_REF);
+    failed |= finish_file(f);
+    f = open_pending(m, "history.csv");
     if (f) {
         store_path(m, "history.csv", old);
         char *before = m->trial > 0 ? read_text(old) : NULL;
         fputs(before ? before : HISTORY_HEADER, f);
         free(before);
         write_history_row(f, m, e, now_s() - m->started);
-        failed |= finish_file(f);
-    } else {
-        failed = 1;
     }
-    folder_path(m, "pending", "config.toml", path);
-    f = fopen(path, "w");
-    if (f) {
-        for (int i = 0; i < N_CONFIG_LINES; i++) fputs(CONFIG_LINES[i], f);
-        failed |= finish_file(f);
-    } else {
-        failed = 1;
-    }
-    folder_path(m, "pending", "learner.txt", path);
-    f = fopen(path, "w");
+    failed |= finish_file(f);
+    f = open_pending(m, "config.toml");
+    for (int i = 0; f && i < N_CONFIG_LINES; i++) fputs(CONFIG_LINES[i], f);
+    failed |= finish_file(f);
+    f = open_pending(m, "learner.txt");
     if (f) {
         gain_text(reals, gains, sizeof(gains));
         fprintf(f, "pyilc learner store\nconfiguration_sha256 %s\ntrials %ld\ncos_beta %.17g\n%s%s", CONFIG_SHA256,
                 m->trial + 1, cos_next, stopped ? "stopped diverged\n" : "", gains);
-        failed |= finish_file(f);
-    } else {
-        failed = 1;
     }
+    failed |= finish_file(f);
     if (failed) {
         int code = errno;
         remove_folder(m, "pending");
