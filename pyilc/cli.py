@@ -324,15 +324,20 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_loop_files(result) -> None:
+    """The FMUs and system files ``pyilc export`` or ``pyilc learner`` wrote (an ``Export`` or a ``LearnerBuild``)."""
+    for version, path in sorted(result.fmus.items()):
+        print(f"wrote {path} (FMI {version}.0)")
+    print(f"wrote {result.ssp}" + (f" and {result.osp}" if result.osp else ""))
+
+
 def cmd_learner(args: argparse.Namespace) -> int:
     if args.report is not None:
         return _report_store(args.report, args.out)
     from .export.learner import build_learner
     config = _config(args)
     result = build_learner(config, args.out if args.out is not None else Path("learner"))
-    for version, path in sorted(result.fmus.items()):
-        print(f"wrote {path} (FMI {version}.0)")
-    print(f"wrote {result.ssp}" + (f" and {result.osp}" if result.osp else ""))
+    _print_loop_files(result)
     for note in result.notes:
         print(f"note: {note}")
     print(f"each simulation of {result.ssp} is one trial: run `OMSimulator --stopTime={config.plant.stop_time:g} "
@@ -363,9 +368,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     from .export.learner_store import export_store, is_store
     from .export.run_export import export_run
     result = (export_store if is_store(args.run_dir) else export_run)(args.run_dir, args.out)
-    for version, path in sorted(result.fmus.items()):
-        print(f"wrote {path} (FMI {version}.0)")
-    print(f"wrote {result.ssp}" + (f" and {result.osp}" if result.osp else ""))
+    _print_loop_files(result)
     timing = ("direct feedthrough (the command at t_k uses the measurement at t_k): replay it with a master that "
               "orders the loop by its dependencies (Gauss-Seidel, e.g. OMSimulator)" if result.delay == 0 else
               f"a delay of {result.delay} sample(s), no feedthrough: Jacobi masters (fmpy's simulate_ssp, "

@@ -28,29 +28,23 @@ from ..errors import ConfigError
 from ..experiment.config import RunConfig, has_input_limits, to_toml
 from ..experiment.setup import Experiment
 from ..laws.registry import law_entry, law_names
-from ..plant.fmu import variable_facts
 from ..run.history import history_fields
 from ..run.rundir import check_output_folder, file_hashes
 from ..signals import SETTLED_AFTER_S
-from .loop_files import exogenous_note, plant_parameters, signal_of, write_loop
+from .loop_files import LoopFiles, exogenous_note, plant_facts, plant_parameters, signal_of, write_loop
 
 LEARNER = "learner"
 """The learner's element name in the system files (the plant's is ``loop_files.PLANT``)."""
 
 
 @dataclass
-class LearnerBuild:
-    """What ``build_learner`` wrote: the learner FMUs by FMI version, the
-    SSP, the OSP structure (None for an FMI 3 plant), the connections (from
-    element, variable, to element, variable), the configuration's identity
-    (``configuration_sha256``, kept in every store) and notes."""
+class LearnerBuild(LoopFiles):
+    """What ``build_learner`` wrote (``LoopFiles``: the learner FMUs by FMI
+    version, the SSP, the OSP structure, None for an FMI 3 plant, the
+    connections and notes), and the configuration's identity, kept in every
+    store."""
 
-    fmus: dict[int, Path]
-    ssp: Path
-    osp: Path | None
-    connections: list[tuple[str, str, str, str]]
-    configuration_sha256: str
-    notes: list[str] = field(default_factory=list)
+    configuration_sha256: str = field(kw_only=True)
 
 
 def configuration_sha256(config: RunConfig) -> str:
@@ -89,8 +83,7 @@ def learner_of(config: RunConfig) -> tuple[Learner, dict]:
     fed_back_names = [recorded[c] for c in law.feedback_columns]
     measured = list(dict.fromkeys([*plant.tracked, *fed_back_names]))
     exogenous = plant.exogenous_series()
-    facts = variable_facts(Path(plant.fmu), list(dict.fromkeys([*plant.inputs, *measured, *plant.parameters,
-                                                                *plant.fixed_inputs, *exogenous])))
+    facts = plant_facts(config, exogenous)
     n, m = plant.n_steps + 1, len(plant.inputs)
     q = law.q_filter
     limits = plant.input_limits()
@@ -146,4 +139,5 @@ def build_learner(config: RunConfig, out_dir: Path | str) -> LearnerBuild:
                      "in a master that orders the loop by its dependencies (OMSimulator does)")
     notes.append(f"each simulation is one trial; the learning is kept in the folder the learner's store parameter "
                  f"names (default {DEFAULT_STORE!r}, in the working directory)")
-    return LearnerBuild(files.fmus, files.ssp, files.osp, files.connections, learner.configuration_sha256, notes)
+    return LearnerBuild(files.fmus, files.ssp, files.osp, files.connections, notes,
+                        configuration_sha256=learner.configuration_sha256)

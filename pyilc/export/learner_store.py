@@ -29,8 +29,8 @@ from ..experiment.setup import feedback_of, reference_trajectory
 from ..run.history import RunHistory
 from ..run.rundir import RunFolder
 from .learner import configuration_sha256
-from .loop_files import ExportError, signal_of
-from .run_export import Export, plant_facts, write_export
+from .loop_files import ExportError, plant_facts, signal_of
+from .run_export import Export, write_export
 
 
 

@@ -23,6 +23,8 @@ from fmu_build.system_files import Component, write_system_osp, write_system_ssp
 from fmu_build.variables import Unit
 
 from ..errors import ConfigError
+from ..experiment.config import RunConfig
+from ..plant.fmu import variable_facts
 from ..run.rundir import copy_files_into
 
 PLANT = "plant"
@@ -40,6 +42,14 @@ def signal_of(facts) -> Signal:
     """The plant variable of ``facts`` (its ``VariableFacts``) as the builder names it: name and unit."""
     unit = Unit(facts.unit, facts.exponents) if facts.unit and facts.exponents is not None else None
     return Signal(facts.name, unit)
+
+
+def plant_facts(config: RunConfig, exogenous: dict[str, np.ndarray]) -> dict:
+    """The plant's ``VariableFacts`` of every signal an exported or learner system connects or sets (the
+    ``exogenous`` inputs' names among them), in one read."""
+    plant, law = config.plant, config.law
+    return variable_facts(Path(plant.fmu), list(dict.fromkeys([*plant.inputs, *plant.tracked, *law.feedback_outputs,
+                                                               *plant.parameters, *plant.fixed_inputs, *exogenous])))
 
 
 def plant_parameters(plant, facts: dict, exogenous: dict[str, np.ndarray] | None = None) -> dict[str, float | int]:

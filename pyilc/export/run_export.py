@@ -27,27 +27,21 @@ from fmu_build.learned_controller import LearnedController, learned_controller_s
 
 from ..experiment.config import RunConfig, has_input_limits
 from ..experiment.setup import feedback_of, reference_trajectory
-from ..plant.fmu import variable_facts
 from ..run.history import TrialMetrics
 from ..run.rundir import FinishedTrials, RunFolder, check_output_folder, file_hashes
-from .loop_files import ExportError, exogenous_note, plant_parameters, signal_of, write_loop
+from .loop_files import ExportError, LoopFiles, exogenous_note, plant_facts, plant_parameters, signal_of, write_loop
 
 CONTROLLER = "controller"
 """The controller's element name in the system files (the plant's is ``loop_files.PLANT``)."""
 
 @dataclass
-class Export:
-    """What ``export_run`` wrote: the controller FMUs by FMI version, the
-    SSP, the OSP structure (None when the plant is not FMI 2: libcosim
-    loads FMI 2), the connections (from element, variable, to element,
-    variable) and notes for the user."""
+class Export(LoopFiles):
+    """What ``export_run`` wrote (``LoopFiles``: the controller FMUs by FMI
+    version, the SSP, the OSP structure, None when the plant is not FMI 2,
+    the connections and notes for the user), and the feedback's ``delay``
+    in samples (0: direct feedthrough)."""
 
-    fmus: dict[int, Path]
-    ssp: Path
-    osp: Path | None
-    connections: list[tuple[str, str, str, str]]
-    delay: int
-    notes: list[str] = field(default_factory=list)
+    delay: int = field(kw_only=True)
 
 
 def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMetrics,
@@ -151,13 +145,6 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
     return write_export(controller, config, facts, Path(out_dir) if out_dir is not None else run_dir / "export", notes)
 
 
-def plant_facts(config: RunConfig, exogenous) -> dict:
-    """The plant's ``VariableFacts`` of every signal an exported system connects or sets, in one read."""
-    plant, law = config.plant, config.law
-    return variable_facts(Path(plant.fmu), list(dict.fromkeys([*plant.inputs, *plant.tracked, *law.feedback_outputs,
-                                                               *plant.parameters, *plant.fixed_inputs, *exogenous])))
-
-
 def write_export(controller: LearnedController, config: RunConfig, facts: dict, out: Path,
                   notes: list[str]) -> Export:
     """The controller's FMUs and the system files that connect the configured plant to it, into ``out``."""
@@ -172,4 +159,4 @@ def write_export(controller: LearnedController, config: RunConfig, facts: dict, 
     files = write_loop(lambda work: learned_controller_spec(controller, work), CONTROLLER, Path(plant.fmu), version,
                        drive_names, [s.name for s in controller.measures], parameters, plant.stop_time,
                        plant.step_size, "LearnedLoop", "RunParameters", out)
-    return Export(files.fmus, files.ssp, files.osp, files.connections, controller.delay, notes + files.notes)
+    return Export(files.fmus, files.ssp, files.osp, files.connections, notes + files.notes, delay=controller.delay)
