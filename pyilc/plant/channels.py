@@ -108,7 +108,12 @@ class Access:
     grouped: bool
 
     @classmethod
-    def of(cls, channels: list[Channel]) -> Access:
+    def of(cls, channels: list[Channel], held: dict[int, list[float]] | None = None) -> Access:
+        """The access of ``channels``; ``held`` gives, by value reference,
+        the values of variables some of whose elements are held (fixed
+        inputs), which a set's template then carries instead of the start
+        values."""
+        held = held or {}
         refs: list[int] = []
         offsets: dict[int, int] = {}
         template: list[float] = []
@@ -117,7 +122,7 @@ class Access:
             if vr not in offsets:
                 offsets[vr] = len(template)
                 refs.append(vr)
-                template += start_values(c.variable)
+                template += held.get(vr, start_values(c.variable))
         positions = [offsets[c.variable.valueReference] + c.index for c in channels]
         grouped = any(c.size > 1 for c in channels) or len(refs) != len(channels)
         return cls(refs, len(template), positions, np.array(template, dtype=float), grouped)

@@ -292,7 +292,6 @@ class FmuPlant:
     def _check_variables(self) -> None:
         """Every name the options give exists with the right causality and type."""
         opts, variables = self.options, self._variables
-        variables_by_vr = {v.valueReference: v for v in variables.values() if v.causality == "input"}
         real = ("Real", "Float64")
 
         def known(causality: str) -> str:
@@ -323,9 +322,9 @@ class FmuPlant:
         for name in self.exogenous:
             check(name, "exogenous input", ("input",), elements=False)
         held_elements: dict[tuple[int, int], str] = {}
-        self._held: dict[int, tuple[object, list[float]]] = {}
-        """The fixed inputs by value reference: the variable and all its elements' values (an array's elements
-        that no fixed input names at their start values)."""
+        self._held: dict[int, list[float]] = {}
+        """The fixed inputs by value reference: all the variable's elements' values (an array's elements that no
+        fixed input names at their start values)."""
         for name, value in opts.fixed_inputs.items():
             found = channel(name, variables) if name not in variables else None
             v = found.variable if found is not None else variables.get(name)
@@ -333,7 +332,7 @@ class FmuPlant:
                 raise PlantError(f"{self.fmu} has no fixed input {name!r}; its inputs: {known('input')}")
             if v.causality != "input":
                 raise PlantError(f"{self.fmu}: {name!r} has causality {v.causality}, not input")
-            held = self._held.setdefault(v.valueReference, (v, start_values(v)))[1]
+            held = self._held.setdefault(v.valueReference, start_values(v))
             if found is not None:  # one element of an array
                 _check_size(name, [], value, "plant.fixed_inputs")
                 held[found.index] = float(value)
@@ -365,14 +364,9 @@ class FmuPlant:
                 raise PlantError(f"{self.fmu}: parameter {name!r} is of type {v.type}; pyilc sets real and "
                                  "integer parameters only")
             _check_size(name, _dimensions(v), value, "plant.parameters")
-        self._in_access = Access.of([channel(n, variables) for n in opts.inputs])
+        # a driven array's held elements keep their fixed values in every set
+        self._in_access = Access.of([channel(n, variables) for n in opts.inputs], self._held)
         self._out_access = Access.of([channel(n, variables) for n in self.recorded])
-        offset = 0
-        for vr in self._in_access.value_references:  # a driven array's held elements keep their fixed values
-            size = array_size(variables_by_vr[vr])
-            if vr in self._held:
-                self._in_access.template[offset:offset + size] = self._held[vr][1]
-            offset += size
 
     def unit(self, name: str) -> str:
         """The unit the FMU declares for variable ``name`` ("" if none; an
@@ -395,7 +389,7 @@ class FmuPlant:
     def _set_start_values(self) -> None:
         """The parameters and the fixed inputs, before initialisation."""
         setter = self._slave.setReal if self.fmi_version == 2 else self._slave.setFloat64
-        for vr, (_, values) in self._held.items():  # an array's elements, row-major
+        for vr, values in self._held.items():  # an array's elements, row-major
             self._call(lambda: setter([vr], values))
         for name, series in self.exogenous.items():
             vr = [self._variables[name].valueReference]
