@@ -3,14 +3,15 @@ as a CSV reference or an initial input): UTF-8, with or without the
 byte-order mark spreadsheet programs write; any other content is a
 ConfigError naming the file and where it goes wrong.
 
-A CSV is parsed once per process for as long as its contents stay as they
-were (the same file, modification time and size): the check of a
-configuration, the set-up of its experiment and an export all read the
-parse the first of them made."""
+A CSV's text is parsed once per process: the check of a configuration,
+the set-up of its experiment and an export read the file each time and
+reuse the parse of the same text (a file rewritten with other text is
+parsed anew)."""
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import math
 from pathlib import Path
@@ -84,18 +85,9 @@ def read_series_after_time(path: Path | str, stop_time: float, key: str) -> tupl
     return header[1:], *_columns(path, key, header, body, header[1:], stop_time)
 
 
-_PARSED: dict[tuple, tuple[list[str], list[list[str]]]] = {}
-"""Parsed CSVs by the identity of their contents (``_file_identity``)."""
+_PARSED: dict[bytes, tuple[list[str], list[list[str]]]] = {}
+"""Parsed CSVs by the SHA-256 of their text."""
 _PARSED_KEPT = 16
-
-
-def _file_identity(path: Path) -> tuple | None:
-    """What changes when the file's contents may have: its resolved path, inode, modification time (ns) and size."""
-    try:
-        st = path.stat()
-        return str(path.resolve()), st.st_ino, st.st_mtime_ns, st.st_size
-    except OSError:
-        return None
 
 
 def _parse_csv(text: str) -> tuple[list[str], list[list[str]]]:
@@ -104,15 +96,13 @@ def _parse_csv(text: str) -> tuple[list[str], list[list[str]]]:
 
 
 def _header_and_rows(path: Path, key: str) -> tuple[list[str], list[list[str]]]:
-    identity = _file_identity(path)
-    if identity not in _PARSED:
-        parsed = _parse_csv(read_user_text(path, key))  # an unreadable file raises here, and is not kept
-        if identity is not None:
-            if len(_PARSED) >= _PARSED_KEPT:
-                _PARSED.pop(next(iter(_PARSED)))
-            _PARSED[identity] = parsed
-        return parsed
-    header, rows = _PARSED[identity]
+    text = read_user_text(path, key)  # an unreadable file raises here
+    digest = hashlib.sha256(text.encode()).digest()
+    if digest not in _PARSED:
+        if len(_PARSED) >= _PARSED_KEPT:
+            _PARSED.pop(next(iter(_PARSED)))
+        _PARSED[digest] = _parse_csv(text)
+    header, rows = _PARSED[digest]
     return list(header), rows
 
 

@@ -12,6 +12,7 @@ range without instantiating.
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import itertools
 import os
 import re
@@ -113,11 +114,17 @@ def _check_model_identifier(fmu: Path, identifier: str | None) -> None:
                          "library from outside the FMU); refused before loading anything")
 
 
+_DESCRIPTIONS: dict[bytes, object] = {}
+"""Model descriptions parsed and checked, by the SHA-256 of their modelDescription.xml."""
+_DESCRIPTIONS_KEPT = 8
+
+
 def read_fmu_description(fmu: Path | str):
     """The model description of the FMU file ``fmu``, its model identifiers
     checked (``_check_model_identifier``); a file that is not an FMU pyilc
     can open is a PlantError naming it and what is wrong. Nothing is
-    extracted or loaded."""
+    extracted or loaded. A modelDescription.xml read before in the process
+    (a configuration's check, then the plant's opening) is not parsed again."""
     fmu = Path(fmu)
     if not zipfile.is_zipfile(fmu):
         raise PlantError(f"{fmu} is not an FMU: not a zip archive (or a truncated one)")
@@ -128,6 +135,17 @@ def read_fmu_description(fmu: Path | str):
         raise PlantError(f"{fmu} is not an FMU: it has no modelDescription.xml") from None
     except (zipfile.BadZipFile, OSError) as exc:
         raise PlantError(f"{fmu} is not an FMU: {exc}") from None
+    digest = hashlib.sha256(xml).digest()
+    if digest not in _DESCRIPTIONS:
+        md = _parse_fmu_description(fmu, xml)  # a refused description raises, and is not kept
+        if len(_DESCRIPTIONS) >= _DESCRIPTIONS_KEPT:
+            _DESCRIPTIONS.pop(next(iter(_DESCRIPTIONS)))
+        _DESCRIPTIONS[digest] = md
+    return _DESCRIPTIONS[digest]
+
+
+def _parse_fmu_description(fmu: Path, xml: bytes):
+    """The checks of ``read_fmu_description`` that depend on the XML, and fmpy's parse."""
     version = re.search(rb'fmiVersion\s*=\s*["\']([^"\']*)["\']', xml[:4096])
     version = version.group(1).decode(errors="replace") if version else "unknown"
     if version != "2.0" and not version.startswith("3."):
