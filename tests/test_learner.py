@@ -164,6 +164,36 @@ def test_a_diverging_trial_is_recorded_and_stops_the_learning_as_in_pyilc_run(fm
         export_store(store, tmp_path / "export")
 
 
+def test_each_learned_feed_forward_is_pyilcs_to_1e_12(runs, tmp_path):
+    """The update itself, trial by trial: after simulation i the store's u_ff.csv (the zero-phase Q filter, the
+    non-causal derivative, the lead and the angle factor, in C) is the feed-forward pyilc run applied in trial
+    i + 1, to 1e-12 of its largest value; the first five trials, where the angle factor moves most."""
+    version, config, build, _ = runs["ocl-pd-beta"]
+    run_dir = build.ssp.parent.parent / "run"
+    for i in range(5):
+        simulate(build, version, tmp_path / "store", config)
+        learned = np.loadtxt(tmp_path / "store" / "u_ff.csv", delimiter=",", skiprows=1)[:, 1:]
+        applied = np.load(run_dir / "trials" / f"trial_{i + 1:04d}.npz")["u_ff"]
+        assert np.abs(applied).max() > 0.1
+        np.testing.assert_allclose(learned, applied, rtol=0, atol=1e-12 * np.abs(applied).max())
+
+
+def test_a_csv_reference_is_compiled_in(fmus, tmp_path):
+    """reference.kind = "csv": the learner carries the reference pyilc interpolates onto its grid; five
+    simulations give pyilc run's history."""
+    t = np.linspace(0.0, STOP, 21)
+    csv_file = tmp_path / "reference.csv"
+    np.savetxt(csv_file, np.column_stack([t, 0.8 * np.sin(np.pi * t / 2) ** 2]), delimiter=",",
+               header="time,tip_angle", comments="")
+    config = for_law({"trials": 5, "plant": {"fmu": str(fmus[2]), "stop_time": STOP},
+                      "reference": {"kind": "csv", "file": str(csv_file)}, "law": {}}, "ocl-pd-beta")
+    build = build_learner(config, tmp_path / "learner")
+    expected = IlcRun(config, tmp_path / "run").run(progress=False, plots=False).history
+    for _ in range(5):
+        simulate(build, 2, tmp_path / "store", config)
+    np.testing.assert_allclose(store_history(tmp_path / "store").rms_error, expected.rms_error, rtol=1e-9)
+
+
 def test_the_learner_fmus_validate_and_name_their_variables(runs):
     _, _, build, _ = runs["ocl-pd-beta"]
     for version, path in build.fmus.items():
