@@ -6,8 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import butter, fftconvolve, sosfilt, sosfilt_zi, sosfiltfilt  # at import, not when first used:
-# importing scipy.signal beside a live FMU that embeds Python (pythonfmu's) has corrupted the heap
+from . import butterworth
+
 
 
 def derivative(x: np.ndarray, h: float) -> np.ndarray:
@@ -83,7 +83,7 @@ class ZeroPhaseLowPass:
         if not 0 < cutoff_hz < nyquist:
             raise ValueError(f"Q-filter cutoff {cutoff_hz} Hz must be in (0, {nyquist:g}) Hz (Nyquist)")
         self.cutoff_hz, self.order = cutoff_hz, order
-        self._sos = butter(order, cutoff_hz / nyquist, output="sos")
+        self._sos, self._zi = butterworth.sections(order, cutoff_hz / nyquist)
         # samples of odd extension at each end (scipy's default for these sections, stated here
         # because ``transpose`` depends on it)
         taps = 2 * len(self._sos) + 1 - min(int((self._sos[:, 2] == 0).sum()), int((self._sos[:, 5] == 0).sum()))
@@ -97,11 +97,11 @@ class ZeroPhaseLowPass:
     def steady_state(self) -> np.ndarray:
         """Each section's state at rest under a unit input (``sosfilt_zi``,
         (s, 2)): the start of both passes, scaled by their first sample."""
-        return sosfilt_zi(self._sos)
+        return self._zi.copy()
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Filter along the first axis (columns of a matrix independently)."""
-        return sosfiltfilt(self._sos, x, axis=0, padtype="odd", padlen=self.padlen)
+        return butterworth.filtfilt_odd(self._sos, self._zi, x, self.padlen)
 
     def transpose(self, w: np.ndarray) -> np.ndarray:
         """The transpose of the filter (as a matrix on one column) applied to w
@@ -118,11 +118,10 @@ class ZeroPhaseLowPass:
         pad, n = self.padlen, len(w)
         if n <= pad:
             raise ValueError(f"the Q filter needs more than {pad} samples, not {n}")
-        free = sosfilt_zi(self._sos)
-        r = sosfilt(self._sos, np.zeros(n + 2 * pad), zi=free)[0]  # the steady-state start's response
+        r = butterworth.sosfilt(self._sos, np.zeros(n + 2 * pad), zi=self._zi)  # the steady-state start's response
 
         def pass_transpose(v):  # of z -> S z + z[0] r
-            out = sosfilt(self._sos, v[::-1])[::-1]
+            out = butterworth.sosfilt(self._sos, v[::-1])[::-1]
             out[0] += r @ v
             return out
 
@@ -148,6 +147,7 @@ def causal_convolution(g: np.ndarray, x: np.ndarray) -> np.ndarray:
     n = len(x)
     kernel = np.asarray(g, dtype=float)[:n]
     kernel = kernel.reshape(kernel.shape + (1,) * (x.ndim - 1))
+    from scipy.signal import fftconvolve  # imported ahead of a plant by what identifies (laws.registry.MODEL_IMPORTS)
     return fftconvolve(kernel, x, axes=0)[:n]
 
 

@@ -17,7 +17,8 @@ import pytest
 ROOT = Path(__file__).parent.parent
 PACKAGE = ROOT / "pyilc"
 
-GROUND = {"pyilc.errors", "pyilc.textfiles", "pyilc.signals", "pyilc.feedback", "pyilc.convergence"}
+GROUND = {"pyilc.errors", "pyilc.textfiles", "pyilc.signals", "pyilc.butterworth", "pyilc.native", "pyilc.feedback",
+          "pyilc.convergence"}
 """The modules at the top of the package that every layer may use."""
 
 MAY_IMPORT = {
@@ -150,14 +151,6 @@ def test_the_command_line_loads_nothing_heavy_until_a_command_runs():
     law_option = ("import pyilc.cli; run = pyilc.cli.build_parser()._subparsers._group_actions[0].choices['run']; "
                   "law = next(a for a in run._actions if a.dest == 'law'); assert 'ocl-pd-beta' in law.choices")
     assert loaded_by(law_option, {"pyilc.laws"}) == ["pyilc.laws"]  # read when asked
-
-
-def test_scipy_signal_is_loaded_with_the_laws_before_any_fmu_is_opened():
-    """Imported beside a live FMU that embeds Python (pythonfmu's), scipy.signal corrupts the heap: with it
-    imported when the first Q filter is built, 3 of 216 parallel tune and run processes on the pythonfmu plants
-    aborted ("corrupted double-linked list", measured again 2026-12-15); imported with the signals module, 0 of
-    144. So it is imported with the laws, never first when a Q filter is built."""
-    assert loaded_by("import pyilc.signals", {"scipy.signal"}) == ["scipy.signal"]
 
 
 def test_import_pyilc_loads_no_module_until_a_name_is_used():

@@ -16,6 +16,7 @@ replaced), so for the linear plant they equal an actual run to round-off.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +32,8 @@ from ..laws.registry import AnalysisSetting, LawAnalysis, law_entry
 from ..model.lifted import SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter, identify, linear_pd_of
 from ..plant.options import PlantOptions
 from ..signals import causal_convolution, causal_convolution_transpose, causal_inverse
+
+importlib.import_module("scipy.signal")  # the identification convolves with it: imported before any FMU opens
 
 __all__ = ["Analysis", "FrequencyCheck", "LiftedPlant", "LiftedRun", "NormOptimalFloor", "Prediction", "TrialMap",
            "analyze", "identify", "spectral_radius", "two_norm"]

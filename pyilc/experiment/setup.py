@@ -5,17 +5,19 @@ law (norm-optimal and gradient ILC identified on the plant itself)."""
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from .. import butterworth
 from ..errors import ConfigError
 from ..feedback import LinearPD
 from ..laws import LearningLaw, PDGains, TrialData
-from ..laws.registry import law_entry
+from ..laws.registry import MODEL_IMPORTS, law_entry
 from ..model.lifted import SUPERPOSITION_LIMIT, LiftedPlant, PlantExperiments, check_responds, identify
-from ..plant.fmu import FmuPlant
+from ..plant.fmu import FmuPlant, read_fmu_description
 from ..plant.options import PlantOptions
 from ..signals import ZeroPhaseLowPass, common_unit
 from ..textfiles import time_series_on_grid
@@ -37,9 +39,38 @@ def time_grid(config: RunConfig) -> np.ndarray:
     return config.plant.time_grid()
 
 
+EMBEDDING_PYTHON = ("PythonFMU",)
+"""The generation tools (``generationTool``'s start) of FMUs that run Python
+inside the importing process."""
+
+
+def load_ahead(config: RunConfig) -> None:
+    """Import and design, before an FMU opens, what the configured law will
+    need once it is open: the modules its registry entry names
+    (``LawEntry.imports``) and its Q filters; a PD-family law on a compiled
+    FMU imports no scipy at all.
+
+    An FMU that embeds Python (``EMBEDDING_PYTHON``) gets scipy's modules
+    (``MODEL_IMPORTS``) whatever the law: beside such an FMU, a Python whose
+    scipy was first imported after the FMU opened corrupted its heap
+    ("corrupted double-linked list" at exit): measured on the pythonfmu
+    coupled tanks with ``ocl-pd-beta``, in 11 of 100 processes run with
+    PYTHONPATH on the source tree (0 of 180 without it), and in 0 of 120
+    with scipy imported here first."""
+    entry = law_entry(config.law.name)
+    generator = read_fmu_description(config.plant.fmu).generationTool or ""
+    for module in MODEL_IMPORTS if generator.startswith(EMBEDDING_PYTHON) else entry.imports:
+        importlib.import_module(module)
+    nyquist = 0.5 / config.plant.step_size
+    for cutoff in {config.law.q_cutoff_hz, config.law.norm_optimal_q_cutoff_hz} - {0.0}:
+        butterworth.prepare(config.law.q_order, cutoff / nyquist)
+
+
 def open_plant(config: RunConfig) -> FmuPlant:
     """The configuration's FMU, instantiated with its signals and recording
-    the outputs the feedback measures (PlantError for a name the FMU lacks)."""
+    the outputs the feedback measures (PlantError for a name the FMU lacks),
+    after ``load_ahead``."""
+    load_ahead(config)
     return FmuPlant(Path(config.plant.fmu), plant_options(config), config.law.feedback_outputs)
 
 

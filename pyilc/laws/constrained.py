@@ -20,7 +20,6 @@ and more than 10 minutes for 30 updates at 1e-10.
 from __future__ import annotations
 
 import numpy as np
-from scipy import sparse
 
 QP_TOLERANCE = 1e-10
 """Clarabel's feasibility and relative duality-gap tolerance."""
@@ -49,6 +48,7 @@ class ConstrainedUpdate:
     """
 
     def __init__(self, weight: float, samples: int, inputs: int, system=None, gain: np.ndarray | None = None):
+        from scipy import sparse  # imported ahead by the set-up (registry.MODEL_IMPORTS)
         self.samples, self.inputs = samples, inputs
         self.system, self.gain = system, gain
         n_du = samples * inputs
@@ -74,6 +74,7 @@ class ConstrainedUpdate:
     def input_change(self, error: np.ndarray, u: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
         """du (N, m) for the error on samples 1..N, (N, p), and the input on
         samples 0..N-1, (N, m), each input kept within [lower, upper] (m,)."""
+        from scipy import sparse
         import clarabel  # only a constrained update needs the QP solver
 
         n, m = self.samples, self.inputs

@@ -5,7 +5,6 @@ for long ones."""
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve, toeplitz
 
 from ..signals import ZeroPhaseLowPass, block_convolution
 from .base import LearningLaw, TrialData
@@ -88,6 +87,7 @@ class NormOptimalLaw(LearningLaw):
                 self._tracker = RiccatiTracker(self.system, self.weight, n)
                 return
         self.solver_used = "dense"
+        from scipy.linalg import cho_factor, toeplitz  # imported ahead by the set-up (registry.MODEL_IMPORTS)
         if g.shape[1:] == (1, 1):
             column = g[1:, 0, 0]
             self.G = toeplitz(column, np.zeros_like(column))
@@ -163,6 +163,7 @@ class NormOptimalLaw(LearningLaw):
         close to it as E's top eigenvalues are to each other."""
         g = self.pulse[1:]
         if self.inputs * self.samples <= explicit_limit:
+            from scipy.linalg import toeplitz
             G = self.G if self.G is not None else np.block(
                 [[toeplitz(g[:, o, i], np.zeros(self.samples)) for i in range(self.inputs)]
                  for o in range(self.outputs)])
@@ -182,6 +183,7 @@ class NormOptimalLaw(LearningLaw):
         the chosen solver: the input change (N, m) of one update."""
         if self.solver_used == "riccati":
             return self._tracker.step(error)
+        from scipy.linalg import cho_solve
         du = cho_solve(self._factor, self.G.T @ error.T.ravel(), check_finite=False)  # output-major, as G's rows
         return du.reshape(self.inputs, self.samples).T
 

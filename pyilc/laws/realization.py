@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import fractional_matrix_power
 
 from ..signals import block_convolution, block_convolution_transpose
 
@@ -71,6 +70,7 @@ def realize(g: np.ndarray, hankel_blocks: int = 300, tolerance: float = 1e-12, m
     root = np.sqrt(s[:order])
     a = (u[:, :order].T @ h1 @ vt[:order].T) / root[:, None] / root[None, :]
     if stride > 1:
+        from scipy.linalg import fractional_matrix_power  # imported ahead by the set-up (registry.MODEL_IMPORTS)
         a = np.real(fractional_matrix_power(a, 1.0 / stride))
     b = root[:, None] * vt[:order, :m]
     c = u[:p, :order] * root[None, :]

@@ -171,6 +171,12 @@ class LawEntry:
         ``learner(law) -> LearnerLaw``: the built law as the learner FMU
         (``pyilc learner``) compiles it in (a ConfigError for a set-up it
         cannot run); None for a law the learner cannot run.
+    imports : tuple of str
+        Modules its run imports once the plant is open (scipy's, for the
+        identification and the update); the set-up imports them before the
+        FMU opens (an FMU that embeds Python, as pythonfmu's do, has
+        corrupted the heap when scipy.signal was first imported beside it),
+        and a run of a law without them does not pay for them.
     """
 
     name: str
@@ -184,6 +190,7 @@ class LawEntry:
     check: Callable[[Any], None] | None = None
     analyse: Callable[[LearningLaw, AnalysisSetting], LawAnalysis] | None = None
     learner: Callable[[LearningLaw], LearnerLaw] | None = None
+    imports: tuple[str, ...] = ()
 
 
 _LAWS: dict[str, LawEntry] = {}
@@ -300,6 +307,11 @@ def _check_gradient(config) -> None:
 _OPEN_CLOSED_GRID = {("psi1", "phi1"): [(0.5, 0.02), (1.0, 0.05)], "psi2": [0.0], "phi2": [0.1, 0.15, 0.2, 0.3],
                      "lead_samples": [300, 450], "q_cutoff_hz": [1.5, 2.0]}
 _NO_FEEDBACK = {("psi1", "phi1"): [(0.0, 0.0)]}
+MODEL_IMPORTS = ("scipy.linalg", "scipy.signal", "scipy.sparse")
+"""What a model-based law's run imports: the identification's FFT
+convolutions (``signals.causal_convolution``), the dense solver's Cholesky factor,
+the realisation's matrix root and the constrained update's sparse QP."""
+
 _NOT_PD = {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.0}
 
 # Each PD-family law's defaults come from `pyilc tune --law NAME --vary m_tip=0.1,0.3` on the default experiment
@@ -363,10 +375,12 @@ for _name, _summary, _defaults, _grid in _PD_LAWS:
                       feedback_gains=tuple(g for g in _gains if g in ("psi1", "phi1")), tune_grid=_grid,
                       analyse=_analyse_pd, learner=_pd_learner))
 register(LawEntry("norm-optimal", "norm-optimal ILC on the lifted model identified from the plant",
-                  _build_norm_optimal, _NOT_PD, analyse=_analyse_norm_optimal, learner=_norm_optimal_learner))
-register(LawEntry("gradient", "gradient ILC: u += gamma G^T e", _build_gradient, _NOT_PD, check=_check_gradient))
+                  _build_norm_optimal, _NOT_PD, analyse=_analyse_norm_optimal, learner=_norm_optimal_learner,
+                  imports=MODEL_IMPORTS))
+register(LawEntry("gradient", "gradient ILC: u += gamma G^T e", _build_gradient, _NOT_PD, check=_check_gradient,
+                  imports=MODEL_IMPORTS))
 register(LawEntry("gradient-cg", "conjugate-gradient ILC across trials (CGLS on |e|^2)", _build_gradient, _NOT_PD,
-                  check=_check_gradient))
+                  check=_check_gradient, imports=MODEL_IMPORTS))
 del _name, _summary, _defaults, _grid, _gains
 
 LAW_NAMES = law_names()

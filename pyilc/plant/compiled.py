@@ -6,21 +6,14 @@ the input limits, the disturbance and the exogenous inputs' time series
 applied inside the loop, and the inputs and outputs
 written straight into numpy arrays.
 
-Built with cffi (API mode) and the system C compiler the FMU builder needs
-anyway, once per machine, into a cache folder (``$PYILC_CACHE`` or
-``~/.cache/pyilc``) keyed by the hash of the C source. Only ``fmu.py``
+Built once per machine by ``pyilc.native`` (cffi and the system C
+compiler, into pyilc's cache folder). Only ``fmu.py``
 uses it; it knows FMI's calling conventions and nothing of learning.
 """
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
-import os
-import sys
-import tempfile
-import threading
-from pathlib import Path
+from ..native import NativeModule
 
 C_DECLARATIONS = """
 typedef struct {
@@ -169,45 +162,15 @@ MAX_FEEDBACK_CHANNELS = 64
 FAIL_MESSAGES = {1: "setting the inputs", 2: "setting the disturbance", 3: "doStep", 4: "reading the outputs",
                  5: "an output is not finite", 6: "setting the exogenous inputs"}
 
-_lock = threading.Lock()
-_module = None
-_error: str | None = None
-
-
-def cache_folder() -> Path:
-    return Path(os.environ.get("PYILC_CACHE", Path.home() / ".cache" / "pyilc"))
+LOOP = NativeModule("_pyilc_loop", C_DECLARATIONS, C_SOURCE)
 
 
 def load():
     """The compiled loop's cffi module, built on first use (None, with the
     reason in ``build_error()``, when it cannot be built here)."""
-    global _module, _error
-    with _lock:
-        if _module is not None or _error is not None:
-            return _module
-        digest = hashlib.sha256((C_DECLARATIONS + C_SOURCE + sys.version).encode()).hexdigest()[:16]
-        name = f"_pyilc_loop_{digest}"
-        folder = cache_folder() / name
-        try:
-            built = folder / f"{name}.so"
-            if not built.exists():  # built in a folder of its own, then renamed: processes may race here
-                import cffi
-                ffi = cffi.FFI()
-                ffi.cdef(C_DECLARATIONS)
-                ffi.set_source(name, C_DECLARATIONS + C_SOURCE, extra_compile_args=["-O2", "-std=c99"],
-                               libraries=["m"])
-                folder.mkdir(parents=True, exist_ok=True)
-                with tempfile.TemporaryDirectory(dir=folder) as scratch:
-                    os.replace(ffi.compile(tmpdir=scratch, verbose=False), built)
-            spec = importlib.util.spec_from_file_location(name, built)
-            module = importlib.util.module_from_spec(spec)
-            spec.loader.exec_module(module)
-            _module = module
-        except Exception as exc:  # no compiler, no cffi: the plant falls back to its Python loop
-            _error = f"{type(exc).__name__}: {exc}"
-        return _module
+    return LOOP.load()
 
 
 def build_error() -> str | None:
     """Why the compiled loop could not be built (None if it was, or was not tried)."""
-    return _error
+    return LOOP.error

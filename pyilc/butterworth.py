@@ -1,0 +1,183 @@
+"""The Q filter's arithmetic without importing ``scipy.signal`` (which takes
+over a second to import, longer than a short run): Butterworth low-pass
+sections designed by scipy once per machine and kept in pyilc's cache
+folder, and scipy's second-order-section filter and its forward-backward
+form with odd extension as a small C module of our own, operation for
+operation as scipy computes them, so that its results are scipy's to the
+last bit (the tests compare them). Where the C module cannot be built, or
+the cache cannot be written, scipy.signal does the work.
+
+Nothing here imports scipy until it must: ``prepare`` does what a run
+will need before an FMU opens (an FMU that embeds Python, as pythonfmu's
+do, has corrupted the heap when scipy.signal was first imported beside it).
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import tempfile
+import threading
+
+import numpy as np
+
+from .native import NativeModule, cache_folder
+
+C_DECLARATIONS = """
+void pyilc_sosfilt(const double *sos, int sections, double *x, long n, double *zi);
+void pyilc_filtfilt_odd(const double *sos, const double *zi, int sections, const double *x, long n, long pad,
+                        double *out, double *work);
+"""
+
+C_SOURCE = r"""
+/* scipy.signal.sosfilt of x (n samples, in place) from the sections' state zi
+   ((sections, 2), updated to the final state); sos rows (b0 b1 b2 1 a1 a2) */
+void pyilc_sosfilt(const double *sos, int sections, double *x, long n, double *zi)
+{
+    for (long k = 0; k < n; k++) {
+        double x_cur = x[k];
+        for (int s = 0; s < sections; s++) {
+            const double *c = sos + 6 * s;
+            double x_new = c[0] * x_cur + zi[2 * s];
+            zi[2 * s] = c[1] * x_cur - c[4] * x_new + zi[2 * s + 1];
+            zi[2 * s + 1] = c[2] * x_cur - c[5] * x_new;
+            x_cur = x_new;
+        }
+        x[k] = x_cur;
+    }
+}
+
+/* scipy.signal.sosfiltfilt(sos, x, padtype="odd", padlen=pad) of one signal of
+   n samples into out; zi is sosfilt_zi(sos), the state at rest under a unit
+   input; work holds n + 2 pad samples */
+void pyilc_filtfilt_odd(const double *sos, const double *zi, int sections, const double *x, long n, long pad,
+                        double *out, double *work)
+{
+    long total = n + 2 * pad;
+    double state[2 * sections > 0 ? 2 * sections : 1];
+    for (long k = 0; k < pad; k++) work[k] = 2.0 * x[0] - x[pad - k];
+    for (long k = 0; k < n; k++) work[pad + k] = x[k];
+    for (long k = 0; k < pad; k++) work[pad + n + k] = 2.0 * x[n - 1] - x[n - 2 - k];
+    double first = work[0];
+    for (int s = 0; s < 2 * sections; s++) state[s] = zi[s] * first;
+    pyilc_sosfilt(sos, sections, work, total, state);
+    for (long k = 0; k < total / 2; k++) {  /* the backward pass runs on the reversed signal */
+        double t = work[k]; work[k] = work[total - 1 - k]; work[total - 1 - k] = t;
+    }
+    first = work[0];
+    for (int s = 0; s < 2 * sections; s++) state[s] = zi[s] * first;
+    pyilc_sosfilt(sos, sections, work, total, state);
+    for (long k = 0; k < n; k++) out[k] = work[total - 1 - pad - k];
+}
+"""
+
+FILTER = NativeModule("_pyilc_sections", C_DECLARATIONS, C_SOURCE)
+
+_designs: dict[tuple[int, float], tuple[np.ndarray, np.ndarray]] = {}
+_designs_lock = threading.Lock()
+
+
+def _scipy_version() -> str:
+    import scipy  # the package alone, not scipy.signal
+    return scipy.__version__
+
+
+def _design_path(order: int, band: float):
+    return cache_folder() / "butterworth" / f"scipy-{_scipy_version()}" / f"order{order}-{band.hex()}.json"
+
+
+def sections(order: int, band: float) -> tuple[np.ndarray, np.ndarray]:
+    """A Butterworth low-pass's second-order sections and their state at rest
+    under a unit input: scipy's ``butter(order, band, output="sos")`` and
+    ``sosfilt_zi`` of them, designed once per machine.
+
+    Parameters
+    ----------
+    order : int
+        Butterworth order.
+    band : float
+        Cutoff as a fraction of the Nyquist frequency, in (0, 1).
+
+    Returns
+    -------
+    sos : ndarray, (s, 6)
+    zi : ndarray, (s, 2)
+    """
+    key = (int(order), float(band))
+    with _designs_lock:
+        if key not in _designs:
+            _designs[key] = _read_or_design(*key)
+        sos, zi = _designs[key]
+    return sos.copy(), zi.copy()
+
+
+def _read_or_design(order: int, band: float) -> tuple[np.ndarray, np.ndarray]:
+    path = _design_path(order, band)
+    try:
+        kept = json.loads(path.read_text())
+        return (np.array([[float.fromhex(v) for v in row] for row in kept["sos"]]),
+                np.array([[float.fromhex(v) for v in row] for row in kept["zi"]]))
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    from scipy.signal import butter, sosfilt_zi
+    sos = butter(order, band, output="sos")
+    zi = sosfilt_zi(sos)
+    text = json.dumps({"order": order, "band": band.hex(), "sos": [[float(v).hex() for v in row] for row in sos],
+                       "zi": [[float(v).hex() for v in row] for row in zi]})
+    try:  # written whole under another name, then renamed: processes may race here
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile("w", dir=path.parent, suffix=".tmp", delete=False) as f:
+            f.write(text)
+        os.replace(f.name, path)
+    except OSError:
+        pass  # a read-only cache: designed again in the next process
+    return sos, zi
+
+
+def prepare(order: int, band: float) -> None:
+    """Design the filter and load what filtering with it needs, now (before
+    an FMU opens)."""
+    sections(order, band)
+    if FILTER.load() is None:
+        importlib.import_module("scipy.signal")  # the fallback, imported before any FMU opens
+
+
+def sosfilt(sos: np.ndarray, x: np.ndarray, zi: np.ndarray | None = None) -> np.ndarray:
+    """scipy's ``sosfilt(sos, x)`` of one signal (n,), from the state ``zi``
+    ((s, 2), zero when None); the filtered signal."""
+    x = np.array(x, dtype=float)  # a copy, filtered in place
+    state = np.zeros((len(sos), 2)) if zi is None else np.array(zi, dtype=float)
+    module = FILTER.load()
+    if module is None:
+        from scipy.signal import sosfilt as scipy_sosfilt
+        return scipy_sosfilt(sos, x, zi=state)[0]
+    sos = np.ascontiguousarray(sos, dtype=float)
+    ffi = module.ffi
+    module.lib.pyilc_sosfilt(ffi.from_buffer("double[]", sos), len(sos), ffi.from_buffer("double[]", x), len(x),
+                             ffi.from_buffer("double[]", state))
+    return x
+
+
+def filtfilt_odd(sos: np.ndarray, zi: np.ndarray, x: np.ndarray, pad: int) -> np.ndarray:
+    """scipy's ``sosfiltfilt(sos, x, axis=0, padtype="odd", padlen=pad)``:
+    each column of x ((n,) or (n, m)) forward and backward, started at rest
+    from its first sample (``zi`` is ``sosfilt_zi(sos)``)."""
+    x = np.asarray(x, dtype=float)
+    module = FILTER.load()
+    if module is None:
+        from scipy.signal import sosfiltfilt
+        return sosfiltfilt(sos, x, axis=0, padtype="odd", padlen=pad)
+    n = x.shape[0]
+    if n <= pad:
+        raise ValueError(f"The length of the input vector x must be greater than padlen, which is {pad}.")
+    columns = np.ascontiguousarray(x.reshape(n, -1).T)
+    out = np.empty_like(columns)
+    work = np.empty(n + 2 * pad)
+    sos, zi = np.ascontiguousarray(sos, dtype=float), np.ascontiguousarray(zi, dtype=float)
+    ffi, lib = module.ffi, module.lib
+    sos_c, zi_c, work_c = (ffi.from_buffer("double[]", a) for a in (sos, zi, work))
+    for column, result in zip(columns, out):
+        lib.pyilc_filtfilt_odd(sos_c, zi_c, len(sos), ffi.from_buffer("double[]", column), n, pad,
+                               ffi.from_buffer("double[]", result), work_c)
+    return out.T.reshape(x.shape)
