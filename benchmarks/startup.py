@@ -6,12 +6,20 @@ that the machine's drift falls on both alike; the median of the pairs.
     python -m benchmarks.startup [--repeat 7]
 
 prints the ratios; ``benchmarks.run`` reports them as its section 8.
+
+Python runs as on a user's machine: with its bytecode cache written
+(``PYTHONDONTWRITEBYTECODE`` removed from the processes' environment, as an
+installed package has its modules compiled), and one unmeasured run of each
+command first, which writes it; with the cache off, pyilc's own modules are
+compiled from source in every process (0.12 s here) while numpy's and
+fmpy's, compiled at their install, are not.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -29,17 +37,22 @@ TARGETS = {
 }
 
 
+ENVIRONMENT = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def wall(argv: list[str]) -> float:
     """Wall time (s) of one process; a failing command is an error."""
     start = time.perf_counter()
-    subprocess.run(argv, check=True, capture_output=True)
+    subprocess.run(argv, check=True, capture_output=True, env=ENVIRONMENT)
     return time.perf_counter() - start
 
 
 def paired(command, baseline: list[str], repeat: int) -> tuple[list[float], list[float]]:
-    """``repeat`` pairs of (command, baseline) wall times; ``command`` is a
-    function of the pair's index giving its argv (a fresh output folder per
-    run)."""
+    """``repeat`` pairs of (command, baseline) wall times, after one
+    unmeasured run of each; ``command`` is a function of the pair's index
+    giving its argv (a fresh output folder per run, index -1 the warm-up's)."""
+    wall(command(-1))
+    wall(baseline)
     ours, bare = [], []
     for i in range(repeat):
         ours.append(wall(command(i)))
@@ -62,7 +75,7 @@ def startup_costs(fmu: Path, work: Path, repeat: int) -> dict:
     help_s, bare_s = paired(lambda i: [*pyilc, "--help"], [python, "-c", BARE], repeat)
 
     def run(flags: list[str], tag: str):
-        return lambda i: [*pyilc, "run", "--fmu", str(fmu), "--quiet", *flags, "--out", str(work / f"{tag}{i}")]
+        return lambda i: [*pyilc, "run", "--fmu", str(fmu), "--quiet", *flags, "--out", str(work / f"{tag}{'_warm' if i < 0 else i}")]
 
     run_s, bare_plt_s = paired(run([], "plots"), [python, "-c", BARE_WITH_PYPLOT], repeat)
     no_plots_s, bare2_s = paired(run(["--no-plots"], "noplots"), [python, "-c", BARE], repeat)

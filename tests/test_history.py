@@ -122,3 +122,28 @@ def test_export_and_the_law_take_one_feedback_description(fmus):
         np.testing.assert_array_equal(getattr(exported, name), getattr(run, name), err_msg=name)
     assert (exported.indices, exported.delay, exported.factor) == (run.indices, 1, run.factor)
     assert feedback_of(short_config(fmus[2], "norm-optimal"), 1.0) is None  # a law without feedback exports none
+
+
+def test_the_run_figures_fit_their_labels_inside_fixed_margins_in_plain_numbers(finished_run, tmp_path):
+    """The run's figures have no layout engine (fixed margins, in inches) and log axes labelled in plain numbers,
+    not typeset powers of ten: every label, title and tick label still lies inside the figure, and no two axes'
+    decorations overlap."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from pyilc.run.plots import plot_tracking
+    from pyilc.run.rundir import RunFolder
+
+    result, out = finished_run
+    figure = result.history.plot("ocl-pd-beta")
+    assert figure.get_layout_engine() is None
+    renderer = FigureCanvasAgg(figure).get_renderer()
+    figure.draw(renderer)
+    labels = [t.get_text() for ax in figure.axes for t in ax.get_yticklabels(which="both") if t.get_text()]
+    assert labels and all(float(text) > 0 for text in labels), labels  # "0.3", "1e-05": no "$10^{-1}$"
+    inside = figure.bbox
+    boxes = [ax.get_tightbbox(renderer) for ax in figure.axes]
+    for box in boxes:
+        assert inside.x0 <= box.x0 and box.x1 <= inside.x1 and inside.y0 <= box.y0 and box.y1 <= inside.y1, box
+    assert boxes[0].x1 <= boxes[1].x0  # the right panel's tick labels and y label clear the left panel
+    plot_tracking(RunFolder(out), [m.trial for m in result.metrics], tmp_path / "t.png", {"tip_angle": "rad"})
+    assert (tmp_path / "t.png").stat().st_size > 1000

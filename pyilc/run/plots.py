@@ -4,6 +4,7 @@ Fig. 7) and tracking (reference vs tip angle for selected trials, Fig. 6)."""
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -11,16 +12,53 @@ import numpy as np
 from ..signals import common_unit
 
 
+@dataclass(frozen=True)
+class Margins:
+    """Fixed space around and between a figure's axes, inches: for the figures
+    every run draws, whose labels are known, instead of a layout engine that
+    measures every tick label's text to find nearly the same numbers (half
+    the cost of drawing them)."""
+    left: float = 0.8
+    right: float = 0.2
+    bottom: float = 0.5
+    top: float = 0.35
+    between_columns: float = 0.85
+    between_rows: float = 0.15
 
-def _subplots(*args, **kwargs):
+
+def _subplots(*args, margins: Margins | None = None, **kwargs):
     """A figure and its axes, as ``pyplot.subplots`` gives them, without
     pyplot (no global figure state, and 0.3 s less to import): the figure
-    draws on the Agg canvas when it is saved, and lays itself out then
-    (``layout="tight"``: once, at the draw, wherever it is drawn)."""
+    draws on the Agg canvas when it is saved. With ``margins`` its axes sit
+    at those fixed distances; without, it lays itself out at the draw
+    (``layout="tight"``, once, wherever it is drawn)."""
     from matplotlib.figure import Figure
     figure_keys = ("figsize",)
-    fig = Figure(layout="tight", **{k: kwargs.pop(k) for k in figure_keys if k in kwargs})
-    return fig, fig.subplots(*args, **kwargs)
+    fig = Figure(layout=None if margins else "tight", **{k: kwargs.pop(k) for k in figure_keys if k in kwargs})
+    axes = fig.subplots(*args, **kwargs)
+    if margins:
+        width, height = fig.get_size_inches()
+        rows, columns = (args + (1, 1))[:2]
+        axis_width = (width - margins.left - margins.right - (columns - 1) * margins.between_columns) / columns
+        axis_height = (height - margins.bottom - margins.top - (rows - 1) * margins.between_rows) / rows
+        fig.subplots_adjust(left=margins.left / width, right=1 - margins.right / width,
+                            bottom=margins.bottom / height, top=1 - margins.top / height,
+                            wspace=margins.between_columns / axis_width, hspace=margins.between_rows / axis_height)
+    return fig, axes
+
+
+def _plain_log_labels(ax) -> None:
+    """Label a log-scaled y axis as matplotlib chooses to, in plain numbers
+    ("0.3", "1e-05") rather than typeset powers of ten, which cost a
+    mathtext parse per label."""
+    from matplotlib.ticker import LogFormatter
+
+    class PlainLogFormatter(LogFormatter):
+        def __call__(self, x, pos=None):
+            return f"{x:g}" if super().__call__(x, pos) else ""
+
+    ax.yaxis.set_major_formatter(PlainLogFormatter())
+    ax.yaxis.set_minor_formatter(PlainLogFormatter(labelOnlyBase=False))
 
 
 def save(fig, path: Path) -> None:
@@ -50,7 +88,7 @@ def convergence_figure(runs: dict, unit: str = ""):
     """Max |e| and RMS error per trial, a matplotlib ``Figure``: ``runs``
     maps a law name to its list of TrialMetrics; ``unit`` is the tracked
     outputs' unit (their errors are pooled over all of them)."""
-    fig, (ax1, ax2) = _subplots(1, 2, figsize=(11, 4.2))
+    fig, (ax1, ax2) = _subplots(1, 2, figsize=(11, 4.2), margins=Margins())
     for name, metrics in runs.items():
         trials = [m.trial + 1 for m in metrics]
         ax1.semilogy(trials, [m.max_abs_error for m in metrics], marker="o", ms=3, label=name)
@@ -62,6 +100,7 @@ def convergence_figure(runs: dict, unit: str = ""):
         ax.set_xlabel("trial")
         ax.set_ylabel(_with_unit("tracking error", unit))
         ax.grid(True, which="both", alpha=0.3)
+        _plain_log_labels(ax)
     ax1.legend(fontsize=8)
     return fig
 
@@ -73,7 +112,7 @@ def plot_tracking(folder, trials: list[int], path: Path, units: dict[str, str]) 
     picks = sorted({trials[0], trials[len(trials) // 2], trials[-1]}) if trials else []
     names = list(units)
     fig, axes = _subplots(2, len(names), sharex=True, figsize=(9 if len(names) == 1 else 5 * len(names), 6),
-                             squeeze=False)
+                          squeeze=False, margins=Margins(top=0.15))
     z = None
     for i in picks:
         z = folder.load_trial(i)

@@ -4,6 +4,7 @@ finished trial written to its run folder as it happens so a run can resume."""
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 import platform
 import shutil
@@ -11,8 +12,6 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-
-from tqdm import tqdm
 
 from .. import __version__
 from ..convergence import LearningSummary, summarise
@@ -101,6 +100,8 @@ class IlcRun:
         result = RunResult(self.out_dir, RunHistory(outputs=list(outputs)))
         self.folder.check_destination()
         check_capacity(cfg, self.out_dir)
+        if progress:
+            importlib.import_module("tqdm")  # the bar's library, before the FMU opens (experiment.setup.load_ahead)
         with Experiment(cfg) as experiment:
             plant, law = experiment.plant, experiment.law
             result.law_details = law.details()
@@ -142,8 +143,11 @@ class IlcRun:
                                 f"{cfg.trials}); nothing was run")
         law.restore_state(finished.law_state, len(history))
         result.zero_input = zero_input_error(plant, y_d, outputs)
-        bar = tqdm(total=cfg.trials, initial=min(len(history), cfg.trials), unit="trial", desc=cfg.law.name,
-                   leave=False, disable=not progress or None)
+        bar = None
+        if progress:  # tqdm is imported only to draw a bar: its import reads the installed packages' metadata
+            from tqdm import tqdm
+            bar = tqdm(total=cfg.trials, initial=min(len(history), cfg.trials), unit="trial", desc=cfg.law.name,
+                       leave=False, disable=None)
 
         def save(outcome: TrialOutcome) -> None:
             self.folder.save_trial(outcome.index, outcome.law_state, time=outcome.trial.time, u=outcome.trial.u,
@@ -156,8 +160,9 @@ class IlcRun:
             self.folder.append_history(m)
             result.metrics.append(m)
             result.ran += 1
-            bar.set_postfix(rms=f"{m.rms_error:.3e}", max=f"{m.max_abs_error:.3e}", refresh=False)
-            bar.update()
+            if bar is not None:
+                bar.set_postfix(rms=f"{m.rms_error:.3e}", max=f"{m.max_abs_error:.3e}", refresh=False)
+                bar.update()
 
         try:
             experiment.run(cfg.trials, history, on_trial=save)
@@ -165,7 +170,8 @@ class IlcRun:
             result.stopped = (f"stopped: {exc}; the {len(result.metrics)} finished trials are in "
                               f"{self.out_dir}")
         finally:
-            bar.close()
+            if bar is not None:
+                bar.close()
         if len(result.metrics) > 1 and all(m.rms_error == result.zero_input.rms_error for m in result.metrics) \
                 and not cfg.noise_std and not cfg.disturbance_amplitude:
             result.notes.append(f"no trial's tracked outputs ({', '.join(outputs)}) differ from their response to no "
@@ -284,11 +290,10 @@ def _size(n: float) -> str:
 
 
 def _package_versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-    out = {}
-    for name in ("fmpy", "numpy", "scipy"):
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            pass
-    return out
+    """The versions of the packages a run's numbers come from, as the modules
+    state them (reading the installed packages' metadata instead costs more
+    than the imports)."""
+    import fmpy
+    import numpy
+    import scipy
+    return {"fmpy": fmpy.__version__, "numpy": numpy.__version__, "scipy": scipy.__version__}
