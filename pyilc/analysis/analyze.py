@@ -400,6 +400,13 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
                      "of the response (0 for a linear plant)")
     if lifted.free is not None:
         notes.append("with no driven input the plant moves (its fixed inputs); the predictions include that motion")
+    if lifted.pulse_samples is not None:
+        at = ", ".join(f"{k * options.step_size:g} s" for k in lifted.pulse_samples)
+        notes.append(f"the plant did not respond linearly to pulses at t = 0, so they were applied where the input "
+                     f"identified about is largest (t = {at}) and that response stands for every sample")
+    if config.law.model_update == "every-trial":
+        notes.append("law.model_update = every-trial: the run identifies the plant again before every update; these "
+                     "predictions hold the model identified before the first trial")
     if limited:
         notes.append("the predictions are the linear map's: they do not clip at plant.input_min / input_max, so a "
                      "trial that reaches a limit departs from them")

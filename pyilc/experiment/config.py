@@ -28,6 +28,10 @@ GRADIENT_ADJOINTS = ("auto", "plant", "model")
 on the plant (one input and one output); ``model``, the identified pulse
 responses; ``auto``, plant where it applies, else model."""
 
+MODEL_UPDATES = ("once", "every-trial")
+"""When norm-optimal ILC identifies its model: before the first trial, or
+again before every update (``LawConfig.model_update``)."""
+
 LAW_DEFAULTS: dict[str, dict[str, float | int]] = {name: dict(law_entry(name).defaults) for name in law_names()}
 """Each built-in law's own defaults for the keys of ``LAW_PER_LAW_KEYS``
 (its ``LawEntry.defaults`` in the registry, where they are explained). A key
@@ -90,6 +94,13 @@ class LawConfig:
         identified pulse responses: O(N n^2) time), ``dense`` (the lifted
         matrices: O((m N)^3)) or ``auto`` (riccati where the realisation
         reproduces the pulse response to 1e-6, else dense up to m N = 8000).
+    model_update : str
+        When norm-optimal ILC identifies its model (``MODEL_UPDATES``):
+        ``once``, before the first trial, about the first trial's input; or
+        ``every-trial``, again before every update, about the input the last
+        trial applied (Newton-like ILC on a nonlinear plant: each update
+        solves on the linearisation where the plant now is; its experiments,
+        1 + 2 per input, are counted in ``history.csv``'s ``experiments``).
     gradient_step : float
         The ``gradient`` law's step times 1 / |G|_2^2, in (0, 2).
     gradient_adjoint : str
@@ -120,6 +131,7 @@ class LawConfig:
     norm_optimal_weight: float = 1e-10
     norm_optimal_q_cutoff_hz: float = 0.0
     norm_optimal_solver: str = "auto"
+    model_update: str = "once"
     gradient_step: float = 1.0
     gradient_adjoint: str = "auto"
     initial_input_file: str = ""
@@ -377,6 +389,11 @@ def validate(config: RunConfig) -> RunConfig:
     _require(law.norm_optimal_weight > 0, f"law.norm_optimal_weight = {law.norm_optimal_weight} must be > 0")
     _require(law.norm_optimal_solver in NORM_OPTIMAL_SOLVERS,
              f"law.norm_optimal_solver = {law.norm_optimal_solver!r} must be one of {', '.join(NORM_OPTIMAL_SOLVERS)}")
+    _require(law.model_update in MODEL_UPDATES,
+             f"law.model_update = {law.model_update!r} must be one of {', '.join(MODEL_UPDATES)}")
+    _require(law.model_update == "once" or law.name == "norm-optimal",
+             f"law.model_update = {law.model_update!r} is for norm-optimal ILC, not law.name = {law.name!r} "
+             "(the PD family identifies nothing; the gradient laws identify once or run plant experiments)")
     _require(0 < law.gradient_step < 2, f"law.gradient_step = {law.gradient_step} must be in (0, 2) (times 1 / |G|^2; "
              "from 2 on the error grows along the plant's largest singular value)")
     _require(law.gradient_adjoint in GRADIENT_ADJOINTS,

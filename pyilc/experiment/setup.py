@@ -22,6 +22,7 @@ from ..plant.options import PlantOptions
 from ..signals import ZeroPhaseLowPass, common_unit
 from ..textfiles import time_series_on_grid
 from .config import GAIN_KEYS, RunConfig, gain_matrix
+from .model_update import ReidentifiedLaw
 from .reference import reference_signal
 from .trials import Disturbance, MeasurementNoise, TrialOutcome, run_trials
 
@@ -185,8 +186,11 @@ def linearisation_facts(lifted: LiftedPlant) -> dict:
     """What an identification measured of the operating point it linearised
     about: each input's superposition error (``LiftedPlant.superposition``)
     and whether the plant moves with no driven input."""
-    return {"superposition_error": lifted.superposition, "superposition_limit": SUPERPOSITION_LIMIT,
-            "moves_without_input": lifted.free is not None}
+    facts = {"superposition_error": lifted.superposition, "superposition_limit": SUPERPOSITION_LIMIT,
+             "moves_without_input": lifted.free is not None}
+    if lifted.pulse_samples is not None:
+        facts["pulses_at_s"] = [k * lifted.step_size for k in lifted.pulse_samples]
+    return facts
 
 
 class Experiment:
@@ -231,7 +235,11 @@ class Experiment:
     @property
     def law(self) -> LearningLaw:
         if self._law is None:
-            self._law = build_law(self.config, self.plant, self.cache_dir)
+            law = build_law(self.config, self.plant, self.cache_dir)
+            if self.config.law.model_update == "every-trial":
+                law = ReidentifiedLaw(self.config, self.plant, law,
+                                      lambda lifted: build_law(self.config, self.plant, lifted=lifted))
+            self._law = law
         return self._law
 
     @law.setter

@@ -64,6 +64,10 @@ def _check_learnable(config: RunConfig) -> None:
         learnable = [name for name in law_names() if law_entry(name).learner is not None]
         raise ConfigError(f"law.name = {config.law.name!r}: the learner FMU runs {', '.join(learnable)}; run this "
                           "law with `pyilc run`, or export its learned controller with `pyilc export`")
+    if config.law.model_update != "once":
+        raise ConfigError(f"law.model_update = {config.law.model_update!r}: the learner FMU runs the model "
+                          "identified once, compiled in; it cannot run experiments on the plant between "
+                          "simulations (use model_update = \"once\", or `pyilc run`)")
     if config.noise_std or config.disturbance_amplitude:
         raise ConfigError(f"noise_std = {config.noise_std:g} and disturbance_amplitude = "
                           f"{config.disturbance_amplitude:g}: the learner FMU learns on the plant as the system "

@@ -52,7 +52,14 @@ class LiftedPlant:
         largest value (0 for a linear plant, up to round-off).
     amplitudes : list[float], optional
         Per input, the unit pulse's amplitude (1, or less where the input's
-        limits leave less room: ``pulse_scale``); None: 1.
+        limits leave less room: ``pulse_scale``; negative where the pulse
+        went below the input identified about); None: 1.
+    pulse_samples : list[int], optional
+        Per input, the sample k the pulses were applied at (``identify``:
+        0, or where the input identified about is largest when the plant
+        does not respond linearly at the trial's start); None: 0.
+    experiments : int
+        Plant trials the identification ran (0 for one read from a cache).
     """
 
     step_size: float
@@ -60,6 +67,8 @@ class LiftedPlant:
     free: dict[str, np.ndarray] | None = None
     superposition: list[float] | None = None
     amplitudes: list[float] | None = None
+    pulse_samples: list[int] | None = None
+    experiments: int = 0
 
     def __post_init__(self) -> None:
         self.responses = {name: (g[:, None] if np.ndim(g) == 1 else np.asarray(g))
@@ -105,6 +114,8 @@ class LiftedPlant:
             extra["superposition"] = np.asarray(self.superposition)
         if self.amplitudes is not None:
             extra["amplitudes"] = np.asarray(self.amplitudes)
+        if self.pulse_samples is not None:
+            extra["pulse_samples"] = np.asarray(self.pulse_samples)
         np.savez(path, step_size=self.step_size, **{f"g_{k}": v for k, v in self.responses.items()}, **extra)
 
     @classmethod
@@ -113,7 +124,8 @@ class LiftedPlant:
         free = {k[2:]: z[k] for k in z.files if k.startswith("f_")} or None
         return cls(float(z["step_size"]), {k[2:]: z[k] for k in z.files if k.startswith("g_")}, free,
                    z["superposition"].tolist() if "superposition" in z.files else None,
-                   z["amplitudes"].tolist() if "amplitudes" in z.files else None)
+                   z["amplitudes"].tolist() if "amplitudes" in z.files else None,
+                   z["pulse_samples"].tolist() if "pulse_samples" in z.files else None)
 
 
 SUPERPOSITION_AMPLITUDE = 2.0
@@ -148,18 +160,27 @@ def check_responds(lifted: LiftedPlant, inputs: list[str] | tuple[str, ...], out
                 "about this operating point (a dead zone or saturation?); try a model-free law")
 
 
-def pulse_scale(plant, base: np.ndarray, i: int) -> float:
-    """The amplitude of the unit pulse on input ``i``: 1, or less where the
-    input's limits (``FmuPlant.input_limits``) leave less room above the
-    input identified about, so that neither pulse is clipped (both pulses'
+def pulse_scale(plant, base: np.ndarray, i: int, sample: int = 0, sign: float = 1.0) -> float:
+    """The size of the unit pulse on input ``i`` at ``sample`` in the
+    direction ``sign``: 1, or less where the input's limits
+    (``FmuPlant.input_limits``) leave less room that way from the input
+    identified about, so that neither pulse is clipped (both pulses'
     responses are divided by their amplitudes)."""
     if plant.input_limits is None:
         return 1.0
-    room = plant.input_limits[1][i] - base[0, i]
+    name, lower, upper = plant.options.inputs[i], plant.input_limits[0][i], plant.input_limits[1][i]
+    room = upper - base[sample, i] if sign > 0 else base[sample, i] - lower
     if not room > 0:
-        raise IdentificationError(f"input {plant.options.inputs[i]} starts at its upper limit {plant.input_limits[1][i]!r}: "
-                                  "no pulse can be applied about it")
+        side = f"its upper limit {upper!r}" if sign > 0 else f"its lower limit {lower!r}"
+        raise IdentificationError(f"input {name} is at {side} at sample {sample}: no pulse can be applied about it")
     return min(1.0, room / SUPERPOSITION_AMPLITUDE)
+
+
+SETTLED = 1e-3
+"""How small, relative to its largest value, a response to a pulse applied
+after the trial's start must have become over the last tenth of what is
+left of the trial, to stand for the whole horizon (the samples after the
+trial's end taken as 0)."""
 
 
 def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[str, ...] | None = None,
@@ -177,16 +198,53 @@ def identify(plant, cache_dir: Path | None = None, tracked: list[str] | tuple[st
     exogenous inputs, input limits, input identified about, signals, step
     size and horizon.
     With ``tracked`` (outputs), the model is checked for them
-    (``check_responds``) before it is cached or returned."""
+    (``check_responds``) before it is cached or returned. Where it fails
+    about an input, the pulses are applied again at the sample where that
+    input is largest, away from zero (past a dead zone at rest, where the
+    plant is driven hardest), and that response, shifted to start at t_0,
+    stands for every sample: the linearisation at that point of the input,
+    taken as time-invariant; it must have died out before the trial ends
+    (``SETTLED``)."""
     options = plant.options
     key = None if cache_dir is None else Path(cache_dir) / f"lifted_{_cache_key(plant, about)}.npz"
-    lifted = LiftedPlant.load(key) if key is not None and key.exists() else _measure(plant, about)
+    rest = None
+    if key is not None and key.exists():
+        lifted = LiftedPlant.load(key)
+    else:
+        rest = plant.run_trial(_input_about(plant, about))
+        lifted = _measure(plant, about, rest)
     if tracked is not None:
-        check_responds(lifted, options.inputs, tracked, {name: plant.unit(name) for name in options.inputs})
+        units = {name: plant.unit(name) for name in options.inputs}
+        try:
+            check_responds(lifted, options.inputs, tracked, units)
+        except IdentificationError as at_start:
+            where = _largest_samples(about)
+            if where is None or rest is None:
+                raise
+            first = lifted.experiments
+            try:
+                lifted = _measure(plant, about, rest, *where)
+                check_responds(lifted, options.inputs, tracked, units)
+                lifted.experiments += first - 1  # the response to the input itself, run once
+            except IdentificationError as later:
+                at = ", ".join(f"{options.inputs[i]} at t = {k * options.step_size:g} s"
+                               for i, k in enumerate(where[0]))
+                raise IdentificationError(f"{later} (pulsed where the input is largest: {at}; at t = 0: "
+                                          f"{at_start})") from None
     if key is not None and not key.exists():
         key.parent.mkdir(parents=True, exist_ok=True)
         lifted.save(key)
     return lifted
+
+
+def _largest_samples(about: np.ndarray | None) -> tuple[list[int], list[float]] | None:
+    """Per input, the sample (of 0..N-1) where ``about`` is largest in
+    magnitude and its sign there; None when ``about`` is None or zero."""
+    if about is None or not np.any(about[:-1]):
+        return None
+    magnitude = np.abs(np.asarray(about, dtype=float)[:-1])
+    samples = [int(k) for k in np.argmax(magnitude, axis=0)]
+    return samples, [-1.0 if about[k, i] < 0 else 1.0 for i, k in enumerate(samples)]
 
 
 def _cache_key(plant, about: np.ndarray | None) -> str:
@@ -207,24 +265,36 @@ def _cache_key(plant, about: np.ndarray | None) -> str:
     return hashlib.sha256(json.dumps(description + ["free and superposition"]).encode()).hexdigest()[:16]
 
 
-def _measure(plant, about: np.ndarray | None) -> LiftedPlant:
-    """The experiments of ``identify``: the free response, then two pulses per input."""
+def _input_about(plant, about: np.ndarray | None) -> np.ndarray:
+    """The input identified about, (N+1, m): ``about``, or zeros."""
+    n, m = plant.options.n_steps + 1, len(plant.options.inputs)
+    return np.zeros((n, m)) if about is None else np.asarray(about, dtype=float)
+
+
+def _measure(plant, about: np.ndarray | None, rest: Trial, samples: list[int] | None = None,
+             signs: list[float] | None = None) -> LiftedPlant:
+    """The experiments of ``identify`` after ``rest``, the plant's trial on
+    the input identified about: two pulses per input, at ``samples``
+    (default 0) in the directions ``signs`` (default up)."""
     options = plant.options
     m, n = len(options.inputs), options.n_steps + 1
-    base = np.zeros((n, m)) if about is None else np.asarray(about, dtype=float)
-    rest = plant.run_trial(base)
+    samples, signs = samples or [0] * m, signs or [1.0] * m
+    base = _input_about(plant, about)
     free = {name: rest.output(name) for name in plant.recorded}
     responses = {name: np.empty((n, m)) for name in plant.recorded}
     superposition, amplitudes = [], []
     for i in range(m):
         pulses = []
-        scale = pulse_scale(plant, base, i)
+        at = samples[i]
+        scale = signs[i] * pulse_scale(plant, base, i, at, signs[i])
         amplitudes.append(scale)
         for amplitude in (scale, scale * SUPERPOSITION_AMPLITUDE):
             u = base.copy()
-            u[0, i] += amplitude
+            u[at, i] += amplitude
             trial = plant.run_trial(u)
             response = np.stack([trial.output(name) - free[name] for name in plant.recorded], axis=1)
+            if at:
+                response = _from_start(response, at, options, i)
             pulses.append(response if amplitude == 1.0 else response / amplitude)
         unit, other = pulses
         for j, name in enumerate(plant.recorded):
@@ -235,8 +305,26 @@ def _measure(plant, about: np.ndarray | None) -> LiftedPlant:
         tangent = block_convolution(np.stack([responses[name] for name in plant.recorded], axis=1), base)
         free = {name: free[name] - tangent[:, j] for j, name in enumerate(plant.recorded)}
     at_rest = all(not np.any(f) for f in free.values())
-    lifted = LiftedPlant(options.step_size, responses, None if at_rest else free, superposition, amplitudes)
-    return lifted
+    return LiftedPlant(options.step_size, responses, None if at_rest else free, superposition, amplitudes,
+                       samples if any(samples) else None, 1 + 2 * m)
+
+
+def _from_start(response: np.ndarray, at: int, options, i: int) -> np.ndarray:
+    """The response (N+1, outputs) to a pulse at sample ``at``, moved to start
+    at t_0, the samples past the trial's end 0: an IdentificationError
+    unless it has died out by then (``SETTLED``)."""
+    kept = response[at:]
+    tail = kept[-max(1, len(kept) // 10):]
+    size = np.abs(kept).max()
+    if size > 0 and np.abs(tail).max() > SETTLED * size:
+        raise IdentificationError(
+            f"the response to a pulse on input {options.inputs[i]} at t = {at * options.step_size:g} s has not "
+            f"died out by the end of the trial (its last tenth reaches {np.abs(tail).max() / size:.2g} of its "
+            f"largest value, more than {SETTLED:g}): it cannot stand for the samples after; the plant needs a "
+            "pulse at t = 0, about an input it responds to linearly there")
+    moved = np.zeros_like(response)
+    moved[:len(kept)] = kept
+    return moved
 
 
 class PlantExperiments(LinearExperiments):
