@@ -339,7 +339,7 @@ class RunFolder:
         path = self.path / "u_final.csv"
         u = u[:, None] if u.ndim == 1 else u
         lines = [",".join(f'"{name}"' for name in ["time", *inputs])]
-        lines += [",".join(repr(float(x)) for x in (t, *row)) for t, row in zip(time, u)]
+        lines += [",".join(map(repr, row)) for row in np.column_stack([time, u]).astype(float).tolist()]
         self._write_atomic(path, "\n".join(lines) + "\n")
         return path
 
