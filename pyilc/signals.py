@@ -9,7 +9,6 @@ import numpy as np
 from . import butterworth
 
 
-
 def derivative(x: np.ndarray, h: float) -> np.ndarray:
     """Non-causal derivative along the first axis (central differences,
     one-sided at the ends), 1/s."""
