@@ -6,6 +6,7 @@ compiled; and what a run imports."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -64,7 +65,7 @@ def test_a_design_is_kept_once_per_machine_and_read_back_exactly(own_cache):
     code = ("import sys, numpy as np; from pyilc import butterworth; sos, zi = butterworth.sections(2, 0.0123); "
             "print('scipy.signal' in sys.modules); print(repr(sos.tolist())); print(repr(zi.tolist()))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={**__import__("os").environ, "PYILC_CACHE": str(own_cache)}).stdout.splitlines()
+                         env={**os.environ, "PYILC_CACHE": str(own_cache)}).stdout.splitlines()
     assert out[0] == "False"
     assert np.array_equal(np.array(eval(out[1])), sos) and np.array_equal(np.array(eval(out[2])), zi)
 
