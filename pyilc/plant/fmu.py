@@ -19,6 +19,7 @@ import re
 import secrets
 import shutil
 import tempfile
+import threading
 import time
 import zipfile
 from dataclasses import dataclass
@@ -117,6 +118,16 @@ def _check_model_identifier(fmu: Path, identifier: str | None) -> None:
 _DESCRIPTIONS: dict[bytes, object] = {}
 """Model descriptions parsed and checked, by the SHA-256 of their modelDescription.xml."""
 _DESCRIPTIONS_KEPT = 8
+
+
+_LIBRARY_LOAD = threading.Lock()
+"""Held while fmpy loads an FMU's library: it changes the process's working
+directory to the library's folder and back, so two threads loading at once
+could leave the process in the other's folder: two threads opening plants,
+60 times, left it in another folder, later deleted, in 5 (after which every
+``os.getcwd()`` of the test session failed), and in 0 with the lock. While a
+library loads, a relative path another thread resolves still meets the
+library's folder: fmpy's change of directory is the process's."""
 
 
 def read_fmu_description(fmu: Path | str):
@@ -264,8 +275,9 @@ class FmuPlant:
                              "must be positive with at least 2 steps")
         self.messages: list[str] = []
         cls = FMU2Slave if self.fmi_version == 2 else FMU3Slave
-        self._slave = cls(guid=md.guid, unzipDirectory=self._unzipdir,
-                          modelIdentifier=md.coSimulation.modelIdentifier, instanceName="pyilc")
+        with _LIBRARY_LOAD:
+            self._slave = cls(guid=md.guid, unzipDirectory=self._unzipdir,
+                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="pyilc")
         if self.fmi_version == 2:
             self._log_key = next(_LOG_KEYS)
             _LOG_SINKS[self._log_key] = self.messages
