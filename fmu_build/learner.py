@@ -28,6 +28,10 @@ MODEL_DIR = Path(__file__).parent / "models" / "learner"
 MODEL_IDENTIFIER = "IlcLearner"
 DEFAULT_STORE = "ilc_store"
 STATE_FILE = "learner.txt"
+STATE_FIRST_LINE = "pyilc learner store"
+"""The first line of ``learner.txt``, the store's marker."""
+STORE_LOCK = ".pyilc.lock"
+"""The store's lock file: the name of a pyilc run folder's, whose lock pyilc takes to read a store."""
 STORE_FILES = ("u_ff.csv", "last_trial.csv", "history.csv", "config.toml", STATE_FILE)
 """The store's files, in the order a commit moves them into place: the
 state, which counts the trials, last (``learner.c`` and pyilc's
@@ -247,6 +251,8 @@ def _tables_header(c: Learner, variables: dict[str, Variable]) -> str:
         "static const int GAIN_INDEX[] = {" + ", ".join(f"R_{variables[g[0]].c_name}" if g[0] else "0"
                                                           for g in gain_list) + "};",
         f"static const char *const INPUT_NAMES[N_OUT] = {names([s.name for s in c.drives])};",
+        f"#define STATE_NAME {c_string(STATE_FILE)}", f"#define STATE_FIRST_LINE {c_string(STATE_FIRST_LINE + chr(10))}",
+        f"#define LOCK_NAME {c_string(STORE_LOCK)}",
         f"#define N_STORE_FILES {len(STORE_FILES)}",
         f"static const char *const STORE_FILES[N_STORE_FILES] = {names(STORE_FILES)};",
         f"#define N_EXO {len(c.exogenous)}", f"#define EXO_SLOTS {max(len(c.exogenous), 1)}",

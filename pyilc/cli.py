@@ -333,7 +333,7 @@ def _print_loop_files(result) -> None:
 
 def cmd_learner(args: argparse.Namespace) -> int:
     if args.report is not None:
-        return _report_store(args.report, args.out)
+        return _report_store(args.report, args.out, args.expect_trials, not args.no_plots)
     from .export.learner import build_learner
     config = _config(args)
     result = build_learner(config, args.out if args.out is not None else Path("learner"))
@@ -345,12 +345,15 @@ def cmd_learner(args: argparse.Namespace) -> int:
     return 0
 
 
-def _report_store(store_dir: Path, out: Path | None) -> int:
-    """``pyilc learner --report STORE``: the store's learning as pyilc reports a run's."""
-    from .export.learner_store import read_store
-    from .run.plots import save as save_figure
+def _report_store(store_dir: Path, out: Path | None, expect_trials: int | None, plots: bool) -> int:
+    """``pyilc learner --report STORE``: the store's learning as pyilc reports a run's; with ``expect_trials``
+    an error (exit 2) when the store does not hold that many trials."""
+    from .export.learner_store import StoreError, read_store
     store = read_store(store_dir)
     h = store.history
+    if expect_trials is not None and len(h) != expect_trials:
+        raise StoreError(f"{store.path} holds {len(h)} trials, not {expect_trials}: the last simulation did not count "
+                         "(the simulator's log gives the learner's reason)")
     out = out or store.path
     if not len(h):
         print(f"{store.path}: no trial finished yet")
@@ -358,6 +361,9 @@ def _report_store(store_dir: Path, out: Path | None) -> int:
     print(f"{store.path}: {len(h)} trials of {store.config.law.name}; RMS error {h.rms_error[0]:.4g} -> "
           f"{h.rms_error[-1]:.4g} ({h.rms_error[0] / h.rms_error[-1]:.3g}x), max |e| {h.max_abs_error[0]:.4g} -> "
           f"{h.max_abs_error[-1]:.4g}")
+    if not plots:
+        return 0
+    from .run.plots import save as save_figure
     out.mkdir(parents=True, exist_ok=True)
     save_figure(h.plot(f"{store.config.law.name} (learner)"), out / "convergence.png")
     print(f"wrote {out / 'convergence.png'}")
@@ -501,6 +507,10 @@ def build_parser() -> argparse.ArgumentParser:
     learner.add_argument("--report", type=Path, metavar="STORE",
                          help="instead of building: report the learning a store holds (the trials, the RMS error "
                               "first and last) and draw its convergence.png")
+    learner.add_argument("--expect-trials", type=int, metavar="N",
+                         help="with --report: exit 2 when the store does not hold N trials (a simulator such as "
+                              "OMSimulator exits 0 when the learner refuses its store; check after each simulation)")
+    learner.add_argument("--no-plots", action="store_true", help="with --report: no convergence.png")
     learner.set_defaults(func=cmd_learner)
     return parser
 

@@ -218,7 +218,7 @@ def test_a_second_process_on_a_run_folder_is_refused_in_one_line(fmus, tmp_path)
         holder.wait()
     assert second.returncode == 2
     err = second.stderr.strip()
-    assert err.count("\n") == 0 and f"being written by another pyilc process (pid {holder.pid})" in err, err
+    assert err.count("\n") == 0 and f"in use by another process (pid {holder.pid})" in err, err
     assert not (out / "history.csv").exists() and not (out / "config.toml").exists()
     # the holder died (kill -9): its lock is gone with it, and a run goes ahead
     (out / ".pyilc.lock").write_text(f"{holder.pid}\n")
@@ -237,7 +237,7 @@ def test_two_runs_at_once_into_one_folder_never_duplicate_a_trial(fmus, tmp_path
     codes = sorted(code for code, _ in results)
     assert codes in ([0, 0], [0, 2]), results
     if codes == [0, 2]:
-        assert "being written by another pyilc process" in next(err for code, err in results if code == 2)
+        assert "in use by another process" in next(err for code, err in results if code == 2)
     assert [int(r[0]) for r in history_rows(out)] == list(range(30))
 
 

@@ -21,12 +21,12 @@ from pathlib import Path
 import numpy as np
 
 from fmu_build.learned_controller import LearnedController, gain_names
-from fmu_build.learner import STATE_FILE, STORE_FILES
+from fmu_build.learner import STATE_FILE, STATE_FIRST_LINE, STORE_FILES
 
 from ..errors import RunFolderError
-from ..experiment.config import RunConfig, from_dict, read_toml
+from ..experiment.config import RunConfig, from_dict, has_input_limits, read_toml
 from ..experiment.setup import feedback_of, reference_trajectory
-from ..run.history import RunHistory
+from ..run.history import RunHistory, history_fields
 from ..run.rundir import RunFolder
 from .learner import configuration_sha256
 from .loop_files import ExportError, plant_facts, signal_of
@@ -36,6 +36,11 @@ from .run_export import Export, write_export
 
 class StoreError(RunFolderError):
     """A folder is not a learner's store, or not a whole one."""
+
+
+DAMAGED = ("the store is damaged (its files disagree, or one is torn or unreadable) and is left as it is: restore "
+           "it, or give the learner another store")
+"""The end of every refusal of a store whose files disagree, as the learner says it."""
 
 
 @dataclass
@@ -100,6 +105,56 @@ def _finish_commit(path: Path) -> None:
         shutil.rmtree(pending)
 
 
+def _state(file: Path) -> tuple[dict[str, str], dict[str, float]]:
+    """``learner.txt``'s lines (key and value) and its gains (name and value)."""
+    try:
+        lines = file.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise StoreError(f"{file} cannot be read ({getattr(exc, 'strerror', None) or exc}); {DAMAGED}") from None
+    state: dict[str, str] = {}
+    gains: dict[str, float] = {}
+    try:
+        if not lines or lines[0] != STATE_FIRST_LINE:
+            raise ValueError
+        for line in lines[1:]:
+            key, _, value = line.partition(" ")
+            if key == "gain":
+                name, _, number = value.partition(" ")
+                gains[name] = float(number)
+            else:
+                state[key] = value
+        float(state["cos_beta"])
+    except (ValueError, KeyError):
+        raise StoreError(f"{file} is not a learner's state; {DAMAGED}") from None
+    return state, gains
+
+
+def _history(path: Path, config: RunConfig, trials: str | None) -> RunHistory:
+    """The store's ``history.csv``, checked as the learner checks it: its
+    header, one whole row per trial numbered 0, 1, ..., as many as
+    ``learner.txt`` counts (``trials``)."""
+    file = path / "history.csv"
+    try:
+        text = file.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise StoreError(f"{file} cannot be read ({getattr(exc, 'strerror', None) or exc}); {DAMAGED}") from None
+    header = ",".join(history_fields(list(config.plant.tracked), has_input_limits(config)))
+    if text.partition("\n")[0] != header:
+        raise StoreError(f"{file}'s header is not the learner's; {DAMAGED}")
+    if not text.endswith("\n"):
+        raise StoreError(f"{file}'s last row is torn (no end of line); {DAMAGED}")
+    try:
+        history = RunHistory.from_csv(file)
+    except ValueError as exc:
+        raise StoreError(f"{exc}; {DAMAGED}") from None
+    numbers = [r.trial for r in history.records]
+    if numbers != list(range(len(numbers))):
+        raise StoreError(f"{file} numbers its rows {numbers[:6]}..., not 0, 1, 2, ...; {DAMAGED}")
+    if str(len(history)) != trials:
+        raise StoreError(f"{path}: {STATE_FILE} counts {trials} trials, history.csv holds {len(history)}; {DAMAGED}")
+    return history
+
+
 def _table(path: Path, columns: int, rows: int) -> np.ndarray:
     try:
         table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
@@ -118,22 +173,11 @@ def read_store(path: Path | str) -> LearnerStore:
     if not is_store(path):
         raise StoreError(f"{path} is not a learner's store: it has no {STATE_FILE} (a store is made by the first "
                          "simulation of a pyilc learner FMU)")
-    with RunFolder(path).lock():
+    with RunFolder(path).lock("a simulation is learning in the store: read it when that simulation has ended"):
         _finish_commit(path)
-        state: dict[str, str] = {}
-        gains: dict[str, float] = {}
-        for line in (path / STATE_FILE).read_text().splitlines()[1:]:
-            key, _, value = line.partition(" ")
-            if key == "gain":
-                name, _, number = value.partition(" ")
-                gains[name] = float(number)
-            else:
-                state[key] = value
+        state, gains = _state(path / STATE_FILE)
         config = from_dict(read_toml(path / "config.toml", "the store's config.toml"))
-        history = RunHistory.from_csv(path / "history.csv")
-        if str(len(history)) != state.get("trials"):
-            raise StoreError(f"{path}: {STATE_FILE} counts {state.get('trials')} trials, history.csv holds "
-                             f"{len(history)}; the store is not as the learner left it")
+        history = _history(path, config, state.get("trials"))
         n, m, p = config.plant.n_steps + 1, len(config.plant.inputs), len(config.plant.tracked)
         feedforward = _table(path / "u_ff.csv", m, n)
         last = _table(path / "last_trial.csv", m + p, n)

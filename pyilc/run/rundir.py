@@ -136,9 +136,10 @@ class RunFolder:
                                  "(or one whose config.toml is lost); use another --out folder")
 
     @contextlib.contextmanager
-    def lock(self) -> Iterator[None]:
+    def lock(self, advice: str = "wait for it to finish or use another --out folder") -> Iterator[None]:
         """Hold the folder's lock (creating the folder): a second process
-        is refused with a RunFolderError naming the holder's process id."""
+        is refused with a RunFolderError naming the holder's process id,
+        and ``advice``."""
         self.path.mkdir(parents=True, exist_ok=True)
         if fcntl is None:
             yield
@@ -150,13 +151,15 @@ class RunFolder:
             except BlockingIOError:
                 handle.seek(0)
                 holder = handle.read().strip() or "unknown"
-                raise RunFolderError(f"{self.path} is being written by another pyilc process (pid {holder}); "
-                                     "wait for it to finish or use another --out folder") from None
+                raise RunFolderError(f"{self.path} is in use by another process (pid {holder}); {advice}") from None
             handle.seek(0)
             handle.truncate()
             handle.write(f"{os.getpid()}\n")
             handle.flush()
-            yield
+            try:
+                yield
+            finally:
+                handle.truncate(0)  # the pid names the holder only while it holds the lock
         finally:
             handle.close()
 

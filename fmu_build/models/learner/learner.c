@@ -36,11 +36,21 @@
  * (odd extension, sections started at their steady state, forward then
  * backward), np.clip's order, so the learned input is pyilc's to round-off
  * of the sums (the inner products and the RMS). The store is POSIX (flock,
- * rename). */
+ * rename).
+ *
+ * The store is the learner's own folder and nothing else: it writes only
+ * into a folder that does not exist, is empty (but for its own lock and
+ * pending folder), or holds its marker, learner.txt ("pyilc learner store",
+ * the configuration's hash, the trial count). Any other folder is refused at
+ * setup with nothing in it changed, and so is a store whose files disagree
+ * (learner.txt's count and history.csv's rows, a torn or unreadable file, a
+ * config.toml that is not this learner's). */
 #define _DEFAULT_SOURCE /* flock, fsync, mkdir beside -std=c99 */
 
 #include "model.h"
 
+#include <ctype.h>
+#include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
@@ -59,6 +69,9 @@
 #define STORE_LEN 4096
 #define PATH_LEN (STORE_LEN + 64) /* the store, a slash and one of the names below */
 #define TIME_TOLERANCE 1e-6 /* of h: a time stamp or a step this close is the grid's */
+#define MAX_TRIALS 1000000000L /* a store's trial count, at most */
+#define DAMAGED "the store is damaged (its files disagree, or one is torn or unreadable) and is left as it is: " \
+    "restore it, or give the learner another store"
 
 struct ModelData {
     long k;                          /* the FMU is at t_k */
@@ -68,6 +81,7 @@ struct ModelData {
     int have_previous;               /* the store holds the last trial's outputs */
     double cos_beta, factor;         /* applied in this trial */
     double started;                  /* monotonic clock at setup, s */
+    char *history;                   /* the store's history.csv as setup read and checked it (NULL: none yet) */
     char store[STORE_LEN];
     double ff[N_SAMPLES][N_OUT];     /* this trial's feed-forward */
     double u[N_SAMPLES][N_OUT];      /* applied */
@@ -270,30 +284,116 @@ static void gain_text(const double *reals, char *text, size_t len)
     }
 }
 
-/* learner.txt: which configuration, how many trials, the next angle factor. */
+/* The trial count at text: decimal digits up to the end of the line, 1 to MAX_TRIALS; -1 otherwise. */
+static long parse_count(const char *text)
+{
+    long n = 0;
+    const char *c = text;
+    if (!isdigit((unsigned char)*c)) return -1;
+    for (; isdigit((unsigned char)*c); c++) {
+        if (n > MAX_TRIALS / 10) return -1;
+        n = 10 * n + (*c - '0');
+    }
+    return (*c == '\n' && n >= 1 && n <= MAX_TRIALS) ? n : -1;
+}
+
+/* The store's history.csv, checked against learner.txt's count: the learner's header, then one whole row per
+ * trial, row i starting with "i,". Kept in m->history for the commit. */
+static int read_history(ModelData *m, long trials, char *msg, size_t msg_len)
+{
+    char path[PATH_LEN];
+    store_path(m, "history.csv", path);
+    char *text = read_text(path);
+    if (!text) {
+        snprintf(msg, msg_len, "store %s: %s cannot be read (%s); " DAMAGED, m->store, path, strerror(errno));
+        return 1;
+    }
+    size_t header = strlen(HISTORY_HEADER);
+    long rows = 0;
+    const char *problem = NULL;
+    if (strncmp(text, HISTORY_HEADER, header) != 0) {
+        problem = "its header is not the learner's";
+    } else {
+        for (const char *line = text + header; *line && !problem && rows <= trials;) {
+            const char *end = strchr(line, '\n');
+            char *after;
+            long index = strtol(line, &after, 10);
+            if (!end) {
+                problem = "its last row is torn (no end of line)";
+            } else if (after == line || *after != ',' || index != rows) {
+                problem = "the row is not the next trial's";
+            } else {
+                line = end + 1;
+                rows++;
+            }
+        }
+    }
+    if (!problem && rows != trials) {
+        snprintf(msg, msg_len, "store %s: %s counts %ld trials, %s holds %ld rows; " DAMAGED, m->store, STATE_NAME,
+                 trials, path, rows);
+        free(text);
+        return 1;
+    }
+    if (problem) {
+        snprintf(msg, msg_len, "store %s: %s is not the learner's history of %ld trials (%s: trial %ld); " DAMAGED,
+                 m->store, path, trials, problem, rows);
+        free(text);
+        return 1;
+    }
+    m->history = text;
+    return 0;
+}
+
+/* The store's config.toml is the configuration compiled in. */
+static int check_config_file(const ModelData *m, char *msg, size_t msg_len)
+{
+    char path[PATH_LEN];
+    store_path(m, "config.toml", path);
+    char *text = read_text(path);
+    int same = text != NULL;
+    const char *at = text;
+    for (int i = 0; same && i < N_CONFIG_LINES; i++) {
+        size_t n = strlen(CONFIG_LINES[i]);
+        same = strncmp(at, CONFIG_LINES[i], n) == 0;
+        at += same ? n : 0;
+    }
+    same = same && *at == '\0';
+    const char *why = text ? "is not the configuration this learner was made from" : strerror(errno);
+    free(text);
+    if (!same) {
+        snprintf(msg, msg_len, "store %s: %s %s; " DAMAGED, m->store, path, why);
+        return 1;
+    }
+    return 0;
+}
+
+/* learner.txt: which configuration, how many trials, the next angle factor; the store's other files checked
+ * against it. */
 static int read_state(ModelData *m, const double *reals, char *msg, size_t msg_len)
 {
     char path[PATH_LEN], sha[128] = "", gains[4096], expected[4096];
     long trials = -1;
     double cos_beta = NAN;
-    store_path(m, "learner.txt", path);
+    store_path(m, STATE_NAME, path);
     char *text = read_text(path);
     if (!text) {
-        if (errno == ENOENT) return 0;  /* a new store: trial 0 */
-        snprintf(msg, msg_len, "%s cannot be read (%s)", path, strerror(errno));
+        if (errno == ENOENT) return 0;  /* a new store (check_folder found it empty): trial 0 */
+        snprintf(msg, msg_len, "store %s: %s cannot be read (%s); " DAMAGED, m->store, path, strerror(errno));
         return 1;
     }
-    char *sha_at = strstr(text, "configuration_sha256 "), *trials_at = strstr(text, "\ntrials "),
+    char *sha_at = strstr(text, "\nconfiguration_sha256 "), *trials_at = strstr(text, "\ntrials "),
          *cos_at = strstr(text, "\ncos_beta "), *gains_at = strstr(text, "\ngain ");
+    int marked = strncmp(text, STATE_FIRST_LINE, strlen(STATE_FIRST_LINE)) == 0;
     int stopped_at = strstr(text, "\nstopped ") != NULL;
-    if (sha_at) sscanf(sha_at + 21, "%127s", sha);
-    if (trials_at) trials = strtol(trials_at + 8, NULL, 10);
+    if (sha_at) sscanf(sha_at + 22, "%127s", sha);
+    if (trials_at) trials = parse_count(trials_at + 8);
     if (cos_at) cos_beta = strtod(cos_at + 10, NULL);
     snprintf(gains, sizeof(gains), "%s", gains_at ? gains_at + 1 : "");
     free(text);
-    if (!sha[0] || trials < 0 || !isfinite(cos_beta)) {
-        snprintf(msg, msg_len, "%s is not a learner's state (no configuration_sha256, trials or cos_beta line)",
-                 path);
+    if (!marked || !sha[0] || trials < 0 || !isfinite(cos_beta)) {
+        snprintf(msg, msg_len, "store %s: %s is not a learner's state (its first line \"pyilc learner store\", a "
+                 "configuration_sha256 line, a trials line of 1 to %ld and a finite cos_beta line); " DAMAGED,
+                 m->store, path, MAX_TRIALS);
         return 1;
     }
     if (stopped_at) {
@@ -314,19 +414,63 @@ static int read_state(ModelData *m, const double *reals, char *msg, size_t msg_l
                  "store, or set the gains the store was learned with)", m->store, gains, expected);
         return 1;
     }
+    if (read_history(m, trials, msg, msg_len) || check_config_file(m, msg, msg_len)) return 1;
     m->trial = trials;
-    if (trials == 0) return 0;
     m->cos_beta = cos_beta;
     m->factor = ANGLE ? 1.0 + cos_beta : 1.0;
     store_path(m, "u_ff.csv", path);
     if (read_table(path, N_OUT, &m->ff[0][0], msg, msg_len)) return 1;
-    if (ANGLE) {
-        store_path(m, "last_trial.csv", path);
-        if (read_table(path, N_OUT + N_REF, &m->table[0][0], msg, msg_len)) return 1;
-        for (long k = 0; k < N_SAMPLES; k++) {
-            for (int j = 0; j < N_REF; j++) m->y_previous[k][j] = m->table[k][N_OUT + j];
+    store_path(m, "last_trial.csv", path);
+    if (read_table(path, N_OUT + N_REF, &m->table[0][0], msg, msg_len)) return 1;
+    for (long k = 0; k < N_SAMPLES; k++) {
+        for (int j = 0; j < N_REF; j++) m->y_previous[k][j] = m->table[k][N_OUT + j];
+    }
+    m->have_previous = ANGLE;
+    return 0;
+}
+
+/* The folder the store parameter names is new, empty but for the learner's lock and pending folder, or holds the
+ * learner's marker (learner.txt, or a commit's learner.txt not yet moved into place); anything else is refused
+ * before anything in it changes. */
+static int check_folder(const ModelData *m, char *msg, size_t msg_len)
+{
+    struct stat st;
+    char path[PATH_LEN], committed[PATH_LEN], found[512] = "";
+    if (stat(m->store, &st) != 0) {
+        if (errno == ENOENT) return 0;  /* made by take_lock */
+        snprintf(msg, msg_len, "store = '%s' cannot be examined (%s)", m->store, strerror(errno));
+        return 1;
+    }
+    if (!S_ISDIR(st.st_mode)) {
+        snprintf(msg, msg_len, "store = '%s' is a file, not a folder; give the learner a new folder", m->store);
+        return 1;
+    }
+    store_path(m, STATE_NAME, path);
+    folder_path(m, "commit", STATE_NAME, committed);
+    if (lstat(path, &st) == 0 || lstat(committed, &st) == 0) return 0;  /* marked: read_state checks the rest */
+    DIR *dir = opendir(m->store);
+    if (!dir) {
+        snprintf(msg, msg_len, "store = '%s' cannot be listed (%s)", m->store, strerror(errno));
+        return 1;
+    }
+    long others = 0;
+    size_t used = 0;
+    for (struct dirent *entry = readdir(dir); entry; entry = readdir(dir)) {
+        const char *name = entry->d_name;
+        if (!strcmp(name, ".") || !strcmp(name, "..") || !strcmp(name, LOCK_NAME) || !strcmp(name, "pending")) {
+            continue;
         }
-        m->have_previous = 1;
+        if (others++ < 3 && used < sizeof(found)) {
+            used += (size_t)snprintf(found + used, sizeof(found) - used, "%s%.100s", others > 1 ? ", " : "", name);
+        }
+    }
+    closedir(dir);
+    if (others) {
+        snprintf(msg, msg_len, "store = '%s' holds %s%s and no %s: it is not a learner's store, and the learner "
+                 "writes only into a new or empty folder or a store of its own; nothing in it was changed (give the "
+                 "learner another store; a store whose %s is lost is damaged too)", m->store, found,
+                 others > 3 ? " and more" : "", STATE_NAME, STATE_NAME);
+        return 1;
     }
     return 0;
 }
@@ -339,18 +483,27 @@ static int take_lock(ModelData *m, char *msg, size_t msg_len)
                  "process's working directory", m->store, strerror(errno));
         return 1;
     }
-    store_path(m, ".pyilc.lock", path);
-    m->lock_fd = open(path, O_RDWR | O_CREAT, 0666);
+    store_path(m, LOCK_NAME, path);
+    m->lock_fd = open(path, O_RDWR | O_CREAT | O_CLOEXEC, 0666);
     if (m->lock_fd < 0) {
         snprintf(msg, msg_len, "store %s: its lock %s cannot be opened (%s)", m->store, path, strerror(errno));
         return 1;
     }
     if (flock(m->lock_fd, LOCK_EX | LOCK_NB) != 0) {
+        char holder[32] = "";
+        ssize_t got = pread(m->lock_fd, holder, sizeof(holder) - 1, 0);
+        holder[got > 0 ? got : 0] = '\0';
+        holder[strcspn(holder, "\n")] = '\0';
         close(m->lock_fd);
         m->lock_fd = -1;
-        snprintf(msg, msg_len, "store %s is in use by another simulation (or pyilc): one simulation at a time "
-                 "learns in a store; give this one another store", m->store);
+        snprintf(msg, msg_len, "store %s is in use by another simulation (or pyilc; pid %s): one simulation at a "
+                 "time learns in a store; give this one another store", m->store, holder[0] ? holder : "unknown");
         return 1;
+    }
+    char pid[32];
+    int n = snprintf(pid, sizeof(pid), "%ld\n", (long)getpid());
+    if (ftruncate(m->lock_fd, 0) != 0 || pwrite(m->lock_fd, pid, (size_t)n, 0) != n) {
+        /* the holder's pid is for messages only */
     }
     return 0;
 }
@@ -358,9 +511,14 @@ static int take_lock(ModelData *m, char *msg, size_t msg_len)
 void model_release(ModelData *m)
 {
     if (m->set_up && m->lock_fd >= 0) {
+        if (ftruncate(m->lock_fd, 0) != 0) {
+            /* the holder's pid stays: for messages only */
+        }
         close(m->lock_fd);  /* releases the flock */
         m->lock_fd = -1;
     }
+    free(m->history);
+    m->history = NULL;
 }
 
 int model_setup(ModelData *m, double *reals, const int32_t *ints, const char *const *strings,
@@ -386,7 +544,10 @@ int model_setup(ModelData *m, double *reals, const int32_t *ints, const char *co
         }
     }
     memcpy(m->ff, INITIAL_FF, sizeof(m->ff));
-    if (take_lock(m, msg, msg_len) || recover(m, msg, msg_len) || read_state(m, reals, msg, msg_len)) return 1;
+    if (check_folder(m, msg, msg_len) || take_lock(m, msg, msg_len) || recover(m, msg, msg_len) ||
+        read_state(m, reals, msg, msg_len)) {
+        return 1;
+    }
     double now[FB_SLOTS] = {0.0};
     fed_back_error(reals, 0, now);
     return write_commands(m, reals, now, msg, msg_len);
@@ -739,7 +900,7 @@ static int commit(ModelData *m, const double *reals, double cos_next, int stoppe
 {
     const double (*e)[N_REF] = (const double (*)[N_REF])m->e;
     double (*last)[N_OUT + N_REF] = m->table;
-    char pending[PATH_LEN], committed[PATH_LEN], old[PATH_LEN], gains[4096];
+    char pending[PATH_LEN], committed[PATH_LEN], gains[4096];
     store_path(m, "pending", pending);
     store_path(m, "commit", committed);
     remove_folder(m, "pending");
@@ -760,10 +921,7 @@ static int commit(ModelData *m, const double *reals, double cos_next, int stoppe
     failed |= finish_file(f);
     f = open_pending(m, "history.csv");
     if (f) {
-        store_path(m, "history.csv", old);
-        char *before = m->trial > 0 ? read_text(old) : NULL;
-        fputs(before ? before : HISTORY_HEADER, f);
-        free(before);
+        fputs(m->history ? m->history : HISTORY_HEADER, f);  /* as read_state checked it */
         write_history_row(f, m, e, now_s() - m->started);
     }
     failed |= finish_file(f);
@@ -773,7 +931,7 @@ static int commit(ModelData *m, const double *reals, double cos_next, int stoppe
     f = open_pending(m, "learner.txt");
     if (f) {
         gain_text(reals, gains, sizeof(gains));
-        fprintf(f, "pyilc learner store\nconfiguration_sha256 %s\ntrials %ld\ncos_beta %.17g\n%s%s", CONFIG_SHA256,
+        fprintf(f, STATE_FIRST_LINE "configuration_sha256 %s\ntrials %ld\ncos_beta %.17g\n%s%s", CONFIG_SHA256,
                 m->trial + 1, cos_next, stopped ? "stopped diverged\n" : "", gains);
     }
     failed |= finish_file(f);
