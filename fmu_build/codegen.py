@@ -15,6 +15,27 @@ from .model_spec import ModelSpec
 
 TEMPLATES = Path(__file__).parent / "templates"
 
+MAX_TABLE_NUMBERS = 4_000_000
+"""The most numbers the C tables generated for one FMU may hold. The
+compiler's cost grows with them: gcc -O2 took 0.33 GB and 4.5 s for a
+table of 1e6 numbers and 0.75 GB and 16 s for 3e6 (measured), so this
+limit keeps a build near 1 GB and half a minute."""
+COMPILER_BYTES_PER_NUMBER = 250
+COMPILER_SECONDS_PER_NUMBER = 5e-6
+
+
+def table_size_problem(numbers: int, what: str) -> str:
+    """Why C tables of ``numbers`` numbers (``what`` says which) are too
+    large to compile, with the compiler's estimated memory and time; ""
+    when they fit ``MAX_TABLE_NUMBERS``."""
+    if numbers <= MAX_TABLE_NUMBERS:
+        return ""
+    return (f"{what} would compile {numbers:,} numbers into the FMU's C tables, more than the "
+            f"{MAX_TABLE_NUMBERS:,} pyilc gives the C compiler (these would take it about "
+            f"{numbers * COMPILER_BYTES_PER_NUMBER / 1e9:.1f} GB and {numbers * COMPILER_SECONDS_PER_NUMBER / 60:.0f} "
+            f"min; measured with gcc -O2: {COMPILER_BYTES_PER_NUMBER} bytes and "
+            f"{COMPILER_SECONDS_PER_NUMBER * 1e6:g} us a number)")
+
 
 def _c_enum(value) -> str:
     """``calculatedParameter`` -> ``CALCULATED_PARAMETER``."""

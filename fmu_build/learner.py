@@ -204,6 +204,15 @@ class Learner:
     def samples(self) -> int:
         return len(self.reference)
 
+    @property
+    def table_numbers(self) -> int:
+        """How many numbers the learner's generated C tables hold (``codegen.table_size_problem``)."""
+        n, m = self.samples, len(self.drives)
+        numbers = n * (len(self.tracked) + m + max(len(self.exogenous), 1))
+        if self.riccati is not None:
+            numbers += 2 * (n - 1) * m * self.riccati.a.shape[0]
+        return numbers
+
     def gain_parameters(self) -> list[tuple[str, int, int, str]]:
         """(parameter name, i, j, gain) of every entry of the used gains."""
         out = []

@@ -7,13 +7,14 @@ import argparse
 import csv
 import dataclasses
 import math
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from . import __version__
-from .errors import ConfigError, DivergenceError, PyilcError
+from .errors import ConfigError, PyilcError, RunStoppedError
 
 if TYPE_CHECKING:
     from .experiment.config import RunConfig
@@ -41,16 +42,33 @@ class _LawNames(Sequence):
         return len(self._names())
 
 
+_PLAIN_NUMBER = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?")
+
+
+def _plain_number(text: str) -> float:
+    """The plain decimal number ``text`` (digits 0-9, a point, an exponent:
+    ``2e7``, ``-0.4``), finite; a ValueError for anything else Python's
+    float would also take (``1_0``, other scripts' digits, ``inf``,
+    surrounding spaces)."""
+    if not _PLAIN_NUMBER.fullmatch(text):
+        raise ValueError(text)
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(text)
+    return value
+
+
 def _name_value(option: str, example: str):
-    """argparse type for NAME=VALUE with a number as the value."""
+    """argparse type for NAME=VALUE with a plain decimal number as the value."""
     def parse(text: str) -> tuple[str, float]:
         name, sep, value = text.partition("=")
         if not sep or not name:
             raise argparse.ArgumentTypeError(f"{option} {text!r} must look like NAME=VALUE, e.g. {example}")
         try:
-            return name, float(value)
+            return name, _plain_number(value)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{option} {text!r}: {value!r} is not a number") from None
+            raise argparse.ArgumentTypeError(f"{option} {text!r}: {value!r} is not a plain decimal number (digits "
+                                             "0-9, a point and an exponent, e.g. 2e7)") from None
     return parse
 
 
@@ -62,7 +80,10 @@ def _number_list(kind: type):
     """argparse type for a comma-separated list of numbers ('' is an empty list)."""
     def parse(text: str) -> list:
         try:
-            return [kind(v) for v in text.split(",") if v.strip()]
+            numbers = [_plain_number(v.strip()) for v in text.split(",") if v.strip()]
+            if kind is int and not all(v == int(v) for v in numbers):
+                raise ValueError(text)
+            return [kind(v) for v in numbers]
         except ValueError:
             raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of "
                                              f"{'integers' if kind is int else 'numbers'}") from None
@@ -135,7 +156,11 @@ def _config_data(args: argparse.Namespace) -> dict:
         settings["plant.record"] = args.record
     from .experiment.config import read_toml, with_settings
     data = with_settings(read_toml(args.config) if args.config else {}, settings)
-    for key, values in (("parameters", args.param), ("fixed_inputs", args.fix)):
+    for key, values, option in (("parameters", args.param, "--param"), ("fixed_inputs", args.fix, "--fix")):
+        names = [name for name, _ in values]
+        twice = sorted({name for name in names if names.count(name) > 1})
+        if twice:
+            raise ConfigError(f"{option} sets {', '.join(twice)} more than once; give each name once")
         if values:  # set directly: a variable's name may itself contain dots
             data.setdefault("plant", {}).setdefault(key, {}).update(dict(values))
     return data
@@ -187,7 +212,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         except ConfigError as exc:
             failures[name] = f"not run: {exc}"
             continue
-        except DivergenceError as exc:
+        except RunStoppedError as exc:
             failures[name] = str(exc)
             if exc.result is None:
                 continue
@@ -279,7 +304,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
 def _parse_variation(text: str) -> tuple[str, list[float]]:
     name, sep, values = text.partition("=")
     try:
-        parsed = [float(v) for v in values.split(",") if v]
+        parsed = [_plain_number(v) for v in values.split(",") if v]
     except ValueError:
         parsed = []
     if not sep or not name or not parsed:

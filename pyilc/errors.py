@@ -25,8 +25,8 @@ class PlantError(PyilcError, RuntimeError):
     """The FMU refused a call or could not be opened."""
 
 
-class DivergenceError(PyilcError, RuntimeError):
-    """A learning run diverged; the finished trials are kept.
+class RunStoppedError(PyilcError, RuntimeError):
+    """A learning run stopped before its last trial; the finished trials are kept.
 
     ``result`` is the run's ``RunResult`` (its finished trials) when the
     run got as far as writing them."""
@@ -34,3 +34,12 @@ class DivergenceError(PyilcError, RuntimeError):
     def __init__(self, message: str, result=None):
         super().__init__(message)
         self.result = result
+
+
+class DivergenceError(RunStoppedError):
+    """A learning run diverged (a trial's error passed ``divergence_bound``)."""
+
+
+class UpdateError(RunStoppedError):
+    """A learning law could not compute the next trial's input (its solver
+    failed); the run stops after the trials it finished."""

@@ -3,6 +3,7 @@ the lead shift and the zero-phase Q filter. Arrays are sampled on t_k = k h."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -241,9 +242,29 @@ def error_measures(e: np.ndarray, time: np.ndarray) -> ErrorMeasures:
     (2.3452, 4.0, 1.0)
     """
     settled = e[np.asarray(time) >= SETTLED_AFTER_S]
-    return ErrorMeasures(float(np.sqrt(np.mean(e ** 2))), float(np.abs(e).max()),
-                         float(np.sqrt(np.mean(settled ** 2))) if settled.size else float("nan"),
+    return ErrorMeasures(root_mean_square(e), float(np.abs(e).max()),
+                         root_mean_square(settled) if settled.size else float("nan"),
                          float(np.abs(settled).max()) if settled.size else float("nan"))
+
+
+def root_mean_square(x: np.ndarray) -> float:
+    """sqrt(mean(x^2)) over every element of ``x``; where the squares
+    overflow (|x| near 1e154 and above), the same computed on x / max |x|,
+    which is finite for finite ``x``.
+
+    Examples
+    --------
+    >>> root_mean_square(np.array([3.0, 4.0, 0.0, 0.0]))  # sqrt(25 / 4)
+    2.5
+    >>> root_mean_square(np.array([3e300, 4e300, 0.0, 0.0]))
+    2.5e+300
+    """
+    with np.errstate(over="ignore"):
+        value = float(np.sqrt(np.mean(x ** 2)))
+    if math.isinf(value) and bool(np.isfinite(x).all()):
+        peak = float(np.abs(x).max())
+        value = peak * float(np.sqrt(np.mean((x / peak) ** 2)))
+    return value
 
 
 def common_unit(units: dict[str, str], names: list[str] | tuple[str, ...]) -> str:

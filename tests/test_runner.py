@@ -104,7 +104,7 @@ def test_divergence_stops_with_a_message_and_keeps_the_trials(fmus, tmp_path):
     rows = history(out)
     assert 1 <= len(rows) < 20
     assert float(rows[-1]["max_abs_error"]) > 5.0
-    assert len(list((out / "trials").glob("*.npz"))) == len(rows)
+    assert len(list((out / "trials").glob("trial_*.npz"))) == len(rows)
     assert (out / "summary.json").exists()
 
 

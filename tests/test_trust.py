@@ -266,7 +266,7 @@ def test_a_damaged_middle_trial_file_is_run_again_from_there(fmus, uninterrupted
     assert f"trials/trial_0002.npz is {'truncated' if damage == 'truncated' else 'missing'}" in result.notes[0]
     assert "the trials from trial 2 on are run again (2 intact trials kept)" in result.notes[0]
     assert errors_of(history_rows(out)) == errors_of(history_rows(uninterrupted))
-    assert sorted(p.name for p in (out / "trials").iterdir()) == [f"trial_{i:04d}.npz" for i in range(6)]
+    assert sorted(p.name for p in (out / "trials").iterdir()) == ["run.npz"] + [f"trial_{i:04d}.npz" for i in range(6)]
 
 
 def test_gradient_cg_resumes_exactly(fmus, tmp_path):

@@ -46,8 +46,11 @@ print(f"RMS error of x: {result.history.rms_error[0]:.3g} -> {result.history.rms
 # The first and the last trial against the reference, read from the run folder.
 import matplotlib.pyplot as plt  # noqa: E402
 
-last = np.load(work / "run" / "trials" / f"trial_{result.history.trial[-1]:04d}.npz")
-first = np.load(work / "run" / "trials" / "trial_0000.npz")
+from pyilc.run.rundir import RunFolder  # noqa: E402
+
+folder = RunFolder(work / "run")  # a trial's own arrays and those every trial shares (time, reference)
+last = folder.load_trial(int(result.history.trial[-1]))
+first = folder.load_trial(0)
 fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
 ax.plot(last["time"], last["reference"][:, 0], "k--", label="reference")
 ax.plot(first["time"], first["y"][:, 0], label="trial 1")

@@ -35,7 +35,7 @@ from typing import Any
 from tqdm import tqdm
 
 from ..convergence import largest_rise_after_trial_3, no_rise_after_trial_3
-from ..errors import ConfigError, DivergenceError, IdentificationError
+from ..errors import ConfigError, IdentificationError, RunStoppedError
 from ..experiment.config import RunConfig, from_dict, validate, with_settings
 from ..experiment.setup import learn
 from ..plant.fmu import fmu_file, parameter_info
@@ -267,7 +267,7 @@ def _final_rms_run(config: RunConfig, trials: int, cache_dir: Path) -> float | N
     reused."""
     try:
         return float(learn(config, trials, cache_dir)[-1].size.rms_error)
-    except (DivergenceError, IdentificationError):
+    except (RunStoppedError, IdentificationError):
         return None
 
 

@@ -364,10 +364,10 @@ def validate(config: RunConfig) -> RunConfig:
     _require(r.blend_time > 0, f"reference.blend_time = {r.blend_time} must be > 0 s")
     if r.kind == "csv":
         _require(bool(r.file), "reference.kind = \"csv\" needs reference.file, a CSV with header time,<output names>")
-        read_reference_csv(r.file, p.tracked, p.stop_time)
+        read_reference_csv(r.file, p.tracked, p.stop_time, p.n_steps + 1)
     if law.initial_input_file:
-        read_time_series(law.initial_input_file, p.inputs, p.stop_time, "law.initial_input_file")
-    exogenous = read_series_after_time(p.exogenous_file, p.stop_time, "plant.exogenous_file")[0] \
+        read_time_series(law.initial_input_file, p.inputs, p.stop_time, "law.initial_input_file", p.n_steps + 1)
+    exogenous = read_series_after_time(p.exogenous_file, p.stop_time, "plant.exogenous_file", p.n_steps + 1)[0] \
         if p.exogenous_file else []
     conflict = p.held_input_conflict(exogenous, p.disturbance if config.disturbance_amplitude != 0 else "")
     _require(not conflict, conflict)
@@ -413,6 +413,10 @@ def validate(config: RunConfig) -> RunConfig:
     return config
 
 
+RUN_FOLDER_TABLE = "run_folder"
+"""The table of a run folder's ``config.toml`` that gives the folder's
+format (``pyilc.run.rundir.FORMAT``); not part of the configuration."""
+
 FILE_HASHES = "file_hashes"
 """The table of a run folder's ``config.toml`` that holds the SHA-256 of
 every file that defines the run (``defining_files``), by configuration
@@ -451,7 +455,8 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
     pyilc.errors.ConfigError: law.lead_samples = -1 must be >= 0
     """
     sections = {"plant": PlantOptions, "reference": ReferenceConfig, "law": LawConfig}
-    top = _check_section("", RunConfig, {k: v for k, v in data.items() if k not in sections and k != FILE_HASHES})
+    top = _check_section("", RunConfig, {k: v for k, v in data.items()
+                                         if k not in sections and k not in (FILE_HASHES, RUN_FOLDER_TABLE)})
     built = {}
     for name, cls in sections.items():
         values = data.get(name, {})
@@ -483,8 +488,17 @@ def expand_arrays(config: RunConfig) -> RunConfig:
         return config
     p, law = config.plant, config.law
     feedback_default = law.feedback_outputs == list(p.tracked)
+    given = {"plant.inputs": p.inputs, "plant.outputs": p.tracked, "plant.record": p.record,
+             "law.feedback_outputs": law.feedback_outputs}
     p.inputs, p.tracked, p.record = (expand(list(names), variables) for names in (p.inputs, p.tracked, p.record))
     law.feedback_outputs = list(p.tracked) if feedback_default else expand(list(law.feedback_outputs), variables)
+    expanded = {"plant.inputs": p.inputs, "plant.outputs": p.tracked, "plant.record": p.record,
+                "law.feedback_outputs": law.feedback_outputs}
+    for key, channels in expanded.items():
+        twice = sorted({c for c in channels if channels.count(c) > 1})
+        if twice:
+            raise ConfigError(f"{key} = {given[key]!r} names {', '.join(twice)} twice (an array stands for all its "
+                              "elements): name each channel once")
     return config
 
 

@@ -40,12 +40,14 @@ class ReferenceConfig:
     file: str = ""
 
 
-def read_reference_csv(path: Path | str, names: list[str], stop_time: float) -> tuple[np.ndarray, np.ndarray]:
+def read_reference_csv(path: Path | str, names: list[str], stop_time: float,
+                       samples: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The time stamps (s) and the columns ``names`` of a reference CSV: a
     header ``time,<names>`` (more columns are allowed and ignored, in any
     order), strictly increasing time stamps that cover [0, stop_time] and
-    finite values (``textfiles.read_time_series``; ConfigError otherwise)."""
-    return read_time_series(path, names, stop_time, "reference.file")
+    finite values, no larger than a horizon of ``samples`` grid points
+    needs (``textfiles.read_time_series``; ConfigError otherwise)."""
+    return read_time_series(path, names, stop_time, "reference.file", samples)
 
 
 def reference_signal(config: ReferenceConfig, names: list[str], time: np.ndarray,

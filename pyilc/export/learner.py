@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fmu_build.codegen import table_size_problem
 from fmu_build.learner import DEFAULT_STORE, Learner, RiccatiUpdate, learner_spec
 
 from ..errors import ConfigError
@@ -68,6 +69,11 @@ def _check_learnable(config: RunConfig) -> None:
         raise ConfigError(f"law.model_update = {config.law.model_update!r}: the learner FMU runs the model "
                           "identified once, compiled in; it cannot run experiments on the plant between "
                           "simulations (use model_update = \"once\", or `pyilc run`)")
+    plant = config.plant
+    at_least = (plant.n_steps + 1) * (len(plant.inputs) + len(plant.tracked))  # the reference and the feed-forward
+    too_many = table_size_problem(at_least, f"a learner of {plant.n_steps + 1:,} samples")
+    if too_many:
+        raise ConfigError(f"{too_many}: use a larger plant.step_size or a shorter plant.stop_time")
     if config.noise_std or config.disturbance_amplitude:
         raise ConfigError(f"noise_std = {config.noise_std:g} and disturbance_amplitude = "
                           f"{config.disturbance_amplitude:g}: the learner FMU learns on the plant as the system "
@@ -131,6 +137,10 @@ def build_learner(config: RunConfig, out_dir: Path | str) -> LearnerBuild:
     check_output_folder(out)
     learner, facts = learner_of(config)
     plant = config.plant
+    too_many = table_size_problem(learner.table_numbers, f"the {config.law.name} learner of {learner.samples:,} "
+                                                         "samples")
+    if too_many:
+        raise ConfigError(f"{too_many}: use a larger plant.step_size or a shorter plant.stop_time")
     version = int(float(facts[plant.inputs[0]].fmi_version))
     exogenous = {s.name: learner.exogenous_table[:, j] for j, s in enumerate(learner.exogenous)}
     files = write_loop(lambda work: learner_spec(learner, work), LEARNER, Path(plant.fmu), version,

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fmu_build.codegen import table_size_problem
 from fmu_build.learned_controller import LearnedController, learned_controller_spec
 
 from ..experiment.config import RunConfig, has_input_limits
@@ -54,7 +55,7 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMet
     controller replays)."""
     folder = RunFolder(run_dir)
     trial = folder.load_trial(final.trial)
-    if "u_ff" not in trial.files:
+    if "u_ff" not in trial:
         raise ExportError(f"{folder.trial_path(final.trial)} has no feed-forward (u_ff): it was written by an older "
                           "pyilc; run the experiment again")
     plant = config.plant
@@ -150,6 +151,11 @@ def write_export(controller: LearnedController, config: RunConfig, facts: dict, 
     """The controller's FMUs and the system files that connect the configured plant to it, into ``out``."""
     plant = config.plant
     check_output_folder(out)
+    numbers = len(controller.feedforward) * (len(controller.drives) + len(controller.tracked)
+                                             + len(controller.exogenous))
+    too_many = table_size_problem(numbers, f"the controller of {len(controller.feedforward):,} samples")
+    if too_many:
+        raise ExportError(f"{too_many}: export a run of a larger plant.step_size or a shorter plant.stop_time")
     version = int(float(facts[plant.inputs[0]].fmi_version))
     drive_names = [s.name for s in controller.drives] + [s.name for s in controller.exogenous]
     exogenous = {s.name: controller.exogenous_table[:, j] for j, s in enumerate(controller.exogenous)}

@@ -21,11 +21,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import UpdateError
+
 QP_TOLERANCE = 1e-10
 """Clarabel's feasibility and relative duality-gap tolerance."""
 
 
-class QpError(ValueError):
+class QpError(UpdateError):
     """The QP solver did not solve an update."""
 
 

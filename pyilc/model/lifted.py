@@ -161,19 +161,22 @@ def check_responds(lifted: LiftedPlant, inputs: list[str] | tuple[str, ...], out
 
 
 def pulse_scale(plant, base: np.ndarray, i: int, sample: int = 0, sign: float = 1.0) -> float:
-    """The size of the unit pulse on input ``i`` at ``sample`` in the
-    direction ``sign``: 1, or less where the input's limits
+    """The signed size of the unit pulse on input ``i`` at ``sample``: in
+    the direction ``sign``, 1 or less where the input's limits
     (``FmuPlant.input_limits``) leave less room that way from the input
     identified about, so that neither pulse is clipped (both pulses'
-    responses are divided by their amplitudes)."""
+    responses are divided by their amplitudes); the other way where the
+    input sits at its limit in that direction (a learned input at its upper
+    limit is pulsed downward)."""
     if plant.input_limits is None:
-        return 1.0
-    name, lower, upper = plant.options.inputs[i], plant.input_limits[0][i], plant.input_limits[1][i]
-    room = upper - base[sample, i] if sign > 0 else base[sample, i] - lower
-    if not room > 0:
-        side = f"its upper limit {upper!r}" if sign > 0 else f"its lower limit {lower!r}"
-        raise IdentificationError(f"input {name} is at {side} at sample {sample}: no pulse can be applied about it")
-    return min(1.0, room / SUPERPOSITION_AMPLITUDE)
+        return sign
+    lower, upper = plant.input_limits[0][i], plant.input_limits[1][i]
+    for direction in (sign, -sign):
+        room = upper - base[sample, i] if direction > 0 else base[sample, i] - lower
+        if room > 0:
+            return direction * min(1.0, room / SUPERPOSITION_AMPLITUDE)
+    raise IdentificationError(f"input {plant.options.inputs[i]} = {float(base[sample, i])!r} at sample {sample} "
+                              f"lies outside its limits [{lower!r}, {upper!r}]: no pulse can be applied about it")
 
 
 SETTLED = 1e-3
@@ -286,7 +289,7 @@ def _measure(plant, about: np.ndarray | None, rest: Trial, samples: list[int] | 
     for i in range(m):
         pulses = []
         at = samples[i]
-        scale = signs[i] * pulse_scale(plant, base, i, at, signs[i])
+        scale = pulse_scale(plant, base, i, at, signs[i])
         amplitudes.append(scale)
         for amplitude in (scale, scale * SUPERPOSITION_AMPLITUDE):
             u = base.copy()

@@ -14,11 +14,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import itertools
-import os
 import re
-import secrets
-import shutil
-import tempfile
 import threading
 import time
 import zipfile
@@ -38,6 +34,7 @@ from ..errors import PlantError
 from ..feedback import Feedback, LinearPD, linear_pd_of
 from . import compiled as compiled_loop
 from .channels import Access, array_size, channel, is_array, start_values
+from .extraction import ExtractionFolder
 from .options import PlantOptions
 
 
@@ -246,16 +243,13 @@ class FmuPlant:
         self.exogenous: dict[str, np.ndarray] = self.options.exogenous_series()
         """``PlantOptions.exogenous_file``'s inputs on the time grid."""
         md = read_fmu_description(self.fmu)  # refuses a file that is not an FMU, or a hostile one, before extracting
-        # Named before it exists, so that an interrupt at any point after the folder is made removes it (with
-        # tempfile.mkdtemp, a Ctrl-C between its mkdir and the assignment left the folder behind). 128 random bits:
-        # the name is not another folder's.
-        self._unzipdir = os.path.join(tempfile.gettempdir(), f"pyilc_fmu_{secrets.token_hex(16)}")
+        self._extraction = ExtractionFolder()
+        self._unzipdir = self._extraction.path
         try:
-            os.mkdir(self._unzipdir, 0o700)
             extract(str(self.fmu), unzipdir=self._unzipdir)
             self._open(md)
         except BaseException:  # Ctrl-C included: nothing extracted is left behind
-            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            self._extraction.remove()
             raise
 
     # ---- set-up -------------------------------------------------------
@@ -727,7 +721,8 @@ class FmuPlant:
             slave.freeInstance()
             self._slave = None
         _LOG_SINKS.pop(getattr(self, "_log_key", None), None)
-        shutil.rmtree(self._unzipdir, ignore_errors=True)
+        if getattr(self, "_extraction", None) is not None:
+            self._extraction.remove()
 
     def __enter__(self) -> "FmuPlant":
         return self

@@ -154,6 +154,8 @@ class PlantOptions:
         """``exogenous_file``'s inputs on the time grid, name to (N+1,) ({} for none)."""
         if not self.exogenous_file:
             return {}
-        names, stamps, values = read_series_after_time(self.exogenous_file, self.stop_time, "plant.exogenous_file")
-        values = on_grid(stamps, values, self.time_grid())
+        grid = self.time_grid()
+        names, stamps, values = read_series_after_time(self.exogenous_file, self.stop_time, "plant.exogenous_file",
+                                                       len(grid))
+        values = on_grid(stamps, values, grid)
         return {name: values[:, j] for j, name in enumerate(names)}

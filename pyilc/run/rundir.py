@@ -1,14 +1,25 @@
 """A run folder on disk: ``config.toml`` (with the SHA-256 of the files that
-define the run), ``history.csv`` (one row per finished trial, written as it
-happens), ``trials/trial_NNNN.npz``, ``u_final.csv`` and ``summary.json``.
+define the run and the folder's format), ``history.csv`` (one row per
+finished trial, written as it happens), ``trials/run.npz`` (what every
+trial shares: the time grid, the reference, the signals' names),
+``trials/trial_NNNN.npz``, ``u_final.csv`` and ``summary.json``.
 Everything a resumed run needs is read back from here.
 
 One process at a time writes a run folder (``RunFolder.lock``, an advisory
 lock the operating system releases when its process dies, so a stale lock
 never blocks). Trial files are written to a temporary name and renamed, so
-a trial file is whole or absent; a torn last row of ``history.csv`` (a
-power loss) or a missing or unreadable trial file ends the intact part of
-the run (``FinishedTrials``), and a resume runs the trials after it again.
+a trial file is whole or absent, and each trial's history row is appended
+when its file is in place: a killed process (kill -9, Ctrl-C, an
+out-of-memory kill) leaves every finished trial on disk. The files reach
+the disk itself in a group commit (``SYNC_INTERVAL_S``): at most once a
+second, and when the run ends or is interrupted, so a power loss loses at
+most the last second of trials. What a power loss leaves, a torn or
+zero-filled last row of ``history.csv`` or a missing, truncated or
+zero-filled trial file, ends the intact part of the run
+(``FinishedTrials``), and a resume runs the trials after it again.
+
+Format 1 (before ``trials/run.npz``) kept the shared arrays in every trial
+file; such folders still resume (as format 1) and export.
 """
 
 from __future__ import annotations
@@ -20,6 +31,7 @@ import io
 import json
 import os
 import shutil
+import time
 import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -29,7 +41,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, RunFolderError
-from ..experiment.config import FILE_HASHES, RunConfig, defining_files, from_dict, read_toml, to_toml
+from ..experiment.config import (FILE_HASHES, RUN_FOLDER_TABLE, RunConfig, defining_files, from_dict, read_toml,
+                                 to_toml)
 from ..laws import TrialData
 from .history import RunHistory, TrialMetrics, history_fields
 
@@ -41,6 +54,15 @@ except ImportError:  # not a POSIX system: no lock
 LOCK_FILE = ".pyilc.lock"
 LAW_STATE_PREFIX = "law_state_"
 """Trial-file arrays that hold what the law carries from one trial to the next (``LearningLaw.state``)."""
+
+FORMAT = 2
+"""The run folder's format: 2 keeps what every trial shares (``RUN_ARRAYS``) once, in ``trials/run.npz``; 1 (no
+``[run_folder]`` table in ``config.toml``) kept it in every trial file."""
+RUN_ARRAYS = ("time", "reference", "output_names", "recorded_names", "input_names")
+"""The trial arrays that are the same in every trial of a run."""
+SYNC_INTERVAL_S = 1.0
+"""The group commit: the files written since the last sync are synced to the disk once this many seconds have
+passed, and when the run ends or is interrupted."""
 
 PYILC_FILES = ("config.toml", "history.csv", "u_final.csv", "summary.json", "convergence.png", "tracking.png",
                LOCK_FILE)
@@ -106,6 +128,7 @@ class StoredConfig:
     config: RunConfig
     file_hashes: dict[str, str]
     missing_keys: list[str]
+    format: int = 1
 
     def incomplete(self, path: Path) -> str:
         """What is wrong when the file ``path`` lacks keys ("" when it has them all)."""
@@ -123,8 +146,21 @@ class RunFolder:
         self.trials_dir = self.path / "trials"
         self.history_path = self.path / "history.csv"
         self.config_path = self.path / "config.toml"
+        self.run_arrays_path = self.trials_dir / "run.npz"
+        self._format: int | None = None
+        self._unsynced: set[Path] = set()
+        self._synced_at = time.monotonic()
 
     # ---- the folder as a whole -------------------------------------------
+
+    @property
+    def format(self) -> int:
+        """The folder's format: its ``config.toml``'s (1 where it gives none), ``FORMAT`` for a new run."""
+        if self._format is None:
+            table = read_toml(self.config_path, "run configuration").get(RUN_FOLDER_TABLE, {}) \
+                if self.config_path.exists() else {"format": FORMAT}
+            self._format = table.get("format", 1) if isinstance(table, dict) else 1
+        return self._format
 
     def check_destination(self) -> None:
         """A RunFolderError when the folder cannot hold a run: it is a file,
@@ -171,7 +207,20 @@ class RunFolder:
         except ConfigError as exc:
             raise RunFolderError(f"{self.config_path} is not a valid run configuration: {exc}") from None
         hashes = data.get(FILE_HASHES, {})
-        return StoredConfig(config, dict(hashes) if isinstance(hashes, dict) else {}, _missing_keys(data, config))
+        table = data.get(RUN_FOLDER_TABLE, {})
+        folder_format = table.get("format", 1) if isinstance(table, dict) else 1
+        if folder_format not in (1, FORMAT):
+            raise RunFolderError(f"{self.config_path} gives run_folder.format = {folder_format!r}; this pyilc reads "
+                                 f"formats 1 and {FORMAT}")
+        return StoredConfig(config, dict(hashes) if isinstance(hashes, dict) else {}, _missing_keys(data, config),
+                            folder_format)
+
+    def _config_text(self, config: RunConfig, hashes: dict[str, str]) -> str:
+        text = to_toml(config, hashes)
+        if self.format >= 2:
+            text += (f"\n[{RUN_FOLDER_TABLE}]  # how this folder keeps its trials: format 2 keeps what every trial "
+                     f"shares in trials/run.npz\nformat = {self.format}\n")
+        return text
 
     def check_or_write_config(self, config: RunConfig, hashes: dict[str, str] | None = None) -> bool:
         """Write ``config.toml``, or check that the folder's run has the same
@@ -188,6 +237,7 @@ class RunFolder:
         hashes = hashes or {}
         if self.config_path.exists():
             stored = self.read_config()
+            self._format = stored.format
             if stored.missing_keys:
                 raise RunFolderError(f"{stored.incomplete(self.config_path)}; use another --out folder")
             difference = _config_difference(stored.config.to_dict(), config.to_dict())
@@ -202,12 +252,14 @@ class RunFolder:
                                          "restore it or use another --out folder")
             if config.trials <= stored.config.trials and all(k in stored.file_hashes for k in hashes):
                 return False
-            self._write_atomic(self.config_path, to_toml(config if config.trials > stored.config.trials
-                                                         else stored.config, {**stored.file_hashes, **hashes}))
+            self._write_atomic(self.config_path, self._config_text(
+                config if config.trials > stored.config.trials else stored.config, {**stored.file_hashes, **hashes}))
             return False
+        self._format = FORMAT
         self.path.mkdir(parents=True, exist_ok=True)
         self.trials_dir.mkdir(exist_ok=True)
-        self._write_atomic(self.config_path, to_toml(config, hashes))
+        self._written(self.path)
+        self._write_atomic(self.config_path, self._config_text(config, hashes))
         return True
 
     def discard(self, created: bool) -> None:
@@ -218,6 +270,7 @@ class RunFolder:
             return
         for name in PYILC_FILES:
             (self.path / name).unlink(missing_ok=True)
+        self.run_arrays_path.unlink(missing_ok=True)
         if self.trials_dir.is_dir():
             for path in self.trials_dir.glob("trial_*.npz"):
                 path.unlink()
@@ -248,6 +301,10 @@ class RunFolder:
                                  "use another --out folder")
         torn_last = bool(body) and not text.endswith("\n")
         finished.rows = len(body)
+        shared = self._run_arrays() if body and self.format >= 2 else {}
+        if isinstance(shared, str):  # no trial is whole without the arrays they share
+            finished.problem = shared
+            return finished
         for i, values in enumerate(body):
             problem = ""
             if torn_last and i == len(body) - 1:
@@ -287,6 +344,7 @@ class RunFolder:
                 state = {k[len(LAW_STATE_PREFIX):]: z[k] for k in z.files if k.startswith(LAW_STATE_PREFIX)}
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
             return f"{path.relative_to(self.path)} is truncated or not a trial file"
+
         if shape is not None and data.u.shape != shape:
             return f"{path.relative_to(self.path)} holds u of shape {data.u.shape}, not {shape}"
         return data, state
@@ -301,6 +359,7 @@ class RunFolder:
             self._write_atomic(self.history_path, history.csv_text())
         else:
             self.history_path.unlink(missing_ok=True)
+            self.run_arrays_path.unlink(missing_ok=True)  # written again with the first trial
         keep = len(finished.metrics)
         for path in self.trials_dir.glob("trial_*.npz"):
             stem = path.stem.removeprefix("trial_")
@@ -308,34 +367,82 @@ class RunFolder:
                 path.unlink()
 
     def append_history(self, m: TrialMetrics) -> None:
+        """The trial's row at the end of ``history.csv`` (synced in the group commit)."""
         new = not self.history_path.exists()
         with self.history_path.open("a", newline="") as f:
             f.write(RunHistory([m], list(m.per_output)).csv_text(header=new))
-            f.flush()
-            os.fsync(f.fileno())
+        self._written(self.history_path, *([self.path] if new else []))
 
     def save_trial(self, index: int, law_state: dict[str, np.ndarray] | None = None, **arrays: np.ndarray) -> None:
         """The trial's arrays (and the law's state, ``LAW_STATE_PREFIX``) as
-        ``trials/trial_NNNN.npz``, whole or not at all."""
+        ``trials/trial_NNNN.npz``, whole or not at all; in format 2 the
+        arrays every trial shares (``RUN_ARRAYS``) go to ``trials/run.npz``
+        once."""
         states = {LAW_STATE_PREFIX + k: v for k, v in (law_state or {}).items()}
-        path = self.trial_path(index)
+        if self.format >= 2:
+            shared = {k: arrays.pop(k) for k in RUN_ARRAYS if k in arrays}
+            if shared and not self.run_arrays_path.exists():
+                self._save_npz(self.run_arrays_path, shared)
+        self._save_npz(self.trial_path(index), {**arrays, **states})
+
+    def _save_npz(self, path: Path, arrays: dict[str, np.ndarray]) -> None:
         partial = path.with_name(f".{path.name}.partial")
         with partial.open("wb") as f:
-            np.savez(f, **arrays, **states)
-            f.flush()
-            os.fsync(f.fileno())
+            np.savez(f, **arrays)
         os.replace(partial, path)
+        self._written(path, path.parent)
 
-    def load_trial(self, index: int):
-        return np.load(self.trial_path(index))
+    def _run_arrays(self) -> dict[str, np.ndarray] | str:
+        """``trials/run.npz``'s arrays, or what is wrong with it."""
+        try:
+            with np.load(self.run_arrays_path) as z:
+                return {k: z[k] for k in z.files}
+        except FileNotFoundError:
+            return f"{self.run_arrays_path.relative_to(self.path)} is missing"
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            return f"{self.run_arrays_path.relative_to(self.path)} is truncated or not a run's arrays file"
+
+    def load_trial(self, index: int) -> dict[str, np.ndarray]:
+        """Every array of trial ``index``: its own and, in format 2, the ones
+        every trial shares (``trials/run.npz``), by name."""
+        with np.load(self.trial_path(index)) as z:
+            arrays = {k: z[k] for k in z.files}
+        if self.format >= 2 or self.run_arrays_path.exists():
+            shared = self._run_arrays()
+            if isinstance(shared, str):
+                raise RunFolderError(f"{self.path}: {shared}")
+            arrays = {**shared, **arrays}
+        return arrays
+
+    # ---- the group commit ------------------------------------------------
+
+    def _written(self, *paths: Path) -> None:
+        """Files written, or folders whose entries changed: synced with the next group commit, which comes now
+        when ``SYNC_INTERVAL_S`` has passed since the last one."""
+        self._unsynced.update(paths)
+        if time.monotonic() - self._synced_at >= SYNC_INTERVAL_S:
+            self.sync()
+
+    def sync(self) -> None:
+        """Sync every file and folder written since the last sync to the disk (the files first, then the
+        folders that name them)."""
+        for path in sorted(self._unsynced, key=lambda p: (p.is_dir(), len(p.parts), str(p))):
+            with contextlib.suppress(FileNotFoundError):
+                fd = os.open(path, os.O_RDONLY)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
+        self._unsynced.clear()
+        self._synced_at = time.monotonic()
 
     # ---- products --------------------------------------------------------
 
-    @staticmethod
-    def _write_atomic(path: Path, text: str) -> None:
+    def _write_atomic(self, path: Path, text: str) -> None:
         partial = path.with_name(f".{path.name}.partial")
         partial.write_text(text)
         os.replace(partial, path)
+        self._written(path, path.parent)
 
     def write_u_final(self, time: np.ndarray, u: np.ndarray, inputs: list[str]) -> Path:
         """``u_final.csv``: ``time,<inputs>``, replayable with ``fmpy simulate --input-file``."""

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..convergence import LearningSummary, summarise
-from ..errors import ConfigError, DivergenceError
+from ..errors import ConfigError, RunStoppedError
 from ..experiment.config import RunConfig, has_input_limits
 from ..experiment.setup import Experiment
 from ..experiment.trials import TrialOutcome, zero_input_error
@@ -78,6 +78,7 @@ class IlcRun:
         self.out_dir = Path(out_dir)
         self.folder = RunFolder(self.out_dir)
         self._last_trial: TrialOutcome | None = None
+        self._stopped_by: type[RunStoppedError] = RunStoppedError
 
     def finished_metrics(self) -> list[TrialMetrics]:
         """Metrics of the intact trials already on disk."""
@@ -113,18 +114,21 @@ class IlcRun:
             with self.folder.lock():
                 created = False
                 try:
-                    created = self.folder.check_or_write_config(cfg, hashes)
-                    self._learn(experiment, result, progress)
-                except BaseException:
-                    if not result.metrics:
-                        self.folder.discard(created)
-                    raise
-                experiment.close()  # before the plots: a library first imported beside a live FMU that embeds
-                # Python (pythonfmu's) has corrupted the heap
-                if result.ran or not (self.out_dir / "summary.json").exists():
-                    self._write_products(result, plots)
+                    try:
+                        created = self.folder.check_or_write_config(cfg, hashes)
+                        self._learn(experiment, result, progress)
+                    except BaseException:
+                        if not result.metrics:
+                            self.folder.discard(created)
+                        raise
+                    experiment.close()  # before the plots: a library first imported beside a live FMU that embeds
+                    # Python (pythonfmu's) has corrupted the heap
+                    if result.ran or not (self.out_dir / "summary.json").exists():
+                        self._write_products(result, plots)
+                finally:  # the group commit's last sync: at the end, and when interrupted (Ctrl-C included)
+                    self.folder.sync()
         if result.stopped:
-            raise DivergenceError(result.stopped, result)
+            raise self._stopped_by(result.stopped, result)
         return result
 
     def _learn(self, experiment: Experiment, result: RunResult, progress: bool) -> None:
@@ -166,7 +170,8 @@ class IlcRun:
 
         try:
             experiment.run(cfg.trials, history, on_trial=save)
-        except DivergenceError as exc:
+        except RunStoppedError as exc:  # a divergence, or an update the law could not compute
+            self._stopped_by = type(exc)
             result.stopped = (f"stopped: {exc}; the {len(result.metrics)} finished trials are in "
                               f"{self.out_dir}")
         finally:

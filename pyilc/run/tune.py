@@ -21,7 +21,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..convergence import no_rise_after_trial_3
-from ..errors import ConfigError, DivergenceError
+from ..errors import ConfigError, RunStoppedError
 from ..experiment.config import RunConfig, to_toml, validate
 from ..experiment.setup import Experiment
 from ..laws.registry import law_entry, tunable_law_names
@@ -108,7 +108,7 @@ def rms_per_trial(config: RunConfig, trials: int) -> list[float]:
     with Experiment(config) as experiment:
         try:
             experiment.run(trials, on_trial=lambda o: rms.append(o.size.rms_error))
-        except DivergenceError:
+        except RunStoppedError:
             pass
     return rms
 

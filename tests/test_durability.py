@@ -1,0 +1,186 @@
+"""The run folder's durability promise: every finished trial is on disk the
+moment it finishes against a killed process (write and rename); the files
+reach the disk itself in a group commit, at most once a second and when the
+run ends or is interrupted, so a power loss loses at most the last second
+of trials, which a resume runs again from the intact prefix. What every
+trial shares is kept once per run (format 2, ``trials/run.npz``); a folder
+of format 1 still resumes and exports."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_trust import errors_of, history_rows, run, short_data
+
+from pyilc.export.run_export import export_run
+from pyilc.run import rundir
+from pyilc.run.rundir import RUN_ARRAYS, RunFolder
+
+
+@pytest.fixture(scope="module")
+def whole(fmus, tmp_path_factory) -> Path:
+    """An uninterrupted run of 6 trials."""
+    out = tmp_path_factory.mktemp("durability") / "run"
+    run(short_data(fmus[2], 6), out)
+    return out
+
+
+def copy_of(folder: Path, tmp_path: Path) -> Path:
+    out = tmp_path / "run"
+    shutil.copytree(folder, out)
+    return out
+
+
+def test_what_every_trial_shares_is_kept_once(whole):
+    shared = np.load(whole / "trials" / "run.npz")
+    assert sorted(shared.files) == sorted(RUN_ARRAYS)
+    own = np.load(whole / "trials" / "trial_0003.npz")
+    assert not set(own.files) & set(RUN_ARRAYS)
+    assert "[run_folder]" in (whole / "config.toml").read_text()
+    trial = RunFolder(whole).load_trial(3)  # both, by name
+    np.testing.assert_array_equal(trial["time"], shared["time"])
+    np.testing.assert_array_equal(trial["y"], own["y"])
+    assert list(trial["output_names"]) == ["tip_angle"]
+
+
+@pytest.mark.parametrize("damage", ["history's last row zero-filled", "last trial file zero-filled",
+                                    "last trial file empty", "run.npz missing", "run.npz zero-filled"])
+def test_what_a_power_loss_leaves_is_run_again_from_the_intact_prefix(fmus, whole, tmp_path, damage):
+    """Files as a power loss leaves them where the last sync did not reach (the data not written although the size
+    was, or a rename on disk before its file's blocks): the resume runs the trials after the intact prefix again and
+    gives the uninterrupted history."""
+    out = copy_of(whole, tmp_path)
+    history, last = out / "history.csv", out / "trials" / "trial_0005.npz"
+    if damage == "history's last row zero-filled":
+        lines = history.read_bytes().splitlines(keepends=True)
+        history.write_bytes(b"".join(lines[:-1]) + b"\0" * len(lines[-1]))
+        kept = 5
+    elif damage == "last trial file zero-filled":
+        last.write_bytes(b"\0" * last.stat().st_size)
+        kept = 5
+    elif damage == "last trial file empty":
+        last.write_bytes(b"")
+        kept = 5
+    elif damage == "run.npz missing":
+        (out / "trials" / "run.npz").unlink()
+        kept = 0
+    else:
+        path = out / "trials" / "run.npz"
+        path.write_bytes(b"\0" * path.stat().st_size)
+        kept = 0
+    result = run(short_data(fmus[2], 6), out)
+    assert f"the trials from trial {kept} on are run again ({kept} intact trials kept)" in result.notes[0]
+    assert errors_of(history_rows(out)) == errors_of(history_rows(whole))
+
+
+def test_the_files_are_synced_once_at_the_end_of_a_short_run_and_every_second_of_a_long_one(fmus, tmp_path,
+                                                                                             monkeypatch):
+    synced: list[str] = []
+    real_fsync = rundir.os.fsync
+
+    def fsync(fd):
+        synced.append(rundir.os.readlink(f"/proc/self/fd/{fd}"))
+        real_fsync(fd)
+
+    monkeypatch.setattr(rundir.os, "fsync", fsync)
+    out = tmp_path / "short"
+    run(short_data(fmus[2], 6), out)  # well under a second: one sync at the end
+    names = [Path(p).name for p in synced]
+    assert len(names) == len(set(names)), names  # each file and folder once
+    assert {f"trial_{i:04d}.npz" for i in range(6)} | {"history.csv", "run.npz", "config.toml", "u_final.csv",
+                                                        "summary.json", "trials", "short"} <= set(names)
+    synced.clear()
+    monkeypatch.setattr(rundir, "SYNC_INTERVAL_S", 0.0)  # every write is a second late: synced as it is written
+    run(short_data(fmus[2], 3), tmp_path / "every")
+    assert [Path(p).name for p in synced].count("history.csv") >= 3
+
+
+def test_an_interrupted_run_syncs_what_it_finished(fmus, tmp_path, monkeypatch):
+    """Ctrl-C during trial 3: the group commit's last sync reaches trials 0-2 before the interrupt goes on."""
+    from pyilc.run.runner import IlcRun
+    from pyilc.experiment.config import from_dict
+    synced: list[str] = []
+    monkeypatch.setattr(rundir.os, "fsync", lambda fd: synced.append(rundir.os.readlink(f"/proc/self/fd/{fd}")))
+    real = RunFolder.save_trial
+
+    def save_trial(self, index, *args, **kwargs):
+        if index == 3:
+            raise KeyboardInterrupt
+        real(self, index, *args, **kwargs)
+
+    monkeypatch.setattr(RunFolder, "save_trial", save_trial)
+    with pytest.raises(KeyboardInterrupt):
+        IlcRun(from_dict(short_data(fmus[2], 6)), tmp_path / "run").run(progress=False)
+    names = {Path(p).name for p in synced}
+    assert {"trial_0000.npz", "trial_0001.npz", "trial_0002.npz", "history.csv"} <= names
+    assert len(history_rows(tmp_path / "run")) == 3
+
+
+def as_format_1(folder: Path) -> None:
+    """The folder as format 1 wrote it: every trial file with the arrays every trial shares, no trials/run.npz,
+    no [run_folder] table in config.toml."""
+    shared = dict(np.load(folder / "trials" / "run.npz"))
+    for path in folder.glob("trials/trial_*.npz"):
+        own = dict(np.load(path))
+        np.savez(path, time=shared["time"], **{k: v for k, v in own.items()},
+                 **{k: shared[k] for k in RUN_ARRAYS if k != "time"})
+    (folder / "trials" / "run.npz").unlink()
+    text = (folder / "config.toml").read_text()
+    (folder / "config.toml").write_text(text[:text.index("\n[run_folder]")] + "\n")
+
+
+def test_a_format_1_folder_resumes_as_format_1_and_exports(fmus, whole, tmp_path):
+    out = copy_of(whole, tmp_path)
+    for path in sorted(out.glob("trials/trial_*.npz"))[4:]:
+        path.unlink()  # trials 4 and 5 lost: run again
+    as_format_1(out)
+    lines = (out / "history.csv").read_text().splitlines(keepends=True)
+    (out / "history.csv").write_text("".join(lines[:5]))
+    assert RunFolder(out).format == 1
+    result = run(short_data(fmus[2], 6), out)
+    assert errors_of(history_rows(out)) == errors_of(history_rows(whole))
+    assert not (out / "trials" / "run.npz").exists() and "[run_folder]" not in (out / "config.toml").read_text()
+    assert set(RUN_ARRAYS) <= set(np.load(out / "trials" / "trial_0005.npz").files)  # written as format 1 wrote
+    assert result.metrics[-1].rms_error == float(history_rows(whole)[-1][2])
+    export = export_run(out, tmp_path / "export")
+    assert export.fmus[2].exists()
+
+
+def test_runs_killed_at_random_moments_resume_to_the_uninterrupted_history(fmus, tmp_path):
+    """kill -9 of `pyilc run` at moments spread over its trials, then the same command again, until it finishes:
+    the history is the uninterrupted run's, bit for bit (but the wall times)."""
+    import os
+    import random
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pyilc.experiment.config import from_dict, to_toml
+    data = short_data(fmus[2], 40)
+    config = tmp_path / "run.toml"
+    config.write_text(to_toml(from_dict(data)))
+    expected = tmp_path / "whole"
+    run(data, expected)
+    out = tmp_path / "killed"
+    command = [str(Path(sys.executable).with_name("pyilc")), "run", "--config", str(config), "--out", str(out),
+               "--no-plots", "--quiet"]
+    chance, kills = random.Random(3), 0
+    for _ in range(40):
+        proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        rows = len(history_rows(out)) if (out / "history.csv").exists() else 0
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and time.monotonic() < deadline and \
+                (not (out / "history.csv").exists() or len(history_rows(out)) <= rows):
+            time.sleep(0.005)
+        time.sleep(chance.uniform(0.0, 0.03))
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)
+            kills += 1
+        proc.wait()
+        if (out / "summary.json").exists() and len(history_rows(out)) == 40:
+            break
+    assert kills >= 3
+    assert errors_of(history_rows(out)) == errors_of(history_rows(expected))
