@@ -32,7 +32,7 @@ BARE_WITH_PYPLOT = "import numpy, fmpy, matplotlib.pyplot"
 
 TARGETS = {
     "help": 2.0,           # pyilc --help within 2x of a bare `import numpy, fmpy` (goal 1.3x)
-    "run": 2.0,            # the default pyilc run within 2x of a bare `import numpy, fmpy, matplotlib.pyplot` (goal 1.5x)
+    "run": 1.5,            # the default pyilc run within 1.5x of a bare `import numpy, fmpy, matplotlib.pyplot`
     "run_no_plots": 1.5,   # pyilc run --no-plots within 1.5x of a bare `import numpy, fmpy` plus its trials
 }
 

@@ -260,8 +260,8 @@ def _tables_header(c: Learner, variables: dict[str, Variable]) -> str:
         "static const int GAIN_INDEX[] = {" + ", ".join(f"R_{variables[g[0]].c_name}" if g[0] else "0"
                                                           for g in gain_list) + "};",
         f"static const char *const INPUT_NAMES[N_OUT] = {names([s.name for s in c.drives])};",
-        f"#define STATE_NAME {c_string(STATE_FILE)}", f"#define STATE_FIRST_LINE {c_string(STATE_FIRST_LINE + chr(10))}",
-        f"#define LOCK_NAME {c_string(STORE_LOCK)}",
+        f"#define STATE_NAME {c_string(STATE_FILE)}",
+        f"#define STATE_FIRST_LINE {c_string(STATE_FIRST_LINE + chr(10))}", f"#define LOCK_NAME {c_string(STORE_LOCK)}",
         f"#define N_STORE_FILES {len(STORE_FILES)}",
         f"static const char *const STORE_FILES[N_STORE_FILES] = {names(STORE_FILES)};",
         f"#define N_EXO {len(c.exogenous)}", f"#define EXO_SLOTS {max(len(c.exogenous), 1)}",

@@ -23,6 +23,7 @@ import threading
 import numpy as np
 
 from .native import NativeModule, cache_folder
+from .versions import scipy_version
 
 C_DECLARATIONS = """
 void pyilc_sosfilt(const double *sos, int sections, double *x, long n, double *zi);
@@ -78,13 +79,8 @@ _designs: dict[tuple[int, float], tuple[np.ndarray, np.ndarray]] = {}
 _designs_lock = threading.Lock()
 
 
-def _scipy_version() -> str:
-    import scipy  # the package alone, not scipy.signal
-    return scipy.__version__
-
-
 def _design_path(order: int, band: float):
-    return cache_folder() / "butterworth" / f"scipy-{_scipy_version()}" / f"order{order}-{band.hex()}.json"
+    return cache_folder() / "butterworth" / f"scipy-{scipy_version()}" / f"order{order}-{band.hex()}.json"
 
 
 def sections(order: int, band: float) -> tuple[np.ndarray, np.ndarray]:

@@ -9,6 +9,7 @@ of format 1 still resumes and exports."""
 from __future__ import annotations
 
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,7 @@ import pytest
 from test_trust import errors_of, history_rows, run, short_data
 
 from pyilc.export.run_export import export_run
-from pyilc.run import rundir
+from pyilc.run import group_commit
 from pyilc.run.rundir import RUN_ARRAYS, RunFolder
 
 
@@ -76,34 +77,59 @@ def test_what_a_power_loss_leaves_is_run_again_from_the_intact_prefix(fmus, whol
     assert errors_of(history_rows(out)) == errors_of(history_rows(whole))
 
 
-def test_the_files_are_synced_once_at_the_end_of_a_short_run_and_every_second_of_a_long_one(fmus, tmp_path,
-                                                                                             monkeypatch):
-    synced: list[str] = []
-    real_fsync = rundir.os.fsync
+def recording_fsync(monkeypatch, delay_s: float = 0.0) -> list[tuple[float, str]]:
+    """Every fsync the group commit makes: (when, the path), each after ``delay_s`` (a slow disk)."""
+    synced: list[tuple[float, str]] = []
+    real = group_commit.os.fsync
 
     def fsync(fd):
-        synced.append(rundir.os.readlink(f"/proc/self/fd/{fd}"))
-        real_fsync(fd)
+        time.sleep(delay_s)
+        synced.append((time.monotonic(), group_commit.os.readlink(f"/proc/self/fd/{fd}")))
+        real(fd)
 
-    monkeypatch.setattr(rundir.os, "fsync", fsync)
+    monkeypatch.setattr(group_commit.os, "fsync", fsync)
+    return synced
+
+
+def test_every_file_of_a_run_is_synced_once_in_the_background(fmus, tmp_path, monkeypatch):
+    synced = recording_fsync(monkeypatch)
     out = tmp_path / "short"
-    run(short_data(fmus[2], 6), out)  # well under a second: one sync at the end
-    names = [Path(p).name for p in synced]
-    assert len(names) == len(set(names)), names  # each file and folder once
+    run(short_data(fmus[2], 6), out)
+    names = [Path(p).name for _, p in synced]
     assert {f"trial_{i:04d}.npz" for i in range(6)} | {"history.csv", "run.npz", "config.toml", "u_final.csv",
                                                         "summary.json", "trials", "short"} <= set(names)
+    files = [n for n in names if n not in ("trials", "short")]
+    assert len(files) <= len(set(files)) + names.count("history.csv") - 1  # each file once (history.csv as appended)
     synced.clear()
-    monkeypatch.setattr(rundir, "SYNC_INTERVAL_S", 0.0)  # every write is a second late: synced as it is written
+    monkeypatch.setattr(group_commit, "SYNC_INTERVAL_S", 0.0)  # every write late at once: synced as it is written
     run(short_data(fmus[2], 3), tmp_path / "every")
-    assert [Path(p).name for p in synced].count("history.csv") >= 3
+    assert [Path(p).name for _, p in synced].count("history.csv") >= 3
+
+
+def test_a_writer_faster_than_the_disk_is_held_back(tmp_path, monkeypatch):
+    """A disk that takes 40 ms a sync and a writer adding a file every 5 ms: once the syncing lags by more than
+    the interval (0.25 s here), the writer waits for it, so the writing goes at the disk's pace (without the wait
+    the 60 files would be added in 0.3 s and the last one synced 2.1 s later); flush leaves nothing unsynced."""
+    synced = recording_fsync(monkeypatch, 0.04)
+    commit = group_commit.GroupCommit(0.25)
+    started = time.monotonic()
+    for i in range(60):
+        path = tmp_path / f"f{i}"
+        path.write_text("x")
+        commit.add(path)
+        time.sleep(0.005)
+    writing = time.monotonic() - started
+    commit.flush()
+    assert sorted(p for _, p in synced) == sorted(str(tmp_path / f"f{i}") for i in range(60))
+    assert writing > 1.2, writing  # held back: at least half the disk's 2.4 s
+    assert time.monotonic() - started < 60 * 0.04 + 0.5  # and the whole takes the disk's time, not more
 
 
 def test_an_interrupted_run_syncs_what_it_finished(fmus, tmp_path, monkeypatch):
     """Ctrl-C during trial 3: the group commit's last sync reaches trials 0-2 before the interrupt goes on."""
-    from pyilc.run.runner import IlcRun
     from pyilc.experiment.config import from_dict
-    synced: list[str] = []
-    monkeypatch.setattr(rundir.os, "fsync", lambda fd: synced.append(rundir.os.readlink(f"/proc/self/fd/{fd}")))
+    from pyilc.run.runner import IlcRun
+    synced = recording_fsync(monkeypatch)
     real = RunFolder.save_trial
 
     def save_trial(self, index, *args, **kwargs):
@@ -114,7 +140,7 @@ def test_an_interrupted_run_syncs_what_it_finished(fmus, tmp_path, monkeypatch):
     monkeypatch.setattr(RunFolder, "save_trial", save_trial)
     with pytest.raises(KeyboardInterrupt):
         IlcRun(from_dict(short_data(fmus[2], 6)), tmp_path / "run").run(progress=False)
-    names = {Path(p).name for p in synced}
+    names = {Path(p).name for _, p in synced}
     assert {"trial_0000.npz", "trial_0001.npz", "trial_0002.npz", "history.csv"} <= names
     assert len(history_rows(tmp_path / "run")) == 3
 
@@ -184,3 +210,23 @@ def test_runs_killed_at_random_moments_resume_to_the_uninterrupted_history(fmus,
             break
     assert kills >= 3
     assert errors_of(history_rows(out)) == errors_of(history_rows(expected))
+
+
+def test_a_trial_file_keeps_the_measured_output_only_where_noise_made_it_differ(fmus, whole, tmp_path):
+    """e_measured is never stored (reference - y_measured, derived bit for bit); y_measured only with noise; a
+    resume with noise gives the uninterrupted history."""
+    own = np.load(whole / "trials" / "trial_0002.npz")
+    assert "e_measured" not in own.files and "y_measured" not in own.files
+    trial = RunFolder(whole).load_trial(2)
+    np.testing.assert_array_equal(trial["y_measured"], trial["y"])
+    np.testing.assert_array_equal(trial["e_measured"], trial["reference"] - trial["y"])
+    noisy = {**short_data(fmus[2], 5), "noise_std": 1e-3, "seed": 4}
+    run(noisy, tmp_path / "noisy")
+    own = np.load(tmp_path / "noisy" / "trials" / "trial_0002.npz")
+    assert "y_measured" in own.files and "e_measured" not in own.files
+    assert not np.array_equal(own["y_measured"], own["y"])
+    cut = copy_of(tmp_path / "noisy", tmp_path / "cut")
+    lines = (cut / "history.csv").read_text().splitlines(keepends=True)
+    (cut / "history.csv").write_text("".join(lines[:3]))
+    run(noisy, cut)
+    assert errors_of(history_rows(cut)) == errors_of(history_rows(tmp_path / "noisy"))

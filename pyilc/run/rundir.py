@@ -11,9 +11,10 @@ never blocks). Trial files are written to a temporary name and renamed, so
 a trial file is whole or absent, and each trial's history row is appended
 when its file is in place: a killed process (kill -9, Ctrl-C, an
 out-of-memory kill) leaves every finished trial on disk. The files reach
-the disk itself in a group commit (``SYNC_INTERVAL_S``): at most once a
-second, and when the run ends or is interrupted, so a power loss loses at
-most the last second of trials. What a power loss leaves, a torn or
+the disk itself in a group commit (``group_commit``): synced in the
+background as the trials go on, never more than about a second behind
+them, and waited for when the run ends or is interrupted, so a power loss
+loses at most the last second of trials. What a power loss leaves, a torn or
 zero-filled last row of ``history.csv`` or a missing, truncated or
 zero-filled trial file, ends the intact part of the run
 (``FinishedTrials``), and a resume runs the trials after it again.
@@ -31,7 +32,6 @@ import io
 import json
 import os
 import shutil
-import time
 import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -44,6 +44,7 @@ from ..errors import ConfigError, RunFolderError
 from ..experiment.config import (FILE_HASHES, RUN_FOLDER_TABLE, RunConfig, defining_files, from_dict, read_toml,
                                  to_toml)
 from ..laws import TrialData
+from .group_commit import GroupCommit, SyncError
 from .history import RunHistory, TrialMetrics, history_fields
 
 try:
@@ -60,9 +61,6 @@ FORMAT = 2
 ``[run_folder]`` table in ``config.toml``) kept it in every trial file."""
 RUN_ARRAYS = ("time", "reference", "output_names", "recorded_names", "input_names")
 """The trial arrays that are the same in every trial of a run."""
-SYNC_INTERVAL_S = 1.0
-"""The group commit: the files written since the last sync are synced to the disk once this many seconds have
-passed, and when the run ends or is interrupted."""
 
 PYILC_FILES = ("config.toml", "history.csv", "u_final.csv", "summary.json", "convergence.png", "tracking.png",
                LOCK_FILE)
@@ -148,8 +146,7 @@ class RunFolder:
         self.config_path = self.path / "config.toml"
         self.run_arrays_path = self.trials_dir / "run.npz"
         self._format: int | None = None
-        self._unsynced: set[Path] = set()
-        self._synced_at = time.monotonic()
+        self._commit = GroupCommit()
 
     # ---- the folder as a whole -------------------------------------------
 
@@ -159,8 +156,14 @@ class RunFolder:
         if self._format is None:
             table = read_toml(self.config_path, "run configuration").get(RUN_FOLDER_TABLE, {}) \
                 if self.config_path.exists() else {"format": FORMAT}
-            self._format = table.get("format", 1) if isinstance(table, dict) else 1
+            self._format = self._format_of(table)
         return self._format
+
+    def _format_of(self, table: Any) -> int:
+        """The format ``config.toml``'s ``[run_folder]`` table gives; without one, 2 where ``trials/run.npz``
+        exists (a table edited away), else 1."""
+        given = table.get("format") if isinstance(table, dict) else None
+        return given if given is not None else (FORMAT if self.run_arrays_path.exists() else 1)
 
     def check_destination(self) -> None:
         """A RunFolderError when the folder cannot hold a run: it is a file,
@@ -207,8 +210,7 @@ class RunFolder:
         except ConfigError as exc:
             raise RunFolderError(f"{self.config_path} is not a valid run configuration: {exc}") from None
         hashes = data.get(FILE_HASHES, {})
-        table = data.get(RUN_FOLDER_TABLE, {})
-        folder_format = table.get("format", 1) if isinstance(table, dict) else 1
+        folder_format = self._format_of(data.get(RUN_FOLDER_TABLE, {}))
         if folder_format not in (1, FORMAT):
             raise RunFolderError(f"{self.config_path} gives run_folder.format = {folder_format!r}; this pyilc reads "
                                  f"formats 1 and {FORMAT}")
@@ -321,7 +323,7 @@ class RunFolder:
                     problem = (f"history.csv's row {i + 2} is trial {m.trial}, expected trial {i}"
                                + (" (a trial listed twice)" if m.trial < i else ""))
             if not problem:
-                loaded = self._load_trial_data(i, shape)
+                loaded = self._load_trial_data(i, shape, shared)
                 if isinstance(loaded, str):
                     problem = loaded
             if problem:
@@ -333,15 +335,19 @@ class RunFolder:
             finished.law_state = state
         return finished
 
-    def _load_trial_data(self, index: int, shape: tuple[int, int] | None) -> tuple[TrialData, dict] | str:
-        """The trial's (u, y_measured, e_measured) and law state, or what is wrong with its file."""
+    def _load_trial_data(self, index: int, shape: tuple[int, int] | None,
+                         shared: dict[str, np.ndarray]) -> tuple[TrialData, dict] | str:
+        """The trial's (u, y_measured, e_measured) and law state, or what is wrong with its file (``shared``:
+        the arrays every trial shares, {} in format 1)."""
         path = self.trial_path(index)
         if not path.exists():
             return f"{path.relative_to(self.path)} is missing"
         try:
             with np.load(path) as z:
-                data = TrialData(z["u"], z["y_measured"], z["e_measured"])
+                arrays = {k: z[k] for k in ("u", "y", "y_measured", "e_measured") if k in z.files}
                 state = {k[len(LAW_STATE_PREFIX):]: z[k] for k in z.files if k.startswith(LAW_STATE_PREFIX)}
+            arrays = self._measured(arrays, shared)
+            data = TrialData(arrays["u"], arrays["y_measured"], arrays["e_measured"])
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
             return f"{path.relative_to(self.path)} is truncated or not a trial file"
 
@@ -383,6 +389,12 @@ class RunFolder:
             shared = {k: arrays.pop(k) for k in RUN_ARRAYS if k in arrays}
             if shared and not self.run_arrays_path.exists():
                 self._save_npz(self.run_arrays_path, shared)
+            # what load_trial derives, bit for bit: e_measured = reference - y_measured; y_measured = y without noise
+            arrays.pop("e_measured", None)
+            y, measured = arrays.get("y"), arrays.get("y_measured")
+            if y is not None and measured is not None and measured.shape == y.shape and \
+                    np.asarray(measured, dtype=float).tobytes() == np.asarray(y, dtype=float).tobytes():
+                del arrays["y_measured"]
         self._save_npz(self.trial_path(index), {**arrays, **states})
 
     def _save_npz(self, path: Path, arrays: dict[str, np.ndarray]) -> None:
@@ -411,30 +423,32 @@ class RunFolder:
             shared = self._run_arrays()
             if isinstance(shared, str):
                 raise RunFolderError(f"{self.path}: {shared}")
-            arrays = {**shared, **arrays}
+            arrays = self._measured({**shared, **arrays}, shared)
+        return arrays
+
+    @staticmethod
+    def _measured(arrays: dict[str, np.ndarray], shared: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """``arrays`` with what format 2 leaves out of a trial file derived: ``y_measured`` (``y`` when the trial
+        had no measurement noise) and ``e_measured`` (``reference - y_measured``, as the trial computed it)."""
+        if "y_measured" not in arrays and "y" in arrays:
+            arrays["y_measured"] = arrays["y"]
+        if "e_measured" not in arrays and "reference" in shared and "y_measured" in arrays:
+            arrays["e_measured"] = shared["reference"] - arrays["y_measured"]
         return arrays
 
     # ---- the group commit ------------------------------------------------
 
     def _written(self, *paths: Path) -> None:
-        """Files written, or folders whose entries changed: synced with the next group commit, which comes now
-        when ``SYNC_INTERVAL_S`` has passed since the last one."""
-        self._unsynced.update(paths)
-        if time.monotonic() - self._synced_at >= SYNC_INTERVAL_S:
-            self.sync()
+        """Files written, or folders whose entries changed: synced to the disk in the group commit."""
+        self._commit.add(*paths)
 
     def sync(self) -> None:
-        """Sync every file and folder written since the last sync to the disk (the files first, then the
-        folders that name them)."""
-        for path in sorted(self._unsynced, key=lambda p: (p.is_dir(), len(p.parts), str(p))):
-            with contextlib.suppress(FileNotFoundError):
-                fd = os.open(path, os.O_RDONLY)
-                try:
-                    os.fsync(fd)
-                finally:
-                    os.close(fd)
-        self._unsynced.clear()
-        self._synced_at = time.monotonic()
+        """Wait until every file and folder written so far is synced to the disk (a RunFolderError naming the
+        folder when one could not be)."""
+        try:
+            self._commit.flush()
+        except SyncError as exc:
+            raise RunFolderError(f"{self.path}: {exc}") from None
 
     # ---- products --------------------------------------------------------
 

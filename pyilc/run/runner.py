@@ -300,5 +300,6 @@ def _package_versions() -> dict[str, str]:
     than the imports)."""
     import fmpy
     import numpy
-    import scipy
-    return {"fmpy": fmpy.__version__, "numpy": numpy.__version__, "scipy": scipy.__version__}
+
+    from ..versions import scipy_version
+    return {"fmpy": fmpy.__version__, "numpy": numpy.__version__, "scipy": scipy_version()}
