@@ -634,6 +634,123 @@ class FmuPlant:
         return Trial(opts.time_grid(), u, outputs, tuple(self.recorded),
                      time.perf_counter() - start, rewind_s)
 
+    def changed_input_responses(self, u: np.ndarray, changes: np.ndarray,
+                                outputs: list[str] | tuple[str, ...]) -> tuple[Trial, np.ndarray, int]:
+        """The trial on ``u`` and the response of ``outputs`` to a change of
+        each input at each sample along it: what the plant does when
+        ``u[j, i]`` is changed by ``changes[i]`` and the rest of ``u`` is
+        kept, less what it does on ``u``, divided by the change applied.
+
+        Where the FMU can save its state (``rewind_method == "state"``),
+        each changed trial starts from the state saved at t_j on the trial
+        on ``u``, N - j steps (N(N+1)/2 per input in all); else each is a
+        whole trial from the start (N^2 steps per input). No feedback, noise
+        or disturbance; fixed inputs, the exogenous series and the input
+        limits as in ``run_trial``.
+
+        Parameters
+        ----------
+        u : ndarray, shape (N+1, m)
+            The input the trials are about, in the inputs' units.
+        changes : ndarray, shape (m,)
+            The change of each input, in its unit; the caller chooses its
+            sign so that the limits do not clip it.
+        outputs : list of str
+            Recorded outputs whose responses are returned.
+
+        Returns
+        -------
+        trial : Trial
+            The trial on ``u``.
+        responses : ndarray, shape (N, m, N+1, p)
+            ``responses[j, i, k, o]``: output o at t_k after the change of
+            input i at sample j, per unit of the change; 0 for k <= j.
+        steps : int
+            The FMU steps all of it took.
+        """
+        opts = self.options
+        n, m = opts.n_steps, len(opts.inputs)
+        u = np.asarray(u, dtype=float).reshape(n + 1, m)
+        changes = np.asarray(changes, dtype=float).reshape(m)
+        if self._in_access.grouped or self._out_access.grouped:
+            raise PlantError("the responses along a trial are computed for scalar inputs and outputs; the FMU's "
+                             "driven or recorded variables are arrays")
+        if not (np.all(np.isfinite(changes)) and np.all(changes != 0)):
+            raise PlantError(f"the input changes {changes.tolist()} must be finite and non-zero")
+        columns = [self.recorded.index(name) for name in outputs]
+        if self.rewind_method == "state":
+            return self._responses_from_states(u, changes, columns)
+        base = self.run_trial(u)
+        responses = np.zeros((n, m, n + 1, len(columns)))
+        for j in range(n):
+            for i in range(m):
+                changed = u.copy()
+                changed[j, i] += changes[i]
+                trial = self.run_trial(changed)
+                applied = trial.u[j, i] - base.u[j, i]
+                if applied == 0:
+                    raise PlantError(f"input {opts.inputs[i]} at sample {j}: the change {changes[i]!r} was clipped "
+                                     "away by its limits")
+                responses[j, i] = (trial.outputs[:, columns] - base.outputs[:, columns]) / applied
+        return base, responses, n * (1 + n * m)
+
+    def _responses_from_states(self, u: np.ndarray, changes: np.ndarray,
+                               columns: list[int]) -> tuple[Trial, np.ndarray, int]:
+        """``changed_input_responses`` from the FMU state saved at every sample of the trial on ``u``."""
+        opts, s = self.options, self._slave
+        n, m, h = opts.n_steps, len(opts.inputs), opts.step_size
+        fmi2 = self.fmi_version == 2
+        get_state, set_state, free_state = ((s.getFMUstate, s.setFMUstate, s.freeFMUstate) if fmi2 else
+                                            (s.getFMUState, s.setFMUState, s.freeFMUState))
+        set_real, get_real = (s.setReal, s.getReal) if fmi2 else (s.setFloat64, s.getFloat64)
+        vr_in, vr_out = list(self._vr_in), [self._vr_out[c] for c in range(len(self.recorded))]
+        vr_exo, exo = list(self._vr_exo), self._exo
+        limits = self.input_limits
+        start = time.perf_counter()
+
+        def step(k: int, uk: list[float]) -> list[float]:
+            if limits is not None:
+                uk = clip_to_limits(uk, *limits)
+            set_real(vr_in, uk)
+            if exo is not None:
+                set_real(vr_exo, exo[k].tolist())
+            s.doStep(k * h, h, False)  # a state before this point is set again
+            return uk, get_real(vr_out)
+
+        self.rewind()
+        ff = u.tolist()
+        applied = np.empty((n + 1, m))
+        outputs = np.empty((n + 1, len(self.recorded)))
+        outputs[0] = self._call(lambda: get_real(vr_out))
+        states = []
+        try:
+            for k in range(n):
+                states.append(self._call(get_state))
+                applied[k], outputs[k + 1] = self._call(lambda: step(k, ff[k]))
+            applied[n] = applied[n - 1]
+            base = Trial(opts.time_grid(), applied, outputs, tuple(self.recorded), time.perf_counter() - start)
+            responses = np.zeros((n, m, n + 1, len(columns)))
+            changed = np.empty((n + 1, len(self.recorded)))
+            for j in range(n):
+                for i in range(m):
+                    self._call(lambda: set_state(states[j]))
+                    uj = list(ff[j])
+                    uj[i] += float(changes[i])
+                    uj_applied, changed[j + 1] = self._call(lambda: step(j, uj))
+                    change = uj_applied[i] - applied[j, i]
+                    if change == 0:
+                        raise PlantError(f"input {opts.inputs[i]} at sample {j}: the change {changes[i]!r} was "
+                                         "clipped away by its limits")
+                    for k in range(j + 1, n):
+                        changed[k + 1] = self._call(lambda: step(k, ff[k]))[1]
+                    responses[j, i, j + 1:] = (changed[j + 1:, columns] - outputs[j + 1:, columns]) / change
+        finally:
+            for state in states:
+                self._call(lambda: free_state(state))
+        if not np.isfinite(responses).all():
+            raise PlantError("an output along a changed trial is not finite")
+        return base, responses, n + m * n * (n + 1) // 2
+
     def _compiled_loop(self, feedback, form: LinearPD | None):
         """The compiled loop's module for this trial, or None for the Python loop."""
         loop = self.options.loop

@@ -1,0 +1,164 @@
+"""The plant linearised along a trial (``law.linearisation = "trajectory"``):
+the lifted Jacobian G_i = dy/du of the trial map about the input trial i
+applied, a dense lower-triangular matrix (blocks for several inputs and
+outputs). Column j is the response of the tracked outputs to a small change
+of the input at sample j, simulated along the trial (``FmuPlant.
+changed_input_responses``: from the FMU state saved at t_j where the FMU
+can save its states). Where a pulse response at one operating point is one
+time-invariant model, this is the linear time-varying model of the plant
+along the path it is on: a nonlinear plant (friction, a dead zone, an
+orifice) is a different linear system along every trajectory.
+
+The change's size is chosen from measured error (``choose_changes``): the
+longest column is simulated with the change and with half of it, and the
+difference between the two, which a forward difference's error is about
+twice of, decides between forward differences at that change and central
+ones (twice the cost)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import IdentificationError, PlantError
+
+RELATIVE_CHANGE = 1e-3
+"""The first change tried, relative to the input's scale (its largest value along the trial, at least 1 of its
+unit): large enough that the outputs' round-off stays far below the response, small enough to be local."""
+
+FORWARD_LIMIT = 1e-6
+"""Forward differences are kept when their estimated error (twice the difference between the longest column at
+the change and at half of it) is below this share of the column's largest value; else central differences."""
+
+
+@dataclass
+class TrajectoryModel:
+    """The lifted Jacobian of the tracked outputs along one trial.
+
+    Attributes
+    ----------
+    step_size : float
+        s.
+    about : ndarray, shape (N+1, m)
+        The input applied in the trial linearised about.
+    outputs : tuple[str, ...]
+        The tracked outputs, in the order of the responses' last axis.
+    responses : ndarray, shape (N, m, N+1, p)
+        ``responses[j, i, k, o]`` = d y_o[k] / d u_i[j], in the outputs'
+        unit per the input's; 0 for k <= j.
+    trial_outputs : ndarray, shape (N+1, p)
+        The tracked outputs of the trial on ``about``.
+    changes : ndarray, shape (m,)
+        The change of each input the columns were simulated with, its unit.
+    scheme : str
+        ``"forward"`` or ``"central"`` differences.
+    measured : dict
+        How the change was chosen (``choose_changes``).
+    experiments : int
+        Simulations of the plant this model took (a column from a saved
+        state counts as one).
+    fmu_steps : int
+    """
+
+    step_size: float
+    about: np.ndarray
+    outputs: tuple[str, ...]
+    responses: np.ndarray
+    trial_outputs: np.ndarray
+    changes: np.ndarray
+    scheme: str
+    measured: dict = field(default_factory=dict)
+    experiments: int = 0
+    fmu_steps: int = 0
+
+    @property
+    def samples(self) -> int:
+        """N, the steps of the trial."""
+        return self.responses.shape[0]
+
+    def lifted(self) -> np.ndarray:
+        """G, shape (p N, m N): row o N + (k - 1) is output o at t_k (k = 1..N),
+        column i N + j input i at sample j (j = 0..N-1), the layout of
+        ``NormOptimalLaw``'s dense G."""
+        n, m, _, p = self.responses.shape
+        g = self.responses[:, :, 1:, :]  # (j, i, k-1, o)
+        return np.ascontiguousarray(g.transpose(3, 2, 1, 0).reshape(p * n, m * n))
+
+    def details(self) -> dict:
+        return {"linearisation": "trajectory", "changes": [float(c) for c in self.changes], "scheme": self.scheme,
+                "experiments": self.experiments, "fmu_steps": self.fmu_steps, **self.measured}
+
+
+def _direction(plant, about: np.ndarray, i: int, j: int, size: float) -> float:
+    """+size, or -size where the input's upper limit leaves no room at sample j (a learned input at its limit is
+    changed downward)."""
+    if plant.input_limits is None:
+        return size
+    upper = plant.input_limits[1][i]
+    return size if about[j, i] + size <= upper else -size
+
+
+def choose_changes(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...]) -> tuple[np.ndarray, str, dict]:
+    """The change of each input and the difference scheme, from measured
+    error: per input, the column of sample 0 (the longest) simulated with
+    the change c = ``RELATIVE_CHANGE`` times the input's scale and with
+    c / 2. For a smooth plant the forward difference's error is close to
+    twice their difference; where that is below ``FORWARD_LIMIT`` of the
+    column, forward differences at c, else central ones at c.
+
+    Returns
+    -------
+    changes : ndarray, shape (m,)
+    scheme : str
+    measured : dict
+        ``forward_error``: per input the estimated relative error of forward
+        differences at c; ``scales``: the inputs' scales.
+    """
+    m = about.shape[1]
+    scales = np.maximum(np.abs(about[:-1]).max(axis=0), 1.0)
+    changes = np.array([_direction(plant, about, i, 0, RELATIVE_CHANGE * scales[i]) for i in range(m)])
+    errors = []
+    base = plant.run_trial(about).columns(outputs)
+    for i in range(m):
+        columns = []
+        for c in (changes[i], changes[i] / 2):
+            changed = about.copy()
+            changed[0, i] += c
+            columns.append((plant.run_trial(changed).columns(outputs) - base) / c)
+        size = float(np.abs(columns[1]).max())
+        if size == 0:
+            raise IdentificationError(
+                f"a change of {changes[i]:g} of input {plant.options.inputs[i]} at t = 0 moves none of the tracked "
+                f"outputs ({', '.join(outputs)}) along this trial: a dead zone there? Start past it with a warm "
+                "start (law.initial_input_file, e.g. a PD-family run's u_final.csv)")
+        errors.append(2 * float(np.abs(columns[0] - columns[1]).max()) / size)
+    scheme = "forward" if max(errors) <= FORWARD_LIMIT else "central"
+    return changes, scheme, {"forward_error": errors, "scales": scales.tolist(), "forward_limit": FORWARD_LIMIT}
+
+
+def linearise_along(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...]) -> TrajectoryModel:
+    """The plant (an ``FmuPlant``) linearised along its trial on ``about``
+    ((N+1, m), the inputs' units): ``TrajectoryModel`` of ``outputs``.
+
+    Raises
+    ------
+    IdentificationError
+        An input's change moves none of the outputs, or the FMU failed along
+        a changed trial.
+    """
+    about = np.asarray(about, dtype=float)
+    changes, scheme, measured = choose_changes(plant, about, outputs)
+    n, m = plant.options.n_steps, len(plant.options.inputs)
+    try:
+        trial, responses, steps = plant.changed_input_responses(about, changes, outputs)
+        if scheme == "central":
+            _, backward, more = plant.changed_input_responses(about, -changes, outputs)
+            responses = (responses + backward) / 2  # (y(u + c) - y(u - c)) / 2c: each divided by its own change
+            steps += more
+    except PlantError as exc:
+        raise IdentificationError(f"linearising along the trial: {exc}") from None
+    chosen = 1 + 2 * m  # the trial on about and the two columns per input that chose the change
+    experiments = chosen + (1 + n * m) * (2 if scheme == "central" else 1)
+    return TrajectoryModel(plant.options.step_size, about, tuple(outputs), responses,
+                           trial.columns(outputs), changes, scheme, measured, experiments, steps + chosen * n)

@@ -1,0 +1,89 @@
+"""The plant linearised along a trial (issue 35, item 1, first step): on the
+linear arm the trajectory model is the pulse response, shifted to each
+sample (a lower-triangular Toeplitz matrix), to 1e-8 of its largest value,
+from saved FMU states and from the start alike; its lifted matrix predicts
+the change of a trial; on the friction arm it is not Toeplitz, and it
+predicts a small change of the input as the plant responds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pyilc.model.lifted import identify
+from pyilc.model.trajectory import linearise_along
+from pyilc.plant import FmuPlant, PlantOptions
+
+H, STOP = 0.01, 0.6  # 60 steps: 1,830 FMU steps a linearisation from saved states
+
+
+def plant(fmu, **options) -> FmuPlant:
+    return FmuPlant(options=PlantOptions(fmu=str(fmu), step_size=H, stop_time=STOP, record=[], **options))
+
+
+def about(n: int) -> np.ndarray:
+    t = np.arange(n + 1) * H
+    return (0.3 * np.sin(2 * np.pi * t / STOP))[:, None]
+
+
+def toeplitz_of(pulse: np.ndarray, n: int) -> np.ndarray:
+    """responses[j, 0, k, 0] = g[k - j] for k > j: the time-invariant model in the trajectory model's layout."""
+    out = np.zeros((n, 1, n + 1, 1))
+    for j in range(n):
+        out[j, 0, j + 1:, 0] = pulse[1:n + 1 - j]
+    return out
+
+
+@pytest.mark.parametrize("rewind", ["state", "reset"])
+def test_on_the_linear_arm_the_trajectory_model_is_the_pulse_response_at_every_sample(fmu, rewind):
+    with plant(fmu, rewind=rewind) as p:
+        assert p.rewind_method == rewind
+        n = p.options.n_steps
+        pulse = identify(p).pulse("tip_angle")
+        model = linearise_along(p, about(n), ["tip_angle"])
+    expected = toeplitz_of(pulse, n)
+    scale = np.abs(pulse).max()
+    assert np.abs(model.responses - expected).max() < 1e-8 * scale
+    assert model.scheme == "forward" and max(model.measured["forward_error"]) < 1e-6
+    # a slip of one sample (a column taken one step late) is far outside that tolerance
+    late = np.zeros_like(expected)
+    late[:, :, 1:] = expected[:, :, :-1]
+    assert np.abs(late - expected).max() > 1e-3 * scale
+    steps = n * (n + 1) // 2 if rewind == "state" else n * n
+    assert model.fmu_steps == n + steps + 3 * n  # the trial, the columns, the two that chose the change
+    assert model.experiments == 3 + 1 + n
+
+
+def test_the_lifted_matrix_predicts_a_changed_trial(fmus):
+    """G (p N by m N, NormOptimalLaw's layout) times a small change of the input is the change of the outputs
+    at t_1..t_N, to 1e-8 of it, on the linear arm (FMI 3)."""
+    with plant(fmus[3]) as p:
+        n = p.options.n_steps
+        u = about(n)
+        model = linearise_along(p, u, ["tip_angle"])
+        du = 0.01 * np.cos(np.arange(n + 1) * 0.37)[:, None]
+        du[-1] = du[-2]
+        y0, y1 = p.run_trial(u).output("tip_angle"), p.run_trial(u + du).output("tip_angle")
+    predicted = model.lifted() @ du[:-1, 0]
+    assert np.abs(predicted - (y1 - y0)[1:]).max() < 1e-8 * np.abs(y1 - y0).max()
+
+
+def test_on_the_friction_arm_the_model_moves_along_the_trial_and_predicts_it(fmus):
+    """Hub friction (0.05 N.m Coulomb, smooth over 0.01 rad/s): the response to a change at sample j depends on j
+    (the hub's speed there), and G predicts a small change of the input to a small fraction of it, far better than
+    the pulse response identified at rest."""
+    friction = {"parameters": {"hub_coulomb": 0.05, "b_hub": 0.01}}
+    with plant(fmus[2], **friction) as p:
+        n = p.options.n_steps
+        u = about(n)
+        model = linearise_along(p, u, ["tip_angle"])
+        du = 1e-3 * np.cos(np.arange(n + 1) * 0.37)[:, None]
+        y0, y1 = p.run_trial(u).output("tip_angle"), p.run_trial(u + du).output("tip_angle")
+        pulse = identify(p).pulse("tip_angle")  # the time-invariant model at rest, for comparison
+    first, later = model.responses[0, 0, 1:n // 2, 0], model.responses[n // 2, 0, n // 2 + 1:n, 0]
+    assert np.abs(first[:len(later)] - later).max() > 0.05 * np.abs(first).max()  # not time-invariant
+    change = (y1 - y0)[1:]
+    assert model.scheme == "central"  # measured: forward differences would err by 7e-4 of the column
+    assert np.abs(model.lifted() @ du[:-1, 0] - change).max() < 0.02 * np.abs(change).max()  # measured 0.0034
+    at_rest = toeplitz_of(pulse, n)[:, 0, 1:, 0].T
+    assert np.abs(at_rest @ du[:-1, 0] - change).max() > 0.3 * np.abs(change).max()  # measured 0.79
