@@ -407,6 +407,9 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     if config.law.model_update == "every-trial":
         notes.append("law.model_update = every-trial: the run identifies the plant again before every update; these "
                      "predictions hold the model identified before the first trial")
+    if config.law.linearisation == "trajectory":
+        notes.append("law.linearisation = trajectory: the run solves on the plant linearised along each trial; these "
+                     "predictions are the pulse-response model's, identified about the first trial's input")
     if limited:
         notes.append("the predictions are the linear map's: they do not clip at plant.input_min / input_max, so a "
                      "trial that reaches a limit departs from them")

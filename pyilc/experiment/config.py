@@ -28,6 +28,11 @@ GRADIENT_ADJOINTS = ("auto", "plant", "model")
 on the plant (one input and one output); ``model``, the identified pulse
 responses; ``auto``, plant where it applies, else model."""
 
+LINEARISATIONS = ("pulse", "trajectory")
+"""The model norm-optimal ILC solves on (``LawConfig.linearisation``): pulse
+responses at one operating point, time-invariant; or the plant linearised
+along the trial (``model.trajectory``), time-varying."""
+
 MODEL_UPDATES = ("once", "every-trial")
 """When norm-optimal ILC identifies its model: before the first trial, or
 again before every update (``LawConfig.model_update``)."""
@@ -101,6 +106,16 @@ class LawConfig:
         trial applied (Newton-like ILC on a nonlinear plant: each update
         solves on the linearisation where the plant now is; its experiments,
         1 + 2 per input, are counted in ``history.csv``'s ``experiments``).
+    linearisation : str
+        The model norm-optimal ILC solves on (``LINEARISATIONS``):
+        ``pulse``, pulse responses about one input, time-invariant; or
+        ``trajectory``, the lifted Jacobian dy/du along the trial about its
+        input (one simulation per sample and input, from the FMU state
+        saved there where the FMU can save states). With ``model_update =
+        "every-trial"``, linearised along every trial: Newton-type ILC. Every
+        update of it is safeguarded: a step whose trial (simulated first, an
+        experiment) would raise the error is retried with a 100 times larger
+        weight.
     gradient_step : float
         The ``gradient`` law's step times 1 / |G|_2^2, in (0, 2).
     gradient_adjoint : str
@@ -132,6 +147,7 @@ class LawConfig:
     norm_optimal_q_cutoff_hz: float = 0.0
     norm_optimal_solver: str = "auto"
     model_update: str = "once"
+    linearisation: str = "pulse"
     gradient_step: float = 1.0
     gradient_adjoint: str = "auto"
     initial_input_file: str = ""
@@ -394,6 +410,10 @@ def validate(config: RunConfig) -> RunConfig:
     _require(law.model_update == "once" or law.name == "norm-optimal",
              f"law.model_update = {law.model_update!r} is for norm-optimal ILC, not law.name = {law.name!r} "
              "(the PD family identifies nothing; the gradient laws identify once or run plant experiments)")
+    _require(law.linearisation in LINEARISATIONS,
+             f"law.linearisation = {law.linearisation!r} must be one of {', '.join(LINEARISATIONS)}")
+    _require(law.linearisation == "pulse" or law.name == "norm-optimal",
+             f"law.linearisation = {law.linearisation!r} is for norm-optimal ILC, not law.name = {law.name!r}")
     _require(0 < law.gradient_step < 2, f"law.gradient_step = {law.gradient_step} must be in (0, 2) (times 1 / |G|^2; "
              "from 2 on the error grows along the plant's largest singular value)")
     _require(law.gradient_adjoint in GRADIENT_ADJOINTS,

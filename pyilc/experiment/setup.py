@@ -23,6 +23,7 @@ from ..signals import ZeroPhaseLowPass, common_unit
 from ..textfiles import time_series_on_grid
 from .config import GAIN_KEYS, RunConfig, gain_matrix
 from .model_update import ReidentifiedLaw
+from .newton import TrajectoryNormOptimalLaw
 from .reference import reference_signal
 from .trials import Disturbance, MeasurementNoise, TrialOutcome, run_trials
 
@@ -182,6 +183,18 @@ def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: L
     return law
 
 
+def trajectory_law(config: RunConfig, plant, reference: np.ndarray) -> TrajectoryNormOptimalLaw:
+    """Norm-optimal ILC on the plant linearised along its trials (``law.linearisation = "trajectory"``), with the
+    configuration's warm start, limits and Q filter."""
+    law = config.law
+    q = ZeroPhaseLowPass(law.norm_optimal_q_cutoff_hz, config.plant.step_size, law.q_order) \
+        if law.norm_optimal_q_cutoff_hz > 0 else None
+    built = TrajectoryNormOptimalLaw(config, plant, reference, q)
+    built.initial_input = initial_input(config)
+    built.input_limits = config.plant.input_limits()
+    return built
+
+
 def linearisation_facts(lifted: LiftedPlant) -> dict:
     """What an identification measured of the operating point it linearised
     about: each input's superposition error (``LiftedPlant.superposition``)
@@ -234,6 +247,8 @@ class Experiment:
 
     @property
     def law(self) -> LearningLaw:
+        if self._law is None and self.config.law.linearisation == "trajectory":
+            self._law = trajectory_law(self.config, self.plant, self.reference)
         if self._law is None:
             law = build_law(self.config, self.plant, self.cache_dir)
             if self.config.law.model_update == "every-trial":

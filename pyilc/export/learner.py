@@ -65,6 +65,10 @@ def _check_learnable(config: RunConfig) -> None:
         learnable = [name for name in law_names() if law_entry(name).learner is not None]
         raise ConfigError(f"law.name = {config.law.name!r}: the learner FMU runs {', '.join(learnable)}; run this "
                           "law with `pyilc run`, or export its learned controller with `pyilc export`")
+    if config.law.linearisation != "pulse":
+        raise ConfigError(f"law.linearisation = {config.law.linearisation!r}: the learner FMU runs a model compiled "
+                          "in; it cannot linearise the plant along each trial, which takes experiments on the plant "
+                          "between simulations (use linearisation = \"pulse\", or `pyilc run`)")
     if config.law.model_update != "once":
         raise ConfigError(f"law.model_update = {config.law.model_update!r}: the learner FMU runs the model "
                           "identified once, compiled in; it cannot run experiments on the plant between "

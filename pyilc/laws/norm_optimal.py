@@ -87,7 +87,7 @@ class NormOptimalLaw(LearningLaw):
                 self._tracker = RiccatiTracker(self.system, self.weight, n)
                 return
         self.solver_used = "dense"
-        from scipy.linalg import cho_factor, toeplitz  # imported ahead by the set-up (registry.MODEL_IMPORTS)
+        from scipy.linalg import toeplitz  # imported ahead by the set-up (registry.MODEL_IMPORTS)
         if g.shape[1:] == (1, 1):
             column = g[1:, 0, 0]
             self.G = toeplitz(column, np.zeros_like(column))
@@ -96,7 +96,39 @@ class NormOptimalLaw(LearningLaw):
             self.G = np.block([[toeplitz(g[1:, o, i], np.zeros(n)) for i in range(self.inputs)]
                                for o in range(self.outputs)])
             gram = self.G.T @ self.G
-        size = gram.shape[0]  # the largest eigenvalue of G^T G, |G|_2^2
+        self._factor_dense(gram, weight)
+
+    @classmethod
+    def on_matrix(cls, gain: np.ndarray, inputs: int, outputs: int, step_size: float, weight: float = 1e-6,
+                  q_filter: ZeroPhaseLowPass | None = None) -> "NormOptimalLaw":
+        """Norm-optimal ILC on a lifted matrix of the plant given whole: G of
+        shape (p N, m N), row o N + (k - 1) output o at t_k, column i N + j
+        input i at sample j, for instance the plant linearised along a trial
+        (``model.trajectory.TrajectoryModel.lifted``), which is not Toeplitz.
+        The dense solver; ``weight`` relative to |G|_2^2 as for the pulse
+        responses."""
+        gain = np.asarray(gain, dtype=float)
+        if gain.ndim != 2 or gain.shape[0] % outputs or gain.shape[1] % inputs or \
+                gain.shape[0] // outputs != gain.shape[1] // inputs:
+            raise ValueError(f"lifted matrix of shape {gain.shape} for {outputs} outputs and {inputs} inputs: expected "
+                             "(p N, m N)")
+        if not np.isfinite(gain).all():
+            raise ValueError("the lifted matrix is not finite")
+        if not weight > 0:
+            raise ValueError(f"weight = {weight} must be > 0")
+        law = cls.__new__(cls)
+        LearningLaw.__init__(law, step_size, q_filter)
+        law.samples, law.inputs, law.outputs = gain.shape[1] // inputs, inputs, outputs
+        law.pulse, law.G, law.system, law._constrained = None, gain, None, None
+        law.solver_used = "dense"
+        law._factor_dense(gain.T @ gain, weight)
+        return law
+
+    def _factor_dense(self, gram: np.ndarray, weight: float) -> None:
+        """The absolute weight (``weight`` times |G|_2^2, the largest eigenvalue of G^T G) and the Cholesky
+        factor of G^T G + w I, ``gram`` overwritten."""
+        from scipy.linalg import cho_factor  # imported ahead by the set-up (registry.MODEL_IMPORTS)
+        size = gram.shape[0]
         self.weight = weight * power_iteration(lambda x: gram @ x, np.ones(size) / np.sqrt(size), 100)
         gram[np.diag_indices_from(gram)] += self.weight
         self._factor = cho_factor(gram, overwrite_a=True, check_finite=False)

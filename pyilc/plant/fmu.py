@@ -653,8 +653,9 @@ class FmuPlant:
         u : ndarray, shape (N+1, m)
             The input the trials are about, in the inputs' units.
         changes : ndarray, shape (m,)
-            The change of each input, in its unit; the caller chooses its
-            sign so that the limits do not clip it.
+            The change of each input, in its unit; at a sample where the
+            input's limit leaves it no room that way, it is made the other
+            way (the response is per unit of the change applied).
         outputs : list of str
             Recorded outputs whose responses are returned.
 
@@ -685,14 +686,24 @@ class FmuPlant:
         for j in range(n):
             for i in range(m):
                 changed = u.copy()
-                changed[j, i] += changes[i]
+                changed[j, i] = base.u[j, i] + self._room_for(base.u[j, i], i, changes[i])
                 trial = self.run_trial(changed)
                 applied = trial.u[j, i] - base.u[j, i]
                 if applied == 0:
-                    raise PlantError(f"input {opts.inputs[i]} at sample {j}: the change {changes[i]!r} was clipped "
-                                     "away by its limits")
+                    raise PlantError(f"input {opts.inputs[i]} at sample {j}: the change {float(changes[i])!r} was "
+                                     "clipped away by its limits")
                 responses[j, i] = (trial.outputs[:, columns] - base.outputs[:, columns]) / applied
         return base, responses, n * (1 + n * m)
+
+    def _room_for(self, value: float, i: int, change: float) -> float:
+        """``change`` of input i from its applied ``value``, or the same the other way where its limit leaves no
+        room that way."""
+        if self.input_limits is None:
+            return float(change)
+        lower, upper = self.input_limits[0][i], self.input_limits[1][i]
+        if value + change > upper or value + change < lower:
+            return -float(change)
+        return float(change)
 
     def _responses_from_states(self, u: np.ndarray, changes: np.ndarray,
                                columns: list[int]) -> tuple[Trial, np.ndarray, int]:
@@ -734,13 +745,13 @@ class FmuPlant:
             for j in range(n):
                 for i in range(m):
                     self._call(lambda: set_state(states[j]))
-                    uj = list(ff[j])
-                    uj[i] += float(changes[i])
+                    uj = list(applied[j])
+                    uj[i] += self._room_for(applied[j, i], i, changes[i])
                     uj_applied, changed[j + 1] = self._call(lambda: step(j, uj))
                     change = uj_applied[i] - applied[j, i]
                     if change == 0:
-                        raise PlantError(f"input {opts.inputs[i]} at sample {j}: the change {changes[i]!r} was "
-                                         "clipped away by its limits")
+                        raise PlantError(f"input {opts.inputs[i]} at sample {j}: the change {float(changes[i])!r} "
+                                         "was clipped away by its limits")
                     for k in range(j + 1, n):
                         changed[k + 1] = self._call(lambda: step(k, ff[k]))[1]
                     responses[j, i, j + 1:] = (changed[j + 1:, columns] - outputs[j + 1:, columns]) / change

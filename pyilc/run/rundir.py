@@ -90,6 +90,11 @@ def _config_difference(a: dict, b: dict, prefix: str = "") -> str | None:
     return None
 
 
+NEWER_KEYS = {"law.linearisation": "pulse"}
+"""Keys added after run folders were first written, with the value a folder that lacks them ran with: a
+``config.toml`` without them is not cut short."""
+
+
 def _missing_keys(data: dict, config: RunConfig) -> list[str]:
     """The keys of ``config`` that the TOML tables ``data`` do not set (a ``config.toml`` cut short)."""
     full = config.to_dict()
@@ -97,7 +102,8 @@ def _missing_keys(data: dict, config: RunConfig) -> list[str]:
     for key, value in full.items():
         if isinstance(value, dict) and key in ("plant", "reference", "law"):
             missing += [f"{key}.{k}" for k, v in value.items()
-                        if k not in data.get(key, {}) and v != {}]  # an empty table: a key newer than the file
+                        if k not in data.get(key, {}) and v != {}  # an empty table: a key newer than the file
+                        and NEWER_KEYS.get(f"{key}.{k}", ()) != v]
         elif key not in data:
             missing.append(key)
     return missing

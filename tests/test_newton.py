@@ -1,0 +1,111 @@
+"""Norm-optimal ILC on the plant linearised along each trial
+(``law.linearisation = "trajectory"``, issue 35, item 2): on the linear arm
+it is today's norm-optimal ILC (the trajectory model is the pulse
+response); on the friction arm, where the pulse responses at rest differ by
+half and norm-optimal ILC is refused, the Newton-type law learns to round-off
+with every step safeguarded, the recorded RMS error never growing, and a
+resumed run gives the uninterrupted history."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pyilc.errors import ConfigError, IdentificationError
+from pyilc.experiment.config import from_dict
+from pyilc.experiment.setup import Experiment
+from pyilc.export.learner import build_learner
+from pyilc.run.runner import IlcRun
+
+FRICTION = {"hub_coulomb": 0.05, "b_hub": 0.01}
+
+
+def data(fmu, trials: int = 6, parameters: dict | None = None, **law) -> dict:
+    """The arm at 10 ms over 1 s (100 steps) on the smooth sine."""
+    return {"trials": trials,
+            "plant": {"fmu": str(fmu), "step_size": 0.01, "stop_time": 1.0, "record": [],
+                      "parameters": parameters or {}},
+            "reference": {"kind": "smooth-sine"},
+            "law": {"name": "norm-optimal", "linearisation": "trajectory", **law}}
+
+
+def rms(result) -> np.ndarray:
+    return np.array([m.rms_error for m in result.metrics])
+
+
+def test_on_the_linear_arm_the_trajectory_model_gives_todays_norm_optimal_ilc(fmus, tmp_path):
+    """Identified once along the first trial: the same updates as the pulse-response model's dense solver, the
+    RMS errors equal to 1e-6 relative, each trial's experiments counted (the linearisation and the safeguard's
+    simulations)."""
+    pulse = IlcRun(from_dict({**data(fmus[2]), "law": {"name": "norm-optimal", "norm_optimal_solver": "dense"}}),
+                   tmp_path / "pulse").run(progress=False, plots=False)
+    trajectory = IlcRun(from_dict(data(fmus[2])), tmp_path / "trajectory").run(progress=False, plots=False)
+    assert rms(pulse)[-1] < 1e-3 * rms(pulse)[0]
+    np.testing.assert_allclose(rms(trajectory), rms(pulse), rtol=1e-6)
+    experiments = [m.experiments for m in trajectory.metrics]
+    assert experiments[0] == 1 and experiments[1] == 1 + (3 + 1 + 100) + 1  # the trial, the model, one step tried
+    assert all(e == 2 for e in experiments[2:])  # once: the model is kept, one step tried each
+
+
+def test_on_the_friction_arm_newton_type_norm_optimal_learns_where_the_pulse_model_is_refused(fmus, tmp_path):
+    with pytest.raises(IdentificationError, match="differ by"):
+        IlcRun(from_dict({**data(fmus[2], parameters=FRICTION), "law": {"name": "norm-optimal"}}),
+               tmp_path / "pulse").run(progress=False, plots=False)
+    assert not (tmp_path / "pulse").exists()
+    result = IlcRun(from_dict(data(fmus[2], 8, FRICTION, model_update="every-trial")),
+                    tmp_path / "newton").run(progress=False, plots=False)
+    errors = rms(result)
+    assert errors[-1] < 1e-5 * errors[0], errors  # measured: 0.531 -> 2.0e-6 rad in 10 trials
+    assert np.all(np.diff(errors) <= 0), errors  # the safeguard: the recorded error never grows
+
+
+def test_a_step_that_would_raise_the_error_is_retried_with_a_larger_weight(fmus):
+    """From rest the friction arm's linearisation is far from the plant (the hub's friction is steepest at zero
+    speed): the first steps at the configured weight raise the error in simulation and are retried; each retry is
+    an experiment."""
+    config = from_dict(data(fmus[2], 2, FRICTION, model_update="every-trial"))
+    with Experiment(config) as experiment:
+        outcomes = []
+        experiment.run(2, on_trial=outcomes.append)
+        law = experiment.law
+    assert law.retries >= 2 and law.steps_refused == 0
+    assert outcomes[1].experiments == 1 + law.model.experiments + law.retries + 1
+    assert outcomes[1].size.rms_error < outcomes[0].size.rms_error
+
+
+def test_a_resumed_newton_type_run_gives_the_uninterrupted_history(fmus, tmp_path):
+    whole = IlcRun(from_dict(data(fmus[2], 5, FRICTION, model_update="every-trial")), tmp_path / "whole").run(
+        progress=False, plots=False)
+    IlcRun(from_dict(data(fmus[2], 3, FRICTION, model_update="every-trial")), tmp_path / "resumed").run(
+        progress=False, plots=False)
+    resumed = IlcRun(from_dict(data(fmus[2], 5, FRICTION, model_update="every-trial")), tmp_path / "resumed").run(
+        progress=False, plots=False)
+    assert [m.rms_error for m in resumed.metrics] == [m.rms_error for m in whole.metrics]
+    assert [m.experiments for m in resumed.metrics] == [m.experiments for m in whole.metrics]
+
+
+def test_within_limits_the_constrained_update_solves_on_the_trajectory_model(fmus, tmp_path):
+    limited = data(fmus[2], 4, {**FRICTION, "tau_max": 0.4}, model_update="every-trial")
+    limited["plant"].update(input_min=-0.4, input_max=0.4, stop_time=2.0)
+    limited["reference"] = {"kind": "sine"}
+    result = IlcRun(from_dict(limited), tmp_path / "limited").run(progress=False, plots=False)
+    assert np.all(np.diff(rms(result)) <= 0) and rms(result)[-1] < 0.3 * rms(result)[0]  # measured: 0.776 -> 0.177
+    u = np.loadtxt(tmp_path / "limited" / "u_final.csv", delimiter=",", skiprows=1)[:, 1]
+    assert np.abs(u).max() <= 0.4
+
+
+@pytest.mark.parametrize("law, message", [
+    ({"name": "p", "linearisation": "trajectory", "lead_samples": 5},
+     "law.linearisation = 'trajectory' is for norm-optimal ILC"),
+    ({"name": "norm-optimal", "linearisation": "along"}, "law.linearisation = 'along' must be one of pulse, "
+                                                          "trajectory"),
+])
+def test_what_cannot_be_linearised_is_refused_by_name(fmus, law, message):
+    with pytest.raises(ConfigError, match=message):
+        from_dict({**data(fmus[2]), "law": law})
+
+
+def test_the_learner_refuses_the_trajectory_model_by_name(fmus, tmp_path):
+    with pytest.raises(ConfigError, match="law.linearisation = 'trajectory': the learner FMU runs a model compiled in"):
+        build_learner(from_dict(data(fmus[2])), tmp_path / "learner")
+    assert not (tmp_path / "learner").exists()
