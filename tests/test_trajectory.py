@@ -87,3 +87,20 @@ def test_on_the_friction_arm_the_model_moves_along_the_trial_and_predicts_it(fmu
     assert np.abs(model.lifted() @ du[:-1, 0] - change).max() < 0.02 * np.abs(change).max()  # measured 0.0034
     at_rest = toeplitz_of(pulse, n)[:, 0, 1:, 0].T
     assert np.abs(at_rest @ du[:-1, 0] - change).max() > 0.3 * np.abs(change).max()  # measured 0.79
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_compiled_columns_are_the_python_loops_bit_for_bit(fmus, version):
+    """The columns from saved states in C (the compiled loop) and in the Python loop: the same numbers, the same
+    steps, on the friction arm with input limits that the changes must respect (sample 0 at the upper limit)."""
+    friction = {"parameters": {"hub_coulomb": 0.05, "b_hub": 0.01}, "input_min": -0.25, "input_max": 0.25}
+    found = {}
+    for loop in ("compiled", "python"):
+        with plant(fmus[version], loop=loop, **friction) as p:
+            n = p.options.n_steps
+            u = about(n) + 0.25  # the sine from 0.25 N.m: clipped at 0.25 on its first half
+            found[loop] = p.changed_input_responses(u, np.array([1e-3]), ["tip_angle"])
+    (a_trial, a, a_steps), (b_trial, b, b_steps) = found["compiled"], found["python"]
+    assert np.array_equal(a, b) and np.array_equal(a_trial.outputs, b_trial.outputs)
+    assert np.array_equal(a_trial.u, b_trial.u) and a_steps == b_steps == n * (n + 3) // 2
+    assert np.abs(a).max() > 0

@@ -42,6 +42,18 @@ typedef struct {
 } pyilc_trial;
 
 int pyilc_run_trial(pyilc_trial *t);
+
+typedef struct {
+    pyilc_trial *t;                /* the trial on u_ff = the input linearised about: no feedback or disturbance */
+    void *get_state, *set_state, *free_state;
+    const double *changes;         /* (m,) */
+    double *responses;             /* (n, m, n+1, n_out), zero on entry, written for k > j */
+    double *changed;               /* (n+1, n_out), scratch */
+    void **states;                 /* (n,), scratch */
+    long long steps;
+} pyilc_columns;
+
+int pyilc_changed_responses(pyilc_columns *c);
 """
 
 C_SOURCE = r"""
@@ -65,9 +77,8 @@ static int set_real(const pyilc_trial *t, const unsigned int *vr, size_t count, 
                    : ((fmi2_set_real)t->set_real)(t->component, vr, count, values);
 }
 
-static int get_outputs(pyilc_trial *t, int k)
+static int read_row(pyilc_trial *t, double *row)
 {
-    double *row = t->y + (size_t)k * t->n_out;
     int status = t->fmi3 ? ((fmi3_get_float64)t->get_real)(t->component, t->vr_out, t->n_out, row, t->n_out)
                          : ((fmi2_get_real)t->get_real)(t->component, t->vr_out, t->n_out, row);
     if (status > 1) {
@@ -82,6 +93,11 @@ static int get_outputs(pyilc_trial *t, int k)
         }
     }
     return 0;
+}
+
+static int get_outputs(pyilc_trial *t, int k)
+{
+    return read_row(t, t->y + (size_t)k * t->n_out);
 }
 
 int pyilc_run_trial(pyilc_trial *t)
@@ -154,13 +170,110 @@ int pyilc_run_trial(pyilc_trial *t)
     for (int i = 0; i < m; i++) t->u[(size_t)t->n * m + i] = t->u[(size_t)(t->n - 1) * m + i];
     return 0;
 }
+
+typedef int (*fmi_get_state)(void *, void **);
+typedef int (*fmi_set_state)(void *, void *);
+enum { FAIL_GET_STATE = 7, FAIL_SET_STATE = 8, FAIL_CLIPPED = 9 };
+
+/* Set the applied input u (m values, already inside the limits) and the exogenous inputs of sample k, step from
+ * t_k to t_k+1 (telling the FMU that an earlier state will be set again) and read the outputs into row. */
+static int step_from(pyilc_trial *t, int k, const double *u, double *row)
+{
+    bool event = false, terminate = false, early = false;
+    double last_time = 0.0, time = (double)k * t->h;
+    int status = set_real(t, t->vr_in, (size_t)t->m, u);
+    if (status > 1) { t->fail_what = FAIL_SET_INPUT; t->fail_step = k; t->fail_status = status; return 1; }
+    if (t->n_exo > 0) {
+        status = set_real(t, t->vr_exo, (size_t)t->n_exo, t->exo + (size_t)k * t->n_exo);
+        if (status > 1) { t->fail_what = FAIL_SET_EXOGENOUS; t->fail_step = k; t->fail_status = status; return 1; }
+    }
+    status = t->fmi3 ? ((fmi3_do_step)t->do_step)(t->component, time, t->h, false, &event, &terminate, &early,
+                                                  &last_time)
+                     : ((fmi2_do_step)t->do_step)(t->component, time, t->h, 0);
+    if (status > 1) { t->fail_what = FAIL_DO_STEP; t->fail_step = k; t->fail_status = status; return 1; }
+    status = read_row(t, row);
+    if (status) { t->fail_step = k + 1; t->fail_status = status; return 1; }
+    return 0;
+}
+
+static void clip(const pyilc_trial *t, double *u)
+{
+    if (!t->u_min) return;
+    for (int i = 0; i < t->m; i++) {
+        if (u[i] < t->u_min[i]) u[i] = t->u_min[i];
+        if (u[i] > t->u_max[i]) u[i] = t->u_max[i];
+    }
+}
+
+/* The trial on u_ff, saving the FMU state at every sample, then for every sample j and input i the trial from
+ * the state at t_j with u[j, i] changed by changes[i] (the other way where the limits leave no room that way):
+ * responses[j, i, k] = (y_changed[k] - y[k]) / the change applied, k > j. As FmuPlant._responses_from_states. */
+int pyilc_changed_responses(pyilc_columns *c)
+{
+    pyilc_trial *t = c->t;
+    const int n = t->n, m = t->m, n_out = t->n_out;
+    int failed = 0, saved = 0;
+    c->steps = 0;
+    int status = get_outputs(t, 0);
+    if (status) { t->fail_step = 0; t->fail_status = status; return 1; }
+    for (int k = 0; k < n && !failed; k++) {
+        status = ((fmi_get_state)c->get_state)(t->component, &c->states[k]);
+        if (status > 1) {
+            t->fail_what = FAIL_GET_STATE; t->fail_step = k; t->fail_status = status; failed = 1;
+            break;
+        }
+        saved = k + 1;
+        double *u = t->u + (size_t)k * m;
+        for (int i = 0; i < m; i++) u[i] = t->u_ff[(size_t)k * m + i];
+        clip(t, u);
+        failed = step_from(t, k, u, t->y + (size_t)(k + 1) * n_out);
+        c->steps++;
+    }
+    if (!failed) for (int i = 0; i < m; i++) t->u[(size_t)n * m + i] = t->u[(size_t)(n - 1) * m + i];
+    double uj[64];
+    for (int j = 0; j < n && !failed; j++) {
+        for (int i = 0; i < m && !failed; i++) {
+            status = ((fmi_set_state)c->set_state)(t->component, c->states[j]);
+            if (status > 1) {
+                t->fail_what = FAIL_SET_STATE; t->fail_step = j; t->fail_status = status; failed = 1;
+                break;
+            }
+            const double *applied = t->u + (size_t)j * m;
+            for (int a = 0; a < m; a++) uj[a] = applied[a];
+            double change = c->changes[i];
+            if (t->u_min && (uj[i] + change > t->u_max[i] || uj[i] + change < t->u_min[i])) change = -change;
+            uj[i] = uj[i] + change;
+            clip(t, uj);
+            double actual = uj[i] - applied[i];
+            if (actual == 0.0) {
+                t->fail_what = FAIL_CLIPPED; t->fail_step = j; t->fail_index = i; failed = 1;
+                break;
+            }
+            failed = step_from(t, j, uj, c->changed + (size_t)(j + 1) * n_out);
+            c->steps++;
+            for (int k = j + 1; k < n && !failed; k++) {
+                failed = step_from(t, k, t->u + (size_t)k * m, c->changed + (size_t)(k + 1) * n_out);
+                c->steps++;
+            }
+            if (failed) break;
+            double *out = c->responses + ((size_t)j * m + i) * (size_t)(n + 1) * n_out;
+            for (int k = j + 1; k <= n; k++) {
+                const double *after = c->changed + (size_t)k * n_out, *before = t->y + (size_t)k * n_out;
+                for (int o = 0; o < n_out; o++) out[(size_t)k * n_out + o] = (after[o] - before[o]) / actual;
+            }
+        }
+    }
+    for (int k = 0; k < saved; k++) ((fmi_get_state)c->free_state)(t->component, &c->states[k]);
+    return failed;
+}
 """
 
 MAX_FEEDBACK_CHANNELS = 64
 """Largest number of fed-back outputs the compiled loop takes (its scratch array)."""
 
 FAIL_MESSAGES = {1: "setting the inputs", 2: "setting the disturbance", 3: "doStep", 4: "reading the outputs",
-                 5: "an output is not finite", 6: "setting the exogenous inputs"}
+                 5: "an output is not finite", 6: "setting the exogenous inputs", 7: "getting the FMU state",
+                 8: "setting the FMU state", 9: "the change of an input, clipped away by its limits"}
 
 LOOP = NativeModule("_pyilc_loop", C_DECLARATIONS, C_SOURCE)
 

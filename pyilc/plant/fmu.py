@@ -680,6 +680,9 @@ class FmuPlant:
             raise PlantError(f"the input changes {changes.tolist()} must be finite and non-zero")
         columns = [self.recorded.index(name) for name in outputs]
         if self.rewind_method == "state":
+            module = self._compiled_loop(None, None) if m <= compiled_loop.MAX_FEEDBACK_CHANNELS else None
+            if module is not None:
+                return self._responses_compiled(module, u, changes, columns)
             return self._responses_from_states(u, changes, columns)
         base = self.run_trial(u)
         responses = np.zeros((n, m, n + 1, len(columns)))
@@ -694,6 +697,60 @@ class FmuPlant:
                                      "clipped away by its limits")
                 responses[j, i] = (trial.outputs[:, columns] - base.outputs[:, columns]) / applied
         return base, responses, n * (1 + n * m)
+
+    def _responses_compiled(self, module, u: np.ndarray, changes: np.ndarray,
+                            columns: list[int]) -> tuple[Trial, np.ndarray, int]:
+        """``_responses_from_states`` in the compiled loop (C), the FMU's state functions called through the
+        addresses fmpy loaded."""
+        opts, ffi, lib = self.options, module.ffi, module.lib
+        n, m, n_out = opts.n_steps, len(opts.inputs), len(self.recorded)
+        dll = self._slave.dll
+        names = ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate") if self.fmi_version == 2 else \
+            ("fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState")
+        state_functions = [ctypes.cast(getattr(dll, name), ctypes.c_void_p).value for name in names]
+        u_ff = np.ascontiguousarray(u, dtype=np.float64)
+        applied, outputs = np.zeros((n + 1, m)), np.zeros((n + 1, n_out))
+        responses = np.zeros((n, m, n + 1, n_out))
+        changed = np.zeros((n + 1, n_out))
+        changes = np.ascontiguousarray(changes, dtype=np.float64)
+        keep = [u_ff, changes]
+        t = ffi.new("pyilc_trial *")
+        t.fmi3 = int(self.fmi_version == 3)
+        t.component = ffi.cast("void *", self._component if isinstance(self._component, int)
+                               else ctypes.cast(self._component, ctypes.c_void_p).value)
+        t.set_real, t.get_real, t.do_step = (ffi.cast("void *", a) for a in self._fmi_addresses)
+        t.vr_in, t.m = ffi.from_buffer("unsigned int[]", self._vr_in), m
+        t.vr_out, t.n_out = ffi.from_buffer("unsigned int[]", self._vr_out), n_out
+        t.n, t.h = n, opts.step_size
+        t.u_ff = ffi.from_buffer("double[]", u_ff)
+        if self._exo is not None:
+            t.vr_exo, t.n_exo = ffi.from_buffer("unsigned int[]", self._vr_exo), len(self._vr_exo)
+            t.exo = ffi.from_buffer("double[]", self._exo)
+        if self.input_limits is not None:
+            limits = [np.array(limit, dtype=float) for limit in self.input_limits]
+            keep += limits
+            t.u_min, t.u_max = (ffi.from_buffer("double[]", limit) for limit in limits)
+        t.u, t.y = ffi.from_buffer("double[]", applied), ffi.from_buffer("double[]", outputs)
+        c = ffi.new("pyilc_columns *")
+        c.t = t
+        c.get_state, c.set_state, c.free_state = (ffi.cast("void *", a) for a in state_functions)
+        c.changes = ffi.from_buffer("double[]", changes)
+        c.responses, c.changed = ffi.from_buffer("double[]", responses), ffi.from_buffer("double[]", changed)
+        states = ffi.new("void *[]", n)
+        c.states = states
+        start = time.perf_counter()
+        self.rewind()
+        if lib.pyilc_changed_responses(c) != 0:
+            k, what = t.fail_step, t.fail_what
+            if what == 5:
+                raise PlantError(f"output {self.recorded[t.fail_index]} is not finite at step {k} along a changed "
+                                 "trial")
+            if what == 9:
+                raise PlantError(f"input {opts.inputs[t.fail_index]} at sample {k}: the change "
+                                 f"{float(changes[t.fail_index])!r} was clipped away by its limits")
+            raise self._fail(compiled_loop.FAIL_MESSAGES[what], k, t.fail_status)
+        base = Trial(opts.time_grid(), applied, outputs, tuple(self.recorded), time.perf_counter() - start)
+        return base, responses[..., columns], int(c.steps)
 
     def _room_for(self, value: float, i: int, change: float) -> float:
         """``change`` of input i from its applied ``value``, or the same the other way where its limit leaves no
