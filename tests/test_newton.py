@@ -55,13 +55,13 @@ def test_on_the_friction_arm_newton_type_norm_optimal_learns_where_the_pulse_mod
     result = IlcRun(from_dict(data(fmus[2], 8, FRICTION, model_update="every-trial")),
                     tmp_path / "newton").run(progress=False, plots=False)
     errors = rms(result)
-    assert errors[-1] < 1e-5 * errors[0], errors  # measured: 0.531 -> 2.0e-6 rad in 10 trials
+    assert errors[-1] < 1e-5 * errors[0], errors  # measured: 0.531 -> 2.4e-6 rad in 3 trials, 2.0e-6 after 10
     assert np.all(np.diff(errors) <= 0), errors  # the safeguard: the recorded error never grows
 
 
-def test_a_step_that_would_raise_the_error_is_retried_with_a_larger_weight(fmus):
+def test_a_step_that_would_raise_the_error_is_halved(fmus):
     """From rest the friction arm's linearisation is far from the plant (the hub's friction is steepest at zero
-    speed): the first steps at the configured weight raise the error in simulation and are retried; each retry is
+    speed): the whole Gauss-Newton step raises the error in simulation and is halved until it does not; each try is
     an experiment."""
     config = from_dict(data(fmus[2], 2, FRICTION, model_update="every-trial"))
     with Experiment(config) as experiment:

@@ -104,3 +104,19 @@ def test_the_compiled_columns_are_the_python_loops_bit_for_bit(fmus, version):
     assert np.array_equal(a, b) and np.array_equal(a_trial.outputs, b_trial.outputs)
     assert np.array_equal(a_trial.u, b_trial.u) and a_steps == b_steps == n * (n + 3) // 2
     assert np.abs(a).max() > 0
+
+
+def test_the_changed_trials_shared_out_over_processes_give_the_same_numbers(fmus, monkeypatch):
+    """Two worker processes, each opening the plant again and simulating a range of samples: the responses of
+    this process alone, bit for bit; each range costs about the same FMU steps."""
+    from pyilc.model import trajectory
+    monkeypatch.setattr(trajectory, "PARALLEL_MIN_STEPS", 0)
+    with plant(fmus[2], parameters={"hub_coulomb": 0.05, "b_hub": 0.01}) as p:
+        n = p.options.n_steps
+        alone = trajectory.changed_responses(p, about(n), np.array([1e-3]), ["tip_angle"], workers=1)
+        shared = trajectory.changed_responses(p, about(n), np.array([1e-3]), ["tip_angle"], workers=3)
+    assert np.array_equal(alone[1], shared[1]) and np.array_equal(alone[0].outputs, shared[0].outputs)
+    assert shared[2] == alone[2] + 2 * n  # each worker runs the trial itself to reach its samples
+    ranges = trajectory.balanced_ranges(1200, 2)
+    costs = [sum(1200 - j for j in range(a, b)) for a, b in ranges]
+    assert ranges[0][0] == 0 and ranges[-1][1] == 1200 and abs(costs[0] - costs[1]) < 0.01 * sum(costs)

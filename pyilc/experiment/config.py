@@ -114,8 +114,7 @@ class LawConfig:
         saved there where the FMU can save states). With ``model_update =
         "every-trial"``, linearised along every trial: Newton-type ILC. Every
         update of it is safeguarded: a step whose trial (simulated first, an
-        experiment) would raise the error is retried with a 100 times larger
-        weight.
+        experiment) would raise the error is halved, up to 12 times.
     gradient_step : float
         The ``gradient`` law's step times 1 / |G|_2^2, in (0, 2).
     gradient_adjoint : str

@@ -8,13 +8,15 @@
 a Gauss-Newton step on the trial map (Newton-type ILC); with ``"once"``
 along the first trial's input, a fixed time-varying model.
 
-Every step is safeguarded, Levenberg-Marquardt on the weight: the proposed
-input is simulated first (an experiment, no noise or disturbance), and a
-step that would raise the squared error is retried with a ``RETRY_FACTOR``
-times larger weight, ``MAX_RETRIES`` times at most; where none lowers it, the next trial
-repeats the last input. So the recorded error of the trials never grows on
-a plant that repeats itself. Every simulation is counted in the
-experiments.
+Every step is safeguarded by a line search along it: the proposed input
+is simulated first (an experiment, no noise or disturbance), and a step
+that would raise the squared error is halved, ``MAX_RETRIES`` times at
+most; where none lowers it, the next trial repeats the last input. So the
+recorded error of the trials never grows on a plant that repeats itself.
+Every simulation is counted in the experiments. (A larger weight instead of
+a shorter step, Levenberg-Marquardt's way, was measured too: on the
+friction arm at 10 ms over 6 s it reached 7.5e-3 rad after 13 trials where
+the halved Gauss-Newton step reaches 1.4e-3.)
 
 The law of each step is ``NormOptimalLaw.on_matrix``; this wrapper decides
 the model, runs the experiments and keeps the count, so the law itself
@@ -30,10 +32,8 @@ from ..laws.norm_optimal import NormOptimalLaw
 from ..model.trajectory import TrajectoryModel, linearise_along
 from .config import RunConfig
 
-MAX_RETRIES = 8
-"""Steps tried after the first one, each with a ``RETRY_FACTOR`` times larger weight: from the default weight of
-1e-10 up to 1e6 of |G|^2, where a step is all but zero."""
-RETRY_FACTOR = 100.0
+MAX_RETRIES = 12
+"""Steps tried after the whole one, each half the one before: down to 1/4096 of it."""
 
 
 class TrajectoryNormOptimalLaw(LearningLaw):
@@ -73,13 +73,12 @@ class TrajectoryNormOptimalLaw(LearningLaw):
             self.model = linearise_along(self.plant, (base if self.every_trial else history[0]).u, self.tracked)
             self._experiments += self.model.experiments
             self.fmu_steps += self.model.fmu_steps
-        gain = self.model.lifted()
+        step = NormOptimalLaw.on_matrix(self.model.lifted(), inputs, len(self.tracked), self.step_size, self.weight)
+        step.input_limits = self.input_limits
+        change = step.learning_update(history) - base.u  # the Gauss-Newton step (inside the limits, if any)
         before = float(np.sum(base.e[1:] ** 2))
-        weight = self.weight
         for attempt in range(MAX_RETRIES + 1):
-            step = NormOptimalLaw.on_matrix(gain, inputs, len(self.tracked), self.step_size, weight)
-            step.input_limits = self.input_limits
-            u = step.learning_update(history)
+            u = base.u + change * 0.5 ** attempt
             u = self.q_filter(u) if self.q_filter is not None else u
             if self.input_limits is not None:
                 u = np.minimum(np.maximum(u, self.input_limits[0]), self.input_limits[1])
@@ -90,7 +89,6 @@ class TrajectoryNormOptimalLaw(LearningLaw):
             if after <= before:
                 self.retries += attempt
                 return u
-            weight *= RETRY_FACTOR
         self.retries += MAX_RETRIES
         self.steps_refused += 1
         return base.u.copy()  # no step lowered the error: the last input again
@@ -104,9 +102,9 @@ class TrajectoryNormOptimalLaw(LearningLaw):
 
     def details(self) -> dict:
         out = {"solver": "dense", "linearisation": "trajectory", "model_update": self.config.law.model_update,
-               "weight_relative": self.weight, "safeguard": {"retry_factor": RETRY_FACTOR, "max_retries": MAX_RETRIES,
-                                                             "retries": self.retries,
-                                                             "steps_refused": self.steps_refused},
+               "weight_relative": self.weight,
+               "safeguard": {"line_search": "halving", "max_retries": MAX_RETRIES, "retries": self.retries,
+                             "steps_refused": self.steps_refused},
                "fmu_steps": self.fmu_steps}
         if self.model is not None:
             out["trajectory_model"] = self.model.details()

@@ -17,7 +17,10 @@ ones (twice the cost)."""
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from multiprocessing import get_context
 
 import numpy as np
 
@@ -26,6 +29,10 @@ from ..errors import IdentificationError, PlantError
 RELATIVE_CHANGE = 1e-3
 """The first change tried, relative to the input's scale (its largest value along the trial, at least 1 of its
 unit): large enough that the outputs' round-off stays far below the response, small enough to be local."""
+
+PARALLEL_MIN_STEPS = 200_000
+"""A linearisation of fewer FMU steps runs in this process: a worker process takes about half a second to start
+(Python, numpy, fmpy, the FMU)."""
 
 FORWARD_LIMIT = 1e-6
 """Forward differences are kept when their estimated error (twice the difference between the longest column at
@@ -137,9 +144,58 @@ def choose_changes(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...
     return changes, scheme, {"forward_error": errors, "scales": scales.tolist(), "forward_limit": FORWARD_LIMIT}
 
 
-def linearise_along(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...]) -> TrajectoryModel:
+def balanced_ranges(n: int, parts: int) -> list[tuple[int, int]]:
+    """``parts`` ranges of the samples 0..n whose changed trials cost alike:
+    the change at sample j takes n - j steps, so the k-th boundary sits at
+    n (1 - sqrt(1 - k / parts))."""
+    bounds = [0, *(int(round(n * (1 - np.sqrt(1 - k / parts)))) for k in range(1, parts)), n]
+    return [(a, b) for a, b in zip(bounds, bounds[1:]) if b > a]
+
+
+def _columns_in_a_worker(options, measured, about, changes, outputs, samples):
+    from ..plant.fmu import FmuPlant
+    with FmuPlant(options=options, measured=measured) as plant:
+        _, responses, steps = plant.changed_input_responses(about, changes, outputs, samples)
+    return responses, steps
+
+
+def worker_count() -> int:
+    """The processors this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def changed_responses(plant, about: np.ndarray, changes: np.ndarray, outputs: list[str] | tuple[str, ...],
+                      workers: int | None = None):
+    """``FmuPlant.changed_input_responses`` over ``workers`` local processes
+    (default: the processors this process may use): each opens the plant
+    again and simulates a range of samples of equal cost
+    (``balanced_ranges``), this process the first. In this process alone
+    where the FMU cannot save its states (every changed trial is a whole
+    one), for one worker, or below ``PARALLEL_MIN_STEPS``. The responses are
+    the same numbers however they are shared out."""
+    n, m = plant.options.n_steps, len(plant.options.inputs)
+    workers = worker_count() if workers is None else workers
+    if workers <= 1 or plant.rewind_method != "state" or m * n * (n + 1) // 2 < PARALLEL_MIN_STEPS:
+        return plant.changed_input_responses(about, changes, outputs)
+    ranges = balanced_ranges(n, workers)
+    with ProcessPoolExecutor(len(ranges) - 1, mp_context=get_context("spawn")) as pool:
+        pending = [pool.submit(_columns_in_a_worker, plant.options, plant.recorded, about, changes, list(outputs),
+                               samples) for samples in ranges[1:]]
+        trial, first, steps = plant.changed_input_responses(about, changes, outputs, ranges[0])
+        parts = [first]
+        for future in pending:
+            responses, more = future.result()
+            parts.append(responses)
+            steps += more
+    return trial, np.concatenate(parts), steps
+
+
+def linearise_along(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...],
+                    workers: int | None = None) -> TrajectoryModel:
     """The plant (an ``FmuPlant``) linearised along its trial on ``about``
-    ((N+1, m), the inputs' units): ``TrajectoryModel`` of ``outputs``.
+    ((N+1, m), the inputs' units): ``TrajectoryModel`` of ``outputs``, its
+    changed trials shared out over ``workers`` processes
+    (``changed_responses``).
 
     Raises
     ------
@@ -151,9 +207,9 @@ def linearise_along(plant, about: np.ndarray, outputs: list[str] | tuple[str, ..
     changes, scheme, measured = choose_changes(plant, about, outputs)
     n, m = plant.options.n_steps, len(plant.options.inputs)
     try:
-        trial, responses, steps = plant.changed_input_responses(about, changes, outputs)
+        trial, responses, steps = changed_responses(plant, about, changes, outputs, workers)
         if scheme == "central":
-            _, backward, more = plant.changed_input_responses(about, -changes, outputs)
+            _, backward, more = changed_responses(plant, about, -changes, outputs, workers)
             responses = (responses + backward) / 2  # (y(u + c) - y(u - c)) / 2c: each divided by its own change
             steps += more
     except PlantError as exc:

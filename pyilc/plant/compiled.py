@@ -50,6 +50,7 @@ typedef struct {
     double *responses;             /* (n, m, n+1, n_out), zero on entry, written for k > j */
     double *changed;               /* (n+1, n_out), scratch */
     void **states;                 /* (n,), scratch */
+    int j_from, j_to;              /* the samples whose changes are simulated */
     long long steps;
 } pyilc_columns;
 
@@ -217,7 +218,8 @@ int pyilc_changed_responses(pyilc_columns *c)
     int status = get_outputs(t, 0);
     if (status) { t->fail_step = 0; t->fail_status = status; return 1; }
     for (int k = 0; k < n && !failed; k++) {
-        status = ((fmi_get_state)c->get_state)(t->component, &c->states[k]);
+        c->states[k] = NULL;
+        status = k >= c->j_from && k < c->j_to ? ((fmi_get_state)c->get_state)(t->component, &c->states[k]) : 0;
         if (status > 1) {
             t->fail_what = FAIL_GET_STATE; t->fail_step = k; t->fail_status = status; failed = 1;
             break;
@@ -231,7 +233,7 @@ int pyilc_changed_responses(pyilc_columns *c)
     }
     if (!failed) for (int i = 0; i < m; i++) t->u[(size_t)n * m + i] = t->u[(size_t)(n - 1) * m + i];
     double uj[64];
-    for (int j = 0; j < n && !failed; j++) {
+    for (int j = c->j_from; j < c->j_to && !failed; j++) {
         for (int i = 0; i < m && !failed; i++) {
             status = ((fmi_set_state)c->set_state)(t->component, c->states[j]);
             if (status > 1) {
@@ -256,14 +258,16 @@ int pyilc_changed_responses(pyilc_columns *c)
                 c->steps++;
             }
             if (failed) break;
-            double *out = c->responses + ((size_t)j * m + i) * (size_t)(n + 1) * n_out;
+            double *out = c->responses + ((size_t)(j - c->j_from) * m + i) * (size_t)(n + 1) * n_out;
             for (int k = j + 1; k <= n; k++) {
                 const double *after = c->changed + (size_t)k * n_out, *before = t->y + (size_t)k * n_out;
                 for (int o = 0; o < n_out; o++) out[(size_t)k * n_out + o] = (after[o] - before[o]) / actual;
             }
         }
     }
-    for (int k = 0; k < saved; k++) ((fmi_get_state)c->free_state)(t->component, &c->states[k]);
+    for (int k = 0; k < saved; k++) {
+        if (c->states[k]) ((fmi_get_state)c->free_state)(t->component, &c->states[k]);
+    }
     return failed;
 }
 """

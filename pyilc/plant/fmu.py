@@ -634,8 +634,8 @@ class FmuPlant:
         return Trial(opts.time_grid(), u, outputs, tuple(self.recorded),
                      time.perf_counter() - start, rewind_s)
 
-    def changed_input_responses(self, u: np.ndarray, changes: np.ndarray,
-                                outputs: list[str] | tuple[str, ...]) -> tuple[Trial, np.ndarray, int]:
+    def changed_input_responses(self, u: np.ndarray, changes: np.ndarray, outputs: list[str] | tuple[str, ...],
+                                samples: tuple[int, int] | None = None) -> tuple[Trial, np.ndarray, int]:
         """The trial on ``u`` and the response of ``outputs`` to a change of
         each input at each sample along it: what the plant does when
         ``u[j, i]`` is changed by ``changes[i]`` and the rest of ``u`` is
@@ -658,14 +658,18 @@ class FmuPlant:
             way (the response is per unit of the change applied).
         outputs : list of str
             Recorded outputs whose responses are returned.
+        samples : (int, int), optional
+            The samples j_from <= j < j_to whose changes are simulated
+            (default all, 0 to N), so that processes can share the work.
 
         Returns
         -------
         trial : Trial
             The trial on ``u``.
-        responses : ndarray, shape (N, m, N+1, p)
-            ``responses[j, i, k, o]``: output o at t_k after the change of
-            input i at sample j, per unit of the change; 0 for k <= j.
+        responses : ndarray, shape (j_to - j_from, m, N+1, p)
+            ``responses[j - j_from, i, k, o]``: output o at t_k after the
+            change of input i at sample j, per unit of the change; 0 for
+            k <= j.
         steps : int
             The FMU steps all of it took.
         """
@@ -679,14 +683,17 @@ class FmuPlant:
         if not (np.all(np.isfinite(changes)) and np.all(changes != 0)):
             raise PlantError(f"the input changes {changes.tolist()} must be finite and non-zero")
         columns = [self.recorded.index(name) for name in outputs]
+        first, last = samples if samples is not None else (0, n)
+        if not 0 <= first <= last <= n:
+            raise PlantError(f"samples {samples} must lie within 0..{n}")
         if self.rewind_method == "state":
             module = self._compiled_loop(None, None) if m <= compiled_loop.MAX_FEEDBACK_CHANNELS else None
             if module is not None:
-                return self._responses_compiled(module, u, changes, columns)
-            return self._responses_from_states(u, changes, columns)
+                return self._responses_compiled(module, u, changes, columns, first, last)
+            return self._responses_from_states(u, changes, columns, first, last)
         base = self.run_trial(u)
-        responses = np.zeros((n, m, n + 1, len(columns)))
-        for j in range(n):
+        responses = np.zeros((last - first, m, n + 1, len(columns)))
+        for j in range(first, last):
             for i in range(m):
                 changed = u.copy()
                 changed[j, i] = base.u[j, i] + self._room_for(base.u[j, i], i, changes[i])
@@ -695,11 +702,11 @@ class FmuPlant:
                 if applied == 0:
                     raise PlantError(f"input {opts.inputs[i]} at sample {j}: the change {float(changes[i])!r} was "
                                      "clipped away by its limits")
-                responses[j, i] = (trial.outputs[:, columns] - base.outputs[:, columns]) / applied
-        return base, responses, n * (1 + n * m)
+                responses[j - first, i] = (trial.outputs[:, columns] - base.outputs[:, columns]) / applied
+        return base, responses, n * (1 + (last - first) * m)
 
-    def _responses_compiled(self, module, u: np.ndarray, changes: np.ndarray,
-                            columns: list[int]) -> tuple[Trial, np.ndarray, int]:
+    def _responses_compiled(self, module, u: np.ndarray, changes: np.ndarray, columns: list[int], first: int,
+                            last: int) -> tuple[Trial, np.ndarray, int]:
         """``_responses_from_states`` in the compiled loop (C), the FMU's state functions called through the
         addresses fmpy loaded."""
         opts, ffi, lib = self.options, module.ffi, module.lib
@@ -710,7 +717,7 @@ class FmuPlant:
         state_functions = [ctypes.cast(getattr(dll, name), ctypes.c_void_p).value for name in names]
         u_ff = np.ascontiguousarray(u, dtype=np.float64)
         applied, outputs = np.zeros((n + 1, m)), np.zeros((n + 1, n_out))
-        responses = np.zeros((n, m, n + 1, n_out))
+        responses = np.zeros((last - first, m, n + 1, n_out))
         changed = np.zeros((n + 1, n_out))
         changes = np.ascontiguousarray(changes, dtype=np.float64)
         keep = [u_ff, changes]
@@ -735,6 +742,7 @@ class FmuPlant:
         c.t = t
         c.get_state, c.set_state, c.free_state = (ffi.cast("void *", a) for a in state_functions)
         c.changes = ffi.from_buffer("double[]", changes)
+        c.j_from, c.j_to = first, last
         c.responses, c.changed = ffi.from_buffer("double[]", responses), ffi.from_buffer("double[]", changed)
         states = ffi.new("void *[]", n)
         c.states = states
@@ -762,8 +770,8 @@ class FmuPlant:
             return -float(change)
         return float(change)
 
-    def _responses_from_states(self, u: np.ndarray, changes: np.ndarray,
-                               columns: list[int]) -> tuple[Trial, np.ndarray, int]:
+    def _responses_from_states(self, u: np.ndarray, changes: np.ndarray, columns: list[int], first: int,
+                               last: int) -> tuple[Trial, np.ndarray, int]:
         """``changed_input_responses`` from the FMU state saved at every sample of the trial on ``u``."""
         opts, s = self.options, self._slave
         n, m, h = opts.n_steps, len(opts.inputs), opts.step_size
@@ -793,13 +801,13 @@ class FmuPlant:
         states = []
         try:
             for k in range(n):
-                states.append(self._call(get_state))
+                states.append(self._call(get_state) if first <= k < last else None)
                 applied[k], outputs[k + 1] = self._call(lambda: step(k, ff[k]))
             applied[n] = applied[n - 1]
             base = Trial(opts.time_grid(), applied, outputs, tuple(self.recorded), time.perf_counter() - start)
-            responses = np.zeros((n, m, n + 1, len(columns)))
+            responses = np.zeros((last - first, m, n + 1, len(columns)))
             changed = np.empty((n + 1, len(self.recorded)))
-            for j in range(n):
+            for j in range(first, last):
                 for i in range(m):
                     self._call(lambda: set_state(states[j]))
                     uj = list(applied[j])
@@ -811,13 +819,15 @@ class FmuPlant:
                                          "was clipped away by its limits")
                     for k in range(j + 1, n):
                         changed[k + 1] = self._call(lambda: step(k, ff[k]))[1]
-                    responses[j, i, j + 1:] = (changed[j + 1:, columns] - outputs[j + 1:, columns]) / change
+                    responses[j - first, i, j + 1:] = \
+                        (changed[j + 1:, columns] - outputs[j + 1:, columns]) / change
         finally:
             for state in states:
-                self._call(lambda: free_state(state))
+                if state is not None:
+                    self._call(lambda: free_state(state))
         if not np.isfinite(responses).all():
             raise PlantError("an output along a changed trial is not finite")
-        return base, responses, n + m * n * (n + 1) // 2
+        return base, responses, n + m * sum(n - j for j in range(first, last))
 
     def _compiled_loop(self, feedback, form: LinearPD | None):
         """The compiled loop's module for this trial, or None for the Python loop."""
