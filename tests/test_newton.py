@@ -109,3 +109,14 @@ def test_the_learner_refuses_the_trajectory_model_by_name(fmus, tmp_path):
     with pytest.raises(ConfigError, match="law.linearisation = 'trajectory': the learner FMU runs a model compiled in"):
         build_learner(from_dict(data(fmus[2])), tmp_path / "learner")
     assert not (tmp_path / "learner").exists()
+
+
+def test_summary_json_says_how_each_model_was_linearised_and_what_the_safeguard_did(fmus, tmp_path):
+    import json
+    IlcRun(from_dict(data(fmus[2], 3, FRICTION, model_update="every-trial")), tmp_path / "run").run(
+        progress=False, plots=False)
+    details = json.loads((tmp_path / "run" / "summary.json").read_text())["law_details"]
+    assert details["linearisation"] == "trajectory" and details["model_update"] == "every-trial"
+    model = details["trajectory_model"]
+    assert model["scheme"] == "central" and model["forward_error"][0] > 1e-6  # measured, not assumed
+    assert details["safeguard"]["retries"] >= 1 and details["fmu_steps"] > 2 * 100 * 101 // 2

@@ -120,3 +120,23 @@ def test_the_changed_trials_shared_out_over_processes_give_the_same_numbers(fmus
     ranges = trajectory.balanced_ranges(1200, 2)
     costs = [sum(1200 - j for j in range(a, b)) for a, b in ranges]
     assert ranges[0][0] == 0 and ranges[-1][1] == 1200 and abs(costs[0] - costs[1]) < 0.01 * sum(costs)
+
+
+def test_an_input_that_moves_nothing_along_the_whole_trial_is_refused_with_how_to_start_past_it(foreign_fmus):
+    """The valve (pythonfmu, no FMU states) held inside its dead zone of 0.5 A all along the trial: a change of the
+    current moves no flow at t = 0 nor where the current is largest; refused in one line with the warm start."""
+    from pyilc.errors import IdentificationError
+    options = PlantOptions(step_size=0.02, stop_time=0.5, inputs=("i",), tracked=("q",), record=(),
+                           parameters={"dead_zone": 0.5}, fixed_inputs={"p_supply": 2e7}, disturbance="")
+    with FmuPlant(foreign_fmus["valve"], options) as p:
+        n = p.options.n_steps
+        inside = 0.3 * np.sin(np.pi * np.arange(n + 1) / n)[:, None]  # at most 0.3 A: inside the dead zone
+        with pytest.raises(IdentificationError, match=r"input i moves none of the tracked outputs \(q\) when changed "
+                                                      r"at t = 0 or at t = 0.24 s, where it is largest along this "
+                                                      r"trial: a dead zone all along it\? Start past it with a warm "
+                                                      r"start \(law.initial_input_file"):
+            linearise_along(p, inside, ["q"])
+        past = 1.0 + inside  # past the dead zone: the valve responds, from the start (it cannot save states)
+        assert p.rewind_method == "reset"
+        model = linearise_along(p, past, ["q"])
+    assert np.abs(model.responses).max() > 0 and model.fmu_steps >= n * n  # whole trials, N^2 steps

@@ -108,11 +108,13 @@ def _direction(plant, about: np.ndarray, i: int, j: int, size: float) -> float:
 
 def choose_changes(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...]) -> tuple[np.ndarray, str, dict]:
     """The change of each input and the difference scheme, from measured
-    error: per input, the column of sample 0 (the longest) simulated with
-    the change c = ``RELATIVE_CHANGE`` times the input's scale and with
-    c / 2. For a smooth plant the forward difference's error is close to
-    twice their difference; where that is below ``FORWARD_LIMIT`` of the
-    column, forward differences at c, else central ones at c.
+    error: per input, the column of sample 0 (the longest; where it moves
+    nothing, the column where the input is largest) simulated with the
+    change c = ``RELATIVE_CHANGE`` times the input's scale and with c / 2.
+    For a smooth plant the forward difference's error is close to twice
+    their difference; where that is below ``FORWARD_LIMIT`` of the column,
+    forward differences at c, else central ones at c. An input that moves
+    nothing at either sample is refused (a dead zone along the trial).
 
     Returns
     -------
@@ -120,28 +122,39 @@ def choose_changes(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...
     scheme : str
     measured : dict
         ``forward_error``: per input the estimated relative error of forward
-        differences at c; ``scales``: the inputs' scales.
+        differences at c; ``measured_at_s``: where, s; ``scales``: the
+        inputs' scales; ``experiments``: the simulations this took.
     """
     m = about.shape[1]
     scales = np.maximum(np.abs(about[:-1]).max(axis=0), 1.0)
     changes = np.array([_direction(plant, about, i, 0, RELATIVE_CHANGE * scales[i]) for i in range(m)])
-    errors = []
+    errors, measured_at, experiments = [], [], 1
     base = plant.run_trial(about).columns(outputs)
+    h = plant.options.step_size
     for i in range(m):
-        columns = []
-        for c in (changes[i], changes[i] / 2):
-            changed = about.copy()
-            changed[0, i] += c
-            columns.append((plant.run_trial(changed).columns(outputs) - base) / c)
-        size = float(np.abs(columns[1]).max())
-        if size == 0:
+        largest = int(np.argmax(np.abs(about[:-1, i])))
+        for j in dict.fromkeys([0, largest]):  # the longest column; where it moves nothing, where the input is largest
+            change = _direction(plant, about, i, j, RELATIVE_CHANGE * scales[i])
+            columns = []
+            for c in (change, change / 2):
+                changed = about.copy()
+                changed[j, i] += c
+                columns.append((plant.run_trial(changed).columns(outputs) - base) / c)
+            experiments += 2
+            size = float(np.abs(columns[1]).max())
+            if size > 0:
+                break
+        else:
             raise IdentificationError(
-                f"a change of {changes[i]:g} of input {plant.options.inputs[i]} at t = 0 moves none of the tracked "
-                f"outputs ({', '.join(outputs)}) along this trial: a dead zone there? Start past it with a warm "
-                "start (law.initial_input_file, e.g. a PD-family run's u_final.csv)")
+                f"input {plant.options.inputs[i]} moves none of the tracked outputs ({', '.join(outputs)}) when "
+                f"changed at t = 0 or at t = {largest * h:g} s, where it is largest along this trial: a dead zone "
+                "all along it? Start past it with a warm start (law.initial_input_file, e.g. a PD-family run's "
+                "u_final.csv)")
+        measured_at.append(j * h)
         errors.append(2 * float(np.abs(columns[0] - columns[1]).max()) / size)
     scheme = "forward" if max(errors) <= FORWARD_LIMIT else "central"
-    return changes, scheme, {"forward_error": errors, "scales": scales.tolist(), "forward_limit": FORWARD_LIMIT}
+    return changes, scheme, {"forward_error": errors, "measured_at_s": measured_at, "scales": scales.tolist(),
+                             "forward_limit": FORWARD_LIMIT, "experiments": experiments}
 
 
 def balanced_ranges(n: int, parts: int) -> list[tuple[int, int]]:
@@ -214,7 +227,17 @@ def linearise_along(plant, about: np.ndarray, outputs: list[str] | tuple[str, ..
             steps += more
     except PlantError as exc:
         raise IdentificationError(f"linearising along the trial: {exc}") from None
-    chosen = 1 + 2 * m  # the trial on about and the two columns per input that chose the change
+    for i, name in enumerate(plant.options.inputs):
+        still = [j for j in range(n) if not np.any(responses[j, i])]
+        if len(still) == n:
+            raise IdentificationError(
+                f"input {name} moves none of the tracked outputs ({', '.join(outputs)}) at any sample of this trial "
+                f"(t = 0 to {(n - 1) * plant.options.step_size:g} s): a dead zone all along it? Start past it with a "
+                "warm start (law.initial_input_file, e.g. a PD-family run's u_final.csv)")
+        if still:
+            measured.setdefault("inputs_that_move_nothing", {})[name] = \
+                [round(still[0] * plant.options.step_size, 12), round(still[-1] * plant.options.step_size, 12)]
+    chosen = measured.pop("experiments")  # the trial on about and the columns that chose the change
     experiments = chosen + (1 + n * m) * (2 if scheme == "central" else 1)
     return TrajectoryModel(plant.options.step_size, about, tuple(outputs), responses,
                            trial.columns(outputs), changes, scheme, measured, experiments, steps + chosen * n)

@@ -121,6 +121,7 @@ class IlcRun:
                         if not result.metrics:
                             self.folder.discard(created)
                         raise
+                    result.law_details.update(law.details())  # what the law counted over the trials, too
                     experiment.close()  # before the plots: a library first imported beside a live FMU that embeds
                     # Python (pythonfmu's) has corrupted the heap
                     if result.ran or not (self.out_dir / "summary.json").exists():
