@@ -715,33 +715,14 @@ class FmuPlant:
         names = ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate") if self.fmi_version == 2 else \
             ("fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState")
         state_functions = [ctypes.cast(getattr(dll, name), ctypes.c_void_p).value for name in names]
-        u_ff = np.ascontiguousarray(u, dtype=np.float64)
         applied, outputs = np.zeros((n + 1, m)), np.zeros((n + 1, n_out))
         responses = np.zeros((last - first, m, n + 1, n_out))
         changed = np.zeros((n + 1, n_out))
-        changes = np.ascontiguousarray(changes, dtype=np.float64)
-        keep = [u_ff, changes]
-        t = ffi.new("pyilc_trial *")
-        t.fmi3 = int(self.fmi_version == 3)
-        t.component = ffi.cast("void *", self._component if isinstance(self._component, int)
-                               else ctypes.cast(self._component, ctypes.c_void_p).value)
-        t.set_real, t.get_real, t.do_step = (ffi.cast("void *", a) for a in self._fmi_addresses)
-        t.vr_in, t.m = ffi.from_buffer("unsigned int[]", self._vr_in), m
-        t.vr_out, t.n_out = ffi.from_buffer("unsigned int[]", self._vr_out), n_out
-        t.n, t.h = n, opts.step_size
-        t.u_ff = ffi.from_buffer("double[]", u_ff)
-        if self._exo is not None:
-            t.vr_exo, t.n_exo = ffi.from_buffer("unsigned int[]", self._vr_exo), len(self._vr_exo)
-            t.exo = ffi.from_buffer("double[]", self._exo)
-        if self.input_limits is not None:
-            limits = [np.array(limit, dtype=float) for limit in self.input_limits]
-            keep += limits
-            t.u_min, t.u_max = (ffi.from_buffer("double[]", limit) for limit in limits)
-        t.u, t.y = ffi.from_buffer("double[]", applied), ffi.from_buffer("double[]", outputs)
+        t, doubles, keep = self._compiled_trial(module, u, applied, outputs)
         c = ffi.new("pyilc_columns *")
         c.t = t
         c.get_state, c.set_state, c.free_state = (ffi.cast("void *", a) for a in state_functions)
-        c.changes = ffi.from_buffer("double[]", changes)
+        c.changes = doubles(changes)
         c.j_from, c.j_to = first, last
         c.responses, c.changed = ffi.from_buffer("double[]", responses), ffi.from_buffer("double[]", changed)
         states = ffi.new("void *[]", n)
@@ -849,12 +830,12 @@ class FmuPlant:
             raise PlantError(f"the compiled trial loop cannot run this trial: {reason}")
         return module
 
-    def _run_compiled(self, module, u_ff: np.ndarray, form: LinearPD | None, disturbance: np.ndarray | None):
-        """One trial in the compiled loop (the FMU already rewound)."""
-        opts, ffi, lib = self.options, module.ffi, module.lib
-        n, m, n_out = opts.n_steps, len(opts.inputs), len(self.recorded)
-        u = np.zeros((n + 1, m))
-        y = np.zeros((n + 1, n_out))
+    def _compiled_trial(self, module, u_ff: np.ndarray, u: np.ndarray, y: np.ndarray):
+        """The compiled loop's description of a trial on this FMU (``pyilc_trial``): its FMI functions, the value
+        references ``_prepare_loop`` laid out for the Python loop, the grid, the feed-forward ``u_ff``, the
+        exogenous series and the limits, the applied input and outputs written into ``u`` and ``y``; with
+        ``doubles`` (an array as the C side's double pointer) and the arrays it keeps alive until the C returns."""
+        opts, ffi = self.options, module.ffi
         keep = []  # every array the C side points into stays alive until it returns
 
         def doubles(array):
@@ -867,19 +848,27 @@ class FmuPlant:
         t.component = ffi.cast("void *", self._component if isinstance(self._component, int)
                                else ctypes.cast(self._component, ctypes.c_void_p).value)
         t.set_real, t.get_real, t.do_step = (ffi.cast("void *", a) for a in self._fmi_addresses)
-        # the value references _prepare_loop laid out for the Python loop serve here too
-        t.vr_in, t.m = ffi.from_buffer("unsigned int[]", self._vr_in), m
-        t.vr_out, t.n_out = ffi.from_buffer("unsigned int[]", self._vr_out), n_out
-        t.vr_dist = ffi.from_buffer("unsigned int[]", self._vr_dist) if disturbance is not None else ffi.NULL
-        t.n, t.h = n, opts.step_size
+        t.vr_in, t.m = ffi.from_buffer("unsigned int[]", self._vr_in), len(opts.inputs)
+        t.vr_out, t.n_out = ffi.from_buffer("unsigned int[]", self._vr_out), len(self.recorded)
+        t.n, t.h = opts.n_steps, opts.step_size
         t.u_ff = doubles(u_ff)
-        t.dist = doubles(disturbance) if disturbance is not None else ffi.NULL
         if self._exo is not None:
             t.vr_exo, t.n_exo = ffi.from_buffer("unsigned int[]", self._vr_exo), len(self._vr_exo)
             t.exo = doubles(self._exo)
         if self.input_limits is not None:
             t.u_min, t.u_max = (doubles(np.array(limit, dtype=float)) for limit in self.input_limits)
         t.u, t.y = ffi.from_buffer("double[]", u), ffi.from_buffer("double[]", y)
+        return t, doubles, keep
+
+    def _run_compiled(self, module, u_ff: np.ndarray, form: LinearPD | None, disturbance: np.ndarray | None):
+        """One trial in the compiled loop (the FMU already rewound)."""
+        opts, ffi, lib = self.options, module.ffi, module.lib
+        n, m, n_out = opts.n_steps, len(opts.inputs), len(self.recorded)
+        u = np.zeros((n + 1, m))
+        y = np.zeros((n + 1, n_out))
+        t, doubles, keep = self._compiled_trial(module, u_ff, u, y)
+        t.vr_dist = ffi.from_buffer("unsigned int[]", self._vr_dist) if disturbance is not None else ffi.NULL
+        t.dist = doubles(disturbance) if disturbance is not None else ffi.NULL
         if form is not None:
             p = len(form.indices)
             t.p = p

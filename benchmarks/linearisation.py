@@ -1,0 +1,73 @@
+"""What one linearisation along a trial costs (``law.linearisation =
+"trajectory"``): the friction arm at 5 ms over 6 s (N = 1200, N(N+1)/2 =
+720,600 changed steps per difference), on one core and shared out over the
+processors, against the FMU's own cost of the same steps (a compiled trial's
+wall time per step, times the steps). Ratios within one run.
+
+    python -m benchmarks.linearisation [--tiny] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from pyilc.model.trajectory import PARALLEL_MIN_STEPS, changed_responses, worker_count
+from pyilc.plant import FmuPlant, PlantOptions
+
+TARGETS = {
+    "vs_fmu_one_core": 1.5,  # one linearisation on one core within 1.5x of the FMU's own cost of its steps
+    "two_cores_s": 10.0,     # and under 10 s on two cores (forward differences)
+}
+FRICTION = {"hub_coulomb": 0.05, "b_hub": 0.01}
+
+
+def costs(fmu: str, step_size: float, stop_time: float, repeat: int) -> dict:
+    options = PlantOptions(fmu=fmu, step_size=step_size, stop_time=stop_time, record=[], parameters=FRICTION)
+    with FmuPlant(options=options) as plant:
+        n = plant.options.n_steps
+        u = 0.3 * np.sin(2 * np.pi * np.arange(n + 1) * step_size / stop_time)[:, None]
+        trial_s = min(_timed(lambda: plant.run_trial(u)) for _ in range(repeat))
+        change = np.array([1e-3])
+        one = min(_timed(lambda: changed_responses(plant, u, change, ["tip_angle"], workers=1))
+                  for _ in range(repeat))
+        workers = max(2, worker_count())
+        shared = min(_timed(lambda: changed_responses(plant, u, change, ["tip_angle"], workers=workers))
+                     for _ in range(repeat))
+        steps = changed_responses(plant, u, change, ["tip_angle"], workers=1)[2]
+    if steps - n < PARALLEL_MIN_STEPS:
+        workers = 1  # changed_responses keeps a linearisation this small in one process
+    fmu_s = trial_s / n * steps
+    return {"samples": n, "steps": steps, "trial_s": trial_s, "fmu_steps_s": fmu_s, "one_core_s": one,
+            "workers": workers, "shared_s": shared, "vs_fmu_one_core": one / fmu_s}
+
+
+def _timed(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--fmu", default="build/fmi2/FlexibleArm.fmu")
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--tiny", action="store_true", help="a 0.3 s horizon: checks the script, times nothing")
+    args = parser.parse_args(argv)
+    s = costs(args.fmu, 0.005, 0.3 if args.tiny else 6.0, 1 if args.tiny else args.repeat)
+    print(f"| friction arm, N = {s['samples']} | FMU steps | wall / s |\n| --- | --- | --- |\n"
+          f"| the FMU's own cost (a trial's {s['trial_s'] * 1e3:.1f} ms per {s['samples']} steps) | {s['steps']} | "
+          f"{s['fmu_steps_s']:.2f} |\n| one linearisation, one core | {s['steps']} | {s['one_core_s']:.2f} |\n"
+          f"| one linearisation, {s['workers']} processes | {s['steps']} | {s['shared_s']:.2f} |")
+    print(f"one core against the FMU's own cost: {s['vs_fmu_one_core']:.2f}x (target {TARGETS['vs_fmu_one_core']}x: "
+          f"{'met' if s['vs_fmu_one_core'] <= TARGETS['vs_fmu_one_core'] else 'NOT met'})")
+    print(f"{s['workers']} processes: {s['shared_s']:.2f} s (target {TARGETS['two_cores_s']} s on two cores: "
+          f"{'met' if s['shared_s'] <= TARGETS['two_cores_s'] else 'NOT met'})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
