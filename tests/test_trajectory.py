@@ -140,3 +140,33 @@ def test_an_input_that_moves_nothing_along_the_whole_trial_is_refused_with_how_t
         assert p.rewind_method == "reset"
         model = linearise_along(p, past, ["q"])
     assert np.abs(model.responses).max() > 0 and model.fmu_steps >= n * n  # whole trials, N^2 steps
+
+
+def test_on_the_friction_arm_it_is_the_independent_modal_models_jacobian(fmus):
+    """The trajectory model of the FMU against central differences of the assumed-modes model of
+    tests/beam_reference.py (exact clamped eigenfunctions, solve_ivp at rtol 1e-12, the same smooth friction),
+    with the same changes: to 1e-5 of the largest response; a column taken a sample late is far outside that."""
+    from beam_reference import TABLE1, ModalReference
+    h, stop = 0.01, 0.2
+    friction = {"hub_coulomb": 0.05, "b_hub": 0.01}
+    options = PlantOptions(fmu=str(fmus[2]), step_size=h, stop_time=stop, record=[], parameters=friction)
+    with FmuPlant(options=options) as p:
+        n = p.options.n_steps
+        t = np.arange(n + 1) * h
+        u = (0.3 * np.sin(2 * np.pi * t / stop))[:, None]
+        model = linearise_along(p, u, ["tip_angle"])
+    assert model.scheme == "central"
+    reference = ModalReference(TABLE1.with_(**friction), 3)
+    expected = np.zeros_like(model.responses)
+    for j in range(n):
+        c = model.changes[0]
+        up, down = u[:, 0].copy(), u[:, 0].copy()
+        up[j] += c
+        down[j] -= c
+        tips = [reference.simulate(t, torque)["tip_angle"] for torque in (up, down)]
+        expected[j, 0, :, 0] = (tips[0] - tips[1]) / (2 * c)
+    scale = np.abs(expected).max()
+    assert np.abs(model.responses - expected).max() < 1e-5 * scale  # measured: 4.6e-9
+    late = np.zeros_like(expected)
+    late[:, :, 1:] = expected[:, :, :-1]
+    assert np.abs(model.responses - late).max() > 1e-2 * scale
