@@ -7,9 +7,9 @@ STAMP := $(VENV)/.installed
 
 .PHONY: fmu test demo docs bench reference clean
 
+# No system package is installed here: the tests of the ecos importer skip, with the reason, where Debian's
+# libtbb12 is missing (.ci/run installs it).
 $(STAMP): pyproject.toml
-	@ldconfig -p | grep -q 'libtbb.so.12 ' || { echo "installing Debian's libtbb12 (the ecos importer tested by make test needs it)"; \
-	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libtbb12; }
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test,plot,sweep,docs]'

@@ -46,3 +46,14 @@ def foreign_fmus(tmp_path_factory) -> dict[str, Path]:
         subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(plants / script), "--dest", str(out)],
                        check=True, capture_output=True)
     return {"msd": out / "MassSpringDamper.fmu", "tanks": out / "CoupledTanks.fmu", "valve": out / "ValveActuator.fmu"}
+
+
+def import_ecospy():
+    """ecospy, the ecos importer's Python package; the calling test is skipped, with the reason, where it cannot be
+    loaded (its library needs Debian's libtbb12, which .ci/run installs and `make` does not)."""
+    try:
+        import ecospy
+    except (ImportError, OSError) as exc:
+        pytest.skip(f"ecos cannot be loaded here ({exc}): it needs Debian's libtbb12 (apt-get install libtbb12; "
+                    ".ci/run installs it)")
+    return ecospy

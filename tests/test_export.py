@@ -23,6 +23,7 @@ from fmpy.ssp.ssd import read_ssv
 from fmpy.validation import validate_fmu
 from lxml import etree
 
+from conftest import import_ecospy
 from pyilc.experiment.config import for_law
 from pyilc.export.run_export import ExportError, export_run
 from pyilc.run.runner import IlcRun
@@ -265,7 +266,8 @@ def test_ecos_replays_the_delayed_run(fmus, delayed):
     """ecos steps every model and then copies the connections (Jacobi), after passing the initial outputs
     on: the delayed export replays exactly; the direct-feedthrough one would see every measurement one step
     late (measured: 0.077 rad off)."""
-    from ecospy import EcosSimulation, EcosSimulationStructure
+    ecospy = import_ecospy()
+    EcosSimulation, EcosSimulationStructure = ecospy.EcosSimulation, ecospy.EcosSimulationStructure
     export, y = delayed
     structure = EcosSimulationStructure()
     structure.add_model("plant", str(fmus[2]))

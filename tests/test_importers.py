@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import import_ecospy
 from fmu_driver import Driver, libcosim_outputs
 
 STEPS = 1500
@@ -42,7 +43,8 @@ def test_fmu_manipulation_toolbox_checks_pass(fmu):
 
 def ecos_tip(fmu: Path, parameters: dict | None = None) -> list[float]:
     """The tip angle ecos steps the arm to under the torque pulse, ``parameters`` given as a parameter set."""
-    from ecospy import EcosSimulation, EcosSimulationStructure
+    ecospy = import_ecospy()
+    EcosSimulation, EcosSimulationStructure = ecospy.EcosSimulation, ecospy.EcosSimulationStructure
     structure = EcosSimulationStructure()
     structure.add_model("arm", str(fmu))
     if parameters:

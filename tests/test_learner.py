@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import import_ecospy
 from fmpy_master import Element, Simulation, ssp_simulation
 from fmpy.validation import validate_fmu
 from test_export import omsimulator
@@ -402,7 +403,8 @@ def test_thirty_runs_of_the_system_in_ecos_reproduce_pyilc_run(runs, tmp_path, m
     """ecos loads system.ssp itself (its connections, the plant's parameters): thirty simulations, the store in
     the working directory, give pyilc's history. ecos is a Jacobi master, so the law's feedback is delayed by a
     sample (feedback_delay_samples = 1); with direct feedthrough it would not reproduce the run."""
-    from ecospy import EcosSimulation
+    ecospy = import_ecospy()
+    EcosSimulation = ecospy.EcosSimulation
     _, config, build, expected = runs["ocl-pd-beta-delayed"]
     monkeypatch.chdir(tmp_path)
     for _ in range(TRIALS):

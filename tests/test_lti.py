@@ -17,6 +17,7 @@ from fmpy.validation import validate_fmu
 from lxml import etree
 from scipy.signal import cont2discrete, dlsim
 
+from conftest import import_ecospy
 from fmu_build.builder import build_all
 from fmu_driver import libcosim_outputs
 from fmu_build.lti import LtiSpecError, lti_spec, read_spec
@@ -122,7 +123,8 @@ def pulse_response_fmpy(fmu: Path, steps: int) -> np.ndarray:
 
 
 def test_ecos_and_libcosim_run_the_built_plant_as_fmpy_does(two_mass):
-    from ecospy import EcosSimulation, EcosSimulationStructure
+    ecospy = import_ecospy()
+    EcosSimulation, EcosSimulationStructure = ecospy.EcosSimulation, ecospy.EcosSimulationStructure
     steps = 800
     expected = pulse_response_fmpy(two_mass[2], steps)
     assert np.abs(expected).max() > 1e-3

@@ -320,3 +320,31 @@ def _group_of(proc: Path) -> int | None:
 def _state(proc: Path) -> str:
     fields = _stat_fields(proc)
     return fields[0] if fields else "Z"
+
+
+# ---- what a user with only the package meets -------------------------------------------------------------------
+
+
+def test_a_missing_fmu_is_named_as_missing_with_how_to_build_the_arm(tmp_path):
+    done = pyilc("run", "--fmu", str(tmp_path / "nothere.fmu"), "--out", str(tmp_path / "out"))
+    one_line_error(done, "nothere.fmu does not exist; give --fmu or plant.fmu the path of a co-simulation FMU")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    done = pyilc("run", "--out", "out", cwd=empty)  # the default arm, not built here
+    one_line_error(done, "FMU build/fmi2/FlexibleArm.fmu does not exist: build the flexible arm with "
+                         "`python -m fmu_build --out build`")
+    assert list(empty.iterdir()) == []
+
+
+def test_a_sweep_without_dask_names_the_extra_to_install(monkeypatch, tmp_path):
+    from pyilc.run.sweep import run_sweep
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as where the sweep extra is not installed
+    with pytest.raises(ConfigError, match=r'which is not installed: pip install "pyilc\[sweep\]"'):
+        run_sweep(None, tmp_path / "sweep")
+
+
+def test_the_ecos_tests_skip_with_the_reason_where_ecos_cannot_load(monkeypatch):
+    from conftest import import_ecospy
+    monkeypatch.setitem(sys.modules, "ecospy", None)
+    with pytest.raises(pytest.skip.Exception, match="it needs Debian's libtbb12"):
+        import_ecospy()

@@ -92,12 +92,17 @@ def _dimensions(variable) -> list[int]:
 
 
 def fmu_file(path: Path | str) -> Path:
-    """``path`` as a Path, if it is a file; else a PlantError saying how to build it."""
+    """``path`` as a Path, if it is a file; else a PlantError naming it as
+    missing, with how to build it where pyilc knows (the flexible arm)."""
     path = Path(path)
     if path.is_dir():
         raise PlantError(f"FMU {path} is a folder, not an FMU file")
     if not path.is_file():
-        raise PlantError(f"FMU {path} does not exist (build it with `make fmu`)")
+        known = path.name == "FlexibleArm.fmu"
+        how = (f": build the flexible arm with `python -m fmu_build --out {path.parent.parent}` (`make fmu` in the "
+               "repository)" if known and path.parent.name in ("fmi2", "fmi3") else
+               "; give --fmu or plant.fmu the path of a co-simulation FMU")
+        raise PlantError(f"FMU {path} does not exist{how}")
     return path
 
 
@@ -133,7 +138,7 @@ def read_fmu_description(fmu: Path | str):
     can open is a PlantError naming it and what is wrong. Nothing is
     extracted or loaded. A modelDescription.xml read before in the process
     (a configuration's check, then the plant's opening) is not parsed again."""
-    fmu = Path(fmu)
+    fmu = fmu_file(fmu)
     if not zipfile.is_zipfile(fmu):
         raise PlantError(f"{fmu} is not an FMU: not a zip archive (or a truncated one)")
     try:

@@ -245,7 +245,11 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler:
     must join within ``worker_timeout_s``; every worker must run the
     client's pyilc and fmpy versions (ConfigError naming both otherwise).
     """
-    from distributed import Client, LocalCluster, as_completed
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ModuleNotFoundError:
+        raise ConfigError('pyilc sweep runs its points on Dask, which is not installed: pip install "pyilc[sweep]"') \
+            from None
     out = Path(out)
     results = out / "results.csv"
     done = finished_points(results)
