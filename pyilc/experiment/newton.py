@@ -13,10 +13,10 @@ is simulated first (an experiment, no noise or disturbance), and a step
 that would raise the squared error is halved, ``MAX_RETRIES`` times at
 most; where none lowers it, the next trial repeats the last input. So the
 recorded error of the trials never grows on a plant that repeats itself.
-Every simulation is counted in the experiments. (A larger weight instead of
-a shorter step, Levenberg-Marquardt's way, was measured too: on the
-friction arm at 10 ms over 6 s it reached 7.5e-3 rad after 13 trials where
-the halved Gauss-Newton step reaches 1.4e-3.)
+Every simulation is counted in the experiments. A shorter step keeps the
+Gauss-Newton direction, where a larger weight (Levenberg-Marquardt's way)
+turns it towards the gradient's, which learned slower on the friction arm
+(docs: the nonlinear arm).
 
 The law of each step is ``NormOptimalLaw.on_matrix``; this wrapper decides
 the model, runs the experiments and keeps the count, so the law itself
