@@ -37,10 +37,10 @@ def test_benchmarks_run_on_a_tiny_case(tmp_path):
     assert "## 8. Start-up of the command line" in (tmp_path / "results.md").read_text()
 
 
-def test_the_linearisation_benchmark_runs_on_a_tiny_case():
+def test_the_linearisation_benchmark_runs_on_a_tiny_case(fmus):
     root = Path(__file__).parent.parent
-    proc = subprocess.run([sys.executable, "-m", "benchmarks.linearisation", "--tiny"], capture_output=True, text=True,
-                          cwd=root, timeout=600)
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.linearisation", "--tiny", "--fmu", str(fmus[2])],
+                          capture_output=True, text=True, cwd=root, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "one core against the FMU's own cost" in proc.stdout and "| one linearisation, one core | 1890 |" in \
         proc.stdout
