@@ -60,6 +60,7 @@ class TrajectoryNormOptimalLaw(LearningLaw):
         self.every_trial = config.law.model_update == "every-trial"
         self.weight = config.law.norm_optimal_weight
         self.model: TrajectoryModel | None = None
+        self._step: NormOptimalLaw | None = None  # norm-optimal ILC on the model's G
         self._experiments = 0
         self.fmu_steps = 0
         self.retries = 0
@@ -73,9 +74,11 @@ class TrajectoryNormOptimalLaw(LearningLaw):
             self.model = linearise_along(self.plant, (base if self.every_trial else history[0]).u, self.tracked)
             self._experiments += self.model.experiments
             self.fmu_steps += self.model.fmu_steps
-        step = NormOptimalLaw.on_matrix(self.model.lifted(), inputs, len(self.tracked), self.step_size, self.weight)
-        step.input_limits = self.input_limits
-        change = step.learning_update(history) - base.u  # the Gauss-Newton step (inside the limits, if any)
+            # factored once per model: with model_update = "once" every update solves on the same G
+            self._step = NormOptimalLaw.on_matrix(self.model.lifted(), inputs, len(self.tracked), self.step_size,
+                                                  self.weight)
+            self._step.input_limits = self.input_limits
+        change = self._step.learning_update(history) - base.u  # the Gauss-Newton step (inside the limits, if any)
         before = float(np.sum(base.e[1:] ** 2))
         for attempt in range(MAX_RETRIES + 1):
             u = base.u + change * 0.5 ** attempt

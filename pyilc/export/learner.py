@@ -74,14 +74,20 @@ def _check_learnable(config: RunConfig) -> None:
                           "identified once, compiled in; it cannot run experiments on the plant between "
                           "simulations (use model_update = \"once\", or `pyilc run`)")
     plant = config.plant
-    at_least = (plant.n_steps + 1) * (len(plant.inputs) + len(plant.tracked))  # the reference and the feed-forward
-    too_many = table_size_problem(at_least, f"a learner of {plant.n_steps + 1:,} samples")
-    if too_many:
-        raise ConfigError(f"{too_many}: use a larger plant.step_size or a shorter plant.stop_time")
+    _check_tables((plant.n_steps + 1) * (len(plant.inputs) + len(plant.tracked)),  # the reference, the feed-forward
+                  f"a learner of {plant.n_steps + 1:,} samples")
     if config.noise_std or config.disturbance_amplitude:
         raise ConfigError(f"noise_std = {config.noise_std:g} and disturbance_amplitude = "
                           f"{config.disturbance_amplitude:g}: the learner FMU learns on the plant as the system "
                           "connects it, without pyilc's simulated noise and disturbance; set both to 0")
+
+
+def _check_tables(numbers: int, what: str) -> None:
+    """A ConfigError when C tables of ``numbers`` numbers are more than the compiler is given
+    (``fmu_build.codegen.table_size_problem``)."""
+    too_many = table_size_problem(numbers, what)
+    if too_many:
+        raise ConfigError(f"{too_many}: use a larger plant.step_size or a shorter plant.stop_time")
 
 
 def learner_of(config: RunConfig) -> tuple[Learner, dict]:
@@ -141,10 +147,7 @@ def build_learner(config: RunConfig, out_dir: Path | str) -> LearnerBuild:
     check_output_folder(out)
     learner, facts = learner_of(config)
     plant = config.plant
-    too_many = table_size_problem(learner.table_numbers, f"the {config.law.name} learner of {learner.samples:,} "
-                                                         "samples")
-    if too_many:
-        raise ConfigError(f"{too_many}: use a larger plant.step_size or a shorter plant.stop_time")
+    _check_tables(learner.table_numbers, f"the {config.law.name} learner of {learner.samples:,} samples")
     version = int(float(facts[plant.inputs[0]].fmi_version))
     exogenous = {s.name: learner.exogenous_table[:, j] for j, s in enumerate(learner.exogenous)}
     files = write_loop(lambda work: learner_spec(learner, work), LEARNER, Path(plant.fmu), version,

@@ -97,15 +97,6 @@ class TrajectoryModel:
                 "experiments": self.experiments, "fmu_steps": self.fmu_steps, **self.measured}
 
 
-def _direction(plant, about: np.ndarray, i: int, j: int, size: float) -> float:
-    """+size, or -size where the input's upper limit leaves no room at sample j (a learned input at its limit is
-    changed downward)."""
-    if plant.input_limits is None:
-        return size
-    upper = plant.input_limits[1][i]
-    return size if about[j, i] + size <= upper else -size
-
-
 def choose_changes(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...]) -> tuple[np.ndarray, str, dict]:
     """The change of each input and the difference scheme, from measured
     error: per input, the column of sample 0 (the longest; where it moves
@@ -127,14 +118,14 @@ def choose_changes(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...
     """
     m = about.shape[1]
     scales = np.maximum(np.abs(about[:-1]).max(axis=0), 1.0)
-    changes = np.array([_direction(plant, about, i, 0, RELATIVE_CHANGE * scales[i]) for i in range(m)])
+    changes = np.array([plant.change_within_limits(about[0, i], i, RELATIVE_CHANGE * scales[i]) for i in range(m)])
     errors, measured_at, experiments = [], [], 1
     base = plant.run_trial(about).columns(outputs)
     h = plant.options.step_size
     for i in range(m):
         largest = int(np.argmax(np.abs(about[:-1, i])))
         for j in dict.fromkeys([0, largest]):  # the longest column; where it moves nothing, where the input is largest
-            change = _direction(plant, about, i, j, RELATIVE_CHANGE * scales[i])
+            change = plant.change_within_limits(about[j, i], i, RELATIVE_CHANGE * scales[i])
             columns = []
             for c in (change, change / 2):
                 changed = about.copy()

@@ -701,12 +701,11 @@ class FmuPlant:
         for j in range(first, last):
             for i in range(m):
                 changed = u.copy()
-                changed[j, i] = base.u[j, i] + self._room_for(base.u[j, i], i, changes[i])
+                changed[j, i] = base.u[j, i] + self.change_within_limits(base.u[j, i], i, changes[i])
                 trial = self.run_trial(changed)
                 applied = trial.u[j, i] - base.u[j, i]
                 if applied == 0:
-                    raise PlantError(f"input {opts.inputs[i]} at sample {j}: the change {float(changes[i])!r} was "
-                                     "clipped away by its limits")
+                    raise self._clipped_away(i, j, changes[i])
                 responses[j - first, i] = (trial.outputs[:, columns] - base.outputs[:, columns]) / applied
         return base, responses, n * (1 + (last - first) * m)
 
@@ -740,15 +739,18 @@ class FmuPlant:
                 raise PlantError(f"output {self.recorded[t.fail_index]} is not finite at step {k} along a changed "
                                  "trial")
             if what == 9:
-                raise PlantError(f"input {opts.inputs[t.fail_index]} at sample {k}: the change "
-                                 f"{float(changes[t.fail_index])!r} was clipped away by its limits")
+                raise self._clipped_away(t.fail_index, k, changes[t.fail_index])
             raise self._fail(compiled_loop.FAIL_MESSAGES[what], k, t.fail_status)
         base = Trial(opts.time_grid(), applied, outputs, tuple(self.recorded), time.perf_counter() - start)
         return base, responses[..., columns], int(c.steps)
 
-    def _room_for(self, value: float, i: int, change: float) -> float:
+    def _clipped_away(self, i: int, j: int, change: float) -> PlantError:
+        return PlantError(f"input {self.options.inputs[i]} at sample {j}: the change {float(change)!r} was clipped "
+                          "away by its limits")
+
+    def change_within_limits(self, value: float, i: int, change: float) -> float:
         """``change`` of input i from its applied ``value``, or the same the other way where its limit leaves no
-        room that way."""
+        room that way (a learned input at its upper limit is changed downward)."""
         if self.input_limits is None:
             return float(change)
         lower, upper = self.input_limits[0][i], self.input_limits[1][i]
@@ -765,12 +767,12 @@ class FmuPlant:
         get_state, set_state, free_state = ((s.getFMUstate, s.setFMUstate, s.freeFMUstate) if fmi2 else
                                             (s.getFMUState, s.setFMUState, s.freeFMUState))
         set_real, get_real = (s.setReal, s.getReal) if fmi2 else (s.setFloat64, s.getFloat64)
-        vr_in, vr_out = list(self._vr_in), [self._vr_out[c] for c in range(len(self.recorded))]
+        vr_in, vr_out = list(self._vr_in), list(self._vr_out)
         vr_exo, exo = list(self._vr_exo), self._exo
         limits = self.input_limits
         start = time.perf_counter()
 
-        def step(k: int, uk: list[float]) -> list[float]:
+        def step(k: int, uk: list[float]) -> tuple[list[float], list[float]]:
             if limits is not None:
                 uk = clip_to_limits(uk, *limits)
             set_real(vr_in, uk)
@@ -797,12 +799,11 @@ class FmuPlant:
                 for i in range(m):
                     self._call(lambda: set_state(states[j]))
                     uj = list(applied[j])
-                    uj[i] += self._room_for(applied[j, i], i, changes[i])
+                    uj[i] += self.change_within_limits(applied[j, i], i, changes[i])
                     uj_applied, changed[j + 1] = self._call(lambda: step(j, uj))
                     change = uj_applied[i] - applied[j, i]
                     if change == 0:
-                        raise PlantError(f"input {opts.inputs[i]} at sample {j}: the change {float(changes[i])!r} "
-                                         "was clipped away by its limits")
+                        raise self._clipped_away(i, j, changes[i])
                     for k in range(j + 1, n):
                         changed[k + 1] = self._call(lambda: step(k, ff[k]))[1]
                     responses[j - first, i, j + 1:] = \

@@ -356,7 +356,6 @@ class RunFolder:
             data = TrialData(arrays["u"], arrays["y_measured"], arrays["e_measured"])
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
             return f"{path.relative_to(self.path)} is truncated or not a trial file"
-
         if shape is not None and data.u.shape != shape:
             return f"{path.relative_to(self.path)} holds u of shape {data.u.shape}, not {shape}"
         return data, state
