@@ -155,7 +155,7 @@ def test_rumoca_cannot_simulate_arm_with_free_inputs_even_with_start_values():
 def test_with_coulomb_friction_and_a_torque_limit_the_example_matches_the_fmu(fmus):
     """The 1 N.m pulse saturated at 0.4 N.m, then stopped by 0.05 N.m of Coulomb and 0.01 N.m.s/rad of viscous
     friction (the hub speed passes through the tanh's turn): rumoca's integration of Arm.mo against the FMU's
-    substepped Lawson Runge-Kutta step."""
+    error-controlled Lawson Runge-Kutta step (measured: 5.7e-11 rad)."""
     nonlinear = {"hub_coulomb": 0.05, "b_hub": 0.01, "tau_max": 0.4}
     model = load("FlexibleArm.Examples.TorquePulse", **{f"arm.{k}": v for k, v in nonlinear.items()})
     t, r = columns(model.simulate(2.0, dt=1e-3, config=TIGHT))

@@ -1,5 +1,5 @@
 """The arm with hub Coulomb friction and a motor torque limit (``hub_coulomb``,
-``coulomb_speed``, ``tau_max``): the substepped Lawson Runge-Kutta step
+``coulomb_speed``, ``tau_max``): the error-controlled Lawson Runge-Kutta step
 against finer communication steps, against an independent tight solve_ivp
 of the modal equations (``beam_reference``), and against closed forms."""
 
@@ -33,17 +33,23 @@ def test_one_ms_steps_agree_with_quarter_ms_steps_over_6_s(fmus):
         np.testing.assert_allclose(coarse[name], fine[name][::4], rtol=0, atol=1e-6, err_msg=name)
 
 
-@pytest.mark.parametrize("version", [2, 3])
-def test_agrees_with_a_tight_solve_ivp_of_the_modal_equations(fmus, version):
-    times = np.round(np.arange(0, 6001) * 1e-3, 12)
-    torque = reversing_torque(times, 1e-2)
-    arm = TABLE1.with_(**FRICTION)
-    reference = ModalReference(arm, 3).simulate(times[::10], torque[::10])
+@pytest.fixture(scope="module")
+def modal_reference() -> dict[str, np.ndarray]:
+    """The tight solve_ivp of the modal equations under the reversing torque, held on 10 ms blocks over 6 s."""
+    times = np.round(np.arange(0, 601) * 1e-2, 12)
+    return ModalReference(TABLE1.with_(**FRICTION), 3).simulate(times, reversing_torque(times, 1e-2))
+
+
+@pytest.mark.parametrize(("version", "step"), [(2, 1e-3), (3, 1e-3), (2, 5e-3)], ids=["fmi2-1ms", "fmi3-1ms", "fmi2-5ms"])
+def test_agrees_with_a_tight_solve_ivp_of_the_modal_equations(fmus, modal_reference, version, step):
+    """The error-controlled substeps keep 1e-9 rad (measured: 1.9e-11 at 1 ms, 4.3e-11 at 5 ms)."""
+    per_block = int(round(1e-2 / step))
+    times = np.round(np.arange(0, 600 * per_block + 1) * step, 12)
     with Driver(fmus[version]) as d:
-        result = d.simulate(times, torque, **arm.fmu_parameters())
+        result = d.simulate(times, reversing_torque(times, 1e-2), **TABLE1.with_(**FRICTION).fmu_parameters())
     for name in ("tip_angle", "hub_angle"):
-        np.testing.assert_allclose(result[name][::10], reference[name], rtol=0, atol=1e-6, err_msg=name)
-    assert np.abs(result["hub_speed"][::10] - reference["hub_speed"]).max() < 1e-5
+        np.testing.assert_allclose(result[name][::per_block], modal_reference[name], rtol=0, atol=1e-9, err_msg=name)
+    assert np.abs(result["hub_speed"][::per_block] - modal_reference["hub_speed"]).max() < 1e-9
 
 
 def test_the_hub_creeps_at_the_speed_where_friction_balances_the_torque(fmu):
@@ -83,7 +89,7 @@ def test_without_friction_or_limit_the_step_stays_exact(fmus):
 
 
 def test_a_long_step_with_friction_is_split_into_substeps(fmus):
-    """A 0.5 s step with friction equals 500 steps of 1 ms (both substep to at most 0.1 ms)."""
+    """A 0.5 s step with friction equals 500 steps of 1 ms (each chooses its own substeps)."""
     with Driver(fmus[3]) as d:
         coarse = d.simulate(np.array([0.0, 0.5, 1.0]), np.array([0.3, -0.3, 0.0]), **FRICTION)
         fine_t = np.round(np.arange(0, 1001) * 1e-3, 12)

@@ -24,14 +24,23 @@
  * Without friction the step is the exact zero-order-hold discretisation
  * exp(A h) of the linear system (the saturated input is held like any
  * other), recomputed whenever the step size changes by more than round-off
- * (1e-12 relative). With friction the step is split into substeps of at
- * most SUBSTEP_MAX and at most STIFFNESS_LIMIT / lambda_f (lambda_f =
- * hub_coulomb / (coulomb_speed (J_t - c.c)), the friction's largest rate),
- * each a fourth-order Lawson (integrating-factor) Runge-Kutta step: the
- * linear part and the held input are integrated exactly by exp(A s/2) and
- * exp(A s), only the friction torque by the Runge-Kutta stages, so the
- * link's stiff high modes set no step limit and with hub_coulomb = 0 the
- * scheme is the exact step.
+ * (1e-12 relative). With friction the step is taken in fourth-order Lawson
+ * (integrating-factor) Runge-Kutta substeps: the linear part and the held
+ * input are integrated exactly by exp(A s/2) and exp(A s), only the
+ * friction torque by the Runge-Kutta stages, so the link's stiff high modes
+ * set no step limit and with hub_coulomb = 0 the scheme is the exact step.
+ * The substeps are chosen by step doubling: one substep of s against two of
+ * s/2, the pair kept when they differ by at most FRICTION_TOLERANCE in
+ * every state, otherwise s halved. The sizes are the step's part divided by
+ * powers of two, so exp(A s) is computed once per level and step size. The
+ * finest level is at most SUBSTEP_MAX and STIFFNESS_LIMIT / lambda_f
+ * (lambda_f = hub_coulomb / (coulomb_speed (J_t - c.c)), the friction's
+ * largest rate), where the two half substeps are always kept: the fixed
+ * substep the arm took before the error control. Where the hub turns fast
+ * the friction torque is nearly constant and a few substeps take the step;
+ * where it reverses, the substeps shrink to the finest. The level of the
+ * last kept substep starts the next step; it is part of the FMU state, so a
+ * restored state steps exactly as the original did.
  *
  * The eigenfunctions are written in the basis cos(bx), sin(bx), exp(-bx),
  * exp(-b(L-x)): every term is bounded by 1 on [0, L], so high modes keep
@@ -51,9 +60,11 @@
 #define N_AUG_MAX (N_STATE_MAX + 1)
 #define QUAD_POINTS 48
 #define QUAD_PANELS 4
-#define SUBSTEP_MAX 1e-4        /* s: longest substep of a step with friction */
-#define STIFFNESS_LIMIT 0.5     /* largest substep times the friction's rate */
-#define SUBSTEPS_MAX 100000000L /* a step that would need more is refused */
+#define SUBSTEP_MAX 1e-4        /* s: finest substep of a step with friction is at most this */
+#define STIFFNESS_LIMIT 0.5     /* finest substep times the friction's largest rate */
+#define SUBSTEPS_MAX 100000000L /* a step that could need more finest substeps is refused */
+#define LEVELS 8                /* substep sizes part / 2^k, k = 0 .. LEVELS - 1, and their halves */
+#define FRICTION_TOLERANCE 1e-9 /* largest difference of a kept substep pair, in each state's unit */
 
 struct ModelData {
     int n;                         /* number of elastic modes */
@@ -72,9 +83,11 @@ struct ModelData {
     double coulomb_speed;          /* v_c, rad/s */
     double tau_max;                /* N.m, 0: no saturation */
     double h_substep_cached;       /* step size the substep matrices are for, 0 if none */
-    long substeps;                 /* substeps of that step */
-    double e_half[N_STATE_MAX * N_STATE_MAX], g_half[N_STATE_MAX]; /* exp(A s/2) and its input column */
-    double e_full[N_STATE_MAX * N_STATE_MAX], g_full[N_STATE_MAX]; /* exp(A s) and its input column */
+    long parts;                    /* equal parts of that step, each taken in substeps */
+    int finest;                    /* finest level: part / 2^finest <= the fixed substep limit */
+    int level;                     /* level of the last kept substep, where the next step starts */
+    double e_level[LEVELS + 2][N_STATE_MAX * N_STATE_MAX]; /* exp(A part / 2^k) */
+    double g_level[LEVELS + 2][N_STATE_MAX];               /* its input column */
 };
 
 size_t model_data_size(void)
@@ -444,7 +457,7 @@ static void friction_rate(const ModelData *m, const double *z, double *k)
     for (int i = 0; i < ns; i++) k[i] = -m->b[i] * torque;
 }
 
-/* The substeps of a step of h with friction, and their matrices. */
+/* The levels of the substeps of a step of h with friction, and their matrices. */
 static int prepare_substeps(ModelData *m, double h, char *msg, size_t msg_len)
 {
     double rate = m->coulomb * m->b[m->n + 1] / m->coulomb_speed; /* b[n+1] = 1 / (J_t - c.c) */
@@ -456,42 +469,86 @@ static int prepare_substeps(ModelData *m, double h, char *msg, size_t msg_len)
                  "coulomb_speed", h, m->coulomb, m->coulomb_speed, count, longest, SUBSTEPS_MAX);
         return 1;
     }
-    m->substeps = count < 1.0 ? 1 : (long)count;
-    double s = h / (double)m->substeps;
-    zero_order_hold(m, 0.5 * s, m->e_half, m->g_half);
-    zero_order_hold(m, s, m->e_full, m->g_full);
+    double parts = ceil(count / (double)(1L << (LEVELS - 1)));
+    m->parts = parts < 1.0 ? 1 : (long)parts;
+    double part = h / (double)m->parts;
+    m->finest = 0;
+    while (part / (double)(1L << m->finest) > longest * (1.0 + 1e-12)) m->finest++;
+    for (int k = 0; k <= m->finest + 2; k++) {
+        zero_order_hold(m, part / (double)(1L << k), m->e_level[k], m->g_level[k]);
+    }
+    m->level = m->level > m->finest ? m->finest : m->level;
     m->h_substep_cached = h;
     return 0;
 }
 
-/* One Lawson Runge-Kutta substep of s with the held input u:
+/* One Lawson Runge-Kutta substep of s = part / 2^k with the held input u:
  *   k1 = f(z),                      z2 = E (z + s/2 k1) + G' u,
  *   k2 = f(z2),                     z3 = E z + G' u + s/2 k2,
  *   k3 = f(z3),                     z4 = E^2 z + G u + s E k3,
  *   k4 = f(z4),
  *   z+ = E^2 z + G u + s/6 (E^2 k1 + 2 E (k2 + k3) + k4),
- * with E = exp(A s/2), E^2 = exp(A s), G' and G their input columns and f
- * the friction's rate: classic RK4 on v = exp(-A t) (z - Gamma(t) u). */
-static void lawson_substep(const ModelData *m, double s, double u, double *z)
+ * with E = exp(A s/2) (level k + 1), E^2 = exp(A s) (level k), G' and G
+ * their input columns and f the friction's rate: classic RK4 on
+ * v = exp(-A t) (z - Gamma(t) u). */
+static void lawson_substep(const ModelData *m, int k, double s, double u, double *z)
 {
     int ns = 2 * (m->n + 1);
+    const double *e_half = m->e_level[k + 1], *g_half = m->g_level[k + 1];
+    const double *e_full = m->e_level[k], *g_full = m->g_level[k];
     double k1[N_STATE_MAX], k2[N_STATE_MAX], k3[N_STATE_MAX], k4[N_STATE_MAX];
-    double x[N_STATE_MAX], half[N_STATE_MAX], full[N_STATE_MAX], y[N_STATE_MAX], w[N_STATE_MAX];
+    double x[N_STATE_MAX] = {0.0}, half[N_STATE_MAX], full[N_STATE_MAX], y[N_STATE_MAX], w[N_STATE_MAX];
     friction_rate(m, z, k1);
     for (int i = 0; i < ns; i++) x[i] = z[i] + 0.5 * s * k1[i];
-    affine(ns, m->e_half, m->g_half, x, u, y);
+    affine(ns, e_half, g_half, x, u, y);
     friction_rate(m, y, k2);
-    affine(ns, m->e_half, m->g_half, z, u, half);
+    affine(ns, e_half, g_half, z, u, half);
     for (int i = 0; i < ns; i++) y[i] = half[i] + 0.5 * s * k2[i];
     friction_rate(m, y, k3);
-    affine(ns, m->e_full, m->g_full, z, u, full);
-    affine(ns, m->e_half, NULL, k3, 0.0, w);
+    affine(ns, e_full, g_full, z, u, full);
+    affine(ns, e_half, NULL, k3, 0.0, w);
     for (int i = 0; i < ns; i++) y[i] = full[i] + s * w[i];
     friction_rate(m, y, k4);
-    affine(ns, m->e_full, NULL, k1, 0.0, x);
+    affine(ns, e_full, NULL, k1, 0.0, x);
     for (int i = 0; i < ns; i++) y[i] = k2[i] + k3[i];
-    affine(ns, m->e_half, NULL, y, 0.0, w);
+    affine(ns, e_half, NULL, y, 0.0, w);
     for (int i = 0; i < ns; i++) z[i] = full[i] + s / 6.0 * (x[i] + 2.0 * w[i] + k4[i]);
+}
+
+/* A step of h with friction from z, in parts of h / parts, each in substeps
+ * chosen by step doubling (see the head of this file). Positions count
+ * finest substeps, so a substep of level k starts where 2^(finest - k)
+ * divides the position. */
+static void friction_step(ModelData *m, double h, double u, double *z)
+{
+    int ns = 2 * (m->n + 1);
+    double part = h / (double)m->parts;
+    long end = 1L << m->finest;
+    double one[N_STATE_MAX], two[N_STATE_MAX];
+    for (long p = 0; p < m->parts; p++) {
+        long position = 0;
+        int k = m->level;
+        while (position < end) {
+            long width = 1L << (m->finest - k);
+            double s = part / (double)(1L << k);
+            memcpy(one, z, (size_t)ns * sizeof(double));
+            memcpy(two, z, (size_t)ns * sizeof(double));
+            lawson_substep(m, k, s, u, one);
+            lawson_substep(m, k + 1, 0.5 * s, u, two);
+            lawson_substep(m, k + 1, 0.5 * s, u, two);
+            double difference = 0.0;
+            for (int i = 0; i < ns; i++) difference = fmax(difference, fabs(two[i] - one[i]));
+            if (difference > FRICTION_TOLERANCE && k < m->finest) {
+                k++;
+                continue;
+            }
+            memcpy(z, two, (size_t)ns * sizeof(double));
+            position += width;
+            /* the error of a substep grows as s^5: twice s would keep it if 32 times it does */
+            if (difference * 32.0 <= FRICTION_TOLERANCE && k > 0 && position % (2 * width) == 0) k--;
+        }
+        m->level = k;
+    }
 }
 
 int model_step(ModelData *m, double *reals, const int32_t *ints, double h,
@@ -504,9 +561,8 @@ int model_step(ModelData *m, double *reals, const int32_t *ints, double h,
     if (m->tau_max > 0.0) u = fmax(-m->tau_max, fmin(m->tau_max, u));
     if (m->coulomb > 0.0) {
         if (!(fabs(h - m->h_substep_cached) <= 1e-12 * h) && prepare_substeps(m, h, msg, msg_len)) return 1;
-        double s = h / (double)m->substeps;
         memcpy(znew, m->z, (size_t)ns * sizeof(double));
-        for (long k = 0; k < m->substeps; k++) lawson_substep(m, s, u, znew);
+        friction_step(m, h, u, znew);
     } else {
         /* A step size that differs from the cached one only by round-off (as
          * t[k+1] - t[k] of a time grid does) reuses the cached matrices: the
