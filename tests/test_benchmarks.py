@@ -42,5 +42,7 @@ def test_the_linearisation_benchmark_runs_on_a_tiny_case(fmus):
     proc = subprocess.run([sys.executable, "-m", "benchmarks.linearisation", "--tiny", "--fmu", str(fmus[2])],
                           capture_output=True, text=True, cwd=root, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "one core against the FMU's own cost" in proc.stdout and "| one linearisation, one core | 1890 |" in \
-        proc.stdout
+    # central differences: 2 x N (N + 3) / 2 steps (each the trial and its changed trials, N = 60), and the 3 trials
+    # that chose the change
+    assert "one core against the FMU's own cost" in proc.stdout and "central differences" in proc.stdout
+    assert f"| one linearisation, one core | {2 * 60 * 63 // 2 + 3 * 60} |" in proc.stdout

@@ -1,10 +1,11 @@
-"""Norm-optimal ILC on the plant linearised along each trial
+"""Norm-optimal and gradient ILC on the plant linearised along each trial
 (``law.linearisation = "trajectory"``, issue 35, item 2): on the linear arm
-it is today's norm-optimal ILC (the trajectory model is the pulse
-response); on the friction arm, where the pulse responses at rest differ by
-half and norm-optimal ILC is refused, the Newton-type law learns to round-off
-with every step safeguarded, the recorded RMS error never growing, and a
-resumed run gives the uninterrupted history."""
+they are today's norm-optimal and gradient ILC (the trajectory model is the
+pulse response); on the friction arm, where the pulse responses at rest
+differ by half and norm-optimal ILC is refused, the Newton-type law learns to
+round-off with every step safeguarded, the recorded RMS error never growing,
+and a resumed run gives the uninterrupted history; within limits gradient
+ILC steps along the projected arc."""
 
 from __future__ import annotations
 
@@ -94,9 +95,41 @@ def test_within_limits_the_constrained_update_solves_on_the_trajectory_model(fmu
     assert np.abs(u).max() <= 0.4
 
 
+def test_on_the_linear_arm_gradient_ilc_on_the_trajectory_model_is_todays_gradient_ilc(fmus, tmp_path):
+    """Along the first trial (once): the steps gamma G^T e of the pulse model's gradient law (G^T e from the
+    pulse responses), the RMS errors equal to 1e-9 relative; no step needs the safeguard's halving."""
+    pulse = IlcRun(from_dict({**data(fmus[2]), "law": {"name": "gradient", "gradient_adjoint": "model"}}),
+                   tmp_path / "pulse").run(progress=False, plots=False)
+    trajectory = IlcRun(from_dict({**data(fmus[2]), "law": {"name": "gradient", "linearisation": "trajectory"}}),
+                        tmp_path / "trajectory").run(progress=False, plots=False)
+    assert rms(pulse)[-1] < 0.2 * rms(pulse)[0]  # measured: 0.531 -> 0.0819 rad in 6 trials
+    np.testing.assert_allclose(rms(trajectory), rms(pulse), rtol=1e-9)
+    assert [m.experiments for m in trajectory.metrics] == [1, 1 + (3 + 1 + 100) + 1, 2, 2, 2, 2]
+
+
+def test_within_limits_gradient_ilc_steps_along_the_projected_arc(fmus, tmp_path):
+    """The friction arm with its motor limit (0.4 N.m) and the master's limits -+0.25 N.m, which the whole
+    steepest-descent step passes: each step clipped into the limits (as the plant clips what it applies), the
+    recorded RMS error never growing (gradient-cg on the pulse model with limits -+0.4 grows it: 0.340 -> 0.862
+    rad)."""
+    limited = data(fmus[2], 4, {**FRICTION, "tau_max": 0.4}, model_update="every-trial", name="gradient")
+    limited["plant"].update(input_min=-0.25, input_max=0.25, stop_time=2.0)
+    limited["reference"] = {"kind": "sine"}
+    result = IlcRun(from_dict(limited), tmp_path / "limited").run(progress=False, plots=False)
+    assert np.all(np.diff(rms(result)) <= 0) and rms(result)[-1] < 0.5 * rms(result)[0]  # measured: 0.776 -> 0.352
+    for trial in range(1, 4):
+        u = np.load(tmp_path / "limited" / "trials" / f"trial_{trial:04d}.npz")["u"]
+        assert np.abs(u).max() == 0.25  # at the limit, never past it
+
+
 @pytest.mark.parametrize("law, message", [
     ({"name": "p", "linearisation": "trajectory", "lead_samples": 5},
-     "law.linearisation = 'trajectory' is for norm-optimal ILC"),
+     "law.linearisation = 'trajectory' is for norm-optimal and gradient ILC, not law.name = 'p'$"),
+    ({"name": "gradient-cg", "linearisation": "trajectory"},
+     "its conjugate directions need one linear map for every trial: use gradient on the trajectory model"),
+    ({"name": "gradient", "model_update": "every-trial"},
+     "law.model_update = 'every-trial' is for norm-optimal ILC, and gradient ILC with law.linearisation = "
+     "\"trajectory\", not law.name = 'gradient' with the pulse model"),
     ({"name": "norm-optimal", "linearisation": "along"}, "law.linearisation = 'along' must be one of pulse, "
                                                           "trajectory"),
 ])

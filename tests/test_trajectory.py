@@ -106,20 +106,35 @@ def test_the_compiled_columns_are_the_python_loops_bit_for_bit(fmus, version):
     assert np.abs(a).max() > 0
 
 
-def test_the_changed_trials_shared_out_over_processes_give_the_same_numbers(fmus, monkeypatch):
-    """Two worker processes, each opening the plant again and simulating a range of samples: the responses of
-    this process alone, bit for bit; each range costs about the same FMU steps."""
+def test_the_changed_trials_shared_out_over_processes_give_the_same_numbers(fmus):
+    """Two worker processes, each opening the plant once and simulating a range of samples for both changes of
+    central differences: the responses of this process alone, bit for bit; each range costs about the same FMU
+    steps."""
     from pyilc.model import trajectory
-    monkeypatch.setattr(trajectory, "PARALLEL_MIN_STEPS", 0)
+    sets = [np.array([1e-3]), np.array([-1e-3])]
     with plant(fmus[2], parameters={"hub_coulomb": 0.05, "b_hub": 0.01}) as p:
         n = p.options.n_steps
-        alone = trajectory.changed_responses(p, about(n), np.array([1e-3]), ["tip_angle"], workers=1)
-        shared = trajectory.changed_responses(p, about(n), np.array([1e-3]), ["tip_angle"], workers=3)
-    assert np.array_equal(alone[1], shared[1]) and np.array_equal(alone[0].outputs, shared[0].outputs)
-    assert shared[2] == alone[2] + 2 * n  # each worker runs the trial itself to reach its samples
+        alone = trajectory.changed_responses(p, about(n), sets, ["tip_angle"], workers=1)
+        shared = trajectory.changed_responses(p, about(n), sets, ["tip_angle"], workers=3)
+    assert len(shared[1]) == 2 and not np.array_equal(shared[1][0], shared[1][1])
+    for a, b in zip(alone[1], shared[1]):
+        assert np.array_equal(a, b)
+    assert np.array_equal(alone[0].outputs, shared[0].outputs)
+    assert shared[2] == alone[2] + 2 * 2 * n  # each worker runs the trial itself to reach its samples, per change
     ranges = trajectory.balanced_ranges(1200, 2)
     costs = [sum(1200 - j for j in range(a, b)) for a, b in ranges]
     assert ranges[0][0] == 0 and ranges[-1][1] == 1200 and abs(costs[0] - costs[1]) < 0.01 * sum(costs)
+
+
+def test_a_linearisation_is_shared_out_only_where_it_would_take_seconds(monkeypatch):
+    from pyilc.model import trajectory
+    monkeypatch.setattr(trajectory, "worker_count", lambda: 4)
+    # 1,200 steps in 4.7 ms: 1,443,600 changed steps take 5.7 s in this process, 720,600 take 2.8 s
+    assert trajectory.parallel_workers(4.7e-3, 1200, 1_443_600) == 4
+    assert trajectory.parallel_workers(4.7e-3, 1200, 720_600) == 4
+    # the linear arm's 0.37 ms: 0.22 s, below a worker's start
+    assert trajectory.parallel_workers(0.37e-3, 1200, 720_600) == 1
+    assert trajectory.parallel_workers(4.7e-3, 1200, 480_000) == 1  # 1.9 s
 
 
 def test_an_input_that_moves_nothing_along_the_whole_trial_is_refused_with_how_to_start_past_it(foreign_fmus):
@@ -166,7 +181,7 @@ def test_on_the_friction_arm_it_is_the_independent_modal_models_jacobian(fmus):
         tips = [reference.simulate(t, torque)["tip_angle"] for torque in (up, down)]
         expected[j, 0, :, 0] = (tips[0] - tips[1]) / (2 * c)
     scale = np.abs(expected).max()
-    assert np.abs(model.responses - expected).max() < 1e-5 * scale  # measured: 4.6e-9
+    assert np.abs(model.responses - expected).max() < 1e-5 * scale  # measured: 6.2e-8 (4.6e-9 with fixed substeps)
     late = np.zeros_like(expected)
     late[:, :, 1:] = expected[:, :, :-1]
     assert np.abs(model.responses - late).max() > 1e-2 * scale

@@ -28,8 +28,10 @@ GRADIENT_ADJOINTS = ("auto", "plant", "model")
 on the plant (one input and one output); ``model``, the identified pulse
 responses; ``auto``, plant where it applies, else model."""
 
+TRAJECTORY_LAWS = ("norm-optimal", "gradient")
+"""The laws that can run on the plant linearised along each trial (``LawConfig.linearisation = "trajectory"``)."""
 LINEARISATIONS = ("pulse", "trajectory")
-"""The model norm-optimal ILC solves on (``LawConfig.linearisation``): pulse
+"""The model norm-optimal and gradient ILC use (``LawConfig.linearisation``): pulse
 responses at one operating point, time-invariant; or the plant linearised
 along the trial (``model.trajectory``), time-varying."""
 
@@ -100,21 +102,23 @@ class LawConfig:
         matrices: O((m N)^3)) or ``auto`` (riccati where the realisation
         reproduces the pulse response to 1e-6, else dense up to m N = 8000).
     model_update : str
-        When norm-optimal ILC identifies its model (``MODEL_UPDATES``):
+        When norm-optimal ILC (and gradient ILC on the trajectory model)
+        identifies its model (``MODEL_UPDATES``):
         ``once``, before the first trial, about the first trial's input; or
         ``every-trial``, again before every update, about the input the last
         trial applied (Newton-like ILC on a nonlinear plant: each update
         solves on the linearisation where the plant now is; its experiments,
         1 + 2 per input, are counted in ``history.csv``'s ``experiments``).
     linearisation : str
-        The model norm-optimal ILC solves on (``LINEARISATIONS``):
+        The model norm-optimal and gradient ILC use (``LINEARISATIONS``):
         ``pulse``, pulse responses about one input, time-invariant; or
         ``trajectory``, the lifted Jacobian dy/du along the trial about its
         input (one simulation per sample and input, from the FMU state
         saved there where the FMU can save states). With ``model_update =
         "every-trial"``, linearised along every trial: Newton-type ILC. Every
         update of it is safeguarded: a step whose trial (simulated first, an
-        experiment) would raise the error is halved, up to 12 times.
+        experiment) would raise the error is halved, up to 12 times. Gradient
+        ILC on it steps along G^T e, projected onto the input limits.
     gradient_step : float
         The ``gradient`` law's step times 1 / |G|_2^2, in (0, 2).
     gradient_adjoint : str
@@ -406,13 +410,18 @@ def validate(config: RunConfig) -> RunConfig:
              f"law.norm_optimal_solver = {law.norm_optimal_solver!r} must be one of {', '.join(NORM_OPTIMAL_SOLVERS)}")
     _require(law.model_update in MODEL_UPDATES,
              f"law.model_update = {law.model_update!r} must be one of {', '.join(MODEL_UPDATES)}")
-    _require(law.model_update == "once" or law.name == "norm-optimal",
-             f"law.model_update = {law.model_update!r} is for norm-optimal ILC, not law.name = {law.name!r} "
-             "(the PD family identifies nothing; the gradient laws identify once or run plant experiments)")
     _require(law.linearisation in LINEARISATIONS,
              f"law.linearisation = {law.linearisation!r} must be one of {', '.join(LINEARISATIONS)}")
-    _require(law.linearisation == "pulse" or law.name == "norm-optimal",
-             f"law.linearisation = {law.linearisation!r} is for norm-optimal ILC, not law.name = {law.name!r}")
+    _require(law.linearisation == "pulse" or law.name in TRAJECTORY_LAWS,
+             f"law.linearisation = {law.linearisation!r} is for {' and '.join(TRAJECTORY_LAWS)} ILC, not law.name = "
+             f"{law.name!r}" + (" (its conjugate directions need one linear map for every trial: use gradient on "
+                                "the trajectory model)" if law.name == "gradient-cg" else ""))
+    _require(law.model_update == "once" or law.name == "norm-optimal" or
+             (law.name == "gradient" and law.linearisation == "trajectory"),
+             f"law.model_update = {law.model_update!r} is for norm-optimal ILC, and gradient ILC with "
+             f"law.linearisation = \"trajectory\", not law.name = {law.name!r}"
+             + (" with the pulse model" if law.name == "gradient" else "")
+             + " (the PD family identifies nothing; the gradient laws on pulses identify once or run plant experiments)")
     _require(0 < law.gradient_step < 2, f"law.gradient_step = {law.gradient_step} must be in (0, 2) (times 1 / |G|^2; "
              "from 2 on the error grows along the plant's largest singular value)")
     _require(law.gradient_adjoint in GRADIENT_ADJOINTS,

@@ -1,15 +1,22 @@
-"""Norm-optimal ILC on the plant linearised along a trial
-(``law.linearisation = "trajectory"``): each update solves
+"""Norm-optimal and gradient ILC on the plant linearised along a trial
+(``law.linearisation = "trajectory"``). Norm-optimal ILC solves
 
     u_(i+1) = u_i + (G^T G + w I)^-1 G^T e_i,    G = dy/du along trial i,
 
-(the constrained QP on G's rows where the inputs have limits). With
-``law.model_update = "every-trial"`` G is linearised along the last trial,
-a Gauss-Newton step on the trial map (Newton-type ILC); with ``"once"``
-along the first trial's input, a fixed time-varying model.
+(the constrained QP on G's rows where the inputs have limits); gradient
+ILC steps along the steepest descent of the linearised squared error,
 
-Every step is safeguarded by a line search along it: the proposed input
-is simulated first (an experiment, no noise or disturbance), and a step
+    u_(i+1) = P(u_i + gamma G^T e_i),    gamma = step / |G|_2^2,
+
+P the projection onto the input limits (clipping, the nearest input inside
+them). With ``law.model_update = "every-trial"`` G is linearised along the
+last trial, a Gauss-Newton (or steepest-descent) step on the trial map
+(Newton-type ILC); with ``"once"`` along the first trial's input, a fixed
+time-varying model.
+
+Every step is safeguarded by a line search along it (for gradient ILC
+with limits, along the projected arc P(u_i + a gamma G^T e_i)): the
+proposed input is simulated first (an experiment, no noise or disturbance), and a step
 that would raise the squared error is halved, ``MAX_RETRIES`` times at
 most; where none lowers it, the next trial repeats the last input. So the
 recorded error of the trials never grows on a plant that repeats itself.
@@ -18,9 +25,9 @@ Gauss-Newton direction, where a larger weight (Levenberg-Marquardt's way)
 turns it towards the gradient's, which learned slower on the friction arm
 (docs: the nonlinear arm).
 
-The law of each step is ``NormOptimalLaw.on_matrix``; this wrapper decides
-the model, runs the experiments and keeps the count, so the law itself
-still knows nothing of FMI."""
+Norm-optimal ILC's step is ``NormOptimalLaw.on_matrix``'s; this wrapper
+decides the model, runs the experiments and keeps the count, so the laws
+themselves still know nothing of FMI."""
 
 from __future__ import annotations
 
@@ -29,6 +36,7 @@ import numpy as np
 from ..feedback import PDFeedback
 from ..laws import LearningLaw, TrialData
 from ..laws.norm_optimal import NormOptimalLaw
+from ..laws.realization import power_iteration
 from ..model.trajectory import TrajectoryModel, linearise_along
 from .config import RunConfig
 
@@ -36,12 +44,14 @@ MAX_RETRIES = 12
 """Steps tried after the whole one, each half the one before: down to 1/4096 of it."""
 
 
-class TrajectoryNormOptimalLaw(LearningLaw):
-    """Norm-optimal ILC on the trajectory model, safeguarded (module notes).
+class TrajectoryLaw(LearningLaw):
+    """Norm-optimal or gradient ILC on the trajectory model, safeguarded
+    (module notes).
 
     Parameters
     ----------
     config : RunConfig
+        ``law.name`` is ``norm-optimal`` or ``gradient``.
     plant : FmuPlant
         The plant the linearisations and the safeguard's simulations run on.
     reference : ndarray, shape (N+1, p)
@@ -51,40 +61,61 @@ class TrajectoryNormOptimalLaw(LearningLaw):
         input before it is simulated.
     """
 
-    name = "norm-optimal"
-
     def __init__(self, config: RunConfig, plant, reference: np.ndarray, q_filter=None):
         super().__init__(config.plant.step_size, q_filter)
+        self.name = config.law.name
         self.config, self.plant, self.reference = config, plant, np.asarray(reference, dtype=float)
         self.tracked = list(config.plant.tracked)
         self.every_trial = config.law.model_update == "every-trial"
-        self.weight = config.law.norm_optimal_weight
         self.model: TrajectoryModel | None = None
         self._step: NormOptimalLaw | None = None  # norm-optimal ILC on the model's G
+        self._gain: np.ndarray | None = None  # gradient ILC: the model's G
+        self.gain_squared: float | None = None  # gradient ILC: |G|_2^2
         self._experiments = 0
         self.fmu_steps = 0
         self.retries = 0
         self.steps_refused = 0
+
+    def _linearise(self, about: np.ndarray, inputs: int) -> None:
+        self.model = linearise_along(self.plant, about, self.tracked)
+        self._experiments += self.model.experiments
+        self.fmu_steps += self.model.fmu_steps
+        gain = self.model.lifted()
+        if self.name == "norm-optimal":
+            # factored once per model: with model_update = "once" every update solves on the same G
+            self._step = NormOptimalLaw.on_matrix(gain, inputs, len(self.tracked), self.step_size,
+                                                  self.config.law.norm_optimal_weight)
+            self._step.input_limits = self.input_limits
+        else:
+            self._gain = gain
+            size = gain.shape[1]
+            self.gain_squared = power_iteration(lambda x: gain.T @ (gain @ x), np.ones(size) / np.sqrt(size), 100)
+
+    def _change(self, history: list[TrialData]) -> np.ndarray:
+        """The whole step from the last trial's input, (N+1, m)."""
+        base = history[-1]
+        if self._step is not None:
+            return self._step.learning_update(history) - base.u  # the Gauss-Newton step (inside the limits, if any)
+        n, m = base.u.shape[0] - 1, base.u.shape[1]
+        gradient = (self._gain.T @ base.e[1:].T.reshape(-1)).reshape(m, n).T  # G^T e, in the lifted layout
+        change = np.zeros_like(base.u)
+        change[:-1] = (self.config.law.gradient_step / self.gain_squared) * gradient
+        change[-1] = change[-2]
+        return change
 
     def feedforward(self, history: list[TrialData], n: int, inputs: int = 1) -> np.ndarray:
         if not history:
             return super().feedforward(history, n, inputs)
         base = history[-1]
         if self.model is None or self.every_trial:
-            self.model = linearise_along(self.plant, (base if self.every_trial else history[0]).u, self.tracked)
-            self._experiments += self.model.experiments
-            self.fmu_steps += self.model.fmu_steps
-            # factored once per model: with model_update = "once" every update solves on the same G
-            self._step = NormOptimalLaw.on_matrix(self.model.lifted(), inputs, len(self.tracked), self.step_size,
-                                                  self.weight)
-            self._step.input_limits = self.input_limits
-        change = self._step.learning_update(history) - base.u  # the Gauss-Newton step (inside the limits, if any)
+            self._linearise((base if self.every_trial else history[0]).u, inputs)
+        change = self._change(history)
         before = float(np.sum(base.e[1:] ** 2))
         for attempt in range(MAX_RETRIES + 1):
             u = base.u + change * 0.5 ** attempt
             u = self.q_filter(u) if self.q_filter is not None else u
             if self.input_limits is not None:
-                u = np.minimum(np.maximum(u, self.input_limits[0]), self.input_limits[1])
+                u = np.minimum(np.maximum(u, self.input_limits[0]), self.input_limits[1])  # the projection
             trial = self.plant.run_trial(u)
             self._experiments += 1
             self.fmu_steps += n - 1
@@ -104,11 +135,14 @@ class TrajectoryNormOptimalLaw(LearningLaw):
         return self._experiments
 
     def details(self) -> dict:
-        out = {"solver": "dense", "linearisation": "trajectory", "model_update": self.config.law.model_update,
-               "weight_relative": self.weight,
-               "safeguard": {"line_search": "halving", "max_retries": MAX_RETRIES, "retries": self.retries,
-                             "steps_refused": self.steps_refused},
-               "fmu_steps": self.fmu_steps}
+        if self.name == "norm-optimal":
+            out = {"solver": "dense", "weight_relative": self.config.law.norm_optimal_weight}
+        else:
+            out = {"direction": "G^T e", "step": self.config.law.gradient_step, "gain_squared": self.gain_squared}
+        out |= {"linearisation": "trajectory", "model_update": self.config.law.model_update,
+                "safeguard": {"line_search": "halving", "max_retries": MAX_RETRIES, "retries": self.retries,
+                              "steps_refused": self.steps_refused},
+                "fmu_steps": self.fmu_steps}
         if self.model is not None:
             out["trajectory_model"] = self.model.details()
         return out

@@ -23,7 +23,7 @@ from ..signals import ZeroPhaseLowPass, common_unit
 from ..textfiles import time_series_on_grid
 from .config import GAIN_KEYS, RunConfig, gain_matrix
 from .model_update import ReidentifiedLaw
-from .newton import TrajectoryNormOptimalLaw
+from .newton import TrajectoryLaw
 from .reference import reference_signal
 from .trials import Disturbance, MeasurementNoise, TrialOutcome, run_trials
 
@@ -183,13 +183,13 @@ def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: L
     return law
 
 
-def trajectory_law(config: RunConfig, plant, reference: np.ndarray) -> TrajectoryNormOptimalLaw:
-    """Norm-optimal ILC on the plant linearised along its trials (``law.linearisation = "trajectory"``), with the
-    configuration's warm start, limits and Q filter."""
+def trajectory_law(config: RunConfig, plant, reference: np.ndarray) -> TrajectoryLaw:
+    """Norm-optimal or gradient ILC on the plant linearised along its trials (``law.linearisation =
+    "trajectory"``), with the configuration's warm start, limits and Q filter."""
     law = config.law
     q = ZeroPhaseLowPass(law.norm_optimal_q_cutoff_hz, config.plant.step_size, law.q_order) \
         if law.norm_optimal_q_cutoff_hz > 0 else None
-    built = TrajectoryNormOptimalLaw(config, plant, reference, q)
+    built = TrajectoryLaw(config, plant, reference, q)
     built.initial_input = initial_input(config)
     built.input_limits = config.plant.input_limits()
     return built

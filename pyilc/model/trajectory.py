@@ -18,6 +18,7 @@ ones (twice the cost)."""
 from __future__ import annotations
 
 import os
+import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from multiprocessing import get_context
@@ -30,9 +31,9 @@ RELATIVE_CHANGE = 1e-3
 """The first change tried, relative to the input's scale (its largest value along the trial, at least 1 of its
 unit): large enough that the outputs' round-off stays far below the response, small enough to be local."""
 
-PARALLEL_MIN_STEPS = 200_000
-"""A linearisation of fewer FMU steps runs in this process: a worker process takes about half a second to start
-(Python, numpy, fmpy, the FMU)."""
+PARALLEL_MIN_SECONDS = 2.0
+"""A linearisation that this process would simulate in less (estimated from the trial on the input it is taken
+about) stays in this process: a worker process takes about a second to start (Python, numpy, fmpy, the FMU)."""
 
 FORWARD_LIMIT = 1e-6
 """Forward differences are kept when their estimated error (twice the difference between the longest column at
@@ -97,7 +98,8 @@ class TrajectoryModel:
                 "experiments": self.experiments, "fmu_steps": self.fmu_steps, **self.measured}
 
 
-def choose_changes(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...]) -> tuple[np.ndarray, str, dict]:
+def choose_changes(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...],
+                   base: np.ndarray) -> tuple[np.ndarray, str, dict]:
     """The change of each input and the difference scheme, from measured
     error: per input, the column of sample 0 (the longest; where it moves
     nothing, the column where the input is largest) simulated with the
@@ -106,6 +108,7 @@ def choose_changes(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...
     their difference; where that is below ``FORWARD_LIMIT`` of the column,
     forward differences at c, else central ones at c. An input that moves
     nothing at either sample is refused (a dead zone along the trial).
+    ``base`` holds the outputs of the trial on ``about`` ((N+1, p)).
 
     Returns
     -------
@@ -114,13 +117,13 @@ def choose_changes(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...
     measured : dict
         ``forward_error``: per input the estimated relative error of forward
         differences at c; ``measured_at_s``: where, s; ``scales``: the
-        inputs' scales; ``experiments``: the simulations this took.
+        inputs' scales; ``experiments``: the simulations this took, the
+        trial on ``about`` included.
     """
     m = about.shape[1]
     scales = np.maximum(np.abs(about[:-1]).max(axis=0), 1.0)
     changes = np.array([plant.change_within_limits(about[0, i], i, RELATIVE_CHANGE * scales[i]) for i in range(m)])
     errors, measured_at, experiments = [], [], 1
-    base = plant.run_trial(about).columns(outputs)
     h = plant.options.step_size
     for i in range(m):
         largest = int(np.argmax(np.abs(about[:-1, i])))
@@ -156,11 +159,11 @@ def balanced_ranges(n: int, parts: int) -> list[tuple[int, int]]:
     return [(a, b) for a, b in zip(bounds, bounds[1:]) if b > a]
 
 
-def _columns_in_a_worker(options, measured, about, changes, outputs, samples):
+def _columns_in_a_worker(options, measured, about, change_sets, outputs, samples):
     from ..plant.fmu import FmuPlant
     with FmuPlant(options=options, measured=measured) as plant:
-        _, responses, steps = plant.changed_input_responses(about, changes, outputs, samples)
-    return responses, steps
+        found = [plant.changed_input_responses(about, changes, outputs, samples) for changes in change_sets]
+    return [responses for _, responses, _ in found], sum(steps for _, _, steps in found)
 
 
 def worker_count() -> int:
@@ -168,30 +171,49 @@ def worker_count() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
-def changed_responses(plant, about: np.ndarray, changes: np.ndarray, outputs: list[str] | tuple[str, ...],
-                      workers: int | None = None):
-    """``FmuPlant.changed_input_responses`` over ``workers`` local processes
-    (default: the processors this process may use): each opens the plant
-    again and simulates a range of samples of equal cost
-    (``balanced_ranges``), this process the first. In this process alone
-    where the FMU cannot save its states (every changed trial is a whole
-    one), for one worker, or below ``PARALLEL_MIN_STEPS``. The responses are
-    the same numbers however they are shared out."""
-    n, m = plant.options.n_steps, len(plant.options.inputs)
-    workers = worker_count() if workers is None else workers
-    if workers <= 1 or plant.rewind_method != "state" or m * n * (n + 1) // 2 < PARALLEL_MIN_STEPS:
-        return plant.changed_input_responses(about, changes, outputs)
-    ranges = balanced_ranges(n, workers)
+def changed_responses(plant, about: np.ndarray, change_sets: list[np.ndarray], outputs: list[str] | tuple[str, ...],
+                      workers: int = 1):
+    """``FmuPlant.changed_input_responses`` for each change in
+    ``change_sets`` (each of shape (m,), the inputs' units), over
+    ``workers`` local processes: each opens the plant once and simulates, for
+    every change, a range of samples of equal cost (``balanced_ranges``),
+    this process the first. In this process alone where the FMU cannot save
+    its states (every changed trial is a whole one). The responses are the
+    same numbers however they are shared out.
+
+    Returns
+    -------
+    trial : Trial
+        The trial on ``about``.
+    responses : list of ndarray, shape (N, m, N+1, p)
+        One per change, in the order of ``change_sets``.
+    steps : int
+        The FMU steps simulated, in every process.
+    """
+    if workers <= 1 or plant.rewind_method != "state":
+        found = [plant.changed_input_responses(about, changes, outputs) for changes in change_sets]
+        return found[0][0], [responses for _, responses, _ in found], sum(steps for _, _, steps in found)
+    ranges = balanced_ranges(plant.options.n_steps, workers)
     with ProcessPoolExecutor(len(ranges) - 1, mp_context=get_context("spawn")) as pool:
-        pending = [pool.submit(_columns_in_a_worker, plant.options, plant.recorded, about, changes, list(outputs),
+        pending = [pool.submit(_columns_in_a_worker, plant.options, plant.recorded, about, change_sets, list(outputs),
                                samples) for samples in ranges[1:]]
-        trial, first, steps = plant.changed_input_responses(about, changes, outputs, ranges[0])
-        parts = [first]
+        found = [plant.changed_input_responses(about, changes, outputs, ranges[0]) for changes in change_sets]
+        parts = [[responses] for _, responses, _ in found]
+        steps = sum(more for _, _, more in found)
         for future in pending:
             responses, more = future.result()
-            parts.append(responses)
+            for part, piece in zip(parts, responses):
+                part.append(piece)
             steps += more
-    return trial, np.concatenate(parts), steps
+    return found[0][0], [np.concatenate(part) for part in parts], steps
+
+
+def parallel_workers(trial_s: float, samples: int, changed_steps: int) -> int:
+    """The processes a linearisation of ``changed_steps`` FMU steps is worth,
+    from ``trial_s`` (s), the wall time of one trial of ``samples`` steps in
+    this process: the processors this process may use, or 1 below
+    ``PARALLEL_MIN_SECONDS``."""
+    return worker_count() if trial_s / samples * changed_steps >= PARALLEL_MIN_SECONDS else 1
 
 
 def linearise_along(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...],
@@ -199,7 +221,8 @@ def linearise_along(plant, about: np.ndarray, outputs: list[str] | tuple[str, ..
     """The plant (an ``FmuPlant``) linearised along its trial on ``about``
     ((N+1, m), the inputs' units): ``TrajectoryModel`` of ``outputs``, its
     changed trials shared out over ``workers`` processes
-    (``changed_responses``).
+    (``changed_responses``; by default ``parallel_workers`` of the trial's
+    wall time).
 
     Raises
     ------
@@ -208,16 +231,20 @@ def linearise_along(plant, about: np.ndarray, outputs: list[str] | tuple[str, ..
         a changed trial.
     """
     about = np.asarray(about, dtype=float)
-    changes, scheme, measured = choose_changes(plant, about, outputs)
     n, m = plant.options.n_steps, len(plant.options.inputs)
+    start = time.perf_counter()
+    base = plant.run_trial(about).columns(outputs)
+    trial_s = time.perf_counter() - start
+    changes, scheme, measured = choose_changes(plant, about, outputs, base)
+    change_sets = [changes, -changes] if scheme == "central" else [changes]
+    if workers is None:
+        workers = parallel_workers(trial_s, n, len(change_sets) * m * n * (n + 1) // 2)
     try:
-        trial, responses, steps = changed_responses(plant, about, changes, outputs, workers)
-        if scheme == "central":
-            _, backward, more = changed_responses(plant, about, -changes, outputs, workers)
-            responses = (responses + backward) / 2  # (y(u + c) - y(u - c)) / 2c: each divided by its own change
-            steps += more
+        trial, found, steps = changed_responses(plant, about, change_sets, outputs, workers)
     except PlantError as exc:
         raise IdentificationError(f"linearising along the trial: {exc}") from None
+    # each divided by its own change: the mean of the two is (y(u + c) - y(u - c)) / 2c
+    responses = found[0] if len(found) == 1 else (found[0] + found[1]) / 2
     for i, name in enumerate(plant.options.inputs):
         still = [j for j in range(n) if not np.any(responses[j, i])]
         if len(still) == n:
