@@ -95,6 +95,34 @@ def test_within_limits_the_constrained_update_solves_on_the_trajectory_model(fmu
     assert np.abs(u).max() <= 0.4
 
 
+@pytest.mark.slow
+def test_within_limits_it_reaches_the_bounded_optimum_of_the_nonlinear_problem(fmus, tmp_path):
+    """The friction arm with its motor limit, limits -+0.4 N.m, 20 ms over 3 s, the sine (the optimum has 70 of
+    its 150 inputs at a limit): the RMS error of the last trial against min |r - y(u)|^2 subject to the limits,
+    found independently by scipy's least_squares (trust-region reflective, its own finite differences, from zero
+    input), to 5 %. Measured: 0.1443810 against 0.1443810 after 4 trials; solving the unconstrained step and
+    clipping it instead stops at 0.610."""
+    from scipy.optimize import least_squares
+    limited = data(fmus[2], 5, {**FRICTION, "tau_max": 0.4}, model_update="every-trial")
+    limited["plant"].update(input_min=-0.4, input_max=0.4, stop_time=3.0, step_size=0.02)
+    limited["reference"] = {"kind": "sine"}
+    config = from_dict(limited)
+    with Experiment(config) as experiment:
+        plant, reference = experiment.plant, experiment.reference
+        n = plant.options.n_steps
+
+        def errors(u: np.ndarray) -> np.ndarray:  # e at t_0 .. t_N; the input at t_N acts on nothing
+            return (reference - plant.run_trial(np.append(u, u[-1])[:, None]).columns(["tip_angle"]))[:, 0]
+
+        optimum = least_squares(lambda u: errors(u)[1:], np.zeros(n), bounds=(-0.4, 0.4), method="trf",
+                                jac="2-point", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=100)
+        best = float(np.sqrt(np.mean(errors(optimum.x) ** 2)))
+    assert 0.3 * n < np.sum(np.abs(optimum.x) >= 0.4 - 1e-9) < 0.7 * n  # the limits bind on part of the trial only
+    result = IlcRun(config, tmp_path / "limited").run(progress=False, plots=False)
+    assert np.all(np.diff(rms(result)) <= 0)
+    assert abs(rms(result)[-1] - best) <= 0.05 * best, (rms(result), best)
+
+
 def test_on_the_linear_arm_gradient_ilc_on_the_trajectory_model_is_todays_gradient_ilc(fmus, tmp_path):
     """Along the first trial (once): the steps gamma G^T e of the pulse model's gradient law (G^T e from the
     pulse responses), the RMS errors equal to 1e-9 relative; no step needs the safeguard's halving."""
@@ -120,6 +148,36 @@ def test_within_limits_gradient_ilc_steps_along_the_projected_arc(fmus, tmp_path
     for trial in range(1, 4):
         u = np.load(tmp_path / "limited" / "trials" / f"trial_{trial:04d}.npz")["u"]
         assert np.abs(u).max() == 0.25  # at the limit, never past it
+
+
+def test_on_the_valve_from_a_p_type_warm_start_newton_type_ilc_goes_1000_times_further(foreign_fmus, tmp_path):
+    """The valve (dead zone, pilot feedthrough, no FMU states: every column a whole trial) on a flow inside its
+    continuous range after a 0.5 s blend from rest, 20 ms over 4 s: P-type ILC for 30 trials, then Newton-type
+    norm-optimal ILC from its u_final.csv. The RMS error after 0.5 s falls 1000 times further within 3 trials
+    (measured: 3.46e-7 -> 2.9e-16 m3/s in one); where the warm start is still inside the dead zone (0 to 0.18 s)
+    the model is zero, and the law's details say so."""
+    import json
+    h, stop = 0.02, 4.0
+    t = np.arange(0.0, stop + h / 2, h)
+    x = np.clip(t / 0.5, 0.0, 1.0)
+    flow = (10 * x ** 3 - 15 * x ** 4 + 6 * x ** 5) * (2e-4 + 1e-4 * np.sin(2 * np.pi * t / stop))
+    np.savetxt(tmp_path / "flow.csv", np.column_stack([t, flow]), delimiter=",", header="time,q", comments="")
+    data = {"trials": 30,
+            "plant": {"fmu": str(foreign_fmus["valve"]), "inputs": ["i"], "outputs": ["q"], "record": [],
+                      "disturbance": "", "step_size": h, "stop_time": stop, "fixed_inputs": {"p_supply": 2e7}},
+            "reference": {"kind": "csv", "file": str(tmp_path / "flow.csv")},
+            "law": {"name": "p", "psi1": 0.0, "phi1": 0.0, "psi2": 1000.0, "phi2": 0.0, "lead_samples": 0,
+                    "q_cutoff_hz": 0.0}}
+    warm = IlcRun(from_dict(data), tmp_path / "p").run(progress=False, plots=False)
+    newton = {**data, "trials": 3, "law": {"name": "norm-optimal", "linearisation": "trajectory",
+                                           "model_update": "every-trial",
+                                           "initial_input_file": str(tmp_path / "p" / "u_final.csv")}}
+    result = IlcRun(from_dict(newton), tmp_path / "newton").run(progress=False, plots=False)
+    after = result.history.rms_error_after_half_s
+    assert after[0] == warm.history.rms_error_after_half_s[-1]  # trial 0 repeats the warm start
+    assert after[-1] <= 1e-3 * after[0] and np.all(np.diff(after) <= 0), after
+    details = json.loads((tmp_path / "newton" / "summary.json").read_text())["law_details"]
+    assert details["trajectory_model"]["inputs_that_move_nothing"] == {"i": [0.0, 0.18]}
 
 
 @pytest.mark.parametrize("law, message", [

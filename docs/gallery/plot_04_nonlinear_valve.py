@@ -5,8 +5,11 @@ A nonlinear plant
 A valve actuator (``examples/plants/valve_actuator.py``, pythonfmu) with a
 dead zone, saturation and a lag, and a flow that responds within the step.
 Its supply pressure is an input the law does not drive, held by
-``plant.fixed_inputs``. A PD-family law learns it; norm-optimal ILC, which
-needs a linear model, is refused before anything runs, with the reason.
+``plant.fixed_inputs``. A PD-family law learns it; norm-optimal ILC on pulse
+responses, which needs a linear model, is refused before anything runs, with
+the reason. Then the chain that works on such a plant: P-type ILC first, and
+norm-optimal ILC on the plant linearised along each trial from its
+``u_final.csv``.
 """
 
 import subprocess
@@ -46,3 +49,41 @@ print("written by the refused run:", sorted(p.name for p in (work / "norm-optima
 
 # %%
 figure = h.plot("ocl-pd")
+
+# %%
+# P-type ILC, then Newton-type norm-optimal ILC from its u_final.csv
+# ------------------------------------------------------------------
+# A flow inside the valve's continuous range after a 0.5 s blend from rest,
+# at 20 ms: the valve cannot save its FMU states, so each linearisation
+# simulates one whole trial per sample (N^2 steps), and a coarser grid keeps
+# it short. P-type ILC starts from rest; ``law.linearisation = "trajectory"``
+# with ``model_update = "every-trial"`` takes its last input as the warm start
+# and linearises the valve along every trial.
+import numpy as np  # noqa: E402
+
+h, stop = 0.02, 4.0
+t = np.arange(0.0, stop + h / 2, h)
+x = np.clip(t / 0.5, 0.0, 1.0)
+flow = (10 * x**3 - 15 * x**4 + 6 * x**5) * (2e-4 + 1e-4 * np.sin(2 * np.pi * t / stop))
+np.savetxt(work / "flow.csv", np.column_stack([t, flow]), delimiter=",", header="time,q", comments="")
+chain = {
+    "trials": 30,
+    "plant": {**data["plant"], "record": [], "step_size": h, "stop_time": stop},
+    "reference": {"kind": "csv", "file": str(work / "flow.csv")},
+    "law": {"name": "p", "psi1": 0.0, "phi1": 0.0, "psi2": 1000.0, "phi2": 0.0, "lead_samples": 0,
+            "q_cutoff_hz": 0.0},
+}
+warm = pyilc.IlcRun(pyilc.from_dict(chain), work / "p").run(progress=False, plots=False)
+newton = {**chain, "trials": 10,
+          "law": {"name": "norm-optimal", "linearisation": "trajectory", "model_update": "every-trial",
+                  "initial_input_file": str(work / "p" / "u_final.csv")}}
+learned = pyilc.IlcRun(pyilc.from_dict(newton), work / "newton").run(progress=False, plots=False)
+for label, run in (("p, 30 trials", warm), ("newton, 10 more", learned)):
+    after = run.history.rms_error_after_half_s
+    print(f"{label}: RMS flow error after 0.5 s {after[0]:.3g} -> {after[-1]:.3g} m3/s, "
+          f"{run.history.experiments.sum()} experiments")
+print("where the valve's model is zero (inside the dead zone), s:",
+      learned.law_details["trajectory_model"]["inputs_that_move_nothing"])
+
+# %%
+figure = learned.history.plot("newton")
