@@ -3,8 +3,9 @@ moment it finishes against a killed process (write and rename); the files
 reach the disk itself in a group commit, at most once a second and when the
 run ends or is interrupted, so a power loss loses at most the last second
 of trials, which a resume runs again from the intact prefix. What every
-trial shares is kept once per run (format 2, ``trials/run.npz``); a folder
-of format 1 still resumes and exports."""
+trial shares is kept once per run (from format 2, ``trials/run.npz``); a
+folder of format 1 or 2 still resumes (as it was) and exports; format 3
+counts each trial's FMU steps."""
 
 from __future__ import annotations
 
@@ -145,9 +146,27 @@ def test_an_interrupted_run_syncs_what_it_finished(fmus, tmp_path, monkeypatch):
     assert len(history_rows(tmp_path / "run")) == 3
 
 
+STEPS_COLUMN = 9
+"""history.csv's fmu_steps column (format 3), after trial, the errors, cos_beta, factor, wall_s and experiments."""
+
+
+def without_fmu_steps(rows: list[list[str]]) -> list[list[str]]:
+    return [r[:STEPS_COLUMN] + r[STEPS_COLUMN + 1:] for r in rows]
+
+
+def drop_fmu_steps(folder: Path) -> None:
+    """history.csv as formats 1 and 2 wrote it: no fmu_steps column."""
+    import csv
+    with (folder / "history.csv").open(newline="") as f:
+        rows = list(csv.reader(f))
+    assert rows[0][STEPS_COLUMN] == "fmu_steps"
+    with (folder / "history.csv").open("w", newline="") as f:
+        csv.writer(f).writerows(without_fmu_steps(rows))
+
+
 def as_format_1(folder: Path) -> None:
     """The folder as format 1 wrote it: every trial file with the arrays every trial shares, no trials/run.npz,
-    no [run_folder] table in config.toml."""
+    no [run_folder] table in config.toml, no fmu_steps in history.csv."""
     shared = dict(np.load(folder / "trials" / "run.npz"))
     for path in folder.glob("trials/trial_*.npz"):
         own = dict(np.load(path))
@@ -156,6 +175,7 @@ def as_format_1(folder: Path) -> None:
     (folder / "trials" / "run.npz").unlink()
     text = (folder / "config.toml").read_text()
     (folder / "config.toml").write_text(text[:text.index("\n[run_folder]")] + "\n")
+    drop_fmu_steps(folder)
 
 
 def test_a_format_1_folder_resumes_as_format_1_and_exports(fmus, whole, tmp_path):
@@ -167,12 +187,32 @@ def test_a_format_1_folder_resumes_as_format_1_and_exports(fmus, whole, tmp_path
     (out / "history.csv").write_text("".join(lines[:5]))
     assert RunFolder(out).format == 1
     result = run(short_data(fmus[2], 6), out)
-    assert errors_of(history_rows(out)) == errors_of(history_rows(whole))
+    assert errors_of(history_rows(out)) == errors_of(without_fmu_steps(history_rows(whole)))
     assert not (out / "trials" / "run.npz").exists() and "[run_folder]" not in (out / "config.toml").read_text()
     assert set(RUN_ARRAYS) <= set(np.load(out / "trials" / "trial_0005.npz").files)  # written as format 1 wrote
     assert result.metrics[-1].rms_error == float(history_rows(whole)[-1][2])
     export = export_run(out, tmp_path / "export")
     assert export.fmus[2].exists()
+
+
+def test_a_format_2_folder_resumes_as_format_2_without_counting_fmu_steps(fmus, whole, tmp_path):
+    out = copy_of(whole, tmp_path)
+    drop_fmu_steps(out)
+    (out / "config.toml").write_text((out / "config.toml").read_text().replace("format = 3", "format = 2"))
+    lines = (out / "history.csv").read_text().splitlines(keepends=True)
+    (out / "history.csv").write_text("".join(lines[:5]))  # trials 4 and 5 run again
+    assert RunFolder(out).format == 2
+    result = run(short_data(fmus[2], 6), out)
+    assert errors_of(history_rows(out)) == errors_of(without_fmu_steps(history_rows(whole)))
+    assert result.history.fmu_steps is None and "format = 2" in (out / "config.toml").read_text()
+
+
+def test_each_trial_counts_its_fmu_steps(whole):
+    """Format 3: a PD-family trial is its N = 500 steps, nothing more."""
+    import csv
+    with (whole / "history.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["fmu_steps"]) for r in rows] == [500] * 6 and "format = 3" in (whole / "config.toml").read_text()
 
 
 def test_runs_killed_at_random_moments_resume_to_the_uninterrupted_history(fmus, tmp_path):

@@ -121,10 +121,12 @@ def test_gradient_runs_on_the_arm_count_their_experiments(fmus, tmp_path):
         result = IlcRun(for_law(data, law), tmp_path / law).run(progress=False)
         rms[law] = [m.rms_error for m in result.metrics]
         with (tmp_path / law / "history.csv").open() as f:
-            counts = [int(row["experiments"]) for row in csv.DictReader(f)]
+            rows = list(csv.DictReader(f))
+        counts = [int(row["experiments"]) for row in rows]
         # trial 0 is the trial alone; then the reversed experiment (and the line search's), the free response once
         per_trial = 2 if law == "gradient" else 3
         assert counts == [1, per_trial + 1] + [per_trial] * 6
+        assert [int(row["fmu_steps"]) for row in rows] == [2000 * c for c in counts]  # each a whole trial at 1 ms
         assert all(b < a for a, b in zip(rms[law], rms[law][1:]))  # monotone on a linear plant
         summary = json.loads((tmp_path / law / "summary.json").read_text())
         assert summary["experiments_total"] == sum(counts)

@@ -46,6 +46,10 @@ def test_on_the_linear_arm_the_trajectory_model_gives_todays_norm_optimal_ilc(fm
     experiments = [m.experiments for m in trajectory.metrics]
     assert experiments[0] == 1 and experiments[1] == 1 + (3 + 1 + 100) + 1  # the trial, the model, one step tried
     assert all(e == 2 for e in experiments[2:])  # once: the model is kept, one step tried each
+    # FMU steps: the trial's N = 100; the model's 3 whole trials that chose the change, then the trial along which
+    # it is linearised and the change at sample j stepping from t_j to t_N (N (N + 3) / 2 in all); each step tried
+    model_steps = 3 * 100 + 100 * 103 // 2
+    assert list(trajectory.history.fmu_steps) == [100, 100 + model_steps + 100] + [200] * 4
 
 
 def test_on_the_friction_arm_newton_type_norm_optimal_learns_where_the_pulse_model_is_refused(fmus, tmp_path):

@@ -134,6 +134,9 @@ class TrajectoryLaw(LearningLaw):
     def experiments_run(self) -> int:
         return self._experiments
 
+    def fmu_steps_run(self, trial_steps: int) -> int:
+        return self.fmu_steps  # a changed trial from a saved state steps the rest of the trial only
+
     def details(self) -> dict:
         if self.name == "norm-optimal":
             out = {"solver": "dense", "weight_relative": self.config.law.norm_optimal_weight}

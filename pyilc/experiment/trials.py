@@ -77,8 +77,9 @@ class TrialOutcome:
     measurement noise (what the law learns from); ``size`` measures ``e``
     over all tracked outputs, ``per_output`` each one; ``experiments`` is
     the plant experiments this trial cost: itself and those the law ran to
-    compute its input (a gradient law's); ``law_state`` the law's
-    ``state()`` after computing this trial's input.
+    compute its input (a gradient law's), ``fmu_steps`` the FMU steps
+    they took; ``law_state`` the law's ``state()`` after computing this
+    trial's input.
     """
 
     index: int
@@ -93,6 +94,7 @@ class TrialOutcome:
     per_output: list[ErrorMeasures]
     experiments: int = 1
     law_state: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    fmu_steps: int = 0
 
 
 def tracking_error(trial: Trial, reference: np.ndarray, outputs: tuple[str, ...] | list[str]) -> np.ndarray:
@@ -146,9 +148,10 @@ def run_trials(plant, law: LearningLaw, reference: np.ndarray, outputs: tuple[st
     columns = [plant.recorded.index(name) for name in outputs]
     for i in range(len(history), trials):
         factors = law.factors(history)
-        before = law.experiments_run
+        before, steps_before = law.experiments_run, law.fmu_steps_run(n - 1)
         u_ff = law.feedforward(history, n, m)
         experiments = 1 + law.experiments_run - before
+        fmu_steps = n - 1 + law.fmu_steps_run(n - 1) - steps_before
         law_state = law.state()
         trial_noise = noise(i, (n, len(plant.recorded))) if noise is not None else None
         fb = law.feedback(history, reference)
@@ -160,7 +163,7 @@ def run_trials(plant, law: LearningLaw, reference: np.ndarray, outputs: tuple[st
         e, e_measured = reference - y, reference - y_measured
         outcome = TrialOutcome(i, trial, u_ff, y, y_measured, e, e_measured, factors, error_measures(e, time_grid),
                                [error_measures(e[:, [j]], time_grid) for j in range(e.shape[1])], experiments,
-                               law_state)
+                               law_state, fmu_steps)
         history.append(TrialData(trial.u, y_measured, e_measured))
         if on_trial is not None:
             on_trial(outcome)

@@ -97,6 +97,11 @@ class LearningLaw:
         """Plant experiments the law has run besides the trials (0 for most laws)."""
         return 0
 
+    def fmu_steps_run(self, trial_steps: int) -> int:
+        """FMU steps of those experiments: each a whole trial of
+        ``trial_steps`` steps, unless the law counts them itself."""
+        return self.experiments_run * trial_steps
+
     def details(self) -> dict:
         """What the law chose when it was set up (``summary.json``'s
         ``law_details``): nothing for most laws."""

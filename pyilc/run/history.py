@@ -27,11 +27,14 @@ HISTORY_FIELDS = ("trial", "max_abs_error", "rms_error", "rms_error_after_0.5s",
 (``rms_error:<name>``, ``max_abs_error:<name>`` for every tracked output)."""
 
 
-def history_fields(outputs: list[str], limited: bool = False) -> list[str]:
-    """The columns of ``history.csv``; ``limited`` (input limits set) adds
+def history_fields(outputs: list[str], limited: bool = False, fmu_steps: bool = False) -> list[str]:
+    """The columns of ``history.csv``; ``fmu_steps`` (a run folder of
+    format 3) adds ``fmu_steps`` after ``experiments``, the FMU steps the
+    trial and its experiments took; ``limited`` (input limits set) adds
     ``saturated_fraction``, the share of samples at a limit over all driven
     inputs."""
-    return [*HISTORY_FIELDS, *[f"{kind}:{name}" for name in outputs for kind in ("rms_error", "max_abs_error")],
+    return [*HISTORY_FIELDS, *(["fmu_steps"] if fmu_steps else []),
+            *[f"{kind}:{name}" for name in outputs for kind in ("rms_error", "max_abs_error")],
             *(["saturated_fraction"] if limited else [])]
 
 
@@ -41,9 +44,11 @@ class TrialMetrics:
     over all tracked outputs (their unit), the angle factor applied in the
     trial and its wall time (rewind plus stepping), s; ``per_output`` maps
     each tracked output to its (RMS, max |e|); ``experiments`` the plant
-    experiments the trial cost (itself and a gradient law's);
-    ``saturated_fraction`` the share of applied samples at an input limit
-    (None for a run without limits)."""
+    experiments the trial cost (itself and a gradient law's) and
+    ``fmu_steps`` the FMU steps they took (None in a run folder of format
+    2 or older, which does not count them); ``saturated_fraction`` the
+    share of applied samples at an input limit (None for a run without
+    limits)."""
 
     trial: int
     max_abs_error: float
@@ -56,13 +61,15 @@ class TrialMetrics:
     per_output: dict[str, tuple[float, float]] = field(default_factory=dict)
     experiments: int = 1
     saturated_fraction: float | None = None
+    fmu_steps: int | None = None
 
     @classmethod
-    def of_outcome(cls, outcome: TrialOutcome, outputs: list[str], limits: tuple | None = None) -> TrialMetrics:
+    def of_outcome(cls, outcome: TrialOutcome, outputs: list[str], limits: tuple | None = None,
+                   fmu_steps: bool = True) -> TrialMetrics:
         """The record of a finished trial (``experiment.trials.TrialOutcome``) whose
         tracked outputs are ``outputs``; with ``limits`` (lower, upper per
         input) also the share of its applied samples (steps 0 .. N-1, every
-        driven input) at a limit."""
+        driven input) at a limit; with ``fmu_steps`` its FMU steps."""
         s = outcome.size
         saturated = None
         if limits is not None:
@@ -72,7 +79,7 @@ class TrialMetrics:
                    s.max_abs_error_after_half_s, outcome.factors.cos_beta, outcome.factors.feedforward,
                    outcome.trial.wall_s,
                    {name: (m.rms_error, m.max_abs_error) for name, m in zip(outputs, outcome.per_output)},
-                   outcome.experiments, saturated)
+                   outcome.experiments, saturated, outcome.fmu_steps if fmu_steps else None)
 
     def row(self) -> list:
         """The ``history.csv`` row, floats written exactly (``repr``)."""
@@ -80,7 +87,8 @@ class TrialMetrics:
                   self.cos_beta, self.factor, self.wall_s]
         per_output = [repr(float(x)) for pair in self.per_output.values() for x in pair]
         limited = [] if self.saturated_fraction is None else [repr(float(self.saturated_fraction))]
-        return [self.trial] + [repr(float(x)) for x in values] + [self.experiments] + per_output + limited
+        steps = [] if self.fmu_steps is None else [self.fmu_steps]
+        return [self.trial] + [repr(float(x)) for x in values] + [self.experiments] + steps + per_output + limited
 
     @classmethod
     def from_row(cls, row: dict[str, str], outputs: list[str]) -> TrialMetrics:
@@ -90,7 +98,8 @@ class TrialMetrics:
                    float(row["rms_error_after_0.5s"]), float(row["max_abs_error_after_0.5s"]),
                    float(row["cos_beta"]), float(row["factor"]), float(row["wall_s"]), per_output,
                    int(row["experiments"]),
-                   float(row["saturated_fraction"]) if "saturated_fraction" in row else None)
+                   float(row["saturated_fraction"]) if "saturated_fraction" in row else None,
+                   int(row["fmu_steps"]) if "fmu_steps" in row else None)
 
 
 def outputs_of_header(header: list[str]) -> list[str]:
@@ -145,6 +154,13 @@ class RunHistory:
     experiments = _column("experiments", "Plant experiments each trial cost (itself and a gradient law's).", int)
 
     @property
+    def fmu_steps(self) -> np.ndarray | None:
+        """FMU steps each trial and its experiments took (None where the history does not count them)."""
+        if not self.records or self.records[0].fmu_steps is None:
+            return None
+        return np.array([m.fmu_steps for m in self.records], dtype=int)
+
+    @property
     def saturated_fraction(self) -> np.ndarray | None:
         """Share of applied samples at a limit per trial (None without limits)."""
         if not self.records or self.records[0].saturated_fraction is None:
@@ -164,8 +180,9 @@ class RunHistory:
         buffer = io.StringIO(newline="")
         writer = csv.writer(buffer)
         limited = bool(self.records) and self.records[0].saturated_fraction is not None
+        steps = bool(self.records) and self.records[0].fmu_steps is not None
         if header:
-            writer.writerow(history_fields(self.outputs, limited))
+            writer.writerow(history_fields(self.outputs, limited, steps))
         writer.writerows(m.row() for m in self.records)
         return buffer.getvalue()
 

@@ -56,9 +56,12 @@ LOCK_FILE = ".pyilc.lock"
 LAW_STATE_PREFIX = "law_state_"
 """Trial-file arrays that hold what the law carries from one trial to the next (``LearningLaw.state``)."""
 
-FORMAT = 2
-"""The run folder's format: 2 keeps what every trial shares (``RUN_ARRAYS``) once, in ``trials/run.npz``; 1 (no
-``[run_folder]`` table in ``config.toml``) kept it in every trial file."""
+FORMAT = 3
+"""The run folder's format: 3 counts each trial's FMU steps in ``history.csv`` (``fmu_steps``); 2 keeps what every
+trial shares (``RUN_ARRAYS``) once, in ``trials/run.npz``, as 3 does; 1 (no ``[run_folder]`` table in
+``config.toml``) kept it in every trial file. A folder keeps its format when the run resumes."""
+FORMATS = (1, 2, 3)
+"""The formats this pyilc reads and resumes."""
 RUN_ARRAYS = ("time", "reference", "output_names", "recorded_names", "input_names")
 """The trial arrays that are the same in every trial of a run."""
 
@@ -166,10 +169,16 @@ class RunFolder:
         return self._format
 
     def _format_of(self, table: Any) -> int:
-        """The format ``config.toml``'s ``[run_folder]`` table gives; without one, 2 where ``trials/run.npz``
-        exists (a table edited away), else 1."""
+        """The format ``config.toml``'s ``[run_folder]`` table gives; without one (a table edited away), 3 where
+        ``history.csv``'s header has ``fmu_steps``, 2 where ``trials/run.npz`` exists, else 1."""
         given = table.get("format") if isinstance(table, dict) else None
-        return given if given is not None else (FORMAT if self.run_arrays_path.exists() else 1)
+        if given is not None:
+            return given
+        if self.history_path.is_file():
+            with self.history_path.open(errors="replace") as f:
+                if "fmu_steps" in f.readline().strip().split(","):
+                    return 3
+        return 2 if self.run_arrays_path.exists() else 1
 
     def check_destination(self) -> None:
         """A RunFolderError when the folder cannot hold a run: it is a file,
@@ -217,17 +226,17 @@ class RunFolder:
             raise RunFolderError(f"{self.config_path} is not a valid run configuration: {exc}") from None
         hashes = data.get(FILE_HASHES, {})
         folder_format = self._format_of(data.get(RUN_FOLDER_TABLE, {}))
-        if folder_format not in (1, FORMAT):
+        if folder_format not in FORMATS:
             raise RunFolderError(f"{self.config_path} gives run_folder.format = {folder_format!r}; this pyilc reads "
-                                 f"formats 1 and {FORMAT}")
+                                 f"formats {', '.join(map(str, FORMATS[:-1]))} and {FORMATS[-1]}")
         return StoredConfig(config, dict(hashes) if isinstance(hashes, dict) else {}, _missing_keys(data, config),
                             folder_format)
 
     def _config_text(self, config: RunConfig, hashes: dict[str, str]) -> str:
         text = to_toml(config, hashes)
         if self.format >= 2:
-            text += (f"\n[{RUN_FOLDER_TABLE}]  # how this folder keeps its trials: format 2 keeps what every trial "
-                     f"shares in trials/run.npz\nformat = {self.format}\n")
+            text += (f"\n[{RUN_FOLDER_TABLE}]  # how this folder keeps its trials: from format 2 what every trial "
+                     f"shares is in trials/run.npz; from 3 history.csv counts FMU steps\nformat = {self.format}\n")
         return text
 
     def check_or_write_config(self, config: RunConfig, hashes: dict[str, str] | None = None) -> bool:
@@ -292,6 +301,11 @@ class RunFolder:
     def trial_path(self, index: int) -> Path:
         return self.trials_dir / f"trial_{index:04d}.npz"
 
+    @property
+    def counts_fmu_steps(self) -> bool:
+        """Whether ``history.csv`` has the ``fmu_steps`` column (format 3 on)."""
+        return self.format >= 3
+
     def load_finished(self, outputs: list[str], shape: tuple[int, int] | None = None,
                       limited: bool = False) -> FinishedTrials:
         """The intact finished trials, in order: rows of ``history.csv``
@@ -304,7 +318,7 @@ class RunFolder:
         text = self.history_path.read_text(errors="replace")
         rows = list(csv.reader(io.StringIO(text, newline="")))
         header, body = (rows[0], rows[1:]) if rows else ([], [])
-        if header != history_fields(outputs, limited):
+        if header != history_fields(outputs, limited, self.counts_fmu_steps):
             raise RunFolderError(f"{self.history_path}'s columns are not this run's ({', '.join(header[:4])}...); "
                                  "use another --out folder")
         torn_last = bool(body) and not text.endswith("\n")
@@ -386,7 +400,7 @@ class RunFolder:
 
     def save_trial(self, index: int, law_state: dict[str, np.ndarray] | None = None, **arrays: np.ndarray) -> None:
         """The trial's arrays (and the law's state, ``LAW_STATE_PREFIX``) as
-        ``trials/trial_NNNN.npz``, whole or not at all; in format 2 the
+        ``trials/trial_NNNN.npz``, whole or not at all; from format 2 the
         arrays every trial shares (``RUN_ARRAYS``) go to ``trials/run.npz``
         once."""
         states = {LAW_STATE_PREFIX + k: v for k, v in (law_state or {}).items()}
@@ -420,7 +434,7 @@ class RunFolder:
             return f"{self.run_arrays_path.relative_to(self.path)} is truncated or not a run's arrays file"
 
     def load_trial(self, index: int) -> dict[str, np.ndarray]:
-        """Every array of trial ``index``: its own and, in format 2, the ones
+        """Every array of trial ``index``: its own and, from format 2, the ones
         every trial shares (``trials/run.npz``), by name."""
         with np.load(self.trial_path(index)) as z:
             arrays = {k: z[k] for k in z.files}
@@ -433,7 +447,7 @@ class RunFolder:
 
     @staticmethod
     def _measured(arrays: dict[str, np.ndarray], shared: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """``arrays`` with what format 2 leaves out of a trial file derived: ``y_measured`` (``y`` when the trial
+        """``arrays`` with what formats 2 and 3 leave out of a trial file derived: ``y_measured`` (``y`` when the trial
         had no measurement noise) and ``e_measured`` (``reference - y_measured``, as the trial computed it)."""
         if "y_measured" not in arrays and "y" in arrays:
             arrays["y_measured"] = arrays["y"]

@@ -161,7 +161,7 @@ class IlcRun:
                                    output_names=list(outputs), recorded_names=list(plant.recorded),
                                    input_names=list(cfg.plant.inputs))
             self._last_trial = outcome
-            m = TrialMetrics.of_outcome(outcome, outputs, plant.input_limits)
+            m = TrialMetrics.of_outcome(outcome, outputs, plant.input_limits, self.folder.counts_fmu_steps)
             self.folder.append_history(m)
             result.metrics.append(m)
             result.ran += 1
