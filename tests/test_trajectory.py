@@ -185,3 +185,43 @@ def test_on_the_friction_arm_it_is_the_independent_modal_models_jacobian(fmus):
     late = np.zeros_like(expected)
     late[:, :, 1:] = expected[:, :, :-1]
     assert np.abs(model.responses - late).max() > 1e-2 * scale
+
+
+def test_the_memory_estimate_bounds_what_a_linearisation_holds(fmus):
+    """tracemalloc's peak over one central-difference linearisation of the friction arm (N = 300) and the
+    norm-optimal factor on it, after one of the same to warm up (imports, the compiled loop): below the estimate
+    and above half of it (measured: 0.80 of it at N = 300 and N = 600)."""
+    import tracemalloc
+    from pyilc.laws.norm_optimal import NormOptimalLaw
+    from pyilc.model.trajectory import linearisation_bytes
+    options = PlantOptions(fmu=str(fmus[2]), step_size=0.01, stop_time=3.0, record=[],
+                           parameters={"hub_coulomb": 0.05, "b_hub": 0.01})
+    with FmuPlant(options=options) as p:
+        n = p.options.n_steps
+        u = (0.3 * np.sin(2 * np.pi * np.arange(n + 1) / n))[:, None]
+        NormOptimalLaw.on_matrix(linearise_along(p, u, ["tip_angle"], workers=1).lifted(), 1, 1, 0.01)
+        tracemalloc.start()
+        try:
+            model = linearise_along(p, u, ["tip_angle"], workers=1)
+            NormOptimalLaw.on_matrix(model.lifted(), 1, 1, 0.01)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    assert model.scheme == "central"
+    estimate = linearisation_bytes(n, 1, 1)
+    assert estimate == 8 * (3 * 300 * 301 + 2 * 300 * 300)
+    assert 0.5 * estimate < peak <= estimate, (peak, estimate)
+
+
+def test_a_linearisation_that_would_not_fit_in_memory_is_refused_with_the_estimate(fmus, tmp_path):
+    """0.1 ms over 6 s: N = 60,000, about 144 GB for the model; refused before anything runs, nothing written."""
+    from pyilc.errors import ConfigError
+    from pyilc.experiment.config import from_dict
+    from pyilc.run.runner import IlcRun
+    config = from_dict({"trials": 2, "plant": {"fmu": str(fmus[2]), "step_size": 1e-4, "record": []},
+                        "law": {"name": "norm-optimal", "linearisation": "trajectory"}})
+    with pytest.raises(ConfigError, match=r"law.linearisation = \"trajectory\" on 60000 steps needs about 144 GB of "
+                                          r"memory for the plant linearised along a trial .* is available \(coarsen "
+                                          r"plant.step_size or shorten plant.stop_time\)"):
+        IlcRun(config, tmp_path / "run").run(progress=False, plots=False)
+    assert not (tmp_path / "run").exists()

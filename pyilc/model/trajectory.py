@@ -40,6 +40,17 @@ FORWARD_LIMIT = 1e-6
 the change and at half of it) is below this share of the column's largest value; else central differences."""
 
 
+def linearisation_bytes(samples: int, inputs: int, outputs: int) -> int:
+    """The memory a linearisation along a trial of ``samples`` steps holds at
+    its peak, bytes: the responses of each sign of central differences and
+    their mean (N (N+1) m p doubles each), the lifted G and norm-optimal
+    ILC's G^T G (about N^2 m p and (m N)^2 doubles); 40 N^2 bytes for one
+    input and one output. The FMU states saved along the trial come on top
+    (the FMU's own size, N of them)."""
+    n, m, p = samples, inputs, outputs
+    return 8 * (3 * n * (n + 1) * m * p + n * n * m * p + (m * n) ** 2)
+
+
 @dataclass
 class TrajectoryModel:
     """The lifted Jacobian of the tracked outputs along one trial.

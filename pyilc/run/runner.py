@@ -19,6 +19,7 @@ from ..errors import ConfigError, RunStoppedError
 from ..experiment.config import RunConfig, has_input_limits
 from ..experiment.setup import Experiment
 from ..experiment.trials import TrialOutcome, zero_input_error
+from ..model.trajectory import linearisation_bytes
 from ..signals import ErrorMeasures
 from .history import RunHistory, TrialMetrics
 from .plots import plot_tracking, save as save_figure
@@ -255,7 +256,9 @@ def trial_file_bytes(config: RunConfig) -> int:
 def check_capacity(config: RunConfig, out_dir: Path) -> None:
     """A ConfigError, before anything runs, when the run's trial files would
     not fit on the disk of ``out_dir``, or the trials it keeps in memory
-    (every trial's u, y and e, and one trial's signals) in the memory that is free."""
+    (every trial's u, y and e, and one trial's signals; with
+    ``law.linearisation = "trajectory"`` the model's matrices,
+    ``linearisation_bytes``) in the memory that is free."""
     n = int(round(config.plant.stop_time / config.plant.step_size)) + 1
     m, p = len(config.plant.inputs), len(config.plant.tracked)
     disk = config.trials * trial_file_bytes(config)
@@ -269,6 +272,12 @@ def check_capacity(config: RunConfig, out_dir: Path) -> None:
                           f"{existing} has {_size(free_disk)} free (shorten plant.stop_time, coarsen plant.step_size "
                           "or run fewer trials)")
     free_memory = _available_memory()
+    model = linearisation_bytes(n - 1, m, p) if config.law.linearisation == "trajectory" else 0
+    if free_memory is not None and model > 0 and memory + model > free_memory:
+        raise ConfigError(f"law.linearisation = \"trajectory\" on {n - 1} steps needs about {_size(model)} of memory "
+                          f"for the plant linearised along a trial (its N x N responses, the lifted G and G^T G: "
+                          f"about 40 N^2 bytes per input and output), beside {_size(memory)} for the trials; "
+                          f"{_size(free_memory)} is available (coarsen plant.step_size or shorten plant.stop_time)")
     if free_memory is not None and memory > free_memory:
         raise ConfigError(f"{config.trials} trials of {n} samples need about {_size(memory)} of memory; "
                           f"{_size(free_memory)} is available (shorten plant.stop_time, coarsen plant.step_size "
