@@ -99,6 +99,36 @@ def test_within_limits_the_constrained_update_solves_on_the_trajectory_model(fmu
     assert np.abs(u).max() <= 0.4
 
 
+def test_each_update_says_what_its_model_predicted_and_what_the_trial_gave(fmus, tmp_path):
+    """law_details.predictions: per accepted step, the RMS error G_i predicts for the next trial and the one its
+    simulation gave, which is the recorded trial's. On the linear arm they agree (G is the plant); on the friction
+    arm the first steps' models are far from the plant (measured: 0.465 predicted against 0.149, then 2.1e-6
+    against 0.0125), the later ones exact (from trial 4 to 4 digits)."""
+    import json
+    for name, parameters, trials in (("linear", {}, 3), ("friction", FRICTION, 6)):
+        result = IlcRun(from_dict(data(fmus[2], trials, parameters, model_update="every-trial")),
+                        tmp_path / name).run(progress=False, plots=False)
+        predictions = json.loads((tmp_path / name / "summary.json").read_text())["law_details"]["predictions"]
+        assert [t for t, _, _ in predictions] == list(range(1, trials))
+        assert all(simulated == result.metrics[t].rms_error for t, _, simulated in predictions)
+        ratios = [predicted / simulated for _, predicted, simulated in predictions]
+        if name == "linear":
+            np.testing.assert_allclose(ratios, 1.0, rtol=1e-6)
+        else:
+            assert ratios[0] > 2 and ratios[1] < 0.01 and abs(ratios[-1] - 1) < 1e-3, ratios
+
+
+def test_analyze_on_the_friction_arm_says_where_the_trajectory_models_predictions_are(fmus):
+    from pyilc.analysis.analyze import analyze
+    config = from_dict(data(fmus[2], 3, FRICTION, model_update="every-trial"))
+    with pytest.raises(IdentificationError) as refused:
+        analyze(config)
+    message = str(refused.value)
+    assert "differ by" in message and "model-free" not in message
+    assert message.endswith("summary.json's law_details.predictions gives, for every update, the RMS error its model "
+                            "predicted beside the one the trial gave")
+
+
 @pytest.mark.slow
 def test_within_limits_it_reaches_the_bounded_optimum_of_the_nonlinear_problem(fmus, tmp_path):
     """The friction arm with its motor limit, limits -+0.4 N.m, 20 ms over 3 s, the sine (the optimum has 70 of

@@ -24,7 +24,7 @@ import numpy as np
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, svds
 from tqdm import tqdm
 
-from ..errors import ConfigError
+from ..errors import ConfigError, IdentificationError
 from ..experiment.setup import Experiment, build_law, initial_input
 from ..experiment.trials import TrialOutcome, run_trials
 from ..laws import LearningLaw, NormOptimalLaw, PDLaw, TrialData
@@ -358,7 +358,17 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     with Experiment(config, cache_dir) as experiment:
         plant = experiment.plant
         options = plant.options
-        lifted = identify(plant, cache_dir, outputs, initial_input(config))
+        try:
+            lifted = identify(plant, cache_dir, outputs, initial_input(config))
+        except IdentificationError as exc:
+            if config.law.linearisation != "trajectory":
+                raise
+            raise IdentificationError(
+                "analyze predicts from pulse responses about one operating point, which this plant refuses "
+                f"({str(exc).removesuffix('; try a model-free law')}). "
+                "The run's law solves on the plant linearised along each trial (law.linearisation = \"trajectory\"), "
+                "which analyze does not predict: run it; summary.json's law_details.predictions gives, for every "
+                "update, the RMS error its model predicted beside the one the trial gave") from None
         units = {name: plant.unit(name) for name in [*outputs, *options.inputs]}
         lifted_run = LiftedRun(lifted, experiment.reference, outputs, plant.recorded)
         law = build_law(config, plant, lifted=lifted, experiment_plant=lifted_run.plant)

@@ -25,6 +25,10 @@ Gauss-Newton direction, where a larger weight (Levenberg-Marquardt's way)
 turns it towards the gradient's, which learned slower on the friction arm
 (docs: the nonlinear arm).
 
+Each accepted step also says how far the model it was chosen on saw: the
+RMS error G_i predicts for the next trial, e_i - G_i (u_(i+1) - u_i),
+beside the one its simulation gave (``details()["predictions"]``).
+
 Norm-optimal ILC's step is ``NormOptimalLaw.on_matrix``'s; this wrapper
 decides the model, runs the experiments and keeps the count, so the laws
 themselves still know nothing of FMI."""
@@ -37,6 +41,7 @@ from ..feedback import PDFeedback
 from ..laws import LearningLaw, TrialData
 from ..laws.norm_optimal import NormOptimalLaw
 from ..laws.realization import power_iteration
+from ..signals import root_mean_square
 from ..model.trajectory import TrajectoryModel, linearise_along
 from .config import RunConfig
 
@@ -69,25 +74,25 @@ class TrajectoryLaw(LearningLaw):
         self.every_trial = config.law.model_update == "every-trial"
         self.model: TrajectoryModel | None = None
         self._step: NormOptimalLaw | None = None  # norm-optimal ILC on the model's G
-        self._gain: np.ndarray | None = None  # gradient ILC: the model's G
+        self._gain: np.ndarray | None = None  # the model's lifted G
         self.gain_squared: float | None = None  # gradient ILC: |G|_2^2
         self._experiments = 0
         self.fmu_steps = 0
         self.retries = 0
         self.steps_refused = 0
+        self.predictions: list[list[float]] = []  # [trial, RMS error G_i predicted, RMS error simulated]
 
     def _linearise(self, about: np.ndarray, inputs: int) -> None:
         self.model = linearise_along(self.plant, about, self.tracked)
         self._experiments += self.model.experiments
         self.fmu_steps += self.model.fmu_steps
-        gain = self.model.lifted()
+        gain = self._gain = self.model.lifted()
         if self.name == "norm-optimal":
             # factored once per model: with model_update = "once" every update solves on the same G
             self._step = NormOptimalLaw.on_matrix(gain, inputs, len(self.tracked), self.step_size,
                                                   self.config.law.norm_optimal_weight)
             self._step.input_limits = self.input_limits
         else:
-            self._gain = gain
             size = gain.shape[1]
             self.gain_squared = power_iteration(lambda x: gain.T @ (gain @ x), np.ones(size) / np.sqrt(size), 100)
 
@@ -119,13 +124,21 @@ class TrajectoryLaw(LearningLaw):
             trial = self.plant.run_trial(u)
             self._experiments += 1
             self.fmu_steps += n - 1
-            after = float(np.sum((self.reference - trial.columns(self.tracked))[1:] ** 2))
+            error = self.reference - trial.columns(self.tracked)
+            after = float(np.sum(error[1:] ** 2))
             if after <= before:
                 self.retries += attempt
+                self.predictions.append([len(history), self._predicted_rms(base, u), root_mean_square(error)])
                 return u
         self.retries += MAX_RETRIES
         self.steps_refused += 1
         return base.u.copy()  # no step lowered the error: the last input again
+
+    def _predicted_rms(self, base: TrialData, u: np.ndarray) -> float:
+        """The RMS error the model predicts for input ``u``: e - G (u - u_base) on t_1..t_N, e at t_0 as it was."""
+        n, p = base.e.shape[0] - 1, base.e.shape[1]
+        moved = (self._gain @ (u - base.u)[:-1].T.reshape(-1)).reshape(p, n).T
+        return root_mean_square(np.vstack([base.e[:1], base.e[1:] - moved]))
 
     def feedback(self, history: list[TrialData], reference: np.ndarray) -> PDFeedback | None:
         return None
@@ -145,7 +158,7 @@ class TrajectoryLaw(LearningLaw):
         out |= {"linearisation": "trajectory", "model_update": self.config.law.model_update,
                 "safeguard": {"line_search": "halving", "max_retries": MAX_RETRIES, "retries": self.retries,
                               "steps_refused": self.steps_refused},
-                "fmu_steps": self.fmu_steps}
+                "fmu_steps": self.fmu_steps, "predictions": self.predictions}
         if self.model is not None:
             out["trajectory_model"] = self.model.details()
         return out
