@@ -207,6 +207,19 @@ def test_a_format_2_folder_resumes_as_format_2_without_counting_fmu_steps(fmus, 
     assert result.history.fmu_steps is None and "format = 2" in (out / "config.toml").read_text()
 
 
+def test_a_folder_whose_config_predates_the_newer_keys_resumes(fmus, whole, tmp_path):
+    """config.toml as pyilc wrote it before plant.input_rate_max and law.linearisation existed: the run resumes
+    with their values of then (no rate limit, the pulse model) to the uninterrupted history."""
+    out = copy_of(whole, tmp_path)
+    text = (out / "config.toml").read_text()
+    assert "input_rate_max = inf\n" in text and 'linearisation = "pulse"\n' in text
+    (out / "config.toml").write_text(text.replace("input_rate_max = inf\n", "").replace('linearisation = "pulse"\n', ""))
+    lines = (out / "history.csv").read_text().splitlines(keepends=True)
+    (out / "history.csv").write_text("".join(lines[:5]))  # trials 4 and 5 run again
+    run(short_data(fmus[2], 6), out)
+    assert errors_of(history_rows(out)) == errors_of(history_rows(whole))
+
+
 def test_each_trial_counts_its_fmu_steps(whole):
     """Format 3: a PD-family trial is its N = 500 steps, nothing more."""
     import csv

@@ -352,6 +352,10 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     """
     if not factors or not all(0.0 <= f <= 2.0 for f in factors):
         raise ConfigError(f"angle factors {list(factors)} must be one or more values of 1 + cos b, in [0, 2]")
+    if config.plant.input_rate_steps() is not None:
+        raise ConfigError(f"plant.input_rate_max = {config.plant.input_rate_max!r}: analyze identifies the plant "
+                          "with pulses, which a rate limit clips, and its predictions do not limit the rate; run "
+                          "the law with `pyilc run`")
     trials = trials or config.trials
     outputs = tuple(config.plant.tracked)
     bar = tqdm(total=3 + len(factors), unit="stage", desc="analyze", leave=False, disable=not progress or None)

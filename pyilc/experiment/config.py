@@ -162,7 +162,7 @@ MAX_STEPS = 10**8
 """The most steps a trial may have (plant.stop_time / plant.step_size)."""
 NAME_LIST_KEYS = {"plant.inputs", "plant.outputs", "plant.record", "law.feedback_outputs"}
 PER_OUTPUT_KEYS = {"reference.amplitude", "reference.period"}
-LIMIT_KEYS = {"plant.input_min", "plant.input_max"}
+LIMIT_KEYS = {"plant.input_min", "plant.input_max", "plant.input_rate_max"}
 
 
 @dataclass
@@ -366,6 +366,13 @@ def validate(config: RunConfig) -> RunConfig:
     for k, name in enumerate(p.inputs):
         _require(lower[k] < upper[k], f"plant.input_min = {lower[k]!r} must be below plant.input_max = {upper[k]!r} "
                  f"(input {name})")
+    try:
+        rates = p.per_input("input_rate_max")
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    for name, rate in zip(p.inputs, rates):
+        _require(rate > 0, f"plant.input_rate_max = {rate!r} must be > 0 (input {name}'s unit per second; inf for "
+                 "none)")
     _require(p.step_size > 0, f"plant.step_size = {p.step_size} must be > 0 s")
     _require(p.stop_time >= 2 * p.step_size, f"plant.stop_time = {p.stop_time} must be >= 2 * plant.step_size")
     steps = p.stop_time / p.step_size

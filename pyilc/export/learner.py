@@ -65,6 +65,9 @@ def _check_learnable(config: RunConfig) -> None:
         learnable = [name for name in law_names() if law_entry(name).learner is not None]
         raise ConfigError(f"law.name = {config.law.name!r}: the learner FMU runs {', '.join(learnable)}; run this "
                           "law with `pyilc run`, or export its learned controller with `pyilc export`")
+    if config.plant.input_rate_steps() is not None:
+        raise ConfigError(f"plant.input_rate_max = {config.plant.input_rate_max!r}: the learner FMU does not limit "
+                          "its input's rate (run the law with `pyilc run`)")
     if config.law.linearisation != "pulse":
         raise ConfigError(f"law.linearisation = {config.law.linearisation!r}: the learner FMU runs a model compiled "
                           "in; it cannot linearise the plant along each trial, which takes experiments on the plant "

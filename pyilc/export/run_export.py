@@ -65,6 +65,9 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMet
     if has_input_limits(config):
         notes.append("the run clipped its inputs at plant.input_min / input_max; the exported controller does not "
                      "clip its command (its feed-forward is inside the limits, its feedback may leave them)")
+    if plant.input_rate_steps() is not None:
+        notes.append("the run limited its inputs' rate (plant.input_rate_max); the exported controller does not "
+                     "(its command may move faster than the run's applied inputs did)")
     if config.noise_std or config.disturbance_amplitude:
         notes.append("the run had measurement noise or a disturbance; the system files have neither, so they "
                      "replay the learned controller, not the run's last trial")

@@ -35,6 +35,7 @@ typedef struct {
     const double *kp, *kd;         /* (m, p) */
     const double *noise;           /* (n+1, n_out) or NULL */
     const double *u_min, *u_max;   /* (m,) limits of the applied input, or NULL */
+    const double *rate_step;       /* (m,) largest change of the applied input from one sample to the next, or NULL */
     double *u;                     /* (n+1, m), written */
     double *y;                     /* (n+1, n_out), written */
     double *e_previous;            /* (p,), scratch */
@@ -143,6 +144,14 @@ int pyilc_run_trial(pyilc_trial *t)
                 }
             }
             if (j >= 0) for (int c = 0; c < p; c++) t->e_previous[c] = e[c];
+        }
+        if (t->rate_step && k > 0) {  /* at most rate_step from the input applied before, as plant.limit_rate */
+            const double *previous = t->u + (size_t)(k - 1) * m;
+            for (int i = 0; i < m; i++) {
+                double lo = previous[i] - t->rate_step[i], hi = previous[i] + t->rate_step[i];
+                if (u[i] < lo) u[i] = lo;
+                if (u[i] > hi) u[i] = hi;
+            }
         }
         if (t->u_min) {  /* the applied input clipped at the actuator's limits, as plant.clip_to_limits */
             for (int i = 0; i < m; i++) {

@@ -63,6 +63,13 @@ class Trial:
         return self.outputs[:, [self.output_names.index(n) for n in names]]
 
 
+def limit_rate(values: list[float], previous, steps) -> list[float]:
+    """Each value moved at most ``steps`` from the ``previous`` applied
+    one: clipped at previous - step and previous + step, the compiled
+    loop's way."""
+    return clip_to_limits(values, [b - s for b, s in zip(previous, steps)], [b + s for b, s in zip(previous, steps)])
+
+
 def clip_to_limits(values: list[float], lower, upper) -> list[float]:
     """Each value clipped at its input's limits, the compiled loop's way
     (a value below the lower limit becomes it, then one above the upper;
@@ -240,8 +247,12 @@ class FmuPlant:
         """Every output recorded, in the order of a trial's columns (``PlantOptions.recorded``)."""
         try:
             limits = self.options.input_limits()
+            rate_steps = self.options.input_rate_steps()
         except ValueError as exc:
             raise PlantError(str(exc)) from None
+        self.input_rate_steps: tuple[float, ...] | None = None if rate_steps is None else tuple(rate_steps.tolist())
+        """The largest change of each driven input's applied value from one sample to the next
+        (``PlantOptions.input_rate_steps``), or None for no rate limit."""
         self.input_limits: tuple[tuple[float, ...], tuple[float, ...]] | None = \
             None if limits is None else (tuple(limits[0].tolist()), tuple(limits[1].tolist()))
         """(lower, upper) of each driven input's applied value, or None for no limits."""
@@ -598,11 +609,14 @@ class FmuPlant:
         if status > 1:
             raise self._fail("reading the outputs", 0, status)
         ff = u_ff.tolist()  # Python floats: per-step numpy indexing costs more than the FMU's step
-        limits = self.input_limits
+        limits, rate_steps = self.input_limits, self.input_rate_steps
         for k in range(n):
             uk = [a + b for a, b in zip(ff[k], feedback(k, outputs[k]))] if feedback is not None else ff[k]
+            if rate_steps is not None and k > 0:
+                uk = limit_rate(uk, previous, rate_steps)
             if limits is not None:
                 uk = clip_to_limits(uk, *limits)
+            previous = uk
             if a_in.grouped:
                 for j, position in enumerate(a_in.positions):
                     val_in[position] = uk[j]
@@ -682,6 +696,9 @@ class FmuPlant:
         n, m = opts.n_steps, len(opts.inputs)
         u = np.asarray(u, dtype=float).reshape(n + 1, m)
         changes = np.asarray(changes, dtype=float).reshape(m)
+        if self.input_rate_steps is not None:
+            raise PlantError("the responses along a trial with plant.input_rate_max are not built yet: a change "
+                             "of the input at one sample moves the rate-limited samples after it")
         if self._in_access.grouped or self._out_access.grouped:
             raise PlantError("the responses along a trial are computed for scalar inputs and outputs; the FMU's "
                              "driven or recorded variables are arrays")
@@ -863,6 +880,8 @@ class FmuPlant:
             t.exo = doubles(self._exo)
         if self.input_limits is not None:
             t.u_min, t.u_max = (doubles(np.array(limit, dtype=float)) for limit in self.input_limits)
+        if self.input_rate_steps is not None:
+            t.rate_step = doubles(np.array(self.input_rate_steps, dtype=float))
         t.u, t.y = ffi.from_buffer("double[]", u), ffi.from_buffer("double[]", y)
         return t, doubles, keep
 

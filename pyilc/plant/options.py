@@ -66,6 +66,12 @@ class PlantOptions:
         input or one per input, their units; -inf and inf: none): the
         feed-forward plus the feedback is clipped at every step, and the
         recorded input is what the FMU got.
+    input_rate_max : float or list[float]
+        Largest rate of each driven input's applied value, its unit per
+        second (a number for every input or one per input; inf: none): from
+        the second sample on, the applied input moves at most
+        ``input_rate_max * step_size`` from the one applied before it, then
+        ``input_min``/``input_max`` clip it; the first sample is free.
     rewind : str
         ``"auto"`` (FMU state if the FMU can, else reset), ``"state"`` or
         ``"reset"``.
@@ -88,6 +94,7 @@ class PlantOptions:
     exogenous_file: str = ""
     input_min: float | list[float] = -math.inf
     input_max: float | list[float] = math.inf
+    input_rate_max: float | list[float] = math.inf
     rewind: str = "auto"
     loop: str = "auto"
 
@@ -128,19 +135,31 @@ class PlantOptions:
                 return f"plant.exogenous_file {self.exogenous_file}: {', '.join(both)} is also in {kind}"
         return ""
 
+    def per_input(self, key: str) -> list[float]:
+        """The key ``input_min``, ``input_max`` or ``input_rate_max`` as one
+        value per driven input (a ValueError naming the key for a list of
+        another length)."""
+        m = len(self.inputs)
+        value = getattr(self, key)
+        values = [float(value)] * m if not isinstance(value, list) else [float(v) for v in value]
+        if len(values) != m:
+            raise ValueError(f"plant.{key} = {value!r} must be a number or {m} values, one per driven input "
+                             f"({', '.join(self.inputs)})")
+        return values
+
     def limits_per_input(self) -> tuple[list[float], list[float]]:
         """``input_min`` and ``input_max`` as one value per driven input (a
         ValueError naming the key for a list of another length)."""
-        m = len(self.inputs)
-        out = []
-        for key in ("input_min", "input_max"):
-            value = getattr(self, key)
-            values = [float(value)] * m if not isinstance(value, list) else [float(v) for v in value]
-            if len(values) != m:
-                raise ValueError(f"plant.{key} = {value!r} must be a number or {m} values, one per driven input "
-                                 f"({', '.join(self.inputs)})")
-            out.append(values)
-        return out[0], out[1]
+        return self.per_input("input_min"), self.per_input("input_max")
+
+    def input_rate_steps(self) -> np.ndarray | None:
+        """The largest change of each driven input's applied value from one
+        sample to the next, ``input_rate_max * step_size`` (its unit), or
+        None when no input has a finite rate limit."""
+        rates = self.per_input("input_rate_max")
+        if not any(math.isfinite(r) for r in rates):
+            return None
+        return np.array(rates) * self.step_size
 
     def input_limits(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(lower, upper), one value per driven input, or None when no input

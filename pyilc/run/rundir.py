@@ -30,6 +30,7 @@ import csv
 import hashlib
 import io
 import json
+import math
 import os
 import shutil
 import zipfile
@@ -93,7 +94,7 @@ def _config_difference(a: dict, b: dict, prefix: str = "") -> str | None:
     return None
 
 
-NEWER_KEYS = {"law.linearisation": "pulse"}
+NEWER_KEYS = {"law.linearisation": "pulse", "plant.input_rate_max": math.inf}
 """Keys added after run folders were first written, with the value a folder that lacks them ran with: a
 ``config.toml`` without them is not cut short."""
 

@@ -1,0 +1,122 @@
+"""Actuator rate limits (issue 35, item 3, first step): ``plant.input_rate_max``
+(the input's unit per second) moves the applied input at most rate * h from
+the one applied before it, then the amplitude limits clip it, in both
+loops alike; the FMU gets what is recorded; a PD-family law learns within
+it; what does not honour a rate limit yet (the model-based laws, analyze,
+the learner, the responses along a trial) refuses it by name."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pyilc.errors import ConfigError, PlantError
+from pyilc.experiment.config import from_dict
+from pyilc.experiment.setup import build_law, open_plant, reference_trajectory
+from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.run.runner import IlcRun
+
+RATE = 2.0  # N.m/s: at 10 ms steps, 0.02 N.m from one sample to the next
+
+
+def options(fmu, **more) -> PlantOptions:
+    return PlantOptions(fmu=str(fmu), step_size=0.01, stop_time=0.5, record=[], input_rate_max=RATE, **more)
+
+
+def test_a_step_request_is_applied_as_a_ramp_at_the_rate_limit_then_clipped(fmus):
+    """A request of 0.25 N.m at sample 0 (free), 0 to sample 4, 1 N.m from sample 5 and -1 N.m from sample 30,
+    with |u| <= 0.3: the applied input falls by 0.02 N.m a sample to 0.17, rises by 0.02 a sample until the
+    amplitude limit clips it at 0.3 (sample 11), holds, and falls by 0.02 a sample from sample 30."""
+    with FmuPlant(options=options(fmus[2], input_min=-0.3, input_max=0.3)) as plant:
+        request = np.zeros((51, 1))
+        request[0], request[5:30], request[30:] = 0.25, 1.0, -1.0
+        applied = plant.run_trial(request).u[:, 0]
+    expected = np.zeros(51)
+    expected[0] = 0.25
+    for k in range(1, 50):  # by hand: one sample's room 0.02 N.m around the one before, then the amplitude
+        expected[k] = min(0.3, max(-0.3, min(expected[k - 1] + 0.02, max(expected[k - 1] - 0.02, request[k, 0]))))
+    expected[50] = expected[49]
+    np.testing.assert_allclose(applied, expected, rtol=0, atol=1e-12)
+    assert applied[1] == pytest.approx(0.23) and applied[4] == pytest.approx(0.17)
+    assert applied[5] == pytest.approx(0.19) and applied[10] == pytest.approx(0.29) and applied[11] == 0.3
+    assert applied[29] == 0.3 and applied[30] == pytest.approx(0.28)
+    assert np.abs(np.diff(applied[:50])).max() <= 0.02 * (1 + 1e-12)
+
+
+def test_the_fmu_receives_the_rate_limited_input(fmus):
+    """The limited trial's outputs, bit for bit, are those of an unlimited trial fed its recorded input."""
+    request = np.zeros((51, 1))
+    request[5:] = 1.0
+    with FmuPlant(options=options(fmus[2])) as plant:
+        limited = plant.run_trial(request)
+    unlimited = PlantOptions(fmu=str(fmus[2]), step_size=0.01, stop_time=0.5, record=[])
+    with FmuPlant(options=unlimited) as plant:
+        replayed = plant.run_trial(limited.u)
+    assert np.abs(np.diff(limited.u[:, 0])).max() < 1.0  # the request's jump did not pass
+    np.testing.assert_array_equal(limited.outputs, replayed.outputs)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_both_loops_limit_alike_with_feedback_and_amplitude_limits(fmus, version):
+    data = {"plant": {"fmu": str(fmus[version]), "step_size": 5e-3, "stop_time": 2.0, "input_min": -0.4,
+                      "input_max": 0.4, "input_rate_max": 3.0},
+            "law": {"name": "ocl-pd-beta", "lead_samples": 90}}
+    runs = []
+    for loop in ("compiled", "python"):
+        config = from_dict({**data, "plant": {**data["plant"], "loop": loop}})
+        with open_plant(config) as plant:
+            law = build_law(config, plant)
+            trial = plant.run_trial(np.full((401, 1), 0.3), law.feedback([], reference_trajectory(config)))
+            runs.append((trial.u, trial.outputs))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    steps = np.abs(np.diff(runs[0][0][:-1, 0]))
+    assert steps.max() == pytest.approx(3.0 * 5e-3)  # the feedback asks for more than the rate allows
+    assert np.abs(runs[0][0]).max() <= 0.4
+
+
+def test_a_pd_family_law_learns_within_the_rate_limit(fmus, tmp_path):
+    """ocl-pd-beta on the arm at 5 ms over 6 s, 10 trials, inputs moving at most 2 N.m/s: every trial's applied
+    input within the rate from its second sample and at it somewhere (0.2 % to 19 % of the samples), the error
+    falling (measured: 1.053 -> 0.0835 rad; 0.0814 after 30 trials, 0.0816 without the limit)."""
+    data = {"trials": 10, "plant": {"fmu": str(fmus[2]), "step_size": 5e-3, "input_rate_max": 2.0},
+            "law": {"name": "ocl-pd-beta", "lead_samples": 90}}
+    result = IlcRun(from_dict(data), tmp_path / "run").run(progress=False, plots=False)
+    for m in result.metrics:
+        u = np.load(tmp_path / "run" / "trials" / f"trial_{m.trial:04d}.npz")["u"][:-1, 0]
+        assert 2.0 * 5e-3 * (1 - 1e-12) <= np.abs(np.diff(u)).max() <= 2.0 * 5e-3 * (1 + 1e-12)
+    rms = [m.rms_error for m in result.metrics]
+    assert rms[-1] < 0.1 * rms[0], rms
+
+
+@pytest.mark.parametrize("law", ["norm-optimal", "gradient", "gradient-cg"])
+def test_the_model_based_laws_refuse_a_rate_limit_by_name(fmus, law):
+    with pytest.raises(ConfigError, match=f"plant.input_rate_max = 2.0: {law} does not take a rate limit yet"):
+        from_dict({"plant": {"fmu": str(fmus[2]), "input_rate_max": 2.0}, "law": {"name": law}})
+
+
+@pytest.mark.parametrize("rate, message", [
+    (0.0, "plant.input_rate_max = 0.0 must be > 0 (input tau's unit per second; inf for none)"),
+    (-1.0, "plant.input_rate_max = -1.0 must be > 0"),
+    ([1.0, 2.0], "plant.input_rate_max = [1.0, 2.0] must be a number or 1 values, one per driven input"),
+    ("fast", "plant.input_rate_max = 'fast' must be a number (inf for none)"),
+])
+def test_a_bad_rate_limit_is_refused_by_name(fmus, rate, message):
+    with pytest.raises(ConfigError) as refused:
+        from_dict({"plant": {"fmu": str(fmus[2]), "input_rate_max": rate}})
+    assert message in str(refused.value)
+
+
+def test_what_does_not_limit_the_rate_yet_refuses_it(fmus, tmp_path):
+    from pyilc.analysis.analyze import analyze
+    from pyilc.export.learner import build_learner
+    config = from_dict({"plant": {"fmu": str(fmus[2]), "step_size": 0.01, "stop_time": 0.5, "input_rate_max": 2.0},
+                        "law": {"lead_samples": 10}})
+    with pytest.raises(ConfigError, match="analyze identifies the plant with pulses, which a rate limit clips"):
+        analyze(config)
+    with pytest.raises(ConfigError, match="the learner FMU does not limit its input's rate"):
+        build_learner(config, tmp_path / "learner")
+    assert not (tmp_path / "learner").exists()
+    with FmuPlant(options=options(fmus[2])) as plant:
+        with pytest.raises(PlantError, match="the responses along a trial with plant.input_rate_max are not built"):
+            plant.changed_input_responses(np.zeros((51, 1)), np.array([1e-3]), ["tip_angle"])
