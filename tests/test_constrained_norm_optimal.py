@@ -90,3 +90,46 @@ def test_on_the_arm_it_reaches_the_bounded_least_squares_optimum(fmus):
     assert rms[-1] <= 1.1 * best_rms
     assert rms[-1] == pytest.approx(best_rms, rel=1e-6)
     assert rms[-1] < 0.2 * rms[0]
+
+
+@pytest.mark.parametrize("solver", ["riccati", "dense"])
+@pytest.mark.parametrize("channels", [(1, 1), (2, 2)], ids=["siso", "mimo"])
+def test_one_update_with_a_rate_limit_is_the_bounded_least_squares_solution_on_the_increments(solver, channels):
+    """plant.input_rate_max's rows: |v_k - v_(k-1)| <= s for the new input v = u + du. Independently, in the
+    increments z = (v_0, v_1 - v_0, ..., v_(N-1) - v_(N-2)) the limit is a box, v = C z (C: lower-triangular
+    ones per input), and scipy's bounded least squares solves min |e - G (C z - u)|^2 + w |C z - u|^2 over it.
+    The costs agree to 1e-10 relative (measured: 6e-12 and, on the realisation, 7e-12), the inputs to 1e-4 of
+    the largest (4.7e-7 and 4.7e-6 absolute: Clarabel's gap tolerance, 1e-10, bounds the cost, not the point)."""
+    m, p = channels
+    n = 60
+    g = pulse_responses(n, m, p)
+    law = NormOptimalLaw(g, 0.01, weight=1e-3, solver=solver)
+    steps = np.array([0.01, 0.02][:m])
+    law.input_rate_steps = steps
+    rng = np.random.default_rng(7)
+    u = np.cumsum(np.clip(0.005 * rng.standard_normal((n + 1, m)), -steps, steps), axis=0)  # within the rate
+    reference = 3.0 * np.sin(np.linspace(0, 3, n + 1))[:, None] * np.ones(p)
+    y = np.zeros((n + 1, p))
+    G = lifted_matrix(g)
+    y[1:] = (G @ u[:-1].T.ravel()).reshape(p, n).T
+    e = reference - y
+    new = law.learning_update([TrialData(u, y, e)])
+
+    C = np.kron(np.eye(m), np.tril(np.ones((n, n))))  # input-major, as G's columns
+    u_flat = u[:-1].T.ravel()
+    stacked = np.vstack([G @ C, np.sqrt(law.weight) * C])
+    target = np.concatenate([e[1:].T.ravel() + G @ u_flat, np.sqrt(law.weight) * u_flat])
+    low = np.concatenate([np.r_[-np.inf, np.full(n - 1, -s)] for s in steps])
+    high = np.concatenate([np.r_[np.inf, np.full(n - 1, s)] for s in steps])
+    best = C @ lsq_linear(stacked, target, bounds=(low, high), method="bvls", tol=1e-14).x
+    expected = best.reshape(m, n).T
+
+    def cost(v: np.ndarray) -> float:
+        return float(np.sum((target[:p * n] - G @ v) ** 2) + law.weight * np.sum((v - u_flat) ** 2))
+
+    assert abs(cost(new[:-1].T.ravel()) - cost(best)) <= 1e-10 * cost(best)
+    np.testing.assert_allclose(new[:-1], expected, rtol=0, atol=1e-4 * np.abs(expected).max())
+    moved = np.abs(np.diff(new[:-1], axis=0))
+    assert np.all(moved <= steps * (1 + 1e-6))
+    assert np.sum(moved >= steps * (1 - 1e-6)) > n // 10  # the rate limit binds
+    assert law.details()["constrained"]["rate_steps"] == steps.tolist()

@@ -1,9 +1,12 @@
-"""Actuator rate limits (issue 35, item 3, first step): ``plant.input_rate_max``
-(the input's unit per second) moves the applied input at most rate * h from
-the one applied before it, then the amplitude limits clip it, in both
-loops alike; the FMU gets what is recorded; a PD-family law learns within
-it; what does not honour a rate limit yet (the model-based laws, analyze,
-the learner, the responses along a trial) refuses it by name."""
+"""Actuator rate limits (issue 35, item 3): ``plant.input_rate_max`` (the
+input's unit per second) moves the applied input at most rate * h from the
+one applied before it, then the amplitude limits clip it, in both loops
+alike; the FMU gets what is recorded; a PD-family law learns within it;
+norm-optimal ILC's identification pulses fit inside it and its constrained
+update has rows for it (the update itself is checked against an independent
+solver in ``test_constrained_norm_optimal.py``); what does not honour a rate
+limit yet (the gradient laws, the trajectory model, analyze, the learner)
+refuses it by name."""
 
 from __future__ import annotations
 
@@ -89,10 +92,45 @@ def test_a_pd_family_law_learns_within_the_rate_limit(fmus, tmp_path):
     assert rms[-1] < 0.1 * rms[0], rms
 
 
-@pytest.mark.parametrize("law", ["norm-optimal", "gradient", "gradient-cg"])
-def test_the_model_based_laws_refuse_a_rate_limit_by_name(fmus, law):
-    with pytest.raises(ConfigError, match=f"plant.input_rate_max = 2.0: {law} does not take a rate limit yet"):
-        from_dict({"plant": {"fmu": str(fmus[2]), "input_rate_max": 2.0}, "law": {"name": law}})
+@pytest.mark.parametrize("law, what", [({"name": "gradient"}, "gradient"), ({"name": "gradient-cg"}, "gradient-cg"),
+                                       ({"name": "norm-optimal", "linearisation": "trajectory"},
+                                        "the plant linearised along the trial")])
+def test_what_does_not_take_a_rate_limit_yet_is_refused_by_name(fmus, law, what):
+    with pytest.raises(ConfigError, match=f"plant.input_rate_max = 2.0: {what} does not take a rate limit yet; "
+                                          "norm-optimal ILC on pulse responses"):
+        from_dict({"plant": {"fmu": str(fmus[2]), "input_rate_max": 2.0}, "law": law})
+
+
+def test_the_identification_pulses_fit_inside_the_rate_limit(fmus):
+    """About zero input at 10 ms with 2 N.m/s: the pulses of 0.01 and 0.02 N.m fall back to 0 within one
+    sample's 0.02 N.m; the linear arm's response per N.m is the one identified without the limit (pulses of 1
+    and 2 N.m), to 1e-9 of its largest value."""
+    from pyilc.model.lifted import identify
+    found = {}
+    for rate in (RATE, np.inf):
+        with FmuPlant(options=PlantOptions(fmu=str(fmus[2]), step_size=0.01, stop_time=0.5, record=[],
+                                           input_rate_max=rate)) as plant:
+            found[rate] = identify(plant, tracked=["tip_angle"])
+    assert found[RATE].amplitudes == [pytest.approx(0.01)] and found[np.inf].amplitudes == [1.0]
+    limited, free = found[RATE].responses["tip_angle"], found[np.inf].responses["tip_angle"]
+    np.testing.assert_allclose(limited, free, rtol=0, atol=1e-9 * np.abs(free).max())
+
+
+def test_norm_optimal_ilc_learns_within_the_rate_limit(fmus, tmp_path):
+    """The arm at 20 ms over 3 s, the smooth sine of 0.2 rad, |tau'| <= 15 N.m/s (its unconstrained optimum moves
+    at up to 25): every trial within the rate, at it on part of the trial, the error 1000 times below the first
+    trial's after one update (measured: 0.1389 -> 1.300e-4 rad; scipy's least_squares on the increments, bounded,
+    finds 1.306e-4, no lower)."""
+    data = {"trials": 3, "plant": {"fmu": str(fmus[2]), "step_size": 0.02, "stop_time": 3.0, "record": [],
+                                   "input_rate_max": 15.0},
+            "reference": {"kind": "smooth-sine", "period": 3.0, "amplitude": 0.2}, "law": {"name": "norm-optimal"}}
+    result = IlcRun(from_dict(data), tmp_path / "run").run(progress=False, plots=False)
+    rms = [m.rms_error for m in result.metrics]
+    assert rms[1] < 1e-3 * rms[0] and rms[2] <= rms[1] * (1 + 1e-9), rms
+    u = np.load(tmp_path / "run" / "trials" / "trial_0002.npz")["u"][:-1, 0]
+    moved = np.abs(np.diff(u))
+    assert moved.max() <= 15.0 * 0.02 * (1 + 1e-9) and np.sum(moved >= 15.0 * 0.02 * (1 - 1e-6)) >= 3
+    assert result.law_details["constrained"]["rate_steps"] == [pytest.approx(0.3)]
 
 
 @pytest.mark.parametrize("rate, message", [
@@ -112,7 +150,8 @@ def test_what_does_not_limit_the_rate_yet_refuses_it(fmus, tmp_path):
     from pyilc.export.learner import build_learner
     config = from_dict({"plant": {"fmu": str(fmus[2]), "step_size": 0.01, "stop_time": 0.5, "input_rate_max": 2.0},
                         "law": {"lead_samples": 10}})
-    with pytest.raises(ConfigError, match="analyze identifies the plant with pulses, which a rate limit clips"):
+    with pytest.raises(ConfigError, match="analyze's predictions run the law on the lifted model, which does not "
+                                          "limit the input's rate"):
         analyze(config)
     with pytest.raises(ConfigError, match="the learner FMU does not limit its input's rate"):
         build_learner(config, tmp_path / "learner")

@@ -353,8 +353,8 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     if not factors or not all(0.0 <= f <= 2.0 for f in factors):
         raise ConfigError(f"angle factors {list(factors)} must be one or more values of 1 + cos b, in [0, 2]")
     if config.plant.input_rate_steps() is not None:
-        raise ConfigError(f"plant.input_rate_max = {config.plant.input_rate_max!r}: analyze identifies the plant "
-                          "with pulses, which a rate limit clips, and its predictions do not limit the rate; run "
+        raise ConfigError(f"plant.input_rate_max = {config.plant.input_rate_max!r}: analyze's predictions run the "
+                          "law on the lifted model, which does not limit the input's rate as the plant does; run "
                           "the law with `pyilc run`")
     trials = trials or config.trials
     outputs = tuple(config.plant.tracked)

@@ -180,6 +180,7 @@ def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: L
     law.linearisation = setup.linearisation
     law.initial_input = setup.initial_input()
     law.input_limits = config.plant.input_limits()
+    law.input_rate_steps = config.plant.input_rate_steps()
     return law
 
 

@@ -74,6 +74,11 @@ class LearningLaw:
     projected onto them after the Q filter, so the learning does not wind
     up past what the actuator can apply (None: no limits)."""
 
+    input_rate_steps: np.ndarray | None = None
+    """The largest change of each input from one sample to the next
+    (``PlantOptions.input_rate_steps``), for a law that bounds it in its
+    update (norm-optimal's constrained QP); None: no rate limit."""
+
     def feedforward(self, history: list[TrialData], n: int, inputs: int = 1) -> np.ndarray:
         """Feed-forward input of trial len(history), shape (n, inputs)
         (``initial_input``, or zeros, for the first), inside ``input_limits``."""

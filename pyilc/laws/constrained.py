@@ -1,6 +1,8 @@
 """Norm-optimal ILC inside actuator limits: each update solves
 
     min |e - G du|^2 + w |du|^2   subject to   lower <= u + du <= upper
+                                  and, with a rate limit s per sample,
+                                  |(u + du)_k - (u + du)_(k-1)| <= s, k >= 1
 
 exactly (to the QP solver's tolerance), as a sparse QP on a state-space
 realisation of the pulse responses: the input changes du_0..du_(N-1) and the
@@ -73,9 +75,12 @@ class ConstrainedUpdate:
         self.iterations = 0
         """Interior-point iterations of the last update."""
 
-    def input_change(self, error: np.ndarray, u: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    def input_change(self, error: np.ndarray, u: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                     rate_steps: np.ndarray | None = None) -> np.ndarray:
         """du (N, m) for the error on samples 1..N, (N, p), and the input on
-        samples 0..N-1, (N, m), each input kept within [lower, upper] (m,)."""
+        samples 0..N-1, (N, m), each input kept within [lower, upper] (m,)
+        and, with ``rate_steps`` (m,), moving at most that much from one
+        sample to the next (two rows per input and sample, on du_k - du_(k-1))."""
         from scipy import sparse
         import clarabel  # only a constrained update needs the QP solver
 
@@ -94,6 +99,19 @@ class ConstrainedUpdate:
             rows.append(sparse.csc_matrix((np.full(len(columns), sign), (np.arange(len(columns)), columns)),
                                           shape=(len(columns), self.size)))
             bounds.append(sign * limit[finite])
+        if rate_steps is not None:
+            for i, step in enumerate(np.asarray(rate_steps, dtype=float)):
+                if not np.isfinite(step):
+                    continue
+                later, earlier = order[1:, i], order[:-1, i]
+                moved = u[1:, i] - u[:-1, i]
+                count = n - 1
+                for sign in (1.0, -1.0):  # sign (du_k - du_(k-1)) <= step - sign (u_k - u_(k-1))
+                    rows.append(sparse.csc_matrix(
+                        (np.concatenate([np.full(count, sign), np.full(count, -sign)]),
+                         (np.tile(np.arange(count), 2), np.concatenate([later, earlier]))),
+                        shape=(count, self.size)))
+                    bounds.append(step - sign * moved)
         constraints = sparse.vstack(rows, format="csc")
         cones = [clarabel.ZeroConeT(self._dynamics.shape[0]),
                  clarabel.NonnegativeConeT(constraints.shape[0] - self._dynamics.shape[0])]

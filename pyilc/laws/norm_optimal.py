@@ -134,14 +134,14 @@ class NormOptimalLaw(LearningLaw):
         self._factor = cho_factor(gram, overwrite_a=True, check_finite=False)
 
     def learning_update(self, history: list[TrialData]) -> np.ndarray:
-        """The next input; with ``input_limits`` the constrained update
-        (``constrained.ConstrainedUpdate``): the same minimum, subject to
-        the limits on every sample."""
+        """The next input; with ``input_limits`` or ``input_rate_steps`` the
+        constrained update (``constrained.ConstrainedUpdate``): the same
+        minimum, subject to the limits on every sample."""
         last = history[-1]
         # unchecked: a non-finite error gives a non-finite input, which the plant refuses
         # and a prediction shows as NaN
         u = last.u.copy()
-        if self.input_limits is None:
+        if self.input_limits is None and self.input_rate_steps is None:
             u[:-1] += self.input_change(last.e[1:])
         else:
             u[:-1] += self.constrained_change(last.e[1:], last.u[:-1])
@@ -157,13 +157,16 @@ class NormOptimalLaw(LearningLaw):
 
     def constrained_change(self, error: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The input change (N, m) minimising the norm-optimal cost with
-        u + du inside ``input_limits`` on every sample: the sparse QP on the
-        realisation (Riccati solver), else the dense one on G."""
+        u + du inside ``input_limits`` and ``input_rate_steps`` on every
+        sample: the sparse QP on the realisation (Riccati solver), else the
+        dense one on G."""
         if self._constrained is None:
             self._constrained = ConstrainedUpdate(self.weight, self.samples, self.inputs,
                                                   system=self.system if self.solver_used == "riccati" else None,
                                                   gain=self.G)
-        return self._constrained.input_change(error, u, *self.input_limits)
+        limits = self.input_limits if self.input_limits is not None else \
+            (np.full(self.inputs, -np.inf), np.full(self.inputs, np.inf))
+        return self._constrained.input_change(error, u, *limits, self.input_rate_steps)
 
     def details(self) -> dict:
         """The solver used, the absolute weight and, for the Riccati solver,
@@ -171,9 +174,11 @@ class NormOptimalLaw(LearningLaw):
         largest identified value, and the Hankel singular values it was
         chosen from (relative to the largest, the first order + 2)."""
         out = {"solver": self.solver_used, "weight_absolute": self.weight}
-        if self.input_limits is not None:
+        if self.input_limits is not None or self.input_rate_steps is not None:
             out["constrained"] = {"qp": "sparse, on the realisation" if self.solver_used == "riccati" else "dense",
                                   "qp_solver": "Clarabel", "tolerance": QP_TOLERANCE}
+            if self.input_rate_steps is not None:
+                out["constrained"]["rate_steps"] = [float(x) for x in self.input_rate_steps]
         if self.solver_used == "riccati":
             s = self.system.hankel_singular_values
             out["realisation"] = {"order": self.system.order, "pulse_error": self.system.pulse_error,

@@ -163,20 +163,43 @@ def check_responds(lifted: LiftedPlant, inputs: list[str] | tuple[str, ...], out
 def pulse_scale(plant, base: np.ndarray, i: int, sample: int = 0, sign: float = 1.0) -> float:
     """The signed size of the unit pulse on input ``i`` at ``sample``: in
     the direction ``sign``, 1 or less where the input's limits
-    (``FmuPlant.input_limits``) leave less room that way from the input
-    identified about, so that neither pulse is clipped (both pulses'
-    responses are divided by their amplitudes); the other way where the
-    input sits at its limit in that direction (a learned input at its upper
-    limit is pulsed downward)."""
-    if plant.input_limits is None:
+    (``FmuPlant.input_limits``) or its rate limit
+    (``FmuPlant.input_rate_steps``: the pulse's rise from the sample before
+    and its fall to the sample after) leave less room that way about
+    ``base``, so that neither pulse is clipped (both pulses' responses are
+    divided by their amplitudes); the other way where the input leaves no
+    room in that direction (a learned input at its upper limit is pulsed
+    downward)."""
+    if plant.input_limits is None and plant.input_rate_steps is None:
         return sign
-    lower, upper = plant.input_limits[0][i], plant.input_limits[1][i]
     for direction in (sign, -sign):
-        room = upper - base[sample, i] if direction > 0 else base[sample, i] - lower
+        room = _room(plant, base, i, sample, direction)
         if room > 0:
             return direction * min(1.0, room / SUPERPOSITION_AMPLITUDE)
-    raise IdentificationError(f"input {plant.options.inputs[i]} = {float(base[sample, i])!r} at sample {sample} "
-                              f"lies outside its limits [{lower!r}, {upper!r}]: no pulse can be applied about it")
+    where = f"input {plant.options.inputs[i]} = {float(base[sample, i])!r} at sample {sample}"
+    if plant.input_limits is not None:
+        lower, upper = plant.input_limits[0][i], plant.input_limits[1][i]
+        if not lower < base[sample, i] < upper:
+            raise IdentificationError(f"{where} lies outside its limits [{lower!r}, {upper!r}]: no pulse can be "
+                                      "applied about it")
+    raise IdentificationError(f"{where} moves at its rate limit ({plant.input_rate_steps[i]!r} a sample, "
+                              "plant.input_rate_max) into and out of that sample: no pulse fits about it")
+
+
+def _room(plant, base: np.ndarray, i: int, sample: int, direction: float) -> float:
+    """How far input ``i`` may move from ``base`` at ``sample`` in ``direction`` (+1 or -1) within its limits and
+    its rate limit, the samples before and after kept."""
+    room = np.inf
+    if plant.input_limits is not None:
+        lower, upper = plant.input_limits[0][i], plant.input_limits[1][i]
+        room = upper - base[sample, i] if direction > 0 else base[sample, i] - lower
+    if plant.input_rate_steps is not None:
+        step = plant.input_rate_steps[i]
+        if sample > 0:  # the rise from the sample before
+            room = min(room, step - direction * (base[sample, i] - base[sample - 1, i]))
+        if sample + 1 < base.shape[0] - 1:  # the fall to the sample after (the last sample is never applied)
+            room = min(room, step - direction * (base[sample, i] - base[sample + 1, i]))
+    return room
 
 
 SETTLED = 1e-3
@@ -252,7 +275,7 @@ def _largest_samples(about: np.ndarray | None) -> tuple[list[int], list[float]] 
 
 def _cache_key(plant, about: np.ndarray | None) -> str:
     """What an identification depends on, hashed: the FMU file, its parameters, fixed and exogenous inputs,
-    input limits, the input identified about, the signals, step size and horizon."""
+    input and rate limits, the input identified about, the signals, step size and horizon."""
     options = plant.options
     description = [hashlib.sha256(Path(plant.fmu).read_bytes()).hexdigest(),
                    sorted(options.parameters.items()), options.step_size, options.n_steps,
@@ -261,6 +284,8 @@ def _cache_key(plant, about: np.ndarray | None) -> str:
         description.append(sorted(options.fixed_inputs.items()))
     if plant.input_limits is not None:
         description.append([list(limit) for limit in plant.input_limits])
+    if plant.input_rate_steps is not None:
+        description.append(["rate", list(plant.input_rate_steps)])
     for name, series in sorted(plant.exogenous.items()):
         description.append([name, hashlib.sha256(np.ascontiguousarray(series, dtype=float).tobytes()).hexdigest()])
     if about is not None:
@@ -283,6 +308,12 @@ def _measure(plant, about: np.ndarray | None, rest: Trial, samples: list[int] | 
     m, n = len(options.inputs), options.n_steps + 1
     samples, signs = samples or [0] * m, signs or [1.0] * m
     base = _input_about(plant, about)
+    if plant.input_rate_steps is not None and not np.array_equal(rest.u[:-1], base[:-1]):
+        k, i = np.argwhere(rest.u[:-1] != base[:-1])[0]
+        raise IdentificationError(f"the input identified about is not what the plant applies under "
+                                  f"plant.input_rate_max and its limits: {options.inputs[i]} at t = "
+                                  f"{k * options.step_size:g} s is {float(base[k, i])!r}, applied "
+                                  f"{float(rest.u[k, i])!r}; identify about an input within them")
     free = {name: rest.output(name) for name in plant.recorded}
     responses = {name: np.empty((n, m)) for name in plant.recorded}
     superposition, amplitudes = [], []
@@ -394,6 +425,8 @@ class LiftedTrials:
 
     input_limits = None
     """The lifted model predicts without clipping: no limits."""
+    input_rate_steps = None
+    """Nor rate limits."""
 
     def __init__(self, lifted: LiftedPlant, options, recorded: list[str] | tuple[str, ...]):
         self.lifted = lifted
