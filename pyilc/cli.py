@@ -366,7 +366,7 @@ def cmd_learner(args: argparse.Namespace) -> int:
     for note in result.notes:
         print(f"note: {note}")
     print(f"each simulation of {result.ssp} is one trial: run `OMSimulator --stopTime={config.plant.stop_time:g} "
-          f"{result.ssp}` (or examples/fmpy_master.py) once per trial")
+          f"{result.ssp}` (or another co-simulation master that orders the loop by its dependencies) once per trial")
     return 0
 
 
