@@ -159,3 +159,19 @@ def test_what_does_not_limit_the_rate_yet_refuses_it(fmus, tmp_path):
     with FmuPlant(options=options(fmus[2])) as plant:
         with pytest.raises(PlantError, match="the responses along a trial with plant.input_rate_max are not built"):
             plant.changed_input_responses(np.zeros((51, 1)), np.array([1e-3]), ["tip_angle"])
+
+
+def test_the_pulse_takes_the_room_the_rate_leaves_on_both_sides():
+    """At sample 1 of 0, 0.005, 0.012 N.m with 0.02 N.m a sample: upward the rise from 0 leaves 0.015 and the fall
+    to 0.012 leaves 0.027, so the unit pulse is 0.015 / 2 (its double must fit too); downward 0.025 and 0.013."""
+    from pyilc.model.lifted import pulse_scale
+
+    class Plant:
+        class options:
+            inputs = ["tau"]
+        input_limits = None
+        input_rate_steps = (0.02,)
+
+    base = np.array([[0.0], [0.005], [0.012], [0.012]])
+    assert pulse_scale(Plant(), base, 0, 1, 1.0) == pytest.approx(0.015 / 2, rel=1e-12)
+    assert pulse_scale(Plant(), base, 0, 1, -1.0) == pytest.approx(-0.013 / 2, rel=1e-12)

@@ -172,6 +172,7 @@ class _Plant:
         inputs = ["tau"]
 
     input_limits = ((-0.4,), (0.4,))
+    input_rate_steps = None
 
 
 @pytest.mark.parametrize("base, sign, expected", [
