@@ -356,6 +356,20 @@ def _print_loop_files(result) -> None:
     print(f"wrote {result.ssp}" + (f" and {result.osp}" if result.osp else ""))
 
 
+def _tracked_unit(config) -> str:
+    """" <unit>" of the configuration's tracked outputs, as their FMU declares it ("" where they share none, or
+    the FMU cannot be read here)."""
+    from .plant.fmu import variable_facts
+    from .signals import common_unit
+    tracked = list(config.plant.tracked)
+    try:
+        facts = variable_facts(config.plant.fmu, tracked)
+    except (PyilcError, OSError, KeyError):
+        return ""
+    unit = common_unit({name: f.unit for name, f in facts.items()}, tracked)
+    return f" {unit}" if unit else ""
+
+
 def cmd_learner(args: argparse.Namespace) -> int:
     if args.report is not None:
         return _report_store(args.report, args.out, args.expect_trials, not args.no_plots)
@@ -383,9 +397,10 @@ def _report_store(store_dir: Path, out: Path | None, expect_trials: int | None, 
     if not len(h):
         print(f"{store.path}: no trial finished yet")
         return 0
+    unit = _tracked_unit(store.config)
     print(f"{store.path}: {len(h)} trials of {store.config.law.name}; RMS error {h.rms_error[0]:.4g} -> "
-          f"{h.rms_error[-1]:.4g} ({h.rms_error[0] / h.rms_error[-1]:.3g}x), max |e| {h.max_abs_error[0]:.4g} -> "
-          f"{h.max_abs_error[-1]:.4g}")
+          f"{h.rms_error[-1]:.4g}{unit} ({h.rms_error[0] / h.rms_error[-1]:.3g}x), max |e| "
+          f"{h.max_abs_error[0]:.4g} -> {h.max_abs_error[-1]:.4g}{unit}")
     if not plots:
         return 0
     from .run.plots import save as save_figure
@@ -411,7 +426,8 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="pyilc", description="Iterative learning control of a flexible arm FMU.")
+    parser = argparse.ArgumentParser(prog="pyilc", description="Iterative learning control over any FMI 2 or 3 co-simulation FMU (the "
+                                                          "flexible arm by default).")
     parser.add_argument("--version", action="version", version=f"pyilc {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -479,7 +495,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     tune = sub.add_parser("tune", help="search the gains that are robust over plant variations",
                           description="Grid search over the PD gains of both parts, the lead and the Q cut-off: "
-                                      "minimises the worst tip RMS error after N trials over the plant variations, "
+                                      "minimises the worst RMS error of the tracked outputs (their unit) after N trials "
+                                      "over the plant variations, "
                                       "among the points with no rise after trial 3 on any. Writes OUT/tune.csv "
                                       "and OUT/tuned.toml (a config for pyilc run).")
     _common(tune)

@@ -337,7 +337,7 @@ def test_a_store_of_another_configuration_or_other_gains_is_refused(runs, fmus, 
     assert len(store_history(store)) == 1
 
 
-def test_a_store_reads_as_a_run_and_exports_the_controller_of_its_next_trial(runs, tmp_path):
+def test_a_store_reads_as_a_run_and_exports_the_controller_of_its_next_trial(runs, tmp_path, capsys):
     """read_store gives the store's history and configuration; `pyilc export STORE` builds the controller the
     learner would apply next (its feed-forward, the feedback with the next angle factor), and that controller in
     a loop with the plant gives the learner's next simulation exactly."""
@@ -363,6 +363,9 @@ def test_a_store_reads_as_a_run_and_exports_the_controller_of_its_next_trial(run
     assert np.abs(learned).max() > 0.5
     np.testing.assert_allclose(replayed, learned, rtol=0, atol=1e-12)
     assert main(["learner", "--report", str(store)]) == 0 and (store / "convergence.png").exists()
+    report = [line for line in capsys.readouterr().out.splitlines() if line.startswith(f"{store}: ")]
+    assert len(report) == 1 and " trials of ocl-pd-beta; RMS error " in report[0], report
+    assert report[0].count(" rad") == 2 and " rad (" in report[0]  # the RMS and max |e| in the tracked output's unit
 
 
 def test_an_exogenous_series_is_replayed_by_the_learner(fmus, tmp_path, monkeypatch):

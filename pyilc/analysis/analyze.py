@@ -409,9 +409,10 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     floor = lifted_run.run(floor_law, 100)
     bar.close()
     if lifted.superposition is not None:
-        notes.append(f"the model is the plant's linearisation about its operating point: a pulse of "
-                     f"{SUPERPOSITION_AMPLITUDE:g} against one of 1 differs by up to {max(lifted.superposition):.2g} "
-                     "of the response (0 for a linear plant)")
+        notes.append(f"the model is the plant's linearisation about its operating point: a pulse "
+                     f"{SUPERPOSITION_AMPLITUDE:g} times the unit pulse, divided by {SUPERPOSITION_AMPLITUDE:g}, "
+                     f"differs from the unit pulse's response by up to {100 * max(lifted.superposition):.2g} % of "
+                     "it (0 % for a linear plant)")
     if lifted.free is not None:
         notes.append("with no driven input the plant moves (its fixed inputs); the predictions include that motion")
     if lifted.pulse_samples is not None:

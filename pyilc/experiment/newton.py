@@ -16,10 +16,11 @@ time-varying model.
 
 Every step is safeguarded by a line search along it (for gradient ILC
 with limits, along the projected arc P(u_i + a gamma G^T e_i)): the
-proposed input is simulated first (an experiment, no noise or disturbance), and a step
-that would raise the squared error is halved, ``MAX_RETRIES`` times at
-most; where none lowers it, the next trial repeats the last input. So the
-recorded error of the trials never grows on a plant that repeats itself.
+proposed input is simulated first (an experiment, no noise or
+disturbance), and a step that would raise the squared error is halved,
+``MAX_RETRIES`` times at most; where none lowers it, the next trial repeats
+the last input. So the recorded error of the trials never grows on a plant
+that repeats itself.
 Every simulation is counted in the experiments. A shorter step keeps the
 Gauss-Newton direction, where a larger weight (Levenberg-Marquardt's way)
 turns it towards the gradient's, which learned slower on the friction arm
@@ -41,8 +42,8 @@ from ..feedback import PDFeedback
 from ..laws import LearningLaw, TrialData
 from ..laws.norm_optimal import NormOptimalLaw
 from ..laws.realization import power_iteration
-from ..signals import root_mean_square
 from ..model.trajectory import TrajectoryModel, linearise_along
+from ..signals import root_mean_square
 from .config import RunConfig
 
 MAX_RETRIES = 12
