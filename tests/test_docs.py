@@ -65,3 +65,27 @@ def test_every_relative_link_resolves(page):
 def test_the_docstring_examples_run(module):
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_getting_starteds_own_fmu_example_runs_as_the_page_says(tmp_path):
+    """The page's "Any FMU" commands, in order, in a fresh folder: its shell lines (``.venv/bin/`` this
+    environment's, ``examples/`` the repository's), its msd.toml, and the two runs it shows, which learn as its
+    table says (the mass-spring-damper 0.0469 -> 3.13e-5 m in 15 trials)."""
+    import subprocess
+    page = (ROOT / "docs" / "getting-started.md").read_text()
+    section = page[page.index("## Any FMU"):]
+    blocks = re.findall(r"```(sh|toml)\n(.*?)```", section, re.S)
+    assert [kind for kind, _ in blocks[:3]] == ["sh", "toml", "sh"]
+    (tmp_path / "msd.toml").write_text(blocks[1][1])
+    bin_dir = Path(sys.executable).parent
+    for kind, text in (blocks[0], blocks[2]):
+        for line in text.strip().splitlines():
+            command = line.split("   #")[0].strip().replace(".venv/bin/", f"{bin_dir}/").replace(
+                "examples/", f"{ROOT}/examples/")
+            done = subprocess.run(command, shell=True, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+            assert done.returncode == 0, (command, done.stdout[-1500:], done.stderr[-1500:])
+    history = (tmp_path / "out" / "msd" / "history.csv").read_text().splitlines()
+    assert len(history) == 16
+    first, last = (float(row.split(",")[2]) for row in (history[1], history[-1]))
+    assert round(first, 4) == 0.0469 and round(last, 7) == 3.13e-5
+    assert (tmp_path / "out" / "quick" / "history.csv").exists()
