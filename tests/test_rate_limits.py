@@ -2,18 +2,19 @@
 input's unit per second) moves the applied input at most rate * h from the
 one applied before it, then the amplitude limits clip it, in both loops
 alike; the FMU gets what is recorded; a PD-family law learns within it;
-norm-optimal ILC's identification pulses fit inside it and its constrained
-update has rows for it (the update itself is checked against an independent
-solver in ``test_constrained_norm_optimal.py``); what does not honour a rate
-limit yet (the gradient laws, the trajectory model, analyze, the learner)
-refuses it by name."""
+norm-optimal ILC's identification pulses fit inside it, the trajectory
+model probes the FMU about the rate-limited trial's inputs, and the
+constrained update has rows for it (the update itself is checked against an
+independent solver in ``test_constrained_norm_optimal.py``); what does not
+honour a rate limit yet (the gradient laws, analyze, the learner) refuses it
+by name."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from pyilc.errors import ConfigError, PlantError
+from pyilc.errors import ConfigError
 from pyilc.experiment.config import from_dict
 from pyilc.experiment.setup import build_law, open_plant, reference_trajectory
 from pyilc.plant import FmuPlant, PlantOptions
@@ -92,13 +93,49 @@ def test_a_pd_family_law_learns_within_the_rate_limit(fmus, tmp_path):
     assert rms[-1] < 0.1 * rms[0], rms
 
 
-@pytest.mark.parametrize("law, what", [({"name": "gradient"}, "gradient"), ({"name": "gradient-cg"}, "gradient-cg"),
-                                       ({"name": "norm-optimal", "linearisation": "trajectory"},
-                                        "the plant linearised along the trial")])
-def test_what_does_not_take_a_rate_limit_yet_is_refused_by_name(fmus, law, what):
-    with pytest.raises(ConfigError, match=f"plant.input_rate_max = 2.0: {what} does not take a rate limit yet; "
-                                          "norm-optimal ILC on pulse responses"):
-        from_dict({"plant": {"fmu": str(fmus[2]), "input_rate_max": 2.0}, "law": law})
+@pytest.mark.parametrize("law", ["gradient", "gradient-cg"])
+def test_the_gradient_laws_refuse_a_rate_limit_by_name(fmus, law):
+    with pytest.raises(ConfigError, match=f"plant.input_rate_max = 2.0: {law} does not take a rate limit yet; "
+                                          "norm-optimal ILC, the PD-family laws and the plant honour it"):
+        from_dict({"plant": {"fmu": str(fmus[2]), "input_rate_max": 2.0}, "law": {"name": law}})
+
+
+@pytest.mark.parametrize("rewind", ["state", "reset"])
+def test_under_a_rate_limit_the_trajectory_model_is_the_fmus_own_response(fmus, rewind):
+    """The linear arm at 10 ms over 0.5 s, 2 N.m/s, about an input that rises faster than that (the trial
+    rate-limits it): each changed trial probes the FMU about the inputs the trial applied, the limit off, so the
+    model is the arm's pulse response, from saved states and from the start alike (to 1e-8 of its largest value);
+    the trial itself is the rate-limited one."""
+    from pyilc.model.lifted import identify
+    from pyilc.model.trajectory import linearise_along
+    with FmuPlant(options=PlantOptions(fmu=str(fmus[2]), step_size=0.01, stop_time=0.5, record=[])) as free:
+        pulse = identify(free, tracked=["tip_angle"]).responses["tip_angle"][:, 0]
+    request = np.zeros((51, 1))
+    request[10:] = 0.5
+    with FmuPlant(options=options(fmus[2], rewind=rewind)) as plant:
+        model = linearise_along(plant, request, ["tip_angle"], workers=1)
+        applied = plant.run_trial(request).u
+    assert plant.rewind_method == rewind and np.abs(np.diff(applied[:50, 0])).max() == pytest.approx(0.02)
+    expected = np.zeros_like(model.responses)
+    for j in range(50):
+        expected[j, 0, j + 1:, 0] = pulse[1:51 - j]
+    np.testing.assert_allclose(model.responses, expected, rtol=0, atol=1e-8 * np.abs(pulse).max())
+
+
+def test_newton_type_norm_optimal_learns_the_friction_arm_within_a_rate_limit(fmus, tmp_path):
+    """The friction arm at 10 ms over 1 s, the smooth sine, 10 N.m/s (its unconstrained Newton-type inputs move
+    faster): every trial within the rate and at it somewhere, the recorded error never growing, 100 times below
+    the first trial's in 6 trials."""
+    data = {"trials": 6, "plant": {"fmu": str(fmus[2]), "step_size": 0.01, "stop_time": 1.0, "record": [],
+                                   "input_rate_max": 10.0, "parameters": {"hub_coulomb": 0.05, "b_hub": 0.01}},
+            "reference": {"kind": "smooth-sine"},
+            "law": {"name": "norm-optimal", "linearisation": "trajectory", "model_update": "every-trial"}}
+    result = IlcRun(from_dict(data), tmp_path / "run").run(progress=False, plots=False)
+    rms = [m.rms_error for m in result.metrics]
+    assert np.all(np.diff(rms) <= 0) and rms[-1] < 1e-2 * rms[0], rms
+    steps = [np.abs(np.diff(np.load(tmp_path / "run" / "trials" / f"trial_{i:04d}.npz")["u"][:-1, 0])).max()
+             for i in range(1, 6)]
+    assert max(steps) <= 0.1 * (1 + 1e-9) and max(steps) >= 0.1 * (1 - 1e-6), steps
 
 
 def test_the_identification_pulses_fit_inside_the_rate_limit(fmus):
@@ -156,9 +193,6 @@ def test_what_does_not_limit_the_rate_yet_refuses_it(fmus, tmp_path):
     with pytest.raises(ConfigError, match="the learner FMU does not limit its input's rate"):
         build_learner(config, tmp_path / "learner")
     assert not (tmp_path / "learner").exists()
-    with FmuPlant(options=options(fmus[2])) as plant:
-        with pytest.raises(PlantError, match="the responses along a trial with plant.input_rate_max are not built"):
-            plant.changed_input_responses(np.zeros((51, 1)), np.array([1e-3]), ["tip_angle"])
 
 
 def test_the_pulse_takes_the_room_the_rate_leaves_on_both_sides():

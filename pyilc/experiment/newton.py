@@ -3,7 +3,8 @@
 
     u_(i+1) = u_i + (G^T G + w I)^-1 G^T e_i,    G = dy/du along trial i,
 
-(the constrained QP on G's rows where the inputs have limits); gradient
+(the constrained QP on G's rows where the inputs have limits or a rate
+limit); gradient
 ILC steps along the steepest descent of the linearised squared error,
 
     u_(i+1) = P(u_i + gamma G^T e_i),    gamma = step / |G|_2^2,
@@ -93,6 +94,7 @@ class TrajectoryLaw(LearningLaw):
             self._step = NormOptimalLaw.on_matrix(gain, inputs, len(self.tracked), self.step_size,
                                                   self.config.law.norm_optimal_weight)
             self._step.input_limits = self.input_limits
+            self._step.input_rate_steps = self.input_rate_steps
         else:
             size = gain.shape[1]
             self.gain_squared = power_iteration(lambda x: gain.T @ (gain @ x), np.ones(size) / np.sqrt(size), 100)

@@ -193,6 +193,7 @@ def trajectory_law(config: RunConfig, plant, reference: np.ndarray) -> Trajector
     built = TrajectoryLaw(config, plant, reference, q)
     built.initial_input = initial_input(config)
     built.input_limits = config.plant.input_limits()
+    built.input_rate_steps = config.plant.input_rate_steps()
     return built
 
 

@@ -298,22 +298,17 @@ def _build_gradient(setup: LawSetup) -> LearningLaw:
                        lifted_gain_squared(block) if law.name == "gradient" else None)
 
 
-def _check_rate_limits(config) -> None:
-    """What does not take plant.input_rate_max yet refuses it: the gradient laws (their steps and experiments do
-    not bound the input's rate) and the trajectory model (its changes along the trial would be clipped by it).
-    Norm-optimal ILC on pulses takes it: its pulses fit inside it and its QP has rows for it."""
-    if not any(math.isfinite(r) for r in config.plant.per_input("input_rate_max")):
-        return
-    law = config.law
-    if law.name != "norm-optimal" or law.linearisation == "trajectory":
-        what = "the plant linearised along the trial" if law.name == "norm-optimal" else law.name
-        raise ConfigError(f"plant.input_rate_max = {config.plant.input_rate_max!r}: {what} does not take a rate "
-                          "limit yet; norm-optimal ILC on pulse responses (law.linearisation = \"pulse\"), the "
-                          "PD-family laws and the plant honour it")
+def _refuse_rate_limits(config) -> None:
+    """The gradient laws refuse plant.input_rate_max: their steps and experiments do not bound the input's rate
+    (norm-optimal ILC takes it: its pulses fit inside it, the trajectory model's changes probe the FMU about the
+    inputs the rate-limited trial applied, and its QP has rows for it)."""
+    if any(math.isfinite(r) for r in config.plant.per_input("input_rate_max")):
+        raise ConfigError(f"plant.input_rate_max = {config.plant.input_rate_max!r}: {config.law.name} does not take "
+                          "a rate limit yet; norm-optimal ILC, the PD-family laws and the plant honour it")
 
 
 def _check_gradient(config) -> None:
-    _check_rate_limits(config)
+    _refuse_rate_limits(config)
     p = config.plant
     if config.law.gradient_adjoint == "plant" and (len(p.inputs), len(p.tracked)) != (1, 1):
         raise ConfigError(f"law.gradient_adjoint = \"plant\" (a time-reversed experiment) is for one input and one "
@@ -391,8 +386,8 @@ for _name, _summary, _defaults, _grid in _PD_LAWS:
                       feedback_gains=tuple(g for g in _gains if g in ("psi1", "phi1")), tune_grid=_grid,
                       analyse=_analyse_pd, learner=_pd_learner))
 register(LawEntry("norm-optimal", "norm-optimal ILC on the lifted model identified from the plant",
-                  _build_norm_optimal, _NOT_PD, check=_check_rate_limits, analyse=_analyse_norm_optimal,
-                  learner=_norm_optimal_learner, imports=MODEL_IMPORTS))
+                  _build_norm_optimal, _NOT_PD, analyse=_analyse_norm_optimal, learner=_norm_optimal_learner,
+                  imports=MODEL_IMPORTS))
 register(LawEntry("gradient", "gradient ILC: u += gamma G^T e", _build_gradient, _NOT_PD, check=_check_gradient,
                   imports=MODEL_IMPORTS))
 register(LawEntry("gradient-cg", "conjugate-gradient ILC across trials (CGLS on |e|^2)", _build_gradient, _NOT_PD,

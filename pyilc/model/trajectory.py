@@ -119,7 +119,9 @@ def choose_changes(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...
     their difference; where that is below ``FORWARD_LIMIT`` of the column,
     forward differences at c, else central ones at c. An input that moves
     nothing at either sample is refused (a dead zone along the trial).
-    ``base`` holds the outputs of the trial on ``about`` ((N+1, p)).
+    ``base`` holds the outputs of the trial on ``about`` ((N+1, p)); under a
+    rate limit ``about`` is the input that trial applied, and the changed
+    trials run with the rate limit off (``FmuPlant.rate_limit_off``).
 
     Returns
     -------
@@ -144,7 +146,8 @@ def choose_changes(plant, about: np.ndarray, outputs: list[str] | tuple[str, ...
             for c in (change, change / 2):
                 changed = about.copy()
                 changed[j, i] += c
-                columns.append((plant.run_trial(changed).columns(outputs) - base) / c)
+                with plant.rate_limit_off():  # a probe of the FMU about the inputs the trial applied
+                    columns.append((plant.run_trial(changed).columns(outputs) - base) / c)
             experiments += 2
             size = float(np.abs(columns[1]).max())
             if size > 0:
@@ -244,9 +247,11 @@ def linearise_along(plant, about: np.ndarray, outputs: list[str] | tuple[str, ..
     about = np.asarray(about, dtype=float)
     n, m = plant.options.n_steps, len(plant.options.inputs)
     start = time.perf_counter()
-    base = plant.run_trial(about).columns(outputs)
+    trial = plant.run_trial(about)
     trial_s = time.perf_counter() - start
-    changes, scheme, measured = choose_changes(plant, about, outputs, base)
+    # under a rate limit the changes are probes about the inputs the trial applied (changed_input_responses)
+    probed = trial.u if plant.input_rate_steps is not None else about
+    changes, scheme, measured = choose_changes(plant, probed, outputs, trial.columns(outputs))
     change_sets = [changes, -changes] if scheme == "central" else [changes]
     if workers is None:
         workers = parallel_workers(trial_s, n, len(change_sets) * m * n * (n + 1) // 2)

@@ -102,6 +102,30 @@ static int get_outputs(pyilc_trial *t, int k)
     return read_row(t, t->y + (size_t)k * t->n_out);
 }
 
+/* The applied input clipped at the actuator's limits, as plant.clip_to_limits. */
+static void clip(const pyilc_trial *t, double *u)
+{
+    if (!t->u_min) return;
+    for (int i = 0; i < t->m; i++) {
+        if (u[i] < t->u_min[i]) u[i] = t->u_min[i];
+        if (u[i] > t->u_max[i]) u[i] = t->u_max[i];
+    }
+}
+
+/* The applied input at most rate_step from the one applied before (previous; NULL at the first sample), as
+ * plant.limit_rate, then clipped at the limits. */
+static void limit(const pyilc_trial *t, const double *previous, double *u)
+{
+    if (t->rate_step && previous) {
+        for (int i = 0; i < t->m; i++) {
+            double lo = previous[i] - t->rate_step[i], hi = previous[i] + t->rate_step[i];
+            if (u[i] < lo) u[i] = lo;
+            if (u[i] > hi) u[i] = hi;
+        }
+    }
+    clip(t, u);
+}
+
 int pyilc_run_trial(pyilc_trial *t)
 {
     const int m = t->m, p = t->p, n_out = t->n_out;
@@ -145,20 +169,7 @@ int pyilc_run_trial(pyilc_trial *t)
             }
             if (j >= 0) for (int c = 0; c < p; c++) t->e_previous[c] = e[c];
         }
-        if (t->rate_step && k > 0) {  /* at most rate_step from the input applied before, as plant.limit_rate */
-            const double *previous = t->u + (size_t)(k - 1) * m;
-            for (int i = 0; i < m; i++) {
-                double lo = previous[i] - t->rate_step[i], hi = previous[i] + t->rate_step[i];
-                if (u[i] < lo) u[i] = lo;
-                if (u[i] > hi) u[i] = hi;
-            }
-        }
-        if (t->u_min) {  /* the applied input clipped at the actuator's limits, as plant.clip_to_limits */
-            for (int i = 0; i < m; i++) {
-                if (u[i] < t->u_min[i]) u[i] = t->u_min[i];
-                if (u[i] > t->u_max[i]) u[i] = t->u_max[i];
-            }
-        }
+        limit(t, k > 0 ? t->u + (size_t)(k - 1) * m : NULL, u);
         status = set_real(t, t->vr_in, (size_t)m, u);
         if (status > 1) { t->fail_what = FAIL_SET_INPUT; t->fail_step = k; t->fail_status = status; return 1; }
         if (t->vr_dist) {
@@ -206,18 +217,11 @@ static int step_from(pyilc_trial *t, int k, const double *u, double *row)
     return 0;
 }
 
-static void clip(const pyilc_trial *t, double *u)
-{
-    if (!t->u_min) return;
-    for (int i = 0; i < t->m; i++) {
-        if (u[i] < t->u_min[i]) u[i] = t->u_min[i];
-        if (u[i] > t->u_max[i]) u[i] = t->u_max[i];
-    }
-}
-
-/* The trial on u_ff, saving the FMU state at every sample, then for every sample j and input i the trial from
- * the state at t_j with u[j, i] changed by changes[i] (the other way where the limits leave no room that way):
- * responses[j, i, k] = (y_changed[k] - y[k]) / the change applied, k > j. As FmuPlant._responses_from_states. */
+/* The trial on u_ff (rate-limited and clipped as pyilc_run_trial's), saving the FMU state at every sample, then
+ * for every sample j and input i the trial from the state at t_j on that trial's applied inputs with u[j, i]
+ * changed by changes[i] (the other way where the limits leave no room that way; the rate limit off: the FMU's own
+ * response to the change): responses[j, i, k] = (y_changed[k] - y[k]) / the change applied, k > j. As
+ * FmuPlant._responses_from_states. */
 int pyilc_changed_responses(pyilc_columns *c)
 {
     pyilc_trial *t = c->t;
@@ -236,7 +240,7 @@ int pyilc_changed_responses(pyilc_columns *c)
         saved = k + 1;
         double *u = t->u + (size_t)k * m;
         for (int i = 0; i < m; i++) u[i] = t->u_ff[(size_t)k * m + i];
-        clip(t, u);
+        limit(t, k > 0 ? u - m : NULL, u);
         failed = step_from(t, k, u, t->y + (size_t)(k + 1) * n_out);
         c->steps++;
     }

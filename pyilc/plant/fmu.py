@@ -11,6 +11,7 @@ range without instantiating.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import itertools
@@ -665,7 +666,11 @@ class FmuPlant:
         on ``u``, N - j steps (N(N+1)/2 per input in all); else each is a
         whole trial from the start (N^2 steps per input). No feedback, noise
         or disturbance; fixed inputs, the exogenous series and the input
-        limits as in ``run_trial``.
+        limits as in ``run_trial``. With ``plant.input_rate_max`` the trial on
+        ``u`` is rate-limited as ``run_trial``'s, and each changed trial
+        applies that trial's inputs with the one change, the rate limit off:
+        the FMU's own response to the change (which a constrained update's
+        rate rows then bound).
 
         Parameters
         ----------
@@ -696,9 +701,6 @@ class FmuPlant:
         n, m = opts.n_steps, len(opts.inputs)
         u = np.asarray(u, dtype=float).reshape(n + 1, m)
         changes = np.asarray(changes, dtype=float).reshape(m)
-        if self.input_rate_steps is not None:
-            raise PlantError("the responses along a trial with plant.input_rate_max are not built yet: a change "
-                             "of the input at one sample moves the rate-limited samples after it")
         if self._in_access.grouped or self._out_access.grouped:
             raise PlantError("the responses along a trial are computed for scalar inputs and outputs; the FMU's "
                              "driven or recorded variables are arrays")
@@ -717,9 +719,10 @@ class FmuPlant:
         responses = np.zeros((last - first, m, n + 1, len(columns)))
         for j in range(first, last):
             for i in range(m):
-                changed = u.copy()
+                changed = base.u.copy()  # the inputs the trial applied (u clipped, rate-limited)
                 changed[j, i] = base.u[j, i] + self.change_within_limits(base.u[j, i], i, changes[i])
-                trial = self.run_trial(changed)
+                with self.rate_limit_off():
+                    trial = self.run_trial(changed)
                 applied = trial.u[j, i] - base.u[j, i]
                 if applied == 0:
                     raise self._clipped_away(i, j, changes[i])
@@ -761,6 +764,16 @@ class FmuPlant:
         base = Trial(opts.time_grid(), applied, outputs, tuple(self.recorded), time.perf_counter() - start)
         return base, responses[..., columns], int(c.steps)
 
+    @contextlib.contextmanager
+    def rate_limit_off(self):
+        """Trials inside that do not limit the input's rate (``input_rate_steps``): probes of the FMU's own
+        response about inputs a rate-limited trial applied."""
+        steps, self.input_rate_steps = self.input_rate_steps, None
+        try:
+            yield
+        finally:
+            self.input_rate_steps = steps
+
     def _clipped_away(self, i: int, j: int, change: float) -> PlantError:
         return PlantError(f"input {self.options.inputs[i]} at sample {j}: the change {float(change)!r} was clipped "
                           "away by its limits")
@@ -789,7 +802,11 @@ class FmuPlant:
         limits = self.input_limits
         start = time.perf_counter()
 
-        def step(k: int, uk: list[float]) -> tuple[list[float], list[float]]:
+        rate_steps = self.input_rate_steps
+
+        def step(k: int, uk: list[float], previous: list[float] | None = None) -> tuple[list[float], list[float]]:
+            if previous is not None and rate_steps is not None:
+                uk = limit_rate(uk, previous, rate_steps)
             if limits is not None:
                 uk = clip_to_limits(uk, *limits)
             set_real(vr_in, uk)
@@ -807,7 +824,8 @@ class FmuPlant:
         try:
             for k in range(n):
                 states.append(self._call(get_state) if first <= k < last else None)
-                applied[k], outputs[k + 1] = self._call(lambda: step(k, ff[k]))
+                applied[k], outputs[k + 1] = self._call(
+                    lambda: step(k, ff[k], applied[k - 1].tolist() if k > 0 else None))
             applied[n] = applied[n - 1]
             base = Trial(opts.time_grid(), applied, outputs, tuple(self.recorded), time.perf_counter() - start)
             responses = np.zeros((last - first, m, n + 1, len(columns)))
@@ -821,8 +839,8 @@ class FmuPlant:
                     change = uj_applied[i] - applied[j, i]
                     if change == 0:
                         raise self._clipped_away(i, j, changes[i])
-                    for k in range(j + 1, n):
-                        changed[k + 1] = self._call(lambda: step(k, ff[k]))[1]
+                    for k in range(j + 1, n):  # the trial's applied inputs (the rate limit off: the FMU's response)
+                        changed[k + 1] = self._call(lambda: step(k, applied[k].tolist()))[1]
                     responses[j - first, i, j + 1:] = \
                         (changed[j + 1:, columns] - outputs[j + 1:, columns]) / change
         finally:
