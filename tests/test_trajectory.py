@@ -89,11 +89,13 @@ def test_on_the_friction_arm_the_model_moves_along_the_trial_and_predicts_it(fmu
     assert np.abs(at_rest @ du[:-1, 0] - change).max() > 0.3 * np.abs(change).max()  # measured 0.79
 
 
-@pytest.mark.parametrize("version", [2, 3])
-def test_the_compiled_columns_are_the_python_loops_bit_for_bit(fmus, version):
+@pytest.mark.parametrize("version, rate", [(2, None), (3, None), (2, 2.0)], ids=["fmi2", "fmi3", "fmi2-rate"])
+def test_the_compiled_columns_are_the_python_loops_bit_for_bit(fmus, version, rate):
     """The columns from saved states in C (the compiled loop) and in the Python loop: the same numbers, the same
-    steps, on the friction arm with input limits that the changes must respect (sample 0 at the upper limit)."""
-    friction = {"parameters": {"hub_coulomb": 0.05, "b_hub": 0.01}, "input_min": -0.25, "input_max": 0.25}
+    steps, on the friction arm with input limits that the changes must respect (sample 0 at the upper limit),
+    and with a rate limit that the trial linearised about meets (2 N.m/s; it moves at up to 3.1 without)."""
+    friction = {"parameters": {"hub_coulomb": 0.05, "b_hub": 0.01}, "input_min": -0.25, "input_max": 0.25,
+                **({"input_rate_max": rate} if rate else {})}
     found = {}
     for loop in ("compiled", "python"):
         with plant(fmus[version], loop=loop, **friction) as p:
@@ -104,6 +106,8 @@ def test_the_compiled_columns_are_the_python_loops_bit_for_bit(fmus, version):
     assert np.array_equal(a, b) and np.array_equal(a_trial.outputs, b_trial.outputs)
     assert np.array_equal(a_trial.u, b_trial.u) and a_steps == b_steps == n * (n + 3) // 2
     assert np.abs(a).max() > 0
+    if rate:
+        assert np.abs(np.diff(a_trial.u[:-1, 0])).max() == pytest.approx(rate * p.options.step_size)
 
 
 def test_the_changed_trials_shared_out_over_processes_give_the_same_numbers(fmus):
