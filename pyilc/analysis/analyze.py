@@ -29,7 +29,8 @@ from ..experiment.setup import Experiment, build_law, initial_input
 from ..experiment.trials import TrialOutcome, run_trials
 from ..laws import LearningLaw, NormOptimalLaw, PDLaw, TrialData
 from ..laws.registry import AnalysisSetting, LawAnalysis, law_entry
-from ..model.lifted import SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter, identify, linear_pd_of
+from ..model.lifted import (NOT_LINEAR_ADVICE, SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter,
+                            identify, linear_pd_of)
 from ..plant.options import PlantOptions
 from ..signals import causal_convolution, causal_convolution_transpose, causal_inverse
 
@@ -369,7 +370,7 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
                 raise
             raise IdentificationError(
                 "analyze predicts from pulse responses about one operating point, which this plant refuses "
-                f"({str(exc).removesuffix('; try a model-free law')}). "
+                f"({str(exc).removesuffix(NOT_LINEAR_ADVICE)}). "
                 "The run's law solves on the plant linearised along each trial (law.linearisation = \"trajectory\"), "
                 "which analyze does not predict: run it; summary.json's law_details.predictions gives, for every "
                 "update, the RMS error its model predicted beside the one the trial gave") from None

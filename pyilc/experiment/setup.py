@@ -179,6 +179,11 @@ def build_law(config: RunConfig, plant, cache_dir: Path | None = None, lifted: L
         raise ConfigError(str(exc)) from None
     law.linearisation = setup.linearisation
     law.initial_input = setup.initial_input()
+    return within_actuator(law, config)
+
+
+def within_actuator(law: LearningLaw, config: RunConfig) -> LearningLaw:
+    """``law`` given the plant's input limits and rate limit (``LearningLaw.input_limits``, ``input_rate_steps``)."""
     law.input_limits = config.plant.input_limits()
     law.input_rate_steps = config.plant.input_rate_steps()
     return law
@@ -192,9 +197,7 @@ def trajectory_law(config: RunConfig, plant, reference: np.ndarray) -> Trajector
         if law.norm_optimal_q_cutoff_hz > 0 else None
     built = TrajectoryLaw(config, plant, reference, q)
     built.initial_input = initial_input(config)
-    built.input_limits = config.plant.input_limits()
-    built.input_rate_steps = config.plant.input_rate_steps()
-    return built
+    return within_actuator(built, config)
 
 
 def linearisation_facts(lifted: LiftedPlant) -> dict:

@@ -19,7 +19,6 @@ error map, notes) gives its entry an ``analyse`` hook returning a
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -302,7 +301,7 @@ def _refuse_rate_limits(config) -> None:
     """The gradient laws refuse plant.input_rate_max: their steps and experiments do not bound the input's rate
     (norm-optimal ILC takes it: its pulses fit inside it, the trajectory model's changes probe the FMU about the
     inputs the rate-limited trial applied, and its QP has rows for it)."""
-    if any(math.isfinite(r) for r in config.plant.per_input("input_rate_max")):
+    if config.plant.input_rate_steps() is not None:
         raise ConfigError(f"plant.input_rate_max = {config.plant.input_rate_max!r}: {config.law.name} does not take "
                           "a rate limit yet; norm-optimal ILC, the PD-family laws and the plant honour it")
 

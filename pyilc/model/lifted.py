@@ -135,6 +135,10 @@ SUPERPOSITION_LIMIT = 0.2
 """The largest superposition error (``LiftedPlant.superposition``) a
 model-based law accepts: beyond it the linearisation is not the plant."""
 
+NOT_LINEAR_ADVICE = "; try a model-free law"
+"""How a refusal for broken superposition ends (``check_responds``); a caller
+whose law does not need pulse responses takes it off."""
+
 
 def check_responds(lifted: LiftedPlant, inputs: list[str] | tuple[str, ...], outputs: list[str] | tuple[str, ...],
                    units: dict[str, str] | None = None) -> None:
@@ -157,7 +161,7 @@ def check_responds(lifted: LiftedPlant, inputs: list[str] | tuple[str, ...], out
             raise IdentificationError(
                 f"the responses of {worst} to pulses of {a:g}{unit} and {a * SUPERPOSITION_AMPLITUDE:g}{unit} on input {name} "
                 f"differ by {error:.0%} of the response (limit {SUPERPOSITION_LIMIT:.0%}): the plant is not linear "
-                "about this operating point (a dead zone or saturation?); try a model-free law")
+                f"about this operating point (a dead zone or saturation?){NOT_LINEAR_ADVICE}")
 
 
 def pulse_scale(plant, base: np.ndarray, i: int, sample: int = 0, sign: float = 1.0) -> float:
