@@ -8,6 +8,7 @@ numpy's warnings)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -285,12 +286,14 @@ def test_the_compiler_ends_with_the_process_that_started_it(tmp_path):
               f"compile_shared_library(Path({str(tmp_path)!r}), ['big.c'], Path({str(tmp_path / 'big.so')!r}))\n")
     parent = subprocess.Popen([sys.executable, "-c", script])
     deadline, group = time.monotonic() + 30, None
-    while group is None and time.monotonic() < deadline:
+    while group is None and time.monotonic() < deadline:  # other children may come and go first (the imports')
         children = Path(f"/proc/{parent.pid}/task/{parent.pid}/children")
-        text = children.read_text().split() if children.exists() else []
-        group = int(text[0]) if text else None
+        for pid in map(int, children.read_text().split() if children.exists() else []):
+            with contextlib.suppress(ProcessLookupError):
+                if os.getpgid(pid) == pid:
+                    group = pid
         time.sleep(0.05)
-    assert group is not None and os.getpgid(group) == group  # the guard leads a process group of its own
+    assert group is not None  # the guard leads a process group of its own
     time.sleep(1.0)  # the compiler is at work
     in_group = [p for p in Path("/proc").iterdir() if p.name.isdigit() and _group_of(p) == group]
     assert len(in_group) >= 2, in_group  # the guard and the compiler (and its cc1)
