@@ -1,4 +1,5 @@
-"""A law whose error cannot grow on its model (norm-optimal, gradient:
+"""A law whose error cannot grow on its model (norm-optimal, gradient,
+gradient-cg:
 ``LawEntry.monotone``) says so when a run grows it: on the arm with hub
 friction over 1 s the pulse model passes its superposition check, and
 norm-optimal ILC throws the tip from 0.54 to 4.5 rad in one update. The
@@ -51,3 +52,14 @@ def test_the_pulse_model_on_the_friction_arm_grows_the_error_and_the_run_says_wh
     data["plant"].pop("parameters")
     result = IlcRun(from_dict(data), tmp_path / "linear").run(progress=False, plots=False)
     assert not any("grew" in n for n in result.notes) and result.history.rms_error[-1] < 0.01
+
+
+def test_conjugate_gradients_grown_by_a_limit_are_named_with_a_way_out_that_runs():
+    """gradient-cg on the arm with |tau| <= 0.5 N m (2 ms, 3 s) went from 0.707 to 3.84 rad in one trial without a
+    word; it has no trajectory model, so the advice names the laws that have one."""
+    note = error_growth_note(config(law={"name": "gradient-cg"}), metrics(0.707, 3.84), "rad")
+    assert note.startswith("the RMS error grew from 0.707 rad (trial 0) to 3.84 rad (trial 1), which gradient-cg")
+    assert note.endswith('norm-optimal and gradient ILC with law.linearisation = "trajectory" and law.model_update = '
+                         '"every-trial" linearise it along each trial')
+    law = {"name": "gradient", "linearisation": "trajectory", "model_update": "every-trial"}
+    assert from_dict({"trials": 3, "plant": {"stop_time": 1.0}, "law": law}).law.name == "gradient"  # accepted

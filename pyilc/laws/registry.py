@@ -257,7 +257,9 @@ class LawEntry:
     monotone : bool
         On the linear plant its model describes, with no Q filter, noise or
         disturbance, its RMS error never grows from one trial to the next
-        (norm-optimal ILC; gradient ILC with a step in (0, 2)). Where a run
+        (norm-optimal ILC; gradient ILC with a step in (0, 2); conjugate
+        gradients, whose each trial minimises |e| over a larger subspace
+        than the one before). Where a run
         of it grows the error, the plant is not that model, and the run
         says so (``run.runner.error_growth_note``).
 
@@ -550,7 +552,7 @@ register(LawEntry("norm-optimal", "norm-optimal ILC on the lifted model identifi
 register(LawEntry("gradient", "gradient ILC: u += gamma G^T e", _build_gradient, _NOT_PD, check=_check_gradient,
                   imports=MODEL_IMPORTS, monotone=True))
 register(LawEntry("gradient-cg", "conjugate-gradient ILC across trials (CGLS on |e|^2)", _build_gradient, _NOT_PD,
-                  check=_check_gradient, imports=MODEL_IMPORTS))
+                  check=_check_gradient, imports=MODEL_IMPORTS, monotone=True))
 del _name, _summary, _defaults, _grid, _gains
 
 LAW_NAMES = law_names()

@@ -17,7 +17,7 @@ from pathlib import Path
 from .. import __version__
 from ..convergence import LearningSummary, summarise
 from ..errors import ConfigError, RunStoppedError
-from ..experiment.config import RunConfig, has_input_limits
+from ..experiment.config import TRAJECTORY_LAWS, RunConfig, has_input_limits
 from ..experiment.setup import Experiment, check_cluster_use
 from ..experiment.trials import TrialOutcome, zero_input_error
 from ..laws.registry import law_entry
@@ -351,6 +351,10 @@ def error_growth_note(config: RunConfig, metrics: list[TrialMetrics], unit: str 
             if law.linearisation == "trajectory":
                 model = "the plant linearised along the first trial"
                 advice = 'law.model_update = "every-trial" linearises it along each trial'
+            elif law.name not in TRAJECTORY_LAWS:
+                model = "a pulse response about one operating point"
+                advice = (f"{' and '.join(TRAJECTORY_LAWS)} ILC with law.linearisation = \"trajectory\" and "
+                          'law.model_update = "every-trial" linearise it along each trial')
             else:
                 model = "a pulse response about one operating point"
                 advice = ('law.linearisation = "trajectory" with law.model_update = "every-trial" linearises it '
