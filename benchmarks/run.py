@@ -89,8 +89,9 @@ def c_step_costs(fmus: dict[int, Path], steps: int, modes: list[int], work: Path
 def raw_ctypes_loop(plant: FmuPlant, u: np.ndarray) -> None:
     """The floor: the same FMI calls as pyilc's loop on preallocated arrays, nothing else."""
     plant.rewind()
-    comp, set_, get, step = plant._component, plant._set, plant._get, plant._step
-    vr_in, val_in, vr_out, val_out = plant._vr_in, plant._val_in, plant._vr_out, plant._val_out
+    layout = plant._layout
+    comp, set_, get, step = layout.component, layout.set_real, layout.get_real, layout.do_step
+    vr_in, val_in, vr_out, val_out = layout.vr_in, layout.val_in, layout.vr_out, layout.val_out
     address = ctypes.addressof(val_out)
     n_out, h = len(plant.recorded), plant.options.step_size
     for k in range(len(u) - 1):

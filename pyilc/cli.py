@@ -174,7 +174,7 @@ def _config(args: argparse.Namespace) -> RunConfig:
 def _tracked_unit(config) -> str:
     """" rad" (a space, then the unit the FMU declares for the tracked outputs), or "" where they declare none or
     differ: for the numbers a command prints."""
-    from .plant.fmu import declared_units
+    from .plant.description import declared_units
     from .signals import common_unit
     try:
         unit = common_unit(declared_units(config.plant.fmu, config.plant.tracked), config.plant.tracked)
@@ -374,7 +374,7 @@ def _print_loop_files(result) -> None:
 def _tracked_unit(config) -> str:
     """" <unit>" of the configuration's tracked outputs, as their FMU declares it ("" where they share none, or
     the FMU cannot be read here)."""
-    from .plant.fmu import variable_facts
+    from .plant.description import variable_facts
     from .signals import common_unit
     tracked = list(config.plant.tracked)
     try:

@@ -49,4 +49,4 @@ def test_a_bad_reference_closes_the_plant_it_opened(fmus, tmp_path, monkeypatch)
     monkeypatch.setattr(setup, "reference_trajectory", lambda config: 1 / 0)
     with pytest.raises(ZeroDivisionError):
         Experiment(config_of(fmus[2]))
-    assert opened and opened[0]._slave is None  # freed
+    assert opened and opened[0]._fmi is None  # freed

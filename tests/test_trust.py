@@ -531,5 +531,5 @@ def test_each_open_plant_gets_its_own_fmu_messages(fmus):
     with FmuPlant(fmus[2], PlantOptions(stop_time=0.1)) as first, \
             FmuPlant(fmus[2], PlantOptions(stop_time=0.1)) as second:
         with pytest.raises(PlantError, match="communicationStepSize = -1"):
-            first._call(lambda: first._slave.doStep(0.0, -1.0))  # an FMU error in the plant opened first
+            first._fmi.do_step(0.0, -1.0)  # an FMU error in the plant opened first
         assert second.messages == []

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 from pyilc.cli import _tracked_unit
 from pyilc.experiment.config import from_dict
-from pyilc.plant.fmu import FmuPlant, declared_units
+from pyilc.plant import FmuPlant
+from pyilc.plant.description import declared_units
 from pyilc.plant.options import PlantOptions
 
 

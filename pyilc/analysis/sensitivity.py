@@ -38,7 +38,7 @@ from ..convergence import largest_rise_after_trial_3, no_rise_after_trial_3
 from ..errors import ConfigError, IdentificationError, RunStoppedError
 from ..experiment.config import RunConfig, from_dict, validate, with_settings
 from ..experiment.setup import learn
-from ..plant.fmu import fmu_file, parameter_info
+from ..plant.description import fmu_file, parameter_info
 from ..run.plots import plot_sensitivity
 from ..run.rundir import file_sha256
 from ..signals import common_unit

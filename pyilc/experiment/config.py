@@ -389,16 +389,14 @@ def validate(config: RunConfig) -> RunConfig:
     for name, rate in zip(p.inputs, rates):
         _require(rate > 0, f"plant.input_rate_max = {rate!r} must be > 0 (input {name}'s unit per second; inf for "
                  "none)")
-    _require(p.step_size > 0, f"plant.step_size = {p.step_size} must be > 0 s")
-    _require(p.stop_time >= 2 * p.step_size, f"plant.stop_time = {p.stop_time} must be >= 2 * plant.step_size")
+    problem = p.grid_and_choices_problem()
+    _require(not problem, problem)
     steps = p.stop_time / p.step_size
     _require(steps <= MAX_STEPS, f"plant.stop_time / plant.step_size = {steps:.4g} steps is above the limit of "
              f"{MAX_STEPS:.0e} per trial (each trial keeps every sample in memory)")
     _require(abs(steps - round(steps)) <= 1e-9 * steps,
              f"plant.step_size = {p.step_size} s does not divide plant.stop_time = {p.stop_time} s "
              f"({steps:.6g} steps); the horizon would become {round(steps) * p.step_size:.10g} s")
-    _require(p.rewind in ("auto", "state", "reset"), f"plant.rewind = {p.rewind!r} must be auto, state or reset")
-    _require(p.loop in ("auto", "compiled", "python"), f"plant.loop = {p.loop!r} must be auto, compiled or python")
     _require(r.kind in REFERENCES, f"reference.kind = {r.kind!r} must be one of {', '.join(REFERENCES)}")
     _require(bool(np.all(_per_output(r.period, len(p.tracked), "reference.period") > 0)),
              f"reference.period = {r.period} must be > 0 s")
@@ -548,7 +546,7 @@ def expand_arrays(config: RunConfig) -> RunConfig:
     if not fmu.is_file():
         return config  # the plant, opened later, says what is wrong
     from ..plant.channels import expand, sized_variables
-    from ..plant.fmu import read_fmu_description
+    from ..plant.description import read_fmu_description
     try:
         variables = sized_variables(read_fmu_description(fmu).modelVariables, config.plant.parameters)
     except Exception:  # not an FMU, a hostile one, or an array size refused: FmuPlant refuses it with the reason

@@ -17,7 +17,8 @@ from ..feedback import LinearPD
 from ..laws import LearningLaw, PDGains, TrialData
 from ..laws.registry import MODEL_IMPORTS, law_entry
 from ..model.lifted import SUPERPOSITION_LIMIT, LiftedPlant, PlantExperiments, check_responds, identify
-from ..plant.fmu import FmuPlant, read_fmu_description
+from ..plant.description import read_fmu_description
+from ..plant.fmu import FmuPlant
 from ..plant.options import PlantOptions
 from ..signals import ZeroPhaseLowPass, common_unit
 from ..textfiles import time_series_on_grid

@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import DivergenceError
 from ..feedback import LinearPD, linear_pd_of
 from ..laws import Factors, LearningLaw, TrialData
-from ..plant.fmu import Trial
+from ..plant.trial import Trial
 from ..signals import ErrorMeasures, error_measures
 
 

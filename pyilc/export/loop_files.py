@@ -24,7 +24,7 @@ from fmu_build.variables import Unit
 
 from ..errors import ConfigError
 from ..experiment.config import RunConfig
-from ..plant.fmu import variable_facts
+from ..plant.description import variable_facts
 from ..run.rundir import copy_files_into
 
 PLANT = "plant"

@@ -26,7 +26,7 @@ import numpy as np
 from ..errors import IdentificationError
 from ..feedback import LinearPD, linear_pd_of
 from ..laws import LinearExperiments
-from ..plant.fmu import Trial
+from ..plant.trial import Trial
 from ..signals import block_causal_inverse, block_convolution, causal_convolution, causal_inverse
 
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import IdentificationError, PlantError
 from ..laws.gradient import MatrixModel
-from ..plant.fmu import Trial
+from ..plant.trial import Trial
 
 RELATIVE_CHANGE = 1e-3
 """The first change tried, relative to the input's scale (its largest value along the trial, at least 1 of its

@@ -7,13 +7,22 @@ applied inside the loop, and the inputs and outputs
 written straight into numpy arrays.
 
 Built once per machine by ``pyilc.native`` (cffi and the system C
-compiler, into pyilc's cache folder). Only ``fmu.py``
-uses it; it knows FMI's calling conventions and nothing of learning.
+compiler, into pyilc's cache folder). ``run_trial`` and
+``changed_responses`` run it on a ``TrialLayout`` (the Python loop,
+``python_loop``, is its twin); only ``fmu.py`` calls them. It knows FMI's
+calling conventions and nothing of learning.
 """
 
 from __future__ import annotations
 
+import numpy as np
+
+from ..errors import PlantError
+from ..feedback import LinearPD
 from ..native import NativeModule
+from .fmi import FmiInstance
+from .options import PlantOptions
+from .trial import TrialLayout, clipped_away
 
 C_DECLARATIONS = """
 typedef struct {
@@ -304,3 +313,106 @@ def load():
 def build_error() -> str | None:
     """Why the compiled loop could not be built (None if it was, or was not tried)."""
     return LOOP.error
+
+
+Bounds = tuple[tuple[float, ...], tuple[float, ...]] | None
+
+
+def _trial(module, layout: TrialLayout, options: PlantOptions, n_out: int, u_ff: np.ndarray, u: np.ndarray,
+           y: np.ndarray, limits: Bounds, rate_steps: tuple[float, ...] | None):
+    """The compiled loop's description of a trial (``pyilc_trial``): the FMU's functions and value references
+    from ``layout``, the grid, the feed-forward ``u_ff``, the exogenous series and the limits, the applied input and
+    outputs written into ``u`` and ``y``; with ``doubles`` (an array as the C side's double pointer) and the arrays
+    it keeps alive until the C returns."""
+    ffi = module.ffi
+    keep = []  # every array the C side points into stays alive until it returns
+
+    def doubles(array):
+        array = np.ascontiguousarray(array, dtype=np.float64)
+        keep.append(array)
+        return ffi.from_buffer("double[]", array)
+
+    t = ffi.new("pyilc_trial *")
+    t.fmi3 = int(layout.fmi3)
+    t.component = ffi.cast("void *", layout.component_address)
+    t.set_real, t.get_real, t.do_step = (ffi.cast("void *", a) for a in layout.addresses)
+    t.vr_in, t.m = ffi.from_buffer("unsigned int[]", layout.vr_in), len(options.inputs)
+    t.vr_out, t.n_out = ffi.from_buffer("unsigned int[]", layout.vr_out), n_out
+    t.n, t.h = options.n_steps, options.step_size
+    t.u_ff = doubles(u_ff)
+    if layout.exo is not None:
+        t.vr_exo, t.n_exo = ffi.from_buffer("unsigned int[]", layout.vr_exo), len(layout.vr_exo)
+        t.exo = doubles(layout.exo)
+    if limits is not None:
+        t.u_min, t.u_max = (doubles(np.array(limit, dtype=float)) for limit in limits)
+    if rate_steps is not None:
+        t.rate_step = doubles(np.array(rate_steps, dtype=float))
+    t.u, t.y = ffi.from_buffer("double[]", u), ffi.from_buffer("double[]", y)
+    return t, doubles, keep
+
+
+def run_trial(module, layout: TrialLayout, fmi: FmiInstance, options: PlantOptions, recorded: tuple[str, ...],
+              u_ff: np.ndarray, form: LinearPD | None, disturbance: np.ndarray | None, limits: Bounds,
+              rate_steps: tuple[float, ...] | None) -> tuple[np.ndarray, np.ndarray]:
+    """One trial in the compiled loop from the rewound FMU: the inputs applied and the recorded outputs, as
+    ``python_loop.run_trial`` gives them."""
+    ffi, lib = module.ffi, module.lib
+    n, m, n_out = options.n_steps, len(options.inputs), len(recorded)
+    u = np.zeros((n + 1, m))
+    y = np.zeros((n + 1, n_out))
+    t, doubles, keep = _trial(module, layout, options, n_out, u_ff, u, y, limits, rate_steps)
+    t.vr_dist = ffi.from_buffer("unsigned int[]", layout.vr_dist) if disturbance is not None else ffi.NULL
+    t.dist = doubles(disturbance) if disturbance is not None else ffi.NULL
+    if form is not None:
+        p = len(form.indices)
+        t.p = p
+        t.reference = doubles(form.reference)
+        indices = np.ascontiguousarray(form.indices, dtype=np.intc)
+        keep.append(indices)
+        t.fb_index = ffi.from_buffer("int[]", indices)
+        t.kp, t.kd = doubles(form.kp), doubles(form.kd)
+        t.noise = doubles(form.noise) if form.noise is not None else ffi.NULL
+        t.e_previous = doubles(np.zeros(p))
+        t.delay = int(form.delay)
+    if lib.pyilc_run_trial(t) != 0:
+        k, what = t.fail_step, t.fail_what
+        if what == 5:
+            raise PlantError(f"output {recorded[t.fail_index]} is not finite ({float(y[k, t.fail_index])!r}) at step "
+                             f"{k} (t = {k * options.step_size:g} s)")
+        label = FAIL_MESSAGES[what]
+        if what == 1:
+            label = f"setting {', '.join(options.inputs)} = {u[k].tolist()!r}"
+        raise fmi.failure(label, k, t.fail_status, options.step_size)
+    return u, y
+
+
+def changed_responses(module, layout: TrialLayout, fmi: FmiInstance, options: PlantOptions,
+                      recorded: tuple[str, ...], u: np.ndarray, changes: np.ndarray, first: int, last: int,
+                      limits: Bounds, rate_steps: tuple[float, ...] | None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """``python_loop.responses_from_states`` in C (the FMU rewound), the FMU's state functions called through the
+    addresses fmpy loaded: the applied inputs, the outputs, the responses of every recorded output and the FMU
+    steps taken."""
+    ffi, lib = module.ffi, module.lib
+    n, m, n_out = options.n_steps, len(options.inputs), len(recorded)
+    applied, outputs = np.zeros((n + 1, m)), np.zeros((n + 1, n_out))
+    responses = np.zeros((last - first, m, n + 1, n_out))
+    changed = np.zeros((n + 1, n_out))
+    t, doubles, keep = _trial(module, layout, options, n_out, u, applied, outputs, limits, rate_steps)
+    c = ffi.new("pyilc_columns *")
+    c.t = t
+    c.get_state, c.set_state, c.free_state = (ffi.cast("void *", fmi.function_address(name))
+                                              for name in fmi.STATE_FUNCTIONS)
+    c.changes = doubles(changes)
+    c.j_from, c.j_to = first, last
+    c.responses, c.changed = ffi.from_buffer("double[]", responses), ffi.from_buffer("double[]", changed)
+    states = ffi.new("void *[]", n)
+    c.states = states
+    if lib.pyilc_changed_responses(c) != 0:
+        k, what = t.fail_step, t.fail_what
+        if what == 5:
+            raise PlantError(f"output {recorded[t.fail_index]} is not finite at step {k} along a changed trial")
+        if what == 9:
+            raise clipped_away(options.inputs[t.fail_index], k, changes[t.fail_index])
+        raise fmi.failure(FAIL_MESSAGES[what], k, t.fail_status, options.step_size)
+    return applied, outputs, responses, int(c.steps)

@@ -16,6 +16,12 @@ TOML_KEYS = {"tracked": "outputs"}
 tracked outputs)."""
 
 
+REWINDS = ("auto", "state", "reset")
+"""``plant.rewind``'s choices."""
+LOOPS = ("auto", "compiled", "python")
+"""``plant.loop``'s choices."""
+
+
 @dataclass
 class PlantOptions:
     """The plant: any FMI 2 or 3 Co-Simulation FMU and the signals the
@@ -105,6 +111,19 @@ class PlantOptions:
     input_rate_max: float | list[float] = math.inf
     rewind: str = "auto"
     loop: str = "auto"
+
+    def grid_and_choices_problem(self) -> str:
+        """What is wrong with the horizon, the rewind or the loop ("" when
+        nothing): the one check of them, for the configuration and the plant."""
+        if not self.step_size > 0:
+            return f"plant.step_size = {self.step_size} must be > 0 s"
+        if not self.stop_time >= 2 * self.step_size:
+            return f"plant.stop_time = {self.stop_time} must be >= 2 * plant.step_size"
+        if self.rewind not in REWINDS:
+            return f"plant.rewind = {self.rewind!r} must be {', '.join(REWINDS[:-1])} or {REWINDS[-1]}"
+        if self.loop not in LOOPS:
+            return f"plant.loop = {self.loop!r} must be {', '.join(LOOPS[:-1])} or {LOOPS[-1]}"
+        return ""
 
     def files(self) -> dict[str, str]:
         """The files the plant reads, by their key in ``[plant]``: ``fmu`` and, where set, ``exogenous_file``."""
