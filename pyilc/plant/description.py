@@ -280,12 +280,15 @@ def declared_units(fmu: Path | str, names: list[str] | tuple[str, ...]) -> dict[
     """The unit the FMU declares for each of ``names`` (an array element's is its array's; "" for none, and for a
     name the FMU does not have: the plant, opened, says what is wrong)."""
     variables = sized_variables(read_fmu_description(fmu_file(fmu)).modelVariables)
-    out = {}
-    for name in names:
-        found = channel(name, variables)
-        variable = found.variable if found is not None else variables.get(name)
-        out[name] = declared_unit(variable) if variable is not None else ""
-    return out
+    return {name: variable_unit(name, variables) for name in names}
+
+
+def variable_unit(name: str, variables: dict) -> str:
+    """The unit declared for ``name`` among ``variables`` (``sized_variables``): a variable's, or an array
+    element's array's; "" for none, and for a name that is neither."""
+    found = channel(name, variables)
+    variable = found.variable if found is not None else variables.get(name)
+    return declared_unit(variable) if variable is not None else ""
 
 
 def variable_facts(fmu: Path | str, names: list[str] | tuple[str, ...]) -> dict[str, VariableFacts]:

@@ -21,8 +21,8 @@ from fmpy import extract
 from ..errors import PlantError
 from ..feedback import Feedback, LinearPD, linear_pd_of
 from . import compiled as compiled_loop, python_loop
-from .channels import channel, is_array, sized_variables
-from .description import bind_variables, declared_unit, fmu_file, read_fmu_description
+from .channels import is_array, sized_variables
+from .description import bind_variables, fmu_file, read_fmu_description, variable_unit
 from .extraction import ExtractionFolder
 from .fmi import FmiInstance, open_instance
 from .options import PlantOptions
@@ -139,8 +139,7 @@ class FmuPlant:
     def unit(self, name: str) -> str:
         """The unit the FMU declares for variable ``name`` ("" if none; an
         array element's is its array's)."""
-        found = channel(name, self._variables)
-        return declared_unit(found.variable if found is not None else self._variables[name])
+        return variable_unit(name, self._variables)
 
     def _set_start_values(self) -> None:
         """The structural parameters (FMI 3, in Configuration Mode), then the parameters and the fixed inputs,
