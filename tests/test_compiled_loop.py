@@ -1,4 +1,4 @@
-"""The compiled trial loop (pyilc/compiled.py) against the Python loop, the
+"""The compiled trial loop (pyilc/plant/compiled.py) against the Python loop (pyilc/plant/python_loop.py), the
 reference implementation: the same trajectories on FMI 2, FMI 3 and FMUs
 that are not ours, the same errors, the fallback for a feedback it cannot
 run, and Ctrl-C during a run keeping every finished trial."""

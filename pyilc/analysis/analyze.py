@@ -64,7 +64,7 @@ def predicted_errors(model_plant, law: LearningLaw, reference: np.ndarray, outpu
 
 class LiftedRun:
     """Runs a law on the lifted model instead of the FMU, through the same
-    trial loop as a real run (``learning.run_trials``).
+    trial loop as a real run (``experiment.trials.run_trials``).
 
     Parameters
     ----------

@@ -71,11 +71,9 @@ def load_ahead(config: RunConfig) -> None:
 
     An FMU that embeds Python (``EMBEDDING_PYTHON``) gets scipy's modules
     (``MODEL_IMPORTS``) whatever the law: beside such an FMU, a Python whose
-    scipy was first imported after the FMU opened corrupted its heap
-    ("corrupted double-linked list" at exit): measured on the pythonfmu
-    coupled tanks with ``ocl-pd-beta``, in 11 of 100 processes run with
-    PYTHONPATH on the source tree (0 of 180 without it), and in 0 of 120
-    with scipy imported here first."""
+    scipy was first imported after the FMU opened has corrupted its heap
+    ("corrupted double-linked list" at exit; never with scipy imported
+    here first)."""
     entry = law_entry(config.law.name)
     generator = read_fmu_description(config.plant.fmu).generationTool or ""
     for module in MODEL_IMPORTS if generator.startswith(EMBEDDING_PYTHON) else entry.imports:
