@@ -524,7 +524,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="FMU parameter values to be robust over; repeat for several (all combinations)")
     tune.add_argument("--grid", type=_parse_variation, action="append", default=[], metavar="KEY=V1,V2",
                       help="values of a law key to search instead of the law's default grid (psi1, phi1, psi2, "
-                           "phi2, lead_samples, q_cutoff_hz); repeat for several")
+                           "phi2, lead_time in s or lead_samples, q_cutoff_hz); repeat for several")
     tune.add_argument("--out", type=Path, default=Path("out/tune"), help="output folder (default: %(default)s)")
     tune.set_defaults(func=cmd_tune)
 

@@ -39,13 +39,14 @@ def test_every_configuration_key_has_its_default_and_a_description():
     rows = {key: (default, text) for key, default, text in reference_pages.configuration_keys()}
     assert {"trials", "plant.fmu", "plant.outputs", "reference.kind", "law.psi1", "law.options"} <= set(rows)
     assert rows["law.lead_samples"][0] == "450" and rows["plant.outputs"][0] == "['tip_angle']"
+    assert rows["law.lead_time"][0] == "0.45"  # the key resolved into lead_samples, with the default law's lead in s
     assert all(text for _, text in rows.values())
-    from pyilc.experiment.config import LawConfig, RunConfig
+    from pyilc.experiment.config import LEAD_KEYS, LawConfig, RunConfig
     from pyilc.experiment.reference import ReferenceConfig
     from pyilc.plant.options import PlantOptions
     fields = sum(len([f for f in dataclasses.fields(c) if f.name not in ("plant", "reference", "law")])
                  for c in (RunConfig, PlantOptions, ReferenceConfig, LawConfig))
-    assert len(rows) == fields
+    assert len(rows) == fields + len(LEAD_KEYS) - 1
 
 
 def test_a_key_without_a_description_stops_the_docs_build(monkeypatch):

@@ -222,8 +222,13 @@ def test_disturbance_and_noise_are_seeded_and_vary_per_trial(fmus, tmp_path):
 
 def test_each_law_has_its_own_defaults_and_set_keys_apply_to_every_law():
     for name, defaults in cfgmod.LAW_DEFAULTS.items():
-        law = cfgmod.from_dict({"law": {"name": name}}).law
-        assert {k: getattr(law, k) for k in defaults} == defaults, name
+        for h in (0.001, 0.004):  # the lead is a time: its samples at each step size, rounded
+            law = cfgmod.from_dict({"plant": {"step_size": h}, "law": {"name": name}}).law
+            assert {k: getattr(law, k) for k in defaults if k != "lead_time"} == \
+                {k: v for k, v in defaults.items() if k != "lead_time"}, name
+            assert law.lead_samples == round(defaults["lead_time"] / h), (name, h)
+    assert cfgmod.LAW_DEFAULTS["p"]["lead_time"] == 1.2 and cfgmod.from_dict({"law": {"name": "p"}}).law.lead_samples \
+        == 1200 and cfgmod.from_dict({"plant": {"step_size": 0.004}, "law": {"name": "p"}}).law.lead_samples == 300
     assert cfgmod.from_dict({}).law == RunConfig().law  # the default experiment is ocl-pd-beta's
     p = cfgmod.from_dict({"law": {"name": "p", "lead_samples": 300}}).law
     assert (p.psi2, p.lead_samples, p.psi1) == (cfgmod.LAW_DEFAULTS["p"]["psi2"], 300, 0.0)

@@ -14,7 +14,7 @@ from pathlib import Path
 from numpydoc.docscrape import NumpyDocString
 
 import pyilc
-from pyilc.experiment.config import LawConfig, RunConfig
+from pyilc.experiment.config import LAW_DEFAULTS, LEAD_KEYS, LawConfig, RunConfig
 from pyilc.experiment.reference import ReferenceConfig
 from pyilc.plant.options import TOML_KEYS, PlantOptions
 
@@ -56,6 +56,9 @@ def configuration_keys() -> list[tuple[str, str, str]]:
             if f.name not in described:
                 raise ValueError(f"configuration key {key} has no description in {cls.__name__}'s docstring")
             rows.append((key, repr(getattr(defaults, f.name)), described[f.name]))
+            if f"{table}.{f.name}" in LEAD_KEYS:  # the other way to give it, resolved into this field
+                other = next(k for k in LEAD_KEYS if k != key).split(".")[1]
+                rows.append((f"{table}.{other}", repr(LAW_DEFAULTS[defaults.name][other]), described[other]))
     return rows
 
 

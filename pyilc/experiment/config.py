@@ -45,7 +45,14 @@ LAW_DEFAULTS: dict[str, dict[str, float | int]] = {name: dict(law_entry(name).de
 the configuration leaves out takes the value of its law; a key it sets
 applies to whichever law runs."""
 
-LAW_PER_LAW_KEYS = ("psi1", "phi1", "psi2", "phi2", "lead_samples", "q_cutoff_hz")
+LAW_PER_LAW_KEYS = ("psi1", "phi1", "psi2", "phi2", "lead_time", "q_cutoff_hz")
+"""The keys each built-in law has its own default for; its lead is a time
+(``law.lead_time``, s), so that the law is the same at another step size."""
+
+LEAD_KEYS = ("law.lead_samples", "law.lead_time")
+"""The two ways to give the lead, samples or seconds: one quantity, so a
+configuration gives at most one of them, and setting one (``with_settings``)
+replaces the other. A resolved configuration holds ``lead_samples``."""
 
 
 Gain = float | list[list[float]]
@@ -74,6 +81,11 @@ class LawConfig:
         Learning P and D gains (psi2, phi2), from trial i.
     lead_samples : int
         The learning term uses e_i[k + lead_samples] (below N).
+    lead_time : float
+        The lead as a time, s: ``lead_samples`` is it in samples, rounded
+        to the nearest (a key a configuration may give instead of
+        ``lead_samples``, not both; each built-in law's default lead is a
+        time, so a new ``plant.step_size`` keeps the law).
     angle : str
         Causal realisation of ``ocl-pd-beta``'s angle factors: ``latest``
         (both factors from the latest completed pair of trials; factor 1
@@ -514,8 +526,10 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
     Examples
     --------
     >>> config = from_dict({"trials": 10, "law": {"name": "p"}})
-    >>> config.trials, config.law.psi2, config.law.lead_samples  # p's own defaults
+    >>> config.trials, config.law.psi2, config.law.lead_samples  # p's own defaults: its lead is 1.2 s at 1 ms
     (10, 0.1, 1200)
+    >>> from_dict({"plant": {"step_size": 0.005}, "law": {"name": "p"}}).law.lead_samples  # 1.2 s at 5 ms
+    240
     >>> from_dict({"law": {"lead_samples": -1}})
     Traceback (most recent call last):
     ...
@@ -531,9 +545,34 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
             raise ConfigError(f"[{name}] must be a table")
         if name == "law":
             entry = law_entry(values.get("name", LawConfig.name))
-            values = {**entry.defaults, **values, "options": _law_options(entry, values.get("options", {}))}
+            given = [key for key in LEAD_KEYS if key.split(".")[1] in values]
+            defaults = {k: v for k, v in entry.defaults.items() if not (given and f"law.{k}" in LEAD_KEYS)}
+            values = {**defaults, **values, "options": _law_options(entry, values.get("options", {}))}
+            values = _lead_in_samples(values, built["plant"], "" if given else f"{entry.name}'s default")
         built[name] = cls(**_check_section(name, cls, values))
     return validate(expand_arrays(RunConfig(**built, **top)))
+
+
+def _lead_in_samples(values: dict[str, Any], plant: PlantOptions, origin: str) -> dict[str, Any]:
+    """The ``[law]`` values with ``lead_time`` (s) turned into ``lead_samples`` at ``plant``'s step size, rounded
+    to the nearest sample; ``origin`` says where a lead the user did not give came from (a law's default)."""
+    if "lead_time" not in values:
+        return values
+    values = dict(values)
+    lead_time = values.pop("lead_time")
+    if "lead_samples" in values:
+        raise ConfigError(f"law.lead_time = {lead_time!r} and law.lead_samples = {values['lead_samples']!r}: give "
+                          "the lead one way (lead_time in s, or lead_samples)")
+    where = f" ({origin})" if origin else ""
+    _require(_finite(lead_time) and lead_time >= 0, f"law.lead_time = {lead_time!r}{where} must be a number >= 0 s")
+    h = plant.step_size
+    if not (_finite(h) and h > 0 and _finite(plant.stop_time)):
+        return {**values, "lead_samples": 0}  # validate names the step size
+    samples = int(round(lead_time / h))
+    _require(samples < plant.n_steps, f"law.lead_time = {lead_time!r} s{where} is {samples} samples at plant.step_size "
+             f"= {h} s: it must be below the horizon, plant.stop_time = {plant.stop_time} s; give law.lead_time or "
+             "law.lead_samples")
+    return {**values, "lead_samples": samples}
 
 
 def expand_arrays(config: RunConfig) -> RunConfig:
@@ -610,9 +649,13 @@ def for_law(data: dict[str, Any], name: str) -> RunConfig:
 
 def with_settings(data: dict[str, Any], settings: dict[str, Any]) -> dict[str, Any]:
     """A copy of the nested configuration ``data`` with each dotted key of
-    ``settings`` (such as ``law.phi2`` or ``plant.parameters.m_tip``) set."""
+    ``settings`` (such as ``law.phi2`` or ``plant.parameters.m_tip``) set
+    (``law.lead_time`` replaces ``law.lead_samples``, and the reverse:
+    ``LEAD_KEYS``)."""
     data = copy.deepcopy(data)
     for dotted, value in settings.items():
+        if dotted in LEAD_KEYS:  # the lead set one way replaces the other
+            data.get("law", {}).pop(next(k for k in LEAD_KEYS if k != dotted).split(".")[1], None)
         *path, last = dotted.split(".")
         node = data
         for part in path:

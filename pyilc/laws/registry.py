@@ -226,7 +226,8 @@ class LawEntry:
         as a ConfigError.
     defaults : mapping
         Its own values of the shared per-law keys (``experiment.config.LAW_PER_LAW_KEYS``),
-        used where a configuration leaves them out.
+        used where a configuration leaves them out; the lead as
+        ``lead_time`` (s, the same law at any step size) or ``lead_samples``.
     options : mapping
         Keys of its own, with their defaults: the ``[law.options]`` table
         (a value is checked against the kind of its default).
@@ -267,8 +268,8 @@ class LawEntry:
     --------
     >>> import pyilc
     >>> entry = pyilc.law_entry("p")
-    >>> entry.learning_gains, entry.defaults["psi2"], entry.defaults["lead_samples"]
-    (('psi2',), 0.1, 1200)
+    >>> entry.learning_gains, entry.defaults["psi2"], entry.defaults["lead_time"]  # the lead in s
+    (('psi2',), 0.1, 1.2)
 
     ``register`` shows a law of one's own.
     """
@@ -314,7 +315,7 @@ def register(entry: LawEntry) -> LawEntry:
     >>> def build(setup):
     ...     law = setup.config.law
     ...     return pyilc.make_pd_law("p", setup.pd_gains(), setup.step_size, lead_samples=law.lead_samples)
-    >>> defaults = {"psi1": 0.0, "phi1": 0.0, "psi2": 0.3, "phi2": 0.0, "lead_samples": 50, "q_cutoff_hz": 0.0}
+    >>> defaults = {"psi1": 0.0, "phi1": 0.0, "psi2": 0.3, "phi2": 0.0, "lead_time": 0.05, "q_cutoff_hz": 0.0}
     >>> _ = pyilc.register(pyilc.LawEntry("my-p", "P-type ILC, psi2 = 0.3", build, defaults,
     ...                                   learning_gains=("psi2",)))
     >>> config = pyilc.from_dict({"trials": 2, "plant": {"stop_time": 1.0}, "law": {"name": "my-p"}})
@@ -477,39 +478,39 @@ def _check_gradient(config) -> None:
 
 
 _OPEN_CLOSED_GRID = {("psi1", "phi1"): [(0.5, 0.02), (1.0, 0.05)], "psi2": [0.0], "phi2": [0.1, 0.15, 0.2, 0.3],
-                     "lead_samples": [300, 450], "q_cutoff_hz": [1.5, 2.0]}
+                     "lead_time": [0.3, 0.45], "q_cutoff_hz": [1.5, 2.0]}
 _NO_FEEDBACK = {("psi1", "phi1"): [(0.0, 0.0)]}
 MODEL_IMPORTS = ("scipy.linalg", "scipy.signal", "scipy.sparse")
 """What a model-based law's run imports: the identification's FFT
 convolutions (``signals.causal_convolution``), the dense solver's Cholesky factor,
 the realisation's matrix root and the constrained update's sparse QP."""
 
-_NOT_PD = {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.0}
+_NOT_PD = {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_time": 0.0, "q_cutoff_hz": 0.0}
 
 # Each PD-family law's defaults come from `pyilc tune --law NAME --vary m_tip=0.1,0.3` on the default experiment
 # (README, "Each law's defaults"); ocl-pd shares ocl-pd-beta's gains, so the two differ only by the angle factors.
 _PD_LAWS = [
     ("p", "P-type learning (Arimoto): u += psi2 e, feed-forward only",
-     {"psi1": 0.0, "phi1": 0.0, "psi2": 0.1, "phi2": 0.0, "lead_samples": 1200, "q_cutoff_hz": 1.5},
-     {**_NO_FEEDBACK, "psi2": [0.05, 0.1, 0.2], "phi2": [0.0], "lead_samples": [600, 900, 1200],
+     {"psi1": 0.0, "phi1": 0.0, "psi2": 0.1, "phi2": 0.0, "lead_time": 1.2, "q_cutoff_hz": 1.5},
+     {**_NO_FEEDBACK, "psi2": [0.05, 0.1, 0.2], "phi2": [0.0], "lead_time": [0.6, 0.9, 1.2],
       "q_cutoff_hz": [1.0, 1.5]}),
     ("d", "D-type learning (Arimoto): u += phi2 de/dt, feed-forward only",
-     {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
-     {**_NO_FEEDBACK, "psi2": [0.0], "phi2": [0.1, 0.2, 0.3], "lead_samples": [300, 450, 600],
+     {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.2, "lead_time": 0.45, "q_cutoff_hz": 1.5},
+     {**_NO_FEEDBACK, "psi2": [0.0], "phi2": [0.1, 0.2, 0.3], "lead_time": [0.3, 0.45, 0.6],
       "q_cutoff_hz": [1.0, 1.5]}),
     ("pd", "PD-type learning (Arimoto), feed-forward only",
-     {"psi1": 0.0, "phi1": 0.0, "psi2": 0.1, "phi2": 0.1, "lead_samples": 600, "q_cutoff_hz": 1.5},
-     {**_NO_FEEDBACK, "psi2": [0.05, 0.1, 0.2], "phi2": [0.1, 0.2], "lead_samples": [300, 600, 900],
+     {"psi1": 0.0, "phi1": 0.0, "psi2": 0.1, "phi2": 0.1, "lead_time": 0.6, "q_cutoff_hz": 1.5},
+     {**_NO_FEEDBACK, "psi2": [0.05, 0.1, 0.2], "phi2": [0.1, 0.2], "lead_time": [0.3, 0.6, 0.9],
       "q_cutoff_hz": [1.5]}),
     ("cl-pd", "closed-loop PD-ILC: the current trial's PD feedback, learned into the feed-forward",
-     {"psi1": 5.0, "phi1": 0.1, "psi2": 0.0, "phi2": 0.0, "lead_samples": 0, "q_cutoff_hz": 0.5},
+     {"psi1": 5.0, "phi1": 0.1, "psi2": 0.0, "phi2": 0.0, "lead_time": 0.0, "q_cutoff_hz": 0.5},
      {("psi1", "phi1"): [(0.05, 0.5), (1.0, 0.5), (5.0, 0.1), (5.0, 0.5)], "psi2": [0.0], "phi2": [0.0],
-      "lead_samples": [0], "q_cutoff_hz": [0.5, 1.0]}),
+      "lead_time": [0.0], "q_cutoff_hz": [0.5, 1.0]}),
     ("ocl-pd", "open-closed-loop PD-ILC: learning from the last trial and feedback in the current one",
-     {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
+     {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_time": 0.45, "q_cutoff_hz": 1.5},
      _OPEN_CLOSED_GRID),
     ("ocl-pd-beta", "open-closed-loop PD-ILC corrected by the angle between output vectors (the paper's)",
-     {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_samples": 450, "q_cutoff_hz": 1.5},
+     {"psi1": 0.5, "phi1": 0.02, "psi2": 0.0, "phi2": 0.2, "lead_time": 0.45, "q_cutoff_hz": 1.5},
      _OPEN_CLOSED_GRID),
 ]
 

@@ -40,6 +40,9 @@ def grid_with(config: RunConfig, values: dict[str, list[float]]) -> dict:
     if base is None:
         raise ConfigError(f"law {config.law.name!r} has no tune grid")
     known = _flat_keys(base)
+    if "lead_samples" in values and "lead_time" in known:  # the lead in samples, as the grid's lead in s
+        values = {**{k: v for k, v in values.items() if k != "lead_samples"},
+                  "lead_time": [v * config.plant.step_size for v in values["lead_samples"]]}
     unknown = sorted(set(values) - set(known))
     if unknown:
         raise ConfigError(f"grid keys {', '.join(unknown)} are not among {', '.join(known)}")
@@ -77,11 +80,18 @@ def grid_points(grid: dict) -> list[dict]:
 
 def _law_value(config: RunConfig, key: str):
     law = config.law
+    if key == "lead_time":
+        return law.lead_samples * config.plant.step_size
     return getattr(law, key) if key in {f.name for f in dataclasses.fields(law)} else law.options[key]
 
 
 def with_law_values(config: RunConfig, values: dict) -> RunConfig:
-    """``config`` with the law keys of ``values`` set (a law's own keys in ``law.options``)."""
+    """``config`` with the law keys of ``values`` set (a law's own keys in ``law.options``; ``lead_time``, s, as
+    ``lead_samples`` at the configuration's step size, rounded to the nearest)."""
+    if "lead_time" in values:
+        lead_time = values["lead_time"]
+        values = {k: v for k, v in values.items() if k != "lead_time"}
+        values["lead_samples"] = int(round(lead_time / config.plant.step_size))
     fields = {f.name for f in dataclasses.fields(config.law)}
     options = {**config.law.options, **{k: v for k, v in values.items() if k not in fields}}
     return dataclasses.replace(config, law=dataclasses.replace(
