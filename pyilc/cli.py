@@ -303,7 +303,8 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     config = _config(args)
     references = _names("--references", args.references, REFERENCES)
     notes: list[str] = []
-    variants = one_at_a_time(config, args.step_sizes, args.n_modes, references, notes, args.hub_coulomb, args.tau_max)
+    variants = one_at_a_time(config, args.step_sizes, args.n_modes, references, notes, args.hub_coulomb, args.tau_max,
+                             args.vary)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
     result = run_sensitivity(variants, args.out, config.trials, tuple(args.factors), progress=not args.quiet,
@@ -483,11 +484,12 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.set_defaults(func=cmd_analyze)
 
     sensitivity = sub.add_parser(
-        "sensitivity", help="how the analysis moves with step size, number of modes, reference, friction and "
-                            "torque limit",
+        "sensitivity", help="how the analysis moves with step size, number of modes, reference, friction, "
+                            "torque limit and any FMU parameter",
         description="Run pyilc analyze on the configuration and on one-at-a-time variants of it (each step "
-                    "size, number of modes, reference kind, Coulomb friction and torque limit listed; the lead is "
-                    "kept in seconds; the friction and limit variants, nonlinear, are also run on the FMU) and "
+                    "size, number of modes, reference kind, Coulomb friction, torque limit and --vary parameter value "
+                    "listed; the lead is kept in seconds; the parameters' variants, which may make the plant "
+                    "nonlinear, are also run on the FMU) and "
                     "write OUT/sensitivity.csv, .json, .md (a table) and .png (predicted RMS per trial). "
                     "Each variant's analysis is kept in OUT/variants/ and reused by a re-run.")
     _common(sensitivity)
@@ -506,6 +508,9 @@ def build_parser() -> argparse.ArgumentParser:
     sensitivity.add_argument("--tau-max", type=_number_list(float), default="0.4",
                              help="the FMU's motor torque limit tau_max / N.m ('' for none; default: %(default)s); "
                                   "such variants are also run on the FMU")
+    sensitivity.add_argument("--vary", type=_parse_variation, action="append", default=[], metavar="NAME=V1,V2",
+                             help="any FMU parameter's values, one variant each, run on the FMU as well; repeat for "
+                                  "several")
     _factors(sensitivity)
     sensitivity.add_argument("--out", type=Path, default=Path("out/sensitivity"),
                              help="output folder (default: %(default)s)")

@@ -15,6 +15,7 @@ from pyilc.experiment import config as cfgmod
 from pyilc.cli import main
 from pyilc.experiment.config import RunConfig
 from pyilc.errors import ConfigError
+from pyilc.experiment.setup import learn
 
 
 def base(fmu, step_size: float = 1e-3, lead_samples: int = 100, stop_time: float = 0.6) -> RunConfig:
@@ -187,7 +188,7 @@ def test_friction_and_torque_limit_variants_are_analysed_and_run_on_the_fmu(fmus
 
 
 def test_a_negative_friction_variant_is_refused_before_any_analysis(fmus):
-    with pytest.raises(ConfigError, match=r"hub_coulomb = -0.1 N.m must be >= 0"):
+    with pytest.raises(ConfigError, match=r"hub_coulomb = -0.1 N.m is outside the FMU's range \[0, 1e\+06\]"):
         sens.one_at_a_time(base(fmus[2]), step_sizes=(), n_modes=(), references=(), hub_coulomb=(-0.1,))
 
 
@@ -200,3 +201,22 @@ def test_a_nonlinear_variant_whose_identification_is_refused_is_still_run(fmus, 
     row = {r["variant"]: r for r in result["rows"]}["hub_coulomb=0.05"]
     assert row["spectral_radius"] is None and "differ by" in row["refused"] and row["rms_final_run"] > 0
     assert "hub_coulomb=0.05" not in result["predicted_rms"] and (tmp_path / "sensitivity.png").stat().st_size
+
+
+def test_any_parameter_is_varied_with_vary_and_run_on_the_fmu(fmus, tmp_path):
+    """``--vary NAME=V1,V2`` as tune has it: the tip mass's variants are analysed and run on the FMU, their row
+    names the parameter, and the nominal variant is run too; a parameter the FMU lacks, or a value outside its
+    declared range, is refused naming it."""
+    config = base(fmus[2])
+    variants = sens.one_at_a_time(config, step_sizes=(), n_modes=(), references=(), vary=[("m_tip", [0.1, 0.3])])
+    assert [(v.name, v.measured) for v in variants] == [("nominal", True), ("m_tip=0.3", True)]  # 0.1 is nominal
+    assert variants[1].config.plant.parameters == {"m_tip": 0.3}
+    result = sens.run_sensitivity(variants, tmp_path, trials=3, factors=(1.0,), plots=False)
+    rows = {r["variant"]: r for r in result["rows"]}
+    assert rows["m_tip=0.3"]["dimension"] == "m_tip"
+    assert rows["m_tip=0.3"]["rms_final_run"] == learn(variants[1].config, 3)[-1].size.rms_error
+    assert rows["m_tip=0.3"]["rms_final_run"] != rows["nominal"]["rms_final_run"]
+    with pytest.raises(ConfigError, match=r"^--vary no_such: FMU .* has no parameter no_such$"):
+        sens.one_at_a_time(config, step_sizes=(), n_modes=(), references=(), vary=[("no_such", [1.0])])
+    with pytest.raises(ConfigError, match=r"^m_tip = -1 kg is outside the FMU's range \[0, 1e\+06\]$"):
+        sens.one_at_a_time(config, step_sizes=(), n_modes=(), references=(), vary=[("m_tip", [-1.0])])

@@ -1,16 +1,18 @@
 """Sensitivity report: how the analysis of a law moves with the step size,
-the number of modes, the reference, and the arm's nonlinearities.
+the number of modes, the reference, the arm's nonlinearities and any FMU
+parameter.
 
 One factor at a time around a base configuration: every variant is the base
 with one of the step size, the FMU's ``n_modes``, the reference kind, the
-FMU's ``hub_coulomb`` (Coulomb friction) or its ``tau_max`` (motor torque
-limit) changed, and gets the full ``analysis.analyze`` (Markov parameters,
+FMU's ``hub_coulomb`` (Coulomb friction), its ``tau_max`` (motor torque
+limit) or a parameter of ``--vary`` changed, and gets the full ``analysis.analyze`` (Markov parameters,
 the paper's rho1/rho2, spectral radius and 2-norm of the trial map, the
 frequency check, predicted errors per trial, the norm-optimal floor).
 
-The analysis is linear: on a friction or torque-limit variant it analyses
-the plant's linearisation at rest, which need not be what the plant does
-when it moves. Those variants and the nominal one are therefore also run on
+The analysis is linear: on a friction, torque-limit or other parameter's
+variant it analyses the plant's linearisation at rest, which need not be
+what the plant does when it moves. Those variants and the nominal one are
+therefore also run on
 the FMU itself (``rms_final_run``, the measured RMS error of the last trial),
 so the report shows how far the linear predictions are off. A torque-limit
 variant also gets the master's input limits at +-tau_max (when the base has
@@ -38,7 +40,7 @@ from ..convergence import largest_rise_after_trial_3, no_rise_after_trial_3
 from ..errors import ConfigError, IdentificationError, RunStoppedError
 from ..experiment.config import RunConfig, from_dict, validate, with_settings
 from ..experiment.setup import learn
-from ..plant.description import fmu_file, parameter_info
+from ..plant.description import declared_units, fmu_file, parameter_info
 from ..run.plots import plot_sensitivity
 from ..run.rundir import file_sha256
 from ..signals import common_unit
@@ -47,8 +49,9 @@ from .analyze import Analysis, analyze
 DEFAULT_STEP_SIZES = (1e-4, 2e-4, 0.5e-3, 1e-3, 2e-3, 5e-3)
 DEFAULT_N_MODES = (1, 2, 3, 4, 5)
 DEFAULT_REFERENCES = ("sine", "smooth-sine")
-NONLINEAR_DIMENSIONS = ("hub_coulomb", "tau_max")
-"""Dimensions whose variants are FMU parameters that make the plant nonlinear (run as well as analysed)."""
+ANALYSED_DIMENSIONS = ("step_size", "n_modes", "reference")
+"""The dimensions whose variants are analysed only; every other is an FMU parameter's (``hub_coulomb``,
+``tau_max``, ``--vary``), which may make the plant nonlinear: run on the FMU as well as analysed."""
 ROW_FIELDS = ("variant", "dimension", "value", "step_size", "n_modes", "reference", "lead_samples",
               "markov", "markov_estimated", "markov_hub", "rho1", "rho2", "spectral_radius", "two_norm",
               "max_frequency_gain", "failing_frequencies", "error_map_two_norm", "rms_first", "rms_final", "max_abs_final",
@@ -101,23 +104,25 @@ def at_step_size(base: RunConfig, h: float) -> RunConfig:
 
 def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAULT_N_MODES,
                   references=DEFAULT_REFERENCES, notes: list[str] | None = None,
-                  hub_coulomb=(), tau_max=()) -> list[Variant]:
+                  hub_coulomb=(), tau_max=(), vary: list[tuple[str, list[float]]] | tuple = ()) -> list[Variant]:
     """The nominal variant, then one per value of each dimension that differs
     from the base (the nominal row stands for the base's own value). The
     number of modes, the Coulomb friction ``hub_coulomb`` (N.m) and the
     torque limit ``tau_max`` (N.m) are varied only on an FMU with that
     parameter (the arm); otherwise they are left out with a line in
-    ``notes``. No friction or torque-limit variant is made unless asked for
-    (``pyilc sensitivity`` asks for one of each by default); with one, the
-    nominal variant is run on the FMU too (``Variant.measured``).
+    ``notes``. ``vary`` lists any FMU parameters with their values (``pyilc
+    sensitivity --vary NAME=V1,V2``), which the FMU must have. A parameter's
+    variants (friction, torque limit, ``vary``) are also run on the FMU, and
+    with one the nominal variant is too (``Variant.measured``).
 
     Raises
     ------
     ConfigError
         A step that is not positive or does not give the base's lead a whole
-        number of samples within 1 %, a number of modes outside the FMU's
-        range, a value the configuration rejects, or nothing that differs
-        from the base.
+        number of samples within 1 %, a number of modes or parameter value
+        outside the FMU's declared range, a parameter of ``vary`` the FMU
+        does not have, a value the configuration rejects, or nothing that
+        differs from the base.
     """
     variable = parameter_info(base.plant.fmu, "n_modes")  # its range, and the default the nominal runs with
     if "n_modes" in base.plant.parameters:
@@ -146,33 +151,41 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
         if kind != base.reference.kind:
             variants.append(Variant("reference", kind, _changed(base, {"reference.kind": kind}), nominal))
     for name, values in (("hub_coulomb", hub_coulomb), ("tau_max", tau_max)):
-        variants += _nonlinear_variants(base, name, values, nominal, notes)
+        variants += _parameter_variants(base, name, values, nominal, notes)
+    for name, values in vary:
+        variants += _parameter_variants(base, name, values, nominal, None)
     if len(variants) == 1:
-        raise ConfigError("nothing to vary: give a step size, number of modes, reference kind, friction or torque "
-                          f"limit that differs from the configuration's (h = {h0} s, n_modes = {nominal}, "
-                          f"reference {base.reference.kind})")
+        raise ConfigError("nothing to vary: give a step size, number of modes, reference kind, friction, torque "
+                          f"limit or parameter (--vary) that differs from the configuration's (h = {h0} s, n_modes = "
+                          f"{nominal}, reference {base.reference.kind})")
     if any(v.measured for v in variants):
         variants[0].measured = True
     return variants
 
 
-def _nonlinear_variants(base: RunConfig, name: str, values, n_modes: int | None,
+def _parameter_variants(base: RunConfig, name: str, values, n_modes: int | None,
                         notes: list[str] | None) -> list[Variant]:
-    """The variants with the FMU parameter ``name`` (``hub_coulomb`` or
-    ``tau_max``, N.m) at each of ``values`` that differs from the base's."""
+    """The variants with the FMU parameter ``name`` at each of ``values`` that differs from the base's, each run
+    on the FMU as well. A parameter the FMU does not have is left out with a line in ``notes`` (the arm's
+    parameters, asked for by default), or refused where ``notes`` is None (one the user named)."""
     if not values:
         return []
     variable = parameter_info(base.plant.fmu, name)
     if variable is None:
-        if notes is not None:
-            notes.append(f"FMU {base.plant.fmu} has no parameter {name}: it is not varied")
+        if notes is None:
+            raise ConfigError(f"--vary {name}: FMU {base.plant.fmu} has no parameter {name}")
+        notes.append(f"FMU {base.plant.fmu} has no parameter {name}: it is not varied")
         return []
+    unit = declared_units(base.plant.fmu, [name])[name]
     current = float(base.plant.parameters.get(name, variable.start or 0.0))
+    low = -math.inf if variable.min is None else variable.min
+    high = math.inf if variable.max is None else variable.max
     variants = []
     for value in values:
         value = float(value)
-        if not value >= 0:
-            raise ConfigError(f"{name} = {value:g} N.m must be >= 0")
+        if not low <= value <= high:
+            raise ConfigError(f"{name} = {value:g}{' ' + unit if unit else ''} is outside the FMU's range "
+                              f"[{low:g}, {high:g}]")
         if value == current:
             continue
         settings = {f"plant.parameters.{name}": value}
@@ -250,7 +263,7 @@ def _analysis_of(variant: Variant, out: Path, trials: int,
     try:
         analysis = analyze(variant.config, trials=trials, factors=factors, cache_dir=out / "cache")
     except IdentificationError as exc:
-        if variant.dimension not in NONLINEAR_DIMENSIONS:
+        if variant.dimension in ANALYSED_DIMENSIONS:
             raise
         refused = str(exc)
     measured = _final_rms_run(variant.config, trials, out / "cache") if variant.measured else None

@@ -158,8 +158,9 @@ def plot_sensitivity(report: dict, path: Path) -> None:
     rows = report["rows"]
     nominal = next(r for r in rows if r["dimension"] == "nominal")
     reference = report["predicted_rms"][nominal["variant"]]
-    dimensions = [d for d in ("step_size", "n_modes", "reference", "hub_coulomb", "tau_max")
-                  if any(r["dimension"] == d and r["variant"] in report["predicted_rms"] for r in rows)]
+    analysed = ("step_size", "n_modes", "reference")  # the others are FMU parameters', run on the FMU too
+    dimensions = [d for d in dict.fromkeys([*analysed, *(r["dimension"] for r in rows)])
+                  if d != "nominal" and any(r["dimension"] == d and r["variant"] in report["predicted_rms"] for r in rows)]
     columns = max(len(dimensions), 1)
     fig, axes = _subplots(2, columns, figsize=(4.6 * columns, 7), sharex=True, sharey="row", squeeze=False)
     titles = {"step_size": "step size h / s", "n_modes": "number of modes", "reference": "reference",
@@ -174,10 +175,10 @@ def plot_sensitivity(report: dict, path: Path) -> None:
             label = f"{row.get(dimension, row['value'])}" + (" (nominal)" if row is nominal else "")
             line, = top.semilogy(trials, rms, label=label, **style)
             top.axhline(row["floor_rms"], color=line.get_color(), ls=":", lw=1)
-            if row.get("rms_final_run") is not None and dimension in ("hub_coulomb", "tau_max"):
+            if row.get("rms_final_run") is not None and dimension not in analysed:
                 top.plot([len(rms)], [row["rms_final_run"]], "x", color=line.get_color(), ms=8, mew=2)
             bottom.plot(trials, [a / b for a, b in zip(rms, reference)], **style)
-        top.set_title(titles[dimension])
+        top.set_title(titles.get(dimension, dimension))
         top.legend(fontsize=8)
         bottom.set_xlabel("trial")
         for ax in (top, bottom):
