@@ -42,6 +42,7 @@ _MODULE_OF = {
     "laws.registry": ("LAW_NAMES", "AnalysisSetting", "FrozenLaw", "LawAnalysis", "LawEntry", "LearnerLaw", "law_entry",
                       "law_names", "register"),
     "run.runner": ("IlcRun", "RunResult"),
+    "run.compare": ("Comparison", "compare_laws"),
     "signals": ("ZeroPhaseLowPass", "error_measures"),
 }
 """The module each public name comes from. A name is imported when first
@@ -54,7 +55,8 @@ __all__ = [
     "__version__",
     # configured experiments
     "RunConfig", "from_dict", "for_law", "load", "to_toml", "LAW_DEFAULTS",
-    "IlcRun", "RunResult", "RunHistory", "TrialMetrics", "learn", "analyze", "Analysis", "export_run", "Export",
+    "IlcRun", "RunResult", "RunHistory", "TrialMetrics", "compare_laws", "Comparison", "learn", "analyze",
+    "Analysis", "export_run", "Export",
     "build_learner", "LearnerBuild", "read_store", "LearnerStore", "export_store",
     "Experiment", "open_plant", "plant_options", "reference_trajectory", "build_law",
     # the pieces

@@ -4,8 +4,6 @@
 from __future__ import annotations
 
 import argparse
-import csv
-import dataclasses
 import math
 import re
 import sys
@@ -14,7 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from . import __version__
-from .errors import ConfigError, PyilcError, RunStoppedError
+from .errors import ConfigError, PyilcError
 
 if TYPE_CHECKING:
     from .experiment.config import RunConfig
@@ -207,60 +205,19 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .convergence import EARLY_TRIAL, LearningSummary
-    from .experiment.config import for_law
     from .laws.registry import law_names
-    from .run.plots import plot_convergence
-    from .run.runner import IlcRun
-    from .signals import common_unit
+    from .run.compare import compare_laws
+    from .run.plots import save as save_figure
     data = _config_data(args)
     base = _config(args)  # the configuration as given must be valid
     laws = _names("--laws", args.laws, law_names()) if args.laws is not None else list(law_names())
-    results, failures = {}, {}
-    for name in laws:
-        try:
-            config = for_law(data, name)
-            result = IlcRun(config, args.out / name).run(progress=not args.quiet, plots=not args.no_plots)
-        except ConfigError as exc:
-            failures[name] = f"not run: {exc}"
-            continue
-        except RunStoppedError as exc:
-            failures[name] = str(exc)
-            if exc.result is None:
-                continue
-            result = exc.result
-        results[name] = result
-        if result.metrics:
-            _report(result, config.plant.tracked)
-    args.out.mkdir(parents=True, exist_ok=True)
-    with (args.out / "compare.csv").open("w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(["law", "trial", "max_abs_error", "rms_error", "rms_error_after_0.5s", "cos_beta", "wall_s"])
-        for name, result in results.items():
-            for m in result.metrics:
-                writer.writerow([name, m.trial, repr(float(m.max_abs_error)), repr(float(m.rms_error)),
-                                 repr(float(m.rms_error_after_half_s)), repr(float(m.cos_beta)), repr(float(m.wall_s))])
-    fields = [f.name for f in dataclasses.fields(LearningSummary)]
-    with (args.out / "compare_summary.csv").open("w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(["law", *fields, "stopped"])
-        for name, result in results.items():
-            summary = dataclasses.asdict(result.summary())
-            writer.writerow([name, *[repr(summary[k]) if isinstance(summary[k], float) else summary[k] for k in fields],
-                             result.stopped])
-    unit = common_unit(next(iter(results.values())).units, base.plant.tracked) if results else ""
+    comparison = compare_laws(data, laws, args.out, progress=not args.quiet, plots=not args.no_plots,
+                              on_result=lambda name, result: _report(result, base.plant.tracked))
+    comparison.to_csv(args.out)
     if not args.no_plots:
-        plot_convergence({name: result.metrics for name, result in results.items()}, args.out / "compare.png", unit)
-    print(f"\n{'law':<14} {'zero input':>10} {'trial 1':>9} {'final':>9} {'vs 1st':>7} {'vs zero':>7} "
-          f"{'trial ' + str(EARLY_TRIAL):>9} {'settles':>7}")
-    for name, result in results.items():
-        m = result.summary()
-        print(f"{name:<14} {m.rms_zero_input:>10.4g} {m.rms_first:>9.4g} {m.rms_final:>9.4g} "
-              f"{m.reduction_vs_first:>6.3g}x {m.reduction_vs_zero_input:>6.3g}x {m.rms_at_early_trial:>9.4g} "
-              f"{m.settling_trial:>7d}" + ("  (stopped)" if result.stopped else ""))
-    print(f"(RMS errors{' in ' + unit if unit else ''}; 'settles': first trial from which the RMS stays within 10 % "
-          "of the final one)")
-    for name, message in failures.items():
+        save_figure(comparison.plot(), args.out / "compare.png")
+    print("\n" + comparison.table())
+    for name, message in comparison.failures.items():
         print(f"{name}: {message}", file=sys.stderr)
     print(_written(args.out, ["compare.csv", "compare_summary.csv"], ["compare.png"], not args.no_plots))
     return 0

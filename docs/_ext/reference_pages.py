@@ -78,7 +78,7 @@ def configuration_page() -> str:
 API_GROUPS = (
     ("Runs", "Describe an experiment once, run it into a resumable run folder or in memory, read its records.",
      ("RunConfig", "from_dict", "for_law", "load", "to_toml", "LAW_DEFAULTS", "IlcRun", "RunResult", "RunHistory",
-      "TrialMetrics", "learn", "Experiment", "build_law", "run_trials", "TrialOutcome", "zero_input_error",
+      "TrialMetrics", "compare_laws", "Comparison", "learn", "Experiment", "build_law", "run_trials", "TrialOutcome", "zero_input_error",
       "Disturbance", "MeasurementNoise")),
     ("Plants and references", "Open a Co-Simulation FMU, step it through trials, make the path to follow.",
      ("FmuPlant", "PlantOptions", "Trial", "open_plant", "plant_options", "reference_trajectory",
