@@ -25,7 +25,7 @@ _MODULE_OF = {
     "experiment.config": ("LAW_DEFAULTS", "RunConfig", "for_law", "from_dict", "load", "to_toml"),
     "convergence": ("LearningSummary", "summarise"),
     "errors": ("ConfigError", "DivergenceError", "PlantError", "PyilcError"),
-    "experiment.setup": ("Experiment", "build_law", "learn", "open_plant", "plant_options", "reference_trajectory"),
+    "experiment.setup": ("Experiment", "build_law", "open_plant", "plant_options", "reference_trajectory"),
     "export.run_export": ("Export", "ExportError", "export_run"),
     "export.learner": ("LearnerBuild", "build_learner"),
     "export.learner_store": ("LearnerStore", "StoreError", "export_store", "read_store"),
@@ -41,7 +41,7 @@ _MODULE_OF = {
     "experiment.reference": ("read_reference_csv", "reference_signal"),
     "laws.registry": ("LAW_NAMES", "AnalysisSetting", "FrozenLaw", "LawAnalysis", "LawEntry", "LearnerLaw", "law_entry",
                       "law_names", "register"),
-    "run.runner": ("IlcRun", "RunResult"),
+    "run.runner": ("IlcRun", "RunResult", "learn"),
     "run.compare": ("Comparison", "compare_laws"),
     "signals": ("ZeroPhaseLowPass", "error_measures"),
 }

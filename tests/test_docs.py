@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT / "docs" / "_ext"))
 
 import reference_pages  # noqa: E402
 
-RESULT_TYPES = {"RunResult", "TrialMetrics", "Analysis", "Export", "LearnerBuild", "LearnerStore", "Trial",
+RESULT_TYPES = {"RunResult", "Comparison", "TrialMetrics", "Analysis", "Export", "LearnerBuild", "LearnerStore", "Trial",
                 "TrialOutcome", "LearningSummary", "LawAnalysis", "FrozenLaw", "AnalysisSetting", "LearnerLaw"}
 """Public classes a user reads (pyilc returns them) rather than calls: their pages describe their attributes."""
 

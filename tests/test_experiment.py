@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import pyilc
-from pyilc.experiment.config import for_law
+from pyilc.experiment.config import for_law, from_dict
 from pyilc.experiment.setup import Experiment
 from pyilc.laws import PDGains, make_pd_law
 from pyilc.run.runner import IlcRun
@@ -28,7 +28,7 @@ def test_its_trials_are_the_run_s_trials_with_noise_and_disturbance(fmus, tmp_pa
         experiment.run(config.trials, on_trial=outcomes.append)
     run = IlcRun(config, tmp_path / "run").run(progress=False)
     assert [o.size.rms_error for o in outcomes] == list(run.history.rms_error)
-    assert [o.size.rms_error for o in pyilc.learn(config)] == list(run.history.rms_error)
+    assert [o.size.rms_error for o in pyilc.learn(config).outcomes] == list(run.history.rms_error)
 
 
 def test_a_command_may_set_the_law_it_runs(fmus):
@@ -50,3 +50,17 @@ def test_a_bad_reference_closes_the_plant_it_opened(fmus, tmp_path, monkeypatch)
     with pytest.raises(ZeroDivisionError):
         Experiment(config_of(fmus[2]))
     assert opened and opened[0]._fmi is None  # freed
+
+
+def test_learn_keeps_the_finished_trials_when_a_run_stops(fmus):
+    """learn() lost its trials with the divergence; its RunResult now rides on the error, as IlcRun's does."""
+    from pyilc.errors import DivergenceError
+    config = from_dict({"trials": 5, "divergence_bound": 0.95, "plant": {"fmu": str(fmus[2]), "stop_time": 1.0},
+                        "law": {"name": "p", "psi2": 3.0, "lead_samples": 50}})
+    with pytest.raises(DivergenceError) as stopped:
+        pyilc.learn(config)
+    result = stopped.value.result
+    assert result is not None and result.out_dir is None and result.stopped == str(stopped.value)
+    assert len(result.outcomes) == len(result.history) >= 1
+    assert result.history.max_abs_error[-1] > 0.95 >= max(result.history.max_abs_error[:-1], default=0.0)
+    assert [o.size.rms_error for o in result.outcomes] == list(result.history.rms_error)

@@ -22,7 +22,7 @@ from fmu_build.builder import build_all
 from fmu_driver import libcosim_outputs
 from fmu_build.lti import LtiSpecError, lti_spec, read_spec
 from pyilc.experiment.config import for_law
-from pyilc.experiment.setup import learn
+from pyilc.run.runner import learn
 
 ROOT = Path(__file__).parent.parent
 H = 0.01
@@ -151,7 +151,7 @@ def test_pyilc_learns_on_the_built_plant(two_mass, law):
     data = {"trials": 8, "plant": {"fmu": str(two_mass[2]), "inputs": ["F"], "outputs": ["x2"], "record": ["x1"],
                                    "disturbance": "", "stop_time": 4.0},
             "reference": {"kind": "smooth-sine", "amplitude": 0.05, "period": 4.0}}
-    rms = [o.size.rms_error for o in learn(for_law(data, law))]
+    rms = [o.size.rms_error for o in learn(for_law(data, law)).outcomes]
     assert rms[-1] < 0.05 * rms[0], rms
 
 

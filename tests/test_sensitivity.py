@@ -15,7 +15,7 @@ from pyilc.experiment import config as cfgmod
 from pyilc.cli import main
 from pyilc.experiment.config import RunConfig
 from pyilc.errors import ConfigError
-from pyilc.experiment.setup import learn
+from pyilc.run.runner import learn
 
 
 def base(fmu, step_size: float = 1e-3, lead_samples: int = 100, stop_time: float = 0.6) -> RunConfig:
@@ -168,7 +168,6 @@ def test_bad_variants_are_refused_before_any_analysis(fmus, kwargs, message):
 def test_friction_and_torque_limit_variants_are_analysed_and_run_on_the_fmu(fmus, tmp_path):
     """A friction and a torque-limit variant: the latter with the master's limits at +-tau_max (the pulses fit
     the motor), both and the nominal run on the FMU; their measured final RMS is a run's own, done here."""
-    from pyilc.experiment.setup import learn
     notes = []
     variants = sens.one_at_a_time(base(fmus[2]), step_sizes=(), n_modes=(), references=(), notes=notes,
                                   hub_coulomb=(0.0, 0.05), tau_max=(0.4,))
@@ -182,7 +181,7 @@ def test_friction_and_torque_limit_variants_are_analysed_and_run_on_the_fmu(fmus
     result = sens.run_sensitivity(variants, tmp_path, trials=4, factors=(1.0,))
     rows = {r["variant"]: r for r in result["rows"]}
     for variant in variants:
-        assert rows[variant.name]["rms_final_run"] == learn(variant.config, 4)[-1].size.rms_error
+        assert rows[variant.name]["rms_final_run"] == learn(variant.config, 4).history.rms_error[-1]
     assert rows["hub_coulomb=0.05"]["rms_final_run"] != rows["nominal"]["rms_final_run"]
     assert "RMS final, run on the FMU" in (tmp_path / "sensitivity.md").read_text()
 
@@ -214,7 +213,7 @@ def test_any_parameter_is_varied_with_vary_and_run_on_the_fmu(fmus, tmp_path):
     result = sens.run_sensitivity(variants, tmp_path, trials=3, factors=(1.0,), plots=False)
     rows = {r["variant"]: r for r in result["rows"]}
     assert rows["m_tip=0.3"]["dimension"] == "m_tip"
-    assert rows["m_tip=0.3"]["rms_final_run"] == learn(variants[1].config, 3)[-1].size.rms_error
+    assert rows["m_tip=0.3"]["rms_final_run"] == learn(variants[1].config, 3).history.rms_error[-1]
     assert rows["m_tip=0.3"]["rms_final_run"] != rows["nominal"]["rms_final_run"]
     with pytest.raises(ConfigError, match=r"^--vary no_such: FMU .* has no parameter no_such$"):
         sens.one_at_a_time(config, step_sizes=(), n_modes=(), references=(), vary=[("no_such", [1.0])])

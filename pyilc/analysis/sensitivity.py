@@ -39,10 +39,10 @@ from tqdm import tqdm
 from ..convergence import largest_rise_after_trial_3, no_rise_after_trial_3
 from ..errors import ConfigError, IdentificationError, RunStoppedError
 from ..experiment.config import RunConfig, from_dict, validate, with_settings
-from ..experiment.setup import learn
 from ..plant.description import declared_units, fmu_file, parameter_info
 from ..run.plots import plot_sensitivity
 from ..run.rundir import file_sha256
+from ..run.runner import learn
 from ..signals import common_unit
 from .analyze import Analysis, analyze
 
@@ -279,7 +279,7 @@ def _final_rms_run(config: RunConfig, trials: int, cache_dir: Path) -> float | N
     refused); the identification the analysis cached in ``cache_dir`` is
     reused."""
     try:
-        return float(learn(config, trials, cache_dir)[-1].size.rms_error)
+        return float(learn(config, trials, cache_dir).history.rms_error[-1])
     except (RunStoppedError, IdentificationError):
         return None
 

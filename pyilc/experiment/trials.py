@@ -134,7 +134,8 @@ class TrialOutcome:
     Examples
     --------
     >>> import pyilc
-    >>> first, second = pyilc.learn(pyilc.from_dict({"trials": 2, "plant": {"stop_time": 1.0}, "law": {"lead_samples": 50}}))
+    >>> config = pyilc.from_dict({"trials": 2, "plant": {"stop_time": 1.0}, "law": {"lead_samples": 50}})
+    >>> first, second = pyilc.learn(config).outcomes
     >>> first.index, first.u_ff.shape, round(second.size.rms_error, 4), second.experiments
     (0, (1001, 1), 0.2191, 1)
     """

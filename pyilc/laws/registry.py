@@ -319,7 +319,7 @@ def register(entry: LawEntry) -> LawEntry:
     >>> _ = pyilc.register(pyilc.LawEntry("my-p", "P-type ILC, psi2 = 0.3", build, defaults,
     ...                                   learning_gains=("psi2",)))
     >>> config = pyilc.from_dict({"trials": 2, "plant": {"stop_time": 1.0}, "law": {"name": "my-p"}})
-    >>> config.law.psi2, len(pyilc.learn(config)), "my-p" in pyilc.law_names()
+    >>> config.law.psi2, len(pyilc.learn(config).history), "my-p" in pyilc.law_names()
     (0.3, 2, True)
     >>> unregister("my-p")
     """

@@ -120,6 +120,16 @@ def compare_laws(data: dict[str, Any], laws: list[str], out: Path, progress: boo
     Comparison
         A law whose configuration is refused, or whose run stops, is in ``failures``; a stopped one keeps its
         finished trials in ``results``.
+
+    Examples
+    --------
+    gradient-cg does not take a rate limit: refused, the others run.
+
+    >>> import pyilc, pathlib, tempfile
+    >>> data = {"trials": 2, "plant": {"stop_time": 1.0, "input_rate_max": 50.0}, "law": {"lead_samples": 50}}
+    >>> comparison = pyilc.compare_laws(data, ["pd", "gradient-cg"], pathlib.Path(tempfile.mkdtemp()), plots=False)
+    >>> list(comparison.results), comparison.failures["gradient-cg"][:57]
+    (['pd'], 'not run: plant.input_rate_max = 50.0: gradient-cg does no')
     """
     comparison = Comparison()
     tracked: list[str] = []

@@ -34,8 +34,8 @@ class RunResult:
 
     Attributes
     ----------
-    out_dir : Path
-        The run folder.
+    out_dir : Path or None
+        The run folder (None for a run in memory, ``learn``).
     history : RunHistory
         The finished trials' records (numpy columns, ``plot()``,
         ``to_csv()``; ``metrics`` is its list of ``TrialMetrics``).
@@ -55,6 +55,10 @@ class RunResult:
         nothing to run).
     ran : int
         The trials this call ran (the others were resumed).
+    outcomes : list of TrialOutcome
+        Each trial's signals (input, outputs, errors, the angle factors),
+        in order, for a run in memory (``learn``); a run folder keeps them
+        in its ``trials/`` instead (empty here).
 
     Examples
     --------
@@ -64,7 +68,7 @@ class RunResult:
     (2, 2, {'tip_angle': 'rad', 'tau': 'N.m'}, 0.5416)
     """
 
-    out_dir: Path
+    out_dir: Path | None
     history: RunHistory = field(default_factory=RunHistory)
     stopped: str = ""
     zero_input: ErrorMeasures | None = None
@@ -72,11 +76,17 @@ class RunResult:
     law_details: dict = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
     ran: int = 0
+    outcomes: list[TrialOutcome] = field(default_factory=list)
 
     @property
     def metrics(self) -> list[TrialMetrics]:
         """The finished trials' records, in order (``history.records``)."""
         return self.history.records
+
+    def record(self, m: TrialMetrics) -> None:
+        """Add the record of a trial this call just ran."""
+        self.metrics.append(m)
+        self.ran += 1
 
     def summary(self) -> LearningSummary:
         """Reductions and convergence speed of the finished trials."""
@@ -238,8 +248,7 @@ class IlcRun:
             self._last_trial = outcome
             m = TrialMetrics.of_outcome(outcome, outputs, plant.input_limits, self.folder.counts_fmu_steps)
             self.folder.append_history(m)
-            result.metrics.append(m)
-            result.ran += 1
+            result.record(m)
             if bar is not None:
                 bar.set_postfix(rms=f"{m.rms_error:.3e}", max=f"{m.max_abs_error:.3e}", refresh=False)
                 bar.update()
@@ -334,6 +343,67 @@ def trial_file_bytes(config: RunConfig) -> int:
 
 ERROR_GROWTH = 1.1
 """The rise of the RMS error from one trial to the next (a factor) that a monotone law's run reports (``error_growth_note``)."""
+
+
+def learn(config: RunConfig, trials: int | None = None, cache_dir: Path | None = None) -> RunResult:
+    """Run the configured experiment in memory, without a run folder; a
+    model-based law's identification is cached in ``cache_dir``.
+
+    Parameters
+    ----------
+    config : RunConfig
+    trials : int, optional
+        How many trials (default ``config.trials``).
+    cache_dir : Path, optional
+        Where a model-based law's identification is cached.
+
+    Returns
+    -------
+    RunResult
+        As ``IlcRun.run`` returns it, without a folder (``out_dir`` None):
+        the trials' records and baseline, and their signals in
+        ``outcomes`` (input, outputs, errors in the tracked outputs' unit,
+        the angle factors applied).
+
+    Raises
+    ------
+    DivergenceError, UpdateError
+        A trial passed ``divergence_bound``, or the law could not compute
+        its update; the error's ``result`` keeps the finished trials.
+
+    Examples
+    --------
+    >>> import pyilc
+    >>> result = pyilc.learn(pyilc.from_dict({"trials": 3, "plant": {"stop_time": 1.0}, "law": {"lead_samples": 50}}))
+    >>> [round(float(e), 4) for e in result.history.rms_error]  # RMS error of the tip, rad
+    [0.4201, 0.2191, 0.1796]
+    >>> result.outcomes[-1].u_ff.shape, result.out_dir  # the last feed-forward, 1001 samples of tau
+    ((1001, 1), None)
+    """
+    outputs = config.plant.tracked
+    result = RunResult(None, RunHistory(outputs=list(outputs)))
+    stopped_by: type[RunStoppedError] = RunStoppedError
+    with Experiment(config, cache_dir) as experiment:
+        plant = experiment.plant
+        result.law_details = experiment.law.details()
+        result.units = {name: plant.unit(name) for name in [*outputs, *config.plant.inputs]}
+        result.history.unit = experiment.unit
+        result.zero_input = zero_input_error(plant, experiment.reference, outputs)
+
+        def keep(outcome: TrialOutcome) -> None:
+            result.outcomes.append(outcome)
+            result.record(TrialMetrics.of_outcome(outcome, outputs, plant.input_limits))
+
+        try:
+            experiment.run(trials or config.trials, on_trial=keep)
+        except RunStoppedError as exc:
+            stopped_by, result.stopped = type(exc), str(exc)
+    growth = error_growth_note(config, result.metrics, experiment.unit)
+    if growth:
+        result.notes.append(growth)
+    if result.stopped:
+        raise stopped_by(result.stopped, result)
+    return result
 
 
 def error_growth_note(config: RunConfig, metrics: list[TrialMetrics], unit: str = "") -> str | None:
