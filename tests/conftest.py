@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -57,6 +58,13 @@ def import_ecospy():
         pytest.skip(f"ecos cannot be loaded here ({exc}): it needs Debian's libtbb12 (apt-get install libtbb12; "
                     ".ci/run installs it)")
     return ecospy
+
+
+def interruptible() -> None:
+    """A child process's ``preexec_fn``: Ctrl-C (SIGINT) as a terminal delivers it, whatever the test runner's own
+    disposition (a shell's background job, as ``make test &`` is, starts with SIGINT ignored, which the child would
+    inherit, and a Python started so never raises KeyboardInterrupt)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _free_port() -> int:

@@ -14,6 +14,7 @@ import time
 import numpy as np
 import pytest
 
+from conftest import interruptible
 from pyilc.plant import compiled
 from pyilc.errors import PlantError
 from pyilc.feedback import LinearPD, PDFeedback
@@ -144,7 +145,7 @@ def test_ctrl_c_during_a_run_keeps_every_finished_trial(fmus, tmp_path):
     out = tmp_path / "run"
     command = [sys.executable, "-m", "pyilc", "run", "--fmu", str(fmus[2]), "--trials", "400", "--out", str(out),
                "--quiet"]
-    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         if (out / "history.csv").exists() and len((out / "history.csv").read_text().splitlines()) > 4:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import interruptible
 from fmu_build.compiler import find_compiler
 from pyilc.cli import main
 from pyilc.errors import PlantError
@@ -465,7 +466,7 @@ def test_a_real_ctrl_c_during_start_up_leaves_nothing(fmus, tmp_path):
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "pyilc", "run", "--fmu", str(fmus[2]), "--law", "norm-optimal",
                              "--quiet", "--out", str(out)], env={**os.environ, "TMPDIR": str(private_tmp)},
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
     deadline = time.monotonic() + 60
     while not any(private_tmp.iterdir()) and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.005)  # until the FMU is being extracted and opened
