@@ -7,13 +7,18 @@ import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import ilc_kernels
+
 from .variables import Causality, Unit, Variable, VariableSpecError, VarType
 
 COMMON_SOURCES = Path(__file__).parent / "models" / "common"
 NOTHING_AT_END = COMMON_SOURCES / "nothing_at_end.h"
 """model.h's end of a simulation for a model with nothing to do then (every model but the learner)."""
-PD_FEEDBACK = COMMON_SOURCES / "pd_feedback.h"
-"""The PD feedback's C, shared by the exported controller and the learner."""
+PD_FEEDBACK = ilc_kernels.PD_FEEDBACK
+"""The PD feedback's C (the kernel library's), shared by the exported controller, the learner and the PD
+controller."""
+LIMITS = ilc_kernels.LIMITS
+"""The input limits' C (the kernel library's), the learner's."""
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .flexible_arm import NEWTON_METRE, RAD
-from .model_spec import NOTHING_AT_END, DefaultExperiment, ModelSpec
+from .model_spec import NOTHING_AT_END, PD_FEEDBACK, DefaultExperiment, ModelSpec
 from .variables import Causality, Unit, Variability, Variable, VarType
 
 MODEL_DIR = Path(__file__).parent / "models" / "pd_controller"
@@ -29,7 +29,7 @@ PD_CONTROLLER = ModelSpec(
         Variable("amplitude", P, Variability.FIXED, VarType.REAL, "reference amplitude", RAD, 1.0, -1e3, 1e3),
         Variable("period", P, Variability.FIXED, VarType.REAL, "reference period", SECOND, 6.0, 1e-6, 1e6),
     ),
-    model_sources=(MODEL_DIR / "controller.c", NOTHING_AT_END),
+    model_sources=(MODEL_DIR / "controller.c", NOTHING_AT_END, PD_FEEDBACK),
     documentation=MODEL_DIR / "index.html",
     default_experiment=DefaultExperiment(0.0, 6.0, 1e-3),
     version="0.1.0",

@@ -36,10 +36,14 @@ class NativeModule:
     source : str
         The C source defining them (compiled with ``-O2 -std=c99``, linked
         with libm).
+    headers : tuple of Path
+        Headers the source includes by name (``ilc_kernels``' kernels): their
+        folders are the include folders, and their text is part of the hash.
     """
 
-    def __init__(self, prefix: str, declarations: str, source: str):
+    def __init__(self, prefix: str, declarations: str, source: str, headers: tuple[Path, ...] = ()):
         self.prefix, self.declarations, self.source = prefix, declarations, source
+        self.headers = tuple(Path(h) for h in headers)
         self._lock = threading.Lock()
         self._module: ModuleType | None = None
         self._error: str | None = None
@@ -51,7 +55,12 @@ class NativeModule:
         with self._lock:
             if self._module is not None or self._error is not None:
                 return self._module
-            digest = hashlib.sha256((self.declarations + self.source + sys.version).encode()).hexdigest()[:16]
+            try:
+                included = "".join(h.read_text() for h in self.headers)
+            except OSError as exc:
+                self._error = f"{type(exc).__name__}: {exc}"
+                return None
+            digest = hashlib.sha256((self.declarations + self.source + included + sys.version).encode()).hexdigest()[:16]
             name = f"{self.prefix}_{digest}"
             folder = cache_folder() / name
             try:
@@ -61,7 +70,7 @@ class NativeModule:
                     ffi = cffi.FFI()
                     ffi.cdef(self.declarations)
                     ffi.set_source(name, self.declarations + self.source, extra_compile_args=["-O2", "-std=c99"],
-                                   libraries=["m"])
+                                   libraries=["m"], include_dirs=sorted({str(h.parent) for h in self.headers}))
                     folder.mkdir(parents=True, exist_ok=True)
                     with tempfile.TemporaryDirectory(dir=folder) as scratch:
                         os.replace(ffi.compile(tmpdir=scratch, verbose=False), built)

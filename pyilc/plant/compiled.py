@@ -15,6 +15,7 @@ calling conventions and nothing of learning.
 
 from __future__ import annotations
 
+import ilc_kernels
 import numpy as np
 
 from ..errors import PlantError
@@ -72,6 +73,9 @@ C_SOURCE = r"""
 #include <stdbool.h>
 #include <stddef.h>
 
+#include "ilc_limits.h"
+#include "ilc_pd_feedback.h"
+
 typedef int (*fmi2_set_real)(void *, const unsigned int *, size_t, const double *);
 typedef int (*fmi2_get_real)(void *, const unsigned int *, size_t, double *);
 typedef int (*fmi2_do_step)(void *, double, double, int);
@@ -111,26 +115,19 @@ static int get_outputs(pyilc_trial *t, int k)
     return read_row(t, t->y + (size_t)k * t->n_out);
 }
 
-/* The applied input clipped at the actuator's limits, as plant.clip_to_limits. */
+/* The applied input clipped at the actuator's limits (ilc_limits.h's kernel, as plant.trial.clip_to_limits). */
 static void clip(const pyilc_trial *t, double *u)
 {
     if (!t->u_min) return;
-    for (int i = 0; i < t->m; i++) {
-        if (u[i] < t->u_min[i]) u[i] = t->u_min[i];
-        if (u[i] > t->u_max[i]) u[i] = t->u_max[i];
-    }
+    for (int i = 0; i < t->m; i++) u[i] = clip_to_limits(u[i], t->u_min[i], t->u_max[i]);
 }
 
 /* The applied input at most rate_step from the one applied before (previous; NULL at the first sample), as
- * plant.limit_rate, then clipped at the limits. */
+ * plant.trial.limit_rate, then clipped at the limits. */
 static void limit(const pyilc_trial *t, const double *previous, double *u)
 {
     if (t->rate_step && previous) {
-        for (int i = 0; i < t->m; i++) {
-            double lo = previous[i] - t->rate_step[i], hi = previous[i] + t->rate_step[i];
-            if (u[i] < lo) u[i] = lo;
-            if (u[i] > hi) u[i] = hi;
-        }
+        for (int i = 0; i < t->m; i++) u[i] = limit_rate(u[i], previous[i], t->rate_step[i]);
     }
     clip(t, u);
 }
@@ -162,19 +159,10 @@ int pyilc_run_trial(pyilc_trial *t)
                     e[c] = t->reference[(size_t)j * p + c] - measured;
                 }
             }
-            for (int i = 0; i < m; i++) {
-                if (j < 0) {
-                    u[i] = u[i] + 0.0;
-                    continue;
-                }
-                double proportional = 0.0, derivative = 0.0;
-                for (int c = 0; c < p; c++) proportional += t->kp[i * p + c] * e[c];
-                if (j > 0) {
-                    for (int c = 0; c < p; c++) derivative += t->kd[i * p + c] * (e[c] - t->e_previous[c]);
-                    u[i] = u[i] + (proportional + derivative);
-                } else {
-                    u[i] = u[i] + proportional;
-                }
+            for (int i = 0; i < m; i++) {  /* no measurement yet (j < 0): u_ff + 0.0, as PDFeedback's 0.0 */
+                double feedback = j < 0 ? 0.0 : pd_term((size_t)p, e, j > 0 ? t->e_previous : NULL,
+                                                       t->kp + (size_t)i * p, t->kd + (size_t)i * p);
+                u[i] = u[i] + feedback;
             }
             if (j >= 0) for (int c = 0; c < p; c++) t->e_previous[c] = e[c];
         }
@@ -301,7 +289,7 @@ FAIL_MESSAGES = {1: "setting the inputs", 2: "setting the disturbance", 3: "doSt
                  5: "an output is not finite", 6: "setting the exogenous inputs", 7: "getting the FMU state",
                  8: "setting the FMU state", 9: "the change of an input, clipped away by its limits"}
 
-LOOP = NativeModule("_pyilc_loop", C_DECLARATIONS, C_SOURCE)
+LOOP = NativeModule("_pyilc_loop", C_DECLARATIONS, C_SOURCE, ilc_kernels.HEADERS)
 
 
 def load():

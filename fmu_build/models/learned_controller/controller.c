@@ -22,7 +22,7 @@
 #include <string.h>
 
 #include "learned_tables.h"
-#include "pd_feedback.h"
+#include "ilc_pd_feedback.h"
 
 #define RING (DELAY + 2)
 
@@ -57,13 +57,13 @@ static int write_outputs(const ModelData *m, double *reals, const double *now, c
         double u = 0.0;
         if (j >= 0 && N_IN > 0) {
             const double *e = DELAY == 0 ? now : m->errors[j % RING];
-            double psi[IN_SLOTS], phi[IN_SLOTS];
+            double psi[IN_SLOTS], phi[IN_SLOTS], kp[IN_SLOTS], kd[IN_SLOTS];
             for (int c = 0; c < N_IN; c++) {
                 psi[c] = reals[PSI_INDEX[i][c]];
                 phi[c] = reals[PHI_INDEX[i][c]];
             }
-            u = pd_feedback(N_IN, e, j >= 1 ? m->errors[(j - 1) % RING] : NULL, psi, phi, reals[R_factor],
-                            STEP_SIZE);
+            pd_gains(N_IN, psi, phi, reals[R_factor], STEP_SIZE, kp, kd);
+            u = pd_term(N_IN, e, j >= 1 ? m->errors[(j - 1) % RING] : NULL, kp, kd);
         }
         u = FEEDFORWARD[sample(k)][i] + u;
         if (!isfinite(u)) {

@@ -63,7 +63,8 @@
 #include <unistd.h>
 
 #include "learner_tables.h"
-#include "pd_feedback.h"
+#include "ilc_limits.h"
+#include "ilc_pd_feedback.h"
 
 #define RING (DELAY + 2)
 #define STORE_LEN 4096
@@ -130,17 +131,17 @@ static int write_commands(ModelData *m, double *reals, const double *now, char *
     for (int i = 0; i < N_OUT; i++) {
         double fb = 0.0;
         if (N_FB > 0 && j >= 0) {
-            double psi[FB_SLOTS], phi[FB_SLOTS];
+            double psi[FB_SLOTS], phi[FB_SLOTS], kp[FB_SLOTS], kd[FB_SLOTS];
             for (int c = 0; c < N_FB; c++) {
                 psi[c] = gain(reals, PSI1_INDEX[i][c]);
                 phi[c] = gain(reals, PHI1_INDEX[i][c]);
             }
+            pd_gains(N_FB, psi, phi, m->factor, STEP_SIZE, kp, kd);
             const double *e = DELAY == 0 ? now : m->errors[j % RING];
-            fb = pd_feedback(N_FB, e, j >= 1 ? m->errors[(j - 1) % RING] : NULL, psi, phi, m->factor, STEP_SIZE);
+            fb = pd_term(N_FB, e, j >= 1 ? m->errors[(j - 1) % RING] : NULL, kp, kd);
         }
         double u = N_FB > 0 ? m->ff[sample(k)][i] + fb : m->ff[sample(k)][i];
-        if (u < U_MIN[i]) u = U_MIN[i];  /* pyilc's clip_to_limits: NaN passes */
-        if (u > U_MAX[i]) u = U_MAX[i];
+        u = clip_to_limits(u, U_MIN[i], U_MAX[i]);  /* NaN passes, and is refused below */
         if (!isfinite(u)) {
             snprintf(msg, msg_len, "the command for %s became %g at t = %g s", INPUT_NAMES[i], u, k * STEP_SIZE);
             return 1;
@@ -797,11 +798,7 @@ static int learn(ModelData *m, const double *reals, double *cos_next)
         free(work);
     }
     for (long k = 0; k < N_SAMPLES; k++) {
-        for (int i = 0; i < N_OUT; i++) {  /* np.minimum(np.maximum(u, lower), upper) */
-            double v = m->next[k][i];
-            v = v > U_MIN[i] || isnan(v) ? v : U_MIN[i];
-            m->next[k][i] = v < U_MAX[i] || isnan(v) ? v : U_MAX[i];
-        }
+        for (int i = 0; i < N_OUT; i++) m->next[k][i] = clip_like_numpy(m->next[k][i], U_MIN[i], U_MAX[i]);
     }
     return 0;
 }

@@ -1,9 +1,11 @@
 /* A discrete PD controller tracking the reference amplitude sin(2 pi t / period):
  * at doStep(t_k, h), with the measured angle set before the step,
- *     e_k = r(t_k) - angle,   tau = kp e_k + kd (e_k - e_{k-1}) / h   (no D term at the first step),
+ *     e_k = r(t_k) - angle,   tau = kp e_k + (kd / h) (e_k - e_{k-1})   (no D term at the first step),
+ * pyilc's PD feedback (the kernel library's pd_term, with the gains of LinearPD: kp and kd / h);
  * tau is the output after the step: the master applies it over the next step. */
 #include "model.h"
 #include "nothing_at_end.h"
+#include "ilc_pd_feedback.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -45,8 +47,9 @@ int model_step(ModelData *m, double *reals, const int32_t *ints, double h, char 
 {
     (void)ints;
     double e = reference(reals, m->time) - reals[R_angle];
-    double de = m->has_previous ? (e - m->previous) / h : 0.0;
-    double tau = reals[R_kp] * e + reals[R_kd] * de;
+    double kp, kd;
+    pd_gains(1, &reals[R_kp], &reals[R_kd], 1.0, h, &kp, &kd);
+    double tau = pd_term(1, &e, m->has_previous ? &m->previous : NULL, &kp, &kd);
     if (!isfinite(tau)) {
         snprintf(msg, msg_len, "tau became %g (angle = %g rad)", tau, reals[R_angle]);
         return 1;

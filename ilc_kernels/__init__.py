@@ -1,0 +1,24 @@
+"""The numeric kernels pyilc's laws run, in C, once: the C headers that
+pyilc's native modules (the compiled trial loop) and the FMU builder's
+models (the learner, the learned controller, the PD controller) both
+compile. Each kernel does the operations of its numpy reference in pyilc,
+in the same order, so that its result is that reference's to the last bit
+where the tests say so. This package has no Python numerics; it only says
+where the headers are.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+FOLDER = Path(__file__).parent
+"""The folder holding the headers (a C compiler's include folder: each name starts with ``ilc_``, so that none
+hides a system header)."""
+
+PD_FEEDBACK = FOLDER / "ilc_pd_feedback.h"
+"""The PD feedback of a command from the fed-back errors (``pyilc.feedback.LinearPD``'s)."""
+LIMITS = FOLDER / "ilc_limits.h"
+"""The applied input clipped at the actuator's limits and rate limit (``pyilc.plant.trial.clip_to_limits``,
+``limit_rate``) and a value clipped as ``numpy.clip`` does."""
+
+HEADERS = (PD_FEEDBACK, LIMITS)
