@@ -19,6 +19,8 @@ PD_FEEDBACK = ilc_kernels.PD_FEEDBACK
 controller."""
 LIMITS = ilc_kernels.LIMITS
 """The input limits' C (the kernel library's), the learner's."""
+FILTER = ilc_kernels.FILTER
+"""The zero-phase Q filter's C (the kernel library's), the learner's."""
 
 
 @dataclass(frozen=True)

@@ -21,4 +21,7 @@ LIMITS = FOLDER / "ilc_limits.h"
 """The applied input clipped at the actuator's limits and rate limit (``pyilc.plant.trial.clip_to_limits``,
 ``limit_rate``) and a value clipped as ``numpy.clip`` does."""
 
-HEADERS = (PD_FEEDBACK, LIMITS)
+FILTER = FOLDER / "ilc_filter.h"
+"""scipy.signal's second-order-section filter and its zero-phase form with odd extension (``pyilc.butterworth``)."""
+
+HEADERS = (PD_FEEDBACK, LIMITS, FILTER)

@@ -2,8 +2,9 @@
 over a second to import, longer than a short run): Butterworth low-pass
 sections designed by scipy once per machine and kept in pyilc's cache
 folder, and scipy's second-order-section filter and its forward-backward
-form with odd extension as a small C module of our own, operation for
-operation as scipy computes them, so that its results are scipy's to the
+form with odd extension as a small C module of our own (the kernel
+library's ``ilc_filter.h``, which the learner FMU compiles too), operation
+for operation as scipy computes them, so that its results are scipy's to the
 last bit (the tests compare them). Where the C module cannot be built, or
 the cache cannot be written, scipy.signal does the work.
 
@@ -20,6 +21,7 @@ import os
 import tempfile
 import threading
 
+import ilc_kernels
 import numpy as np
 
 from .native import NativeModule, cache_folder
@@ -28,52 +30,28 @@ from .versions import scipy_version
 C_DECLARATIONS = """
 void pyilc_sosfilt(const double *sos, int sections, double *x, long n, double *zi);
 void pyilc_filtfilt_odd(const double *sos, const double *zi, int sections, const double *x, long n, long pad,
-                        double *out, double *work);
+                        double *out, double *work, double *state);
 """
 
 C_SOURCE = r"""
-/* scipy.signal.sosfilt of x (n samples, in place) from the sections' state zi
-   ((sections, 2), updated to the final state); sos rows (b0 b1 b2 1 a1 a2) */
+#include "ilc_filter.h"
+
+/* scipy.signal.sosfilt (the kernel's sosfilt_sections) */
 void pyilc_sosfilt(const double *sos, int sections, double *x, long n, double *zi)
 {
-    for (long k = 0; k < n; k++) {
-        double x_cur = x[k];
-        for (int s = 0; s < sections; s++) {
-            const double *c = sos + 6 * s;
-            double x_new = c[0] * x_cur + zi[2 * s];
-            zi[2 * s] = c[1] * x_cur - c[4] * x_new + zi[2 * s + 1];
-            zi[2 * s + 1] = c[2] * x_cur - c[5] * x_new;
-            x_cur = x_new;
-        }
-        x[k] = x_cur;
-    }
+    sosfilt_sections(sos, sections, x, n, zi);
 }
 
-/* scipy.signal.sosfiltfilt(sos, x, padtype="odd", padlen=pad) of one signal of
-   n samples into out; zi is sosfilt_zi(sos), the state at rest under a unit
-   input; work holds n + 2 pad samples */
+/* scipy.signal.sosfiltfilt, padtype "odd", of one contiguous signal into out (the kernel's filtfilt_odd); work
+   holds n + 2 pad samples, state 2 sections */
 void pyilc_filtfilt_odd(const double *sos, const double *zi, int sections, const double *x, long n, long pad,
-                        double *out, double *work)
+                        double *out, double *work, double *state)
 {
-    long total = n + 2 * pad;
-    double state[2 * sections > 0 ? 2 * sections : 1];
-    for (long k = 0; k < pad; k++) work[k] = 2.0 * x[0] - x[pad - k];
-    for (long k = 0; k < n; k++) work[pad + k] = x[k];
-    for (long k = 0; k < pad; k++) work[pad + n + k] = 2.0 * x[n - 1] - x[n - 2 - k];
-    double first = work[0];
-    for (int s = 0; s < 2 * sections; s++) state[s] = zi[s] * first;
-    pyilc_sosfilt(sos, sections, work, total, state);
-    for (long k = 0; k < total / 2; k++) {  /* the backward pass runs on the reversed signal */
-        double t = work[k]; work[k] = work[total - 1 - k]; work[total - 1 - k] = t;
-    }
-    first = work[0];
-    for (int s = 0; s < 2 * sections; s++) state[s] = zi[s] * first;
-    pyilc_sosfilt(sos, sections, work, total, state);
-    for (long k = 0; k < n; k++) out[k] = work[total - 1 - pad - k];
+    filtfilt_odd(sos, zi, sections, x, n, 1, pad, out, 1, work, state);
 }
 """
 
-FILTER = NativeModule("_pyilc_sections", C_DECLARATIONS, C_SOURCE)
+FILTER = NativeModule("_pyilc_sections", C_DECLARATIONS, C_SOURCE, (ilc_kernels.FILTER,))
 
 _designs: dict[tuple[int, float], tuple[np.ndarray, np.ndarray]] = {}
 _designs_lock = threading.Lock()
@@ -169,11 +147,11 @@ def filtfilt_odd(sos: np.ndarray, zi: np.ndarray, x: np.ndarray, pad: int) -> np
         raise ValueError(f"The length of the input vector x must be greater than padlen, which is {pad}.")
     columns = np.ascontiguousarray(x.reshape(n, -1).T)
     out = np.empty_like(columns)
-    work = np.empty(n + 2 * pad)
+    work, state = np.empty(n + 2 * pad), np.empty(2 * len(sos))
     sos, zi = np.ascontiguousarray(sos, dtype=float), np.ascontiguousarray(zi, dtype=float)
     ffi, lib = module.ffi, module.lib
-    sos_c, zi_c, work_c = (ffi.from_buffer("double[]", a) for a in (sos, zi, work))
+    sos_c, zi_c, work_c, state_c = (ffi.from_buffer("double[]", a) for a in (sos, zi, work, state))
     for column, result in zip(columns, out):
         lib.pyilc_filtfilt_odd(sos_c, zi_c, len(sos), ffi.from_buffer("double[]", column), n, pad,
-                               ffi.from_buffer("double[]", result), work_c)
+                               ffi.from_buffer("double[]", result), work_c, state_c)
     return out.T.reshape(x.shape)

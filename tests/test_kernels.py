@@ -18,6 +18,7 @@ from fmpy.fmi2 import FMU2Slave
 import ilc_kernels
 from fmu_build.builder import build_all
 from fmu_build.pd_controller import PD_CONTROLLER
+from pyilc import butterworth
 from pyilc.feedback import LinearPD, PDFeedback
 from pyilc.plant import compiled
 
@@ -63,20 +64,22 @@ def test_the_pd_controller_fmu_is_pyilcs_pd_feedback_to_the_last_bit(pd_controll
 def test_every_c_that_runs_a_kernel_includes_the_one_header_and_has_no_copy():
     """The compiled loop and the models include the kernels by name; none of them writes the PD sum or the
     clipping out again."""
-    users = {ROOT / "fmu_build/models/learner/learner.c": ("ilc_limits.h", "ilc_pd_feedback.h"),
+    users = {ROOT / "fmu_build/models/learner/learner.c": ("ilc_filter.h", "ilc_limits.h", "ilc_pd_feedback.h"),
              ROOT / "fmu_build/models/learned_controller/controller.c": ("ilc_pd_feedback.h",),
              ROOT / "fmu_build/models/pd_controller/controller.c": ("ilc_pd_feedback.h",)}
     for path, headers in users.items():
         text = path.read_text()
         for header in headers:
             assert f'#include "{header}"' in text, (path, header)
-        assert not re.search(r"if \(u < U_MIN\[i\]\)|\* de\b|proportional \+=", text), path
-    assert all(f'#include "{h.name}"' in compiled.C_SOURCE for h in ilc_kernels.HEADERS)
+        assert not re.search(r"if \(u < U_MIN\[i\]\)|\* de\b|proportional \+=|x_new =", text), path
+    assert all(f'#include "{h.name}"' in compiled.C_SOURCE for h in compiled.LOOP.headers)
+    assert f'#include "{ilc_kernels.FILTER.name}"' in butterworth.C_SOURCE and "x_new =" not in butterworth.C_SOURCE
     assert "proportional +=" not in compiled.C_SOURCE and "u_min[i]) u[i] =" not in compiled.C_SOURCE
     assert not list((ROOT / "fmu_build").rglob("pd_feedback.h"))  # the old copy's place is empty
 
 
-def test_the_compiled_loop_builds_with_the_kernels():
-    """A kernel that does not compile would leave the compiled loop None and every run on the Python loop."""
+def test_the_native_modules_build_with_the_kernels():
+    """A kernel that does not compile would leave a module None, and the runs on their Python (or scipy) path."""
     assert compiled.load() is not None, compiled.build_error()
-    assert set(compiled.LOOP.headers) == set(ilc_kernels.HEADERS)
+    assert butterworth.FILTER.load() is not None, butterworth.FILTER.error
+    assert set(compiled.LOOP.headers) | set(butterworth.FILTER.headers) == set(ilc_kernels.HEADERS)

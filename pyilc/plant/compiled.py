@@ -289,7 +289,7 @@ FAIL_MESSAGES = {1: "setting the inputs", 2: "setting the disturbance", 3: "doSt
                  5: "an output is not finite", 6: "setting the exogenous inputs", 7: "getting the FMU state",
                  8: "setting the FMU state", 9: "the change of an input, clipped away by its limits"}
 
-LOOP = NativeModule("_pyilc_loop", C_DECLARATIONS, C_SOURCE, ilc_kernels.HEADERS)
+LOOP = NativeModule("_pyilc_loop", C_DECLARATIONS, C_SOURCE, (ilc_kernels.LIMITS, ilc_kernels.PD_FEEDBACK))
 
 
 def load():

@@ -63,6 +63,7 @@
 #include <unistd.h>
 
 #include "learner_tables.h"
+#include "ilc_filter.h"
 #include "ilc_limits.h"
 #include "ilc_pd_feedback.h"
 
@@ -592,50 +593,13 @@ int model_step(ModelData *m, double *reals, const int32_t *ints, double h, char 
 
 /* ---- the update (pyilc's PDLaw.learning_update, Q filter, limits) ---- */
 
-/* scipy.signal.sosfilt from the state zi (sections by rows), in place */
-static void sections_filter(double *x, long n, double zi[][2])
-{
-    for (long k = 0; k < n; k++) {
-        double x_cur = x[k];
-        for (int s = 0; s < N_SECTIONS; s++) {
-            double x_new = SOS[s][0] * x_cur + zi[s][0];
-            zi[s][0] = SOS[s][1] * x_cur - SOS[s][4] * x_new + zi[s][1];
-            zi[s][1] = SOS[s][2] * x_cur - SOS[s][5] * x_new;
-            x_cur = x_new;
-        }
-        x[k] = x_cur;
-    }
-}
-
 /* scipy.signal.sosfiltfilt(SOS, x, padtype="odd", padlen=PADLEN) of one
- * column x (n samples, stride apart), in place; work holds n + 2 PADLEN. */
+ * column x (n samples, stride apart), in place (the kernel's filtfilt_odd);
+ * work holds n + 2 PADLEN. */
 static void zero_phase(double *x, long n, long stride, double *work)
 {
-    long total = n + 2 * PADLEN;
-    double zi[SECTION_SLOTS][2];
-    for (long k = 0; k < n; k++) work[PADLEN + k] = x[k * stride];
-    for (long k = 1; k <= PADLEN; k++) {
-        work[PADLEN - k] = 2.0 * x[0] - x[k * stride];
-        work[PADLEN + n - 1 + k] = 2.0 * x[(n - 1) * stride] - x[(n - 1 - k) * stride];
-    }
-    double first = work[0];
-    for (int s = 0; s < N_SECTIONS; s++) {
-        zi[s][0] = ZI[s][0] * first;
-        zi[s][1] = ZI[s][1] * first;
-    }
-    sections_filter(work, total, zi);
-    for (long a = 0, b = total - 1; a < b; a++, b--) {
-        double t = work[a];
-        work[a] = work[b];
-        work[b] = t;
-    }
-    first = work[0];
-    for (int s = 0; s < N_SECTIONS; s++) {
-        zi[s][0] = ZI[s][0] * first;
-        zi[s][1] = ZI[s][1] * first;
-    }
-    sections_filter(work, total, zi);
-    for (long k = 0; k < n; k++) x[k * stride] = work[total - 1 - PADLEN - k];
+    double state[SECTION_SLOTS][2];
+    filtfilt_odd(&SOS[0][0], &ZI[0][0], N_SECTIONS, x, n, stride, PADLEN, x, stride, work, &state[0][0]);
 }
 
 /* np.gradient(x, h) of column c of an (N_SAMPLES, N_REF) table */
