@@ -227,13 +227,13 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     import json
 
     from .analysis.analyze import analyze
-    from .run.plots import plot_analysis
+    from .run.plots import save as save_figure
     config = _config(args)
     result = analyze(config, factors=tuple(args.factors), cache_dir=args.out / "cache", progress=not args.quiet)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "analysis.json").write_text(json.dumps(result.to_dict(), indent=2))
     if not args.no_plots:
-        plot_analysis(result, args.out / "analysis.png")
+        save_figure(result.plot(), args.out / "analysis.png")
     for note in result.notes:
         print(f"note: {note}")
     for m in result.trial_maps:
@@ -268,7 +268,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
                              plots=not args.no_plots)
     print((args.out / "sensitivity.md").read_text(), end="")
     print(_written(args.out, ["sensitivity.csv", "sensitivity.json", "sensitivity.md"], ["sensitivity.png"],
-                   not args.no_plots) + f" ({len(result['rows'])} variants)")
+                   not args.no_plots) + f" ({len(result.rows)} variants)")
     return 0
 
 

@@ -55,7 +55,7 @@ def report(fmus, tmp_path_factory):
 
 
 def rows_by_name(report) -> dict[str, dict]:
-    return {r["variant"]: r for r in report[2]["rows"]}
+    return {r["variant"]: r for r in report[2].rows}
 
 
 def test_each_row_is_the_analysis_of_its_variant(report):
@@ -66,7 +66,7 @@ def test_each_row_is_the_analysis_of_its_variant(report):
     assert row["rms_final"] == pytest.approx(direct.predicted.rms_error[-1], rel=1e-12)
     assert row["spectral_radius"] == pytest.approx(direct.trial_maps[0].spectral_radius, rel=1e-9)
     assert row["floor_rms"] == pytest.approx(direct.norm_optimal_floor.rms_error, rel=1e-12)
-    assert result["predicted_rms"]["n_modes=2"] == pytest.approx(list(direct.predicted.rms_error), rel=1e-12)
+    assert result.predicted_rms["n_modes=2"] == pytest.approx(list(direct.predicted.rms_error), rel=1e-12)
 
 
 def test_the_reference_moves_the_predictions_but_not_the_trial_map(report):
@@ -110,7 +110,7 @@ def test_report_files(report):
         rows = list(csv.DictReader(f))
     assert [r["variant"] for r in rows] == [v.name for v in variants]
     assert list(rows[0]) == list(sens.ROW_FIELDS)
-    assert json.loads((out / "sensitivity.json").read_text())["rows"] == json.loads(json.dumps(result["rows"]))
+    assert json.loads((out / "sensitivity.json").read_text())["rows"] == json.loads(json.dumps(result.rows))
     table = (out / "sensitivity.md").read_text().splitlines()
     assert len(table) == 2 + len(variants) and all(line.count(" | ") == 12 for line in table if "---" not in line)
     assert (out / "sensitivity.png").stat().st_size > 10_000
@@ -123,7 +123,7 @@ def test_a_rerun_reuses_every_finished_variant(report, monkeypatch):
         raise AssertionError("re-analysed a finished variant")
     monkeypatch.setattr(sens, "analyze", must_not_run)
     again = sens.run_sensitivity(variants, out, trials=6, factors=(1.0,))
-    assert again["rows"] == result["rows"]
+    assert again.rows == result.rows
     with pytest.raises(AssertionError, match="re-analysed"):  # other trials: not the same analysis
         sens.run_sensitivity(variants[:1], out, trials=5, factors=(1.0,))
 
@@ -179,7 +179,7 @@ def test_friction_and_torque_limit_variants_are_analysed_and_run_on_the_fmu(fmus
     assert notes == ["variant tau_max=0.4: plant.input_min/max set to -+0.4 N.m as well, so that the "
                      "identification pulses fit inside the motor's limit"]
     result = sens.run_sensitivity(variants, tmp_path, trials=4, factors=(1.0,))
-    rows = {r["variant"]: r for r in result["rows"]}
+    rows = {r["variant"]: r for r in result.rows}
     for variant in variants:
         assert rows[variant.name]["rms_final_run"] == learn(variant.config, 4).history.rms_error[-1]
     assert rows["hub_coulomb=0.05"]["rms_final_run"] != rows["nominal"]["rms_final_run"]
@@ -197,9 +197,9 @@ def test_a_nonlinear_variant_whose_identification_is_refused_is_still_run(fmus, 
     config = base(fmus[2], step_size=5e-3, lead_samples=20)
     variants = sens.one_at_a_time(config, step_sizes=(), n_modes=(), references=(), hub_coulomb=(0.05,))
     result = sens.run_sensitivity(variants, tmp_path, trials=3, factors=(1.0,))
-    row = {r["variant"]: r for r in result["rows"]}["hub_coulomb=0.05"]
+    row = {r["variant"]: r for r in result.rows}["hub_coulomb=0.05"]
     assert row["spectral_radius"] is None and "differ by" in row["refused"] and row["rms_final_run"] > 0
-    assert "hub_coulomb=0.05" not in result["predicted_rms"] and (tmp_path / "sensitivity.png").stat().st_size
+    assert "hub_coulomb=0.05" not in result.predicted_rms and (tmp_path / "sensitivity.png").stat().st_size
 
 
 def test_any_parameter_is_varied_with_vary_and_run_on_the_fmu(fmus, tmp_path):
@@ -211,10 +211,14 @@ def test_any_parameter_is_varied_with_vary_and_run_on_the_fmu(fmus, tmp_path):
     assert [(v.name, v.measured) for v in variants] == [("nominal", True), ("m_tip=0.3", True)]  # 0.1 is nominal
     assert variants[1].config.plant.parameters == {"m_tip": 0.3}
     result = sens.run_sensitivity(variants, tmp_path, trials=3, factors=(1.0,), plots=False)
-    rows = {r["variant"]: r for r in result["rows"]}
+    rows = {r["variant"]: r for r in result.rows}
     assert rows["m_tip=0.3"]["dimension"] == "m_tip"
     assert rows["m_tip=0.3"]["rms_final_run"] == learn(variants[1].config, 3).history.rms_error[-1]
     assert rows["m_tip=0.3"]["rms_final_run"] != rows["nominal"]["rms_final_run"]
+    figure = result.plot()  # the report draws itself: the parameter's column, its run on the FMU as a cross
+    top = figure.axes[0]
+    assert top.get_title() == "m_tip" and [line.get_label() for line in top.lines][:1] == ["0.3"]
+    assert any(list(line.get_ydata()) == [rows["m_tip=0.3"]["rms_final_run"]] for line in top.lines)
     with pytest.raises(ConfigError, match=r"^--vary no_such: FMU .* has no parameter no_such$"):
         sens.one_at_a_time(config, step_sizes=(), n_modes=(), references=(), vary=[("no_such", [1.0])])
     with pytest.raises(ConfigError, match=r"^m_tip = -1 kg is outside the FMU's range \[0, 1e\+06\]$"):

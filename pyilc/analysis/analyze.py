@@ -32,7 +32,8 @@ from ..laws.registry import AnalysisSetting, LawAnalysis, law_entry
 from ..model.lifted import (SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter,
                             identify, linear_pd_of)
 from ..plant.options import PlantOptions
-from ..signals import causal_convolution, causal_convolution_transpose, causal_inverse
+from ..run.plots import subplots, with_unit
+from ..signals import causal_convolution, causal_convolution_transpose, causal_inverse, common_unit
 
 importlib.import_module("scipy.signal")  # the identification convolves with it: imported before any FMU opens
 
@@ -285,6 +286,23 @@ class Analysis:
     def monotone_in_error(self) -> bool | None:
         """|e| never grows (norm-optimal ILC: strictly < 1 in exact arithmetic)."""
         return None if self.error_map_two_norm is None else self.error_map_two_norm <= 1.0 + 1e-12
+
+    def plot(self):
+        """Predicted RMS and max |e| per trial with the norm-optimal floor, a matplotlib ``Figure``
+        (``analysis.png``)."""
+        fig, ax = subplots(figsize=(7, 4.2))
+        rms, mx = self.predicted.rms_error, self.predicted.max_abs_error
+        trials = range(1, len(rms) + 1)
+        ax.semilogy(trials, rms, marker="o", ms=3, label="predicted RMS")
+        ax.semilogy(trials, mx, marker="s", ms=3, label="predicted max |e|")
+        floor = self.norm_optimal_floor
+        ax.axhline(floor.rms_error, color="k", ls="--", lw=1, label=f"norm-optimal floor (RMS, {floor.trials} trials)")
+        ax.set_xlabel("trial")
+        ax.set_ylabel(with_unit("tracking error", common_unit(self.units, self.outputs)))
+        ax.set_title(f"{self.law}: lifted-model prediction")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        return fig
 
     def to_dict(self) -> dict:
         """The JSON form, ``analysis.json``."""

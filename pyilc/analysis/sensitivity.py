@@ -40,7 +40,7 @@ from ..convergence import largest_rise_after_trial_3, no_rise_after_trial_3
 from ..errors import ConfigError, IdentificationError, RunStoppedError
 from ..experiment.config import RunConfig, from_dict, validate, with_settings
 from ..plant.description import declared_units, fmu_file, parameter_info
-from ..run.plots import plot_sensitivity
+from ..run.plots import save as save_figure, subplots, with_unit
 from ..run.rundir import file_sha256
 from ..run.runner import learn
 from ..signals import common_unit
@@ -284,12 +284,123 @@ def _final_rms_run(config: RunConfig, trials: int, cache_dir: Path) -> float | N
         return None
 
 
+@dataclass
+class SensitivityReport:
+    """What ``run_sensitivity`` finds: one row per variant and the predicted
+    RMS error of every trial of each variant it could analyse.
+
+    Attributes
+    ----------
+    law : str
+    trials : int
+        The trials each prediction (and each run on the FMU) covers.
+    factors : list of float
+        The frozen angle factors the trial maps were analysed at.
+    rows : list of dict
+        Per variant, the figures of ``ROW_FIELDS`` (None where one does not
+        apply; every analysis figure None for a parameter's variant whose
+        identification was refused, with the reason in ``refused``).
+    predicted_rms : dict of str to list of float
+        Each analysed variant's predicted RMS error per trial (the tracked
+        outputs' unit).
+    unit : str
+        The tracked outputs' unit ("" when none or several).
+
+    Examples
+    --------
+    >>> import pathlib, tempfile, pyilc
+    >>> from pyilc.analysis.sensitivity import one_at_a_time, run_sensitivity
+    >>> base = pyilc.from_dict({"trials": 3, "plant": {"stop_time": 0.6}, "law": {"lead_samples": 100}})
+    >>> variants = one_at_a_time(base, step_sizes=(), n_modes=(2,), references=())
+    >>> report = run_sensitivity(variants, pathlib.Path(tempfile.mkdtemp()), trials=3, factors=(1.0,), plots=False)
+    >>> [r["variant"] for r in report.rows], len(report.predicted_rms["n_modes=2"]), report.unit
+    (['nominal', 'n_modes=2'], 3, 'rad')
+    """
+
+    law: str
+    trials: int
+    factors: list[float]
+    rows: list[dict[str, Any]]
+    predicted_rms: dict[str, list[float]]
+    unit: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form, ``sensitivity.json``."""
+        return {"law": self.law, "trials": self.trials, "factors": list(self.factors), "rows": self.rows,
+                "predicted_rms": self.predicted_rms, "unit": self.unit}
+
+    def to_csv(self, path: Path) -> Path:
+        """Every row with every figure (``ROW_FIELDS``), ``sensitivity.csv``; returns ``path``."""
+        with Path(path).open("w", newline="") as f:
+            writer = csv.DictWriter(f, ROW_FIELDS)
+            writer.writeheader()
+            writer.writerows(self.rows)
+        return Path(path)
+
+    def markdown(self) -> str:
+        """The main columns as a Markdown table (``sensitivity.md``)."""
+        return markdown_table(self.rows, self.unit)
+
+    def plot(self):
+        """One column per varied dimension, a matplotlib ``Figure`` (``sensitivity.png``): above, the predicted
+        RMS error per trial of each variant (dotted: its norm-optimal floor); below, its ratio to the nominal
+        variant's, where the differences show. The nominal variant is the black dashed line; a cross at the last
+        trial is the RMS error a parameter's variant gave when run on the FMU."""
+        rows, curves = self.rows, self.predicted_rms
+        nominal = next(r for r in rows if r["dimension"] == "nominal")
+        reference = curves[nominal["variant"]]
+        dimensions = [d for d in dict.fromkeys([*ANALYSED_DIMENSIONS, *(r["dimension"] for r in rows)])
+                      if d != "nominal" and any(r["dimension"] == d and r["variant"] in curves for r in rows)]
+        columns = max(len(dimensions), 1)
+        fig, axes = subplots(2, columns, figsize=(4.6 * columns, 7), sharex=True, sharey="row", squeeze=False)
+        titles = {"step_size": "step size h / s", "n_modes": "number of modes", "reference": "reference",
+                  "hub_coulomb": "Coulomb friction / N.m", "tau_max": "torque limit / N.m"}
+        for column, dimension in enumerate(dimensions):
+            top, bottom = axes[0][column], axes[1][column]
+            for row in [r for r in rows if r["dimension"] == dimension and r["variant"] in curves] + [nominal]:
+                rms = curves[row["variant"]]
+                trials = range(1, len(rms) + 1)
+                style = dict(color="k", ls="--", zorder=3) if row is nominal else dict(marker="o", ms=2.5)
+                label = f"{row.get(dimension, row['value'])}" + (" (nominal)" if row is nominal else "")
+                line, = top.semilogy(trials, rms, label=label, **style)
+                top.axhline(row["floor_rms"], color=line.get_color(), ls=":", lw=1)
+                if row.get("rms_final_run") is not None and dimension not in ANALYSED_DIMENSIONS:
+                    top.plot([len(rms)], [row["rms_final_run"]], "x", color=line.get_color(), ms=8, mew=2)
+                bottom.plot(trials, [a / b for a, b in zip(rms, reference)], **style)
+            top.set_title(titles.get(dimension, dimension))
+            top.legend(fontsize=8)
+            bottom.set_xlabel("trial")
+            for ax in (top, bottom):
+                ax.grid(True, which="both", alpha=0.3)
+        axes[0][0].set_ylabel(with_unit("predicted RMS error", self.unit))
+        axes[1][0].set_ylabel("RMS error / nominal's")
+        fig.suptitle(f"{self.law}: sensitivity of the prediction (dotted: norm-optimal floor)", fontsize=10)
+        return fig
+
+
 def run_sensitivity(variants: list[Variant], out: Path, trials: int, factors: tuple[float, ...] = (0.5, 1.0, 2.0),
-                    progress: bool = False, plots: bool = True) -> dict:
+                    progress: bool = False, plots: bool = True) -> SensitivityReport:
     """Analyse every variant and write ``out/sensitivity.csv``,
-    ``sensitivity.json``, ``sensitivity.md`` and (with ``plots``) ``sensitivity.png``.
-    Returns the JSON-ready report: the rows and the predicted RMS per trial
-    of every variant; ``progress`` shows a progress bar on a terminal."""
+    ``sensitivity.json``, ``sensitivity.md`` and (with ``plots``)
+    ``sensitivity.png``; ``progress`` shows a progress bar on a terminal.
+
+    Parameters
+    ----------
+    variants : list of Variant
+        The nominal variant first (``one_at_a_time``).
+    out : Path
+        The report's folder; each variant's analysis is kept in
+        ``out/variants/`` as it finishes and reused by a re-run.
+    trials : int
+        Trials each prediction, and each run on the FMU, covers.
+    factors : tuple of float
+        The frozen angle factors to analyse the trial maps at.
+    progress, plots : bool
+
+    Returns
+    -------
+    SensitivityReport
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows, curves, analyses = [], {}, []
@@ -301,17 +412,14 @@ def run_sensitivity(variants: list[Variant], out: Path, trials: int, factors: tu
         if analysis is not None:
             analyses.append(analysis)
             curves[variant.name] = [float(x) for x in analysis.predicted.rms_error]
-    with (out / "sensitivity.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, ROW_FIELDS)
-        writer.writeheader()
-        writer.writerows(rows)
-    result = {"law": variants[0].config.law.name, "trials": trials, "factors": list(factors), "rows": rows,
-              "predicted_rms": curves, "unit": common_unit(analyses[0].units, analyses[0].outputs)}
-    (out / "sensitivity.json").write_text(json.dumps(result, indent=2))
-    (out / "sensitivity.md").write_text(markdown_table(rows, result["unit"]))
+    report = SensitivityReport(variants[0].config.law.name, trials, list(factors), rows, curves,
+                               common_unit(analyses[0].units, analyses[0].outputs))
+    report.to_csv(out / "sensitivity.csv")
+    (out / "sensitivity.json").write_text(json.dumps(report.to_dict(), indent=2))
+    (out / "sensitivity.md").write_text(report.markdown())
     if plots:
-        plot_sensitivity(result, out / "sensitivity.png")
-    return result
+        save_figure(report.plot(), out / "sensitivity.png")
+    return report
 
 
 def _fmt(value: Any) -> str:

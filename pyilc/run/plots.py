@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..signals import common_unit
 
 
 @dataclass(frozen=True)
@@ -26,7 +25,7 @@ class Margins:
     between_rows: float = 0.15
 
 
-def _subplots(*args, margins: Margins | None = None, **kwargs):
+def subplots(*args, margins: Margins | None = None, **kwargs):
     """A figure and its axes, as ``pyplot.subplots`` gives them, without
     pyplot (no global figure state, and 0.3 s less to import): the figure
     draws on the Agg canvas when it is saved. With ``margins`` its axes sit
@@ -47,7 +46,7 @@ def _subplots(*args, margins: Margins | None = None, **kwargs):
     return fig, axes
 
 
-def _plain_log_labels(ax) -> None:
+def plain_log_labels(ax) -> None:
     """Label a log-scaled y axis as matplotlib chooses to, in plain numbers
     ("0.3", "1e-05") rather than typeset powers of ten, which cost a
     mathtext parse per label."""
@@ -68,14 +67,14 @@ def save(fig, path: Path) -> None:
 
 def _no_data(path: Path, title: str) -> None:
     """A figure that says "no data", where there is nothing to plot."""
-    fig, ax = _subplots(figsize=(7.5, 4.5))
+    fig, ax = subplots(figsize=(7.5, 4.5))
     ax.text(0.5, 0.5, "no data", ha="center", va="center", fontsize=16, transform=ax.transAxes)
     ax.set_title(title)
     ax.set_axis_off()
     save(fig, path)
 
 
-def _with_unit(label: str, unit: str) -> str:
+def with_unit(label: str, unit: str) -> str:
     return f"{label} / {unit}" if unit else label
 
 
@@ -88,7 +87,7 @@ def convergence_figure(runs: dict, unit: str = ""):
     """Max |e| and RMS error per trial, a matplotlib ``Figure``: ``runs``
     maps a law name to its list of TrialMetrics; ``unit`` is the tracked
     outputs' unit (their errors are pooled over all of them)."""
-    fig, (ax1, ax2) = _subplots(1, 2, figsize=(11, 4.2), margins=Margins())
+    fig, (ax1, ax2) = subplots(1, 2, figsize=(11, 4.2), margins=Margins())
     for name, metrics in runs.items():
         trials = [m.trial + 1 for m in metrics]
         ax1.semilogy(trials, [m.max_abs_error for m in metrics], marker="o", ms=3, label=name)
@@ -98,9 +97,9 @@ def convergence_figure(runs: dict, unit: str = ""):
     ax2.set_title("RMS error per trial (dotted: after the first 0.5 s)")
     for ax in (ax1, ax2):
         ax.set_xlabel("trial")
-        ax.set_ylabel(_with_unit("tracking error", unit))
+        ax.set_ylabel(with_unit("tracking error", unit))
         ax.grid(True, which="both", alpha=0.3)
-        _plain_log_labels(ax)
+        plain_log_labels(ax)
     ax1.legend(fontsize=8)
     return fig
 
@@ -111,7 +110,7 @@ def plot_tracking(folder, trials: list[int], path: Path, units: dict[str, str]) 
     each tracked output to its unit."""
     picks = sorted({trials[0], trials[len(trials) // 2], trials[-1]}) if trials else []
     names = list(units)
-    fig, axes = _subplots(2, len(names), sharex=True, figsize=(9 if len(names) == 1 else 5 * len(names), 6),
+    fig, axes = subplots(2, len(names), sharex=True, figsize=(9 if len(names) == 1 else 5 * len(names), 6),
                           squeeze=False, margins=Margins(top=0.15))
     z = None
     for i in picks:
@@ -122,70 +121,12 @@ def plot_tracking(folder, trials: list[int], path: Path, units: dict[str, str]) 
     for j, name in enumerate(names):
         if z is not None:
             axes[0][j].plot(z["time"], z["reference"][:, j], "k--", lw=1, label="reference")
-        axes[0][j].set_ylabel(_with_unit(name, units[name]))
-        axes[1][j].set_ylabel(_with_unit(f"error of {name}", units[name]))
+        axes[0][j].set_ylabel(with_unit(name, units[name]))
+        axes[1][j].set_ylabel(with_unit(f"error of {name}", units[name]))
         axes[1][j].set_xlabel("time / s")
         for ax in (axes[0][j], axes[1][j]):
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=8)
-    save(fig, path)
-
-
-def plot_analysis(result, path: Path) -> None:
-    """Predicted RMS and max |e| per trial of an ``Analysis``, with the
-    norm-optimal floor."""
-    fig, ax = _subplots(figsize=(7, 4.2))
-    rms, mx = result.predicted.rms_error, result.predicted.max_abs_error
-    trials = range(1, len(rms) + 1)
-    ax.semilogy(trials, rms, marker="o", ms=3, label="predicted RMS")
-    ax.semilogy(trials, mx, marker="s", ms=3, label="predicted max |e|")
-    floor = result.norm_optimal_floor
-    ax.axhline(floor.rms_error, color="k", ls="--", lw=1, label=f"norm-optimal floor (RMS, {floor.trials} trials)")
-    ax.set_xlabel("trial")
-    ax.set_ylabel(_with_unit("tracking error", common_unit(result.units, result.outputs)))
-    ax.set_title(f"{result.law}: lifted-model prediction")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    save(fig, path)
-
-
-def plot_sensitivity(report: dict, path: Path) -> None:
-    """One column per varied dimension: above, the predicted RMS error per
-    trial of each variant (dotted: its norm-optimal floor); below, its ratio
-    to the nominal variant's, where the differences show. The nominal
-    variant is the black dashed line; a cross at the last trial is the RMS
-    error a variant gave when run on the FMU (the nonlinear variants')."""
-    rows = report["rows"]
-    nominal = next(r for r in rows if r["dimension"] == "nominal")
-    reference = report["predicted_rms"][nominal["variant"]]
-    analysed = ("step_size", "n_modes", "reference")  # the others are FMU parameters', run on the FMU too
-    dimensions = [d for d in dict.fromkeys([*analysed, *(r["dimension"] for r in rows)])
-                  if d != "nominal" and any(r["dimension"] == d and r["variant"] in report["predicted_rms"] for r in rows)]
-    columns = max(len(dimensions), 1)
-    fig, axes = _subplots(2, columns, figsize=(4.6 * columns, 7), sharex=True, sharey="row", squeeze=False)
-    titles = {"step_size": "step size h / s", "n_modes": "number of modes", "reference": "reference",
-              "hub_coulomb": "Coulomb friction / N.m", "tau_max": "torque limit / N.m"}
-    for column, dimension in enumerate(dimensions):
-        top, bottom = axes[0][column], axes[1][column]
-        for row in [r for r in rows if r["dimension"] == dimension and r["variant"] in report["predicted_rms"]] \
-                + [nominal]:
-            rms = report["predicted_rms"][row["variant"]]
-            trials = range(1, len(rms) + 1)
-            style = dict(color="k", ls="--", zorder=3) if row is nominal else dict(marker="o", ms=2.5)
-            label = f"{row.get(dimension, row['value'])}" + (" (nominal)" if row is nominal else "")
-            line, = top.semilogy(trials, rms, label=label, **style)
-            top.axhline(row["floor_rms"], color=line.get_color(), ls=":", lw=1)
-            if row.get("rms_final_run") is not None and dimension not in analysed:
-                top.plot([len(rms)], [row["rms_final_run"]], "x", color=line.get_color(), ms=8, mew=2)
-            bottom.plot(trials, [a / b for a, b in zip(rms, reference)], **style)
-        top.set_title(titles.get(dimension, dimension))
-        top.legend(fontsize=8)
-        bottom.set_xlabel("trial")
-        for ax in (top, bottom):
-            ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].set_ylabel(_with_unit("predicted RMS error", report.get("unit", "")))
-    axes[1][0].set_ylabel("RMS error / nominal's")
-    fig.suptitle(f"{report['law']}: sensitivity of the prediction (dotted: norm-optimal floor)", fontsize=10)
     save(fig, path)
 
 
@@ -204,7 +145,7 @@ def plot_sweep(rows: list[dict], path: Path) -> None:
         x = float(settings.pop(x_key)) if x_key in settings else 0.0
         label = r["law"] + "".join(f", {k.split('.')[-1]} = {v:g}" for k, v in sorted(settings.items()))
         lines.setdefault(label, []).append((x, float(r["rms_final"])))
-    fig, ax = _subplots(figsize=(7.5, 4.5))
+    fig, ax = subplots(figsize=(7.5, 4.5))
     for label, points in sorted(lines.items()):
         points.sort()
         ax.semilogy([p[0] for p in points], [p[1] for p in points], marker="o", ms=4, label=label)
@@ -231,7 +172,7 @@ def plot_heatmap(rows: list[dict], path: Path) -> bool:
     xs = sorted({float(json.loads(r["settings"])[kx]) for r in rows})
     ys = sorted({float(json.loads(r["settings"])[ky]) for r in rows})
     finals = [float(r["rms_final"]) for r in rows]
-    fig, axes = _subplots(1, len(laws), figsize=(4.2 * len(laws), 3.8), squeeze=False)
+    fig, axes = subplots(1, len(laws), figsize=(4.2 * len(laws), 3.8), squeeze=False)
     for ax, law in zip(axes[0], laws):  # one colour scale for all panels
         grid = np.full((len(ys), len(xs)), np.nan)
         cells: dict[tuple[int, int], list[float]] = {}
