@@ -295,13 +295,13 @@ class FmuPlant:
             start = time.perf_counter()
             self.rewind()
             if module is not None:
-                applied, outputs, responses, steps = compiled_loop.changed_responses(module, *common, first, last,
-                                                                                     *limits)
+                applied, recorded, responses, steps = compiled_loop.changed_responses(module, *common, first, last,
+                                                                                      *limits)
                 responses = responses[..., columns]
             else:
-                applied, outputs, responses, steps = python_loop.responses_from_states(*common, columns, first, last,
-                                                                                       *limits)
-            return Trial(opts.time_grid(), applied, outputs, tuple(self.recorded), time.perf_counter() - start), \
+                applied, recorded, responses, steps = python_loop.responses_from_states(*common, columns, first, last,
+                                                                                        *limits)
+            return Trial(opts.time_grid(), applied, recorded, tuple(self.recorded), time.perf_counter() - start), \
                 responses, steps
         base = self.run_trial(u)
         responses = np.zeros((last - first, m, n + 1, len(columns)))
