@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..laws import ANGLE_REALISATIONS, NORM_OPTIMAL_SOLVERS
+from ..laws.base import would_not_learn
 from ..laws.registry import law_entry, law_names
 from ..plant.options import TOML_KEYS, PlantOptions
 from ..textfiles import read_series_after_time, read_time_series, read_user_text
@@ -466,9 +467,7 @@ def validate(config: RunConfig) -> RunConfig:
     _require(config.noise_std >= 0, f"noise_std = {config.noise_std} must be >= 0 (in the tracked outputs' unit)")
     gains = {k: gain_matrix(getattr(law, k), len(p.inputs), len(p.tracked), f"law.{k}") for k in GAIN_KEYS}
     used = entry.learning_gains
-    _require(not used or any(np.any(gains[k] != 0) for k in used),
-             f"law {law.name!r} uses {', '.join(used)}, all 0: it would not learn; set "
-             + " or ".join(f"law.{k}" for k in used))
+    _require(not used or any(np.any(gains[k] != 0) for k in used), would_not_learn(law.name, used))
     if entry.check is not None:
         entry.check(config)
     return config

@@ -166,3 +166,8 @@ class LearningLaw:
         law had after computing the last one's feed-forward."""
 
 
+def would_not_learn(name: str, used: tuple[str, ...] | list[str]) -> str:
+    """The refusal of law ``name`` whose learning gains ``used`` are all 0 (the configuration's and the law's
+    own check say it alike)."""
+    return (f"law {name!r} uses {', '.join(used)}, all 0: it would not learn; set "
+            + " or ".join(f"law.{k}" for k in used))

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..feedback import LinearPD, PDFeedback
 from ..signals import ZeroPhaseLowPass, cos_angle, derivative, derivative_transpose, lead, lead_transpose
-from .base import Factors, LearningLaw, TrialData, apply_gain
+from .base import Factors, LearningLaw, TrialData, apply_gain, would_not_learn
 
 PD_LAW_GAINS = {"p": ("psi2",), "d": ("phi2",), "pd": ("psi2", "phi2"), "cl-pd": ("psi1", "phi1"),
                 "ocl-pd": ("psi1", "phi1", "psi2", "phi2"), "ocl-pd-beta": ("psi1", "phi1", "psi2", "phi2")}
@@ -278,8 +278,7 @@ def make_pd_law(name: str, gains: PDGains, step_size: float, lead_samples: int =
     kept = PDGains(**{k: (getattr(gains, k) if k in used else np.zeros(gains.shape))
                       for k in ("psi1", "phi1", "psi2", "phi2")})
     if not any(kept.used(k) for k in used):
-        raise ValueError(f"law {name!r} uses {', '.join(used)}, all 0: it would not learn; set "
-                         + " or ".join(f"law.{k}" for k in used))
+        raise ValueError(would_not_learn(name, used))
     if name != "ocl-pd-beta":
         angle = "none"
     elif angle is None:
