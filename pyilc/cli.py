@@ -143,8 +143,6 @@ def _config_data(args: argparse.Namespace) -> dict:
         settings["trials"] = args.trials
     if args.fmu is not None:
         settings["plant.fmu"] = str(args.fmu)
-    if getattr(args, "law", None):
-        settings["law.name"] = args.law
     if args.inputs is not None:
         settings["plant.inputs"] = args.inputs
     if args.outputs is not None:
@@ -152,8 +150,10 @@ def _config_data(args: argparse.Namespace) -> dict:
         settings["plant.record"] = args.record if args.record is not None else []
     elif args.record is not None:
         settings["plant.record"] = args.record
-    from .experiment.config import read_toml, with_settings
+    from .experiment.config import law_data, read_toml, with_settings
     data = with_settings(read_toml(args.config) if args.config else {}, settings)
+    if getattr(args, "law", None):  # the configuration run with that law: the keys only other laws have left out
+        data = law_data(data, args.law)
     for key, values, option in (("parameters", args.param, "--param"), ("fixed_inputs", args.fix, "--fix")):
         names = [name for name, _ in values]
         twice = sorted({name for name in names if names.count(name) > 1})
@@ -415,7 +415,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=Path("out/run"), help="output folder (default: %(default)s)")
     run.add_argument("--scheduler", metavar="ADDRESS",
                      help="a Dask scheduler whose workers run the columns of the trajectory linearisations beside "
-                          "this process (law.linearisation = \"trajectory\"; default: local processes)")
+                          "this process (law.options.linearisation = \"trajectory\"; default: local processes)")
     run.set_defaults(func=cmd_run)
 
     compare = sub.add_parser("compare", help="run several laws on the same plant",

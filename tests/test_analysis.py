@@ -3,6 +3,7 @@ actual runs on the FMU."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -97,6 +98,8 @@ def short(fmu, **law) -> RunConfig:
     c.plant.fmu = str(fmu)
     c.plant.stop_time, c.plant.step_size = 1.0, 2e-3
     c.trials = 8
+    kept = {f.name: getattr(c.law, f.name) for f in dataclasses.fields(c.law) if f.name not in ("name", "options")}
+    c.law = cfgmod.LawConfig(name=law.pop("name", c.law.name), **kept)  # the default law's keys, the law's own options
     for k, v in law.items():
         setattr(c.law, k, v)
     return cfgmod.validate(c)

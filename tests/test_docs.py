@@ -49,6 +49,14 @@ def test_every_configuration_key_has_its_default_and_a_description():
     assert len(rows) == fields + len(LEAD_KEYS) - 1
 
 
+def test_every_law_option_has_its_default_a_description_and_its_key_of_then():
+    rows = {(law, key): (default, text) for law, key, default, text in reference_pages.law_option_keys()}
+    assert rows["norm-optimal", "law.options.weight"][0] == "1e-10"
+    assert "(earlier: `law.norm_optimal_weight`, still read)" in rows["norm-optimal", "law.options.weight"][1]
+    assert rows["gradient-cg", "law.options.adjoint"][0] == "'auto'" and ("ocl-pd", "law.options.angle") not in rows
+    assert "## Each law's own keys" in reference_pages.configuration_page()
+
+
 def test_a_key_without_a_description_stops_the_docs_build(monkeypatch):
     from pyilc.experiment.config import RunConfig
     monkeypatch.setattr(RunConfig, "__doc__", RunConfig.__doc__.replace("    seed : int\n", "    sead : int\n"))

@@ -21,6 +21,8 @@ from pyilc.export.run_export import export_run
 from pyilc.run import group_commit
 from pyilc.run.rundir import RUN_ARRAYS, RunFolder
 
+DATA = Path(__file__).parent / "data"
+
 
 @pytest.fixture(scope="module")
 def whole(fmus, tmp_path_factory) -> Path:
@@ -207,13 +209,24 @@ def test_a_format_2_folder_resumes_as_format_2_without_counting_fmu_steps(fmus, 
     assert result.history.fmu_steps is None and "format = 2" in (out / "config.toml").read_text()
 
 
+def with_law_table_of_then(text: str, law: str) -> str:
+    """A ``config.toml`` text with its ``[law]`` table replaced by the one pyilc 0.1 wrote for the same run, before
+    the laws' own keys moved into ``[law.options]`` (``tests/data``)."""
+    head, rest = text.split("[law]\n")
+    return head + (DATA / f"law_table_0.1_{law}.toml").read_text() + rest[rest.index("\n\n"):]
+
+
 def test_a_folder_whose_config_predates_the_newer_keys_resumes(fmus, whole, tmp_path):
-    """config.toml as pyilc wrote it before plant.input_rate_max and law.linearisation existed: the run resumes
-    with their values of then (no rate limit, the pulse model) to the uninterrupted history."""
+    """config.toml as pyilc wrote it before plant.input_rate_max and law.linearisation existed, its [law] table
+    with every law's keys: the run resumes with their values of then (no rate limit, the pulse model) to the
+    uninterrupted history."""
     out = copy_of(whole, tmp_path)
     text = (out / "config.toml").read_text()
-    assert "input_rate_max = inf\n" in text and 'linearisation = "pulse"\n' in text
-    (out / "config.toml").write_text(text.replace("input_rate_max = inf\n", "").replace('linearisation = "pulse"\n', ""))
+    assert "input_rate_max = inf\n" in text and 'options = { angle = "latest" }' in text
+    then = with_law_table_of_then(text, "ocl-pd-beta")
+    assert 'linearisation = "pulse"\n' in then and 'angle = "latest"\n' in then
+    then = then.replace("input_rate_max = inf\n", "").replace('linearisation = "pulse"\n', "")
+    (out / "config.toml").write_text(then)
     lines = (out / "history.csv").read_text().splitlines(keepends=True)
     (out / "history.csv").write_text("".join(lines[:5]))  # trials 4 and 5 run again
     run(short_data(fmus[2], 6), out)

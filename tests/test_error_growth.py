@@ -30,8 +30,8 @@ def test_the_first_growth_past_ten_percent_is_named_with_its_trials_and_unit():
     note = error_growth_note(config(), metrics(0.5, 0.3, 0.32, 0.9, 5.0), "rad")
     assert note.startswith("the RMS error grew from 0.32 rad (trial 2) to 0.9 rad (trial 3), which norm-optimal "
                            "cannot do on the linear plant its model describes")  # 0.3 -> 0.32 is within 10 %
-    assert note.endswith('law.linearisation = "trajectory" with law.model_update = "every-trial" linearises it along '
-                         "each trial")
+    assert note.endswith('law.options.linearisation = "trajectory" with law.options.model_update = "every-trial" '
+                         "linearises it along each trial")
 
 
 @pytest.mark.parametrize("case", ["falls", "round-off at the floor", "p-type", "q filter", "noise", "disturbance"])
@@ -59,7 +59,7 @@ def test_conjugate_gradients_grown_by_a_limit_are_named_with_a_way_out_that_runs
     word; it has no trajectory model, so the advice names the laws that have one."""
     note = error_growth_note(config(law={"name": "gradient-cg"}), metrics(0.707, 3.84), "rad")
     assert note.startswith("the RMS error grew from 0.707 rad (trial 0) to 3.84 rad (trial 1), which gradient-cg")
-    assert note.endswith('norm-optimal and gradient ILC with law.linearisation = "trajectory" and law.model_update = '
-                         '"every-trial" linearise it along each trial')
+    assert note.endswith('norm-optimal and gradient ILC with law.options.linearisation = "trajectory" and '
+                         'law.options.model_update = "every-trial" linearise it along each trial')
     law = {"name": "gradient", "linearisation": "trajectory", "model_update": "every-trial"}
     assert from_dict({"trials": 3, "plant": {"stop_time": 1.0}, "law": law}).law.name == "gradient"  # accepted

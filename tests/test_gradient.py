@@ -135,10 +135,10 @@ def test_gradient_runs_on_the_arm_count_their_experiments(fmus, tmp_path):
 
 
 def test_bad_gradient_settings_are_refused(fmus):
-    with pytest.raises(ConfigError, match=r"law.gradient_step = 2.0 must be in \(0, 2\)"):
-        for_law({"law": {"gradient_step": 2.0}}, "gradient")
-    with pytest.raises(ConfigError, match="law.gradient_adjoint = 'reverse' must be one of auto, plant, model"):
-        for_law({"law": {"gradient_adjoint": "reverse"}}, "gradient")
+    with pytest.raises(ConfigError, match=r"law.options.step = 2.0 must be in \(0, 2\)"):
+        for_law({"law": {"gradient_step": 2.0}}, "gradient")  # the key of earlier versions, read as the option
+    with pytest.raises(ConfigError, match="law.options.adjoint = 'reverse' must be one of auto, plant, model"):
+        for_law({"law": {"options": {"adjoint": "reverse"}}}, "gradient")
     with pytest.raises(ConfigError, match=r"is for one input and one tracked output, not 1 and 2: use \"model\""):
         for_law({"plant": {"outputs": ["tip_angle", "hub_angle"], "record": []},
                  "law": {"gradient_adjoint": "plant"}}, "gradient-cg")

@@ -105,7 +105,7 @@ def test_its_options_are_checked_and_another_value_changes_the_run(fmus, tmp_pat
         from_dict(toy_data(fmus[2], gian=0.1))
     with pytest.raises(ConfigError, match="law.options.lead = 2.5 must be an integer"):
         from_dict(toy_data(fmus[2], lead=2.5))
-    with pytest.raises(ConfigError, match="unknown key law.options.gain; law 'ocl-pd-beta' has options: none"):
+    with pytest.raises(ConfigError, match="unknown key law.options.gain; law 'ocl-pd-beta' has options: angle"):
         from_dict({"law": {"options": {"gain": 0.1}}})
     other = IlcRun(from_dict(toy_data(fmus[2], 3, gain=0.02)), tmp_path / "other").run(progress=False)
     np.testing.assert_allclose([m.rms_error for m in other.metrics], expected_rms(fmus[2], 3, gain=0.02), rtol=1e-12)

@@ -116,10 +116,11 @@ def test_a_resumed_every_trial_run_continues_as_the_uninterrupted_one(foreign_fm
 
 
 @pytest.mark.parametrize("law, message", [
-    ({"name": "norm-optimal", "model_update": "each"}, "law.model_update = 'each' must be one of once, every-trial"),
+    ({"name": "norm-optimal", "model_update": "each"},
+     "law.options.model_update = 'each' must be one of once, every-trial"),
     ({"name": "ocl-pd", "model_update": "every-trial"},
-     "law.model_update = 'every-trial' is for norm-optimal ILC, and gradient ILC with law.linearisation = "
-     "\"trajectory\", not law.name = 'ocl-pd' (the PD family identifies nothing"),
+     "law.model_update = 'every-trial' is a key of norm-optimal and gradient (law.options.model_update), not of "
+     "law.name = 'ocl-pd': leave it out"),
 ])
 def test_a_bad_model_update_is_refused_by_name(law, message):
     with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):

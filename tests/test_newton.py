@@ -205,13 +205,14 @@ def test_on_the_valve_from_a_p_type_warm_start_newton_type_ilc_goes_1000_times_f
 
 @pytest.mark.parametrize("law, message", [
     ({"name": "p", "linearisation": "trajectory", "lead_samples": 5},
-     "law.linearisation = 'trajectory' is for norm-optimal and gradient ILC, not law.name = 'p'$"),
-    ({"name": "gradient-cg", "linearisation": "trajectory"},
-     "its conjugate directions need one linear map for every trial: use gradient on the trajectory model"),
+     "law.linearisation = 'trajectory' is a key of norm-optimal and gradient \\(law.options.linearisation\\), not "
+     "of law.name = 'p': leave it out$"),
+    ({"name": "gradient-cg", "options": {"linearisation": "trajectory"}},
+     "unknown key law.options.linearisation; law 'gradient-cg' has options: adjoint$"),
     ({"name": "gradient", "model_update": "every-trial"},
-     "law.model_update = 'every-trial' is for norm-optimal ILC, and gradient ILC with law.linearisation = "
-     "\"trajectory\", not law.name = 'gradient' with the pulse model"),
-    ({"name": "norm-optimal", "linearisation": "along"}, "law.linearisation = 'along' must be one of pulse, "
+     "law.options.model_update = 'every-trial' is for norm-optimal ILC, and gradient ILC with "
+     "law.options.linearisation = \"trajectory\" \\(on the pulse model"),
+    ({"name": "norm-optimal", "linearisation": "along"}, "law.options.linearisation = 'along' must be one of pulse, "
                                                           "trajectory"),
 ])
 def test_what_cannot_be_linearised_is_refused_by_name(fmus, law, message):

@@ -4,6 +4,7 @@ divergence stop, configuration errors, the command line."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import subprocess
 import sys
@@ -25,6 +26,8 @@ def short_config(fmu, **law) -> RunConfig:
     c.plant.stop_time = 1.0
     c.plant.step_size = 2e-3
     c.trials = 4
+    kept = {f.name: getattr(c.law, f.name) for f in dataclasses.fields(c.law) if f.name not in ("name", "options")}
+    c.law = cfgmod.LawConfig(name=law.pop("name", c.law.name), **kept)  # the default law's keys, the law's own options
     for k, v in law.items():
         setattr(c.law, k, v)
     return cfgmod.validate(c)

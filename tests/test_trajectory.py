@@ -224,7 +224,7 @@ def test_a_linearisation_that_would_not_fit_in_memory_is_refused_with_the_estima
     from pyilc.run.runner import IlcRun
     config = from_dict({"trials": 2, "plant": {"fmu": str(fmus[2]), "step_size": 1e-4, "record": []},
                         "law": {"name": "norm-optimal", "linearisation": "trajectory"}})
-    with pytest.raises(ConfigError, match=r"law.linearisation = \"trajectory\" on 60000 steps needs about 144 GB of "
+    with pytest.raises(ConfigError, match=r"law.options.linearisation = \"trajectory\" on 60000 steps needs about 144 GB of "
                                           r"memory for the plant linearised along a trial .* is available \(coarsen "
                                           r"plant.step_size or shorten plant.stop_time\)"):
         IlcRun(config, tmp_path / "run").run(progress=False, plots=False)

@@ -99,7 +99,7 @@ def test_a_scheduler_for_a_law_without_columns_is_refused_before_anything_is_wri
     done = pyilc("run", "--config", "pulse.toml", "--out", "out", "--scheduler", "tcp://127.0.0.1:1",
                  cwd=client_folder)
     assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
-    assert "law.linearisation = 'pulse' has none to run" in done.stderr
+    assert "law.options.linearisation = 'pulse' has none to run" in done.stderr
     assert not (client_folder / "out").exists()
 
 

@@ -62,6 +62,24 @@ def configuration_keys() -> list[tuple[str, str, str]]:
     return rows
 
 
+def law_option_keys() -> list[tuple[str, str, str, str]]:
+    """(law, key, default, description) of every option of every registered
+    law (``LawEntry.options``, the ``[law.options]`` table), each with the
+    ``[law]`` key earlier versions had for it; an option without a
+    description is a ValueError."""
+    rows = []
+    for name in pyilc.law_names():
+        entry = pyilc.law_entry(name)
+        then = {option: key for key, option in entry.aliases.items()}
+        for key in entry.options:
+            option = entry.option(key)
+            if not option.description:
+                raise ValueError(f"law {name}'s option {key} has no description in its registry entry")
+            text = option.description + (f" (earlier: `law.{then[key]}`, still read)" if key in then else "")
+            rows.append((name, f"law.options.{key}", repr(option.default), text))
+    return rows
+
+
 def configuration_page() -> str:
     lines = ["# Configuration reference", "",
              "Every key of a run configuration (TOML), generated from the configuration's own dataclasses: "
@@ -72,6 +90,15 @@ def configuration_page() -> str:
     for key, default, text in configuration_keys():
         cell = text.replace("|", "\\|")
         lines.append(f"| `{key}` | `{default}` | {cell} |")
+    lines += ["", "## Each law's own keys", "",
+              "The keys of one law, in its `[law.options]` table (its registry entry declares them with their "
+              "defaults and checks; a key another law has is refused). The `[law]` keys earlier versions had for "
+              "them are still read as these options, so configurations and run folders written before still load; "
+              "such a key of another law is left out at its default and refused otherwise.", "",
+              "| law | key | default | meaning |", "| --- | --- | --- | --- |"]
+    for law, key, default, text in law_option_keys():
+        cell = text.replace("|", "\\|")
+        lines.append(f"| `{law}` | `{key}` | `{default}` | {cell} |")
     return "\n".join(lines) + "\n"
 
 
@@ -85,7 +112,7 @@ API_GROUPS = (
       "reference_signal", "read_reference_csv")),
     ("Learning laws", "The laws pyilc runs, their pieces, and the registry that makes a new law known to every "
      "command.",
-     ("LAW_NAMES", "law_names", "law_entry", "register", "LawEntry", "LearningLaw", "TrialData", "PDLaw", "PDGains",
+     ("LAW_NAMES", "law_names", "law_entry", "register", "LawEntry", "LawOption", "LearningLaw", "TrialData", "PDLaw", "PDGains",
       "make_pd_law", "LinearPD", "PDFeedback", "NormOptimalLaw", "GradientLaw", "LinearExperiments", "PulseModel",
       "ZeroPhaseLowPass", "LearnerLaw")),
     ("Models and analysis", "Identify the lifted model of a plant, predict a law on it, measure errors.",

@@ -53,8 +53,8 @@ figure = h.plot("ocl-pd")
 # A flow inside the valve's continuous range after a 0.5 s blend from rest,
 # at 20 ms: the valve cannot save its FMU states, so each linearisation
 # simulates one whole trial per sample (N^2 steps), and a coarser grid keeps
-# it short. P-type ILC starts from rest; ``law.linearisation = "trajectory"``
-# with ``model_update = "every-trial"`` takes its last input as the warm start
+# it short. P-type ILC starts from rest; ``law.options.linearisation = "trajectory"``
+# with ``law.options.model_update = "every-trial"`` takes its last input as the warm start
 # and linearises the valve along every trial.
 import numpy as np  # noqa: E402
 
@@ -72,7 +72,7 @@ chain = {
 }
 warm = pyilc.IlcRun(pyilc.from_dict(chain), work / "p").run(progress=False, plots=False)
 newton = {**chain, "trials": 10,
-          "law": {"name": "norm-optimal", "linearisation": "trajectory", "model_update": "every-trial",
+          "law": {"name": "norm-optimal", "options": {"linearisation": "trajectory", "model_update": "every-trial"},
                   "initial_input_file": str(work / "p" / "u_final.csv")}}
 learned = pyilc.IlcRun(pyilc.from_dict(newton), work / "newton").run(progress=False, plots=False)
 for label, run in (("p, 30 trials", warm), ("newton, 10 more", learned)):

@@ -396,12 +396,18 @@ def start_vector(n: int) -> np.ndarray:
     return np.random.default_rng(0).standard_normal(n)
 
 
+def floor_options(config) -> dict:
+    """The options of the norm-optimal floor ``analyze`` reports: the run's own where its law is norm-optimal, else
+    norm-optimal's defaults (``weight``, ``solver``)."""
+    return config.law.options if config.law.name == "norm-optimal" else law_entry("norm-optimal").option_defaults()
+
+
 def analyze_along_trajectory(config, trials: int, progress: bool = False) -> Analysis:
-    """``analyze`` for a law on the trajectory model (``law.linearisation =
+    """``analyze`` for a law on the trajectory model (``law.options.linearisation =
     "trajectory"``): the plant linearised along its first trial (G_0, about
     the first trial's input), and the law's own update run on y = y_0 + G_0
     (u - u_0) for ``trials`` trials, its floor norm-optimal ILC's on the same
-    G_0. With ``law.model_update = "once"`` that is the model the run solves
+    G_0. With ``law.options.model_update = "once"`` that is the model the run solves
     on; with ``"every-trial"`` the run linearises again along every trial, so
     the prediction of trial 2 is its first step's (which the run's
     ``law_details.predictions`` records beside the trial it gave), and the
@@ -432,33 +438,36 @@ def analyze_along_trajectory(config, trials: int, progress: bool = False) -> Ana
         return within_actuator(learning, config)
 
     def norm_optimal(q_filter=None) -> LearningLaw:
-        return on_the_model(NormOptimalLaw.on_matrix(gain, m, p, options.step_size, law.norm_optimal_weight), q_filter)
+        return on_the_model(NormOptimalLaw.on_matrix(gain, m, p, options.step_size, floor["weight"]), q_filter)
 
+    floor = floor_options(config)
     q_filter = norm_optimal_q_filter(config)  # the law's, as the run applies it; the floor has none
     if law.name == "norm-optimal":
         learning = norm_optimal(q_filter)
     else:
-        learning = on_the_model(GradientLaw("gradient", lifted, options.step_size, law.gradient_step,
+        learning = on_the_model(GradientLaw("gradient", lifted, options.step_size, law.options["step"],
                                             lifted.gain_squared()), q_filter)
     prediction = predicted_errors(linearised, learning, reference, outputs, trials)
     bar.update()  # predicted
-    floor = predicted_errors(linearised, norm_optimal(), reference, outputs, 100)
+    floor_errors = predicted_errors(linearised, norm_optimal(), reference, outputs, 100)
     bar.close()
     facts = model.details()
     notes = [f"the predictions are on the plant linearised along the first trial (G_0: {facts['scheme']} differences "
              f"of {', '.join(f'{c:.3g}' for c in facts['changes'])} in the input's unit, {facts['experiments']} "
              f"simulations, {facts['fmu_steps']:,} FMU steps); each trial is y_0 + G_0 (u - u_0)"]
     if law.model_update == "every-trial":
-        notes.append("law.model_update = every-trial: the run linearises again along every trial, so only trial 2's "
+        notes.append("law.options.model_update = every-trial: the run linearises again along every trial, so only "
+                     "trial 2's "
                      "prediction is its first step's; pyilc run records each step's prediction beside the trial it "
                      "gave (summary.json law_details.predictions)")
     if options.input_limits() is not None:
         notes.append("the linearised trials do not clip at plant.input_min / input_max; the law keeps its inputs "
                      "inside them")
     return Analysis(law.name, options.step_size, options.n_steps + 1, list(options.inputs), outputs, units, {}, {}, {},
-                    prediction, law.model_update == "once" and not law.norm_optimal_q_cutoff_hz, notes,
-                    NormOptimalFloor(100, law.norm_optimal_weight, float(floor.rms_error[-1]),
-                                     float(floor.max_abs_error[-1]), float(floor.rms_error_after_half_s[-1])),
+                    prediction, law.model_update == "once" and q_filter is None, notes,
+                    NormOptimalFloor(100, floor["weight"], float(floor_errors.rms_error[-1]),
+                                     float(floor_errors.max_abs_error[-1]),
+                                     float(floor_errors.rms_error_after_half_s[-1])),
                     trajectory_model=facts)
 
 
@@ -571,8 +580,8 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     if not markov_exact and one_channel:
         notes.append("the FMU has no exact first Markov parameter; rho1/rho2 use the estimate 2 g[1] / h^2")
     floor_law = law if part.is_floor else NormOptimalLaw(
-        lifted.block(outputs), options.step_size, config.law.norm_optimal_weight,
-        solver=config.law.norm_optimal_solver)
+        lifted.block(outputs), options.step_size, floor_options(config)["weight"],
+        solver=floor_options(config)["solver"])
     floor = lifted_run.run(floor_law, 100)
     bar.close()
     if lifted.superposition is not None:
@@ -587,13 +596,14 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
         notes.append(f"the plant did not respond linearly to pulses at t = 0, so they were applied where the input "
                      f"identified about is largest (t = {at}) and that response stands for every sample")
     if config.law.model_update == "every-trial":
-        notes.append("law.model_update = every-trial: the run identifies the plant again before every update; these "
+        notes.append("law.options.model_update = every-trial: the run identifies the plant again before every "
+                     "update; these "
                      "predictions hold the model identified before the first trial")
     if limited:
         notes.append("the predictions are the linear map's: they do not clip at plant.input_min / input_max, so a "
                      "trial that reaches a limit departs from them")
     return Analysis(config.law.name, options.step_size, lifted.n, list(options.inputs), list(outputs), units,
                     markov, estimated, markov_exact, prediction, part.prediction_exact, notes,
-                    NormOptimalFloor(100, config.law.norm_optimal_weight, float(floor.rms_error[-1]),
+                    NormOptimalFloor(100, floor_options(config)["weight"], float(floor.rms_error[-1]),
                                      float(floor.max_abs_error[-1]), float(floor.rms_error_after_half_s[-1])),
                     maps, part.error_map_two_norm)

@@ -15,30 +15,13 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..laws import ANGLE_REALISATIONS, NORM_OPTIMAL_SOLVERS
 from ..laws.base import would_not_learn
-from ..laws.registry import law_entry, law_names
+from ..laws.registry import TRAJECTORY_LAWS, LawEntry, law_entry, law_names, legacy_law_keys
 from ..plant.options import TOML_KEYS, PlantOptions
 from ..textfiles import read_series_after_time, read_time_series, read_user_text
 from .reference import ReferenceConfig, read_reference_csv
 
 REFERENCES = ("sine", "smooth-sine", "csv")
-
-GRADIENT_ADJOINTS = ("auto", "plant", "model")
-"""Where the gradient laws get G^T e: ``plant``, a time-reversed experiment
-on the plant (one input and one output); ``model``, the identified pulse
-responses; ``auto``, plant where it applies, else model."""
-
-TRAJECTORY_LAWS = ("norm-optimal", "gradient")
-"""The laws that can run on the plant linearised along each trial (``LawConfig.linearisation = "trajectory"``)."""
-LINEARISATIONS = ("pulse", "trajectory")
-"""The model norm-optimal and gradient ILC use (``LawConfig.linearisation``): pulse
-responses at one operating point, time-invariant; or the plant linearised
-along the trial (``model.trajectory``), time-varying."""
-
-MODEL_UPDATES = ("once", "every-trial")
-"""When norm-optimal ILC identifies its model: before the first trial, or
-again before every update (``LawConfig.model_update``)."""
 
 LAW_DEFAULTS: dict[str, dict[str, float | int]] = {name: dict(law_entry(name).defaults) for name in law_names()}
 """Each built-in law's own defaults for the keys of ``LAW_PER_LAW_KEYS``
@@ -87,10 +70,6 @@ class LawConfig:
         to the nearest (a key a configuration may give instead of
         ``lead_samples``, not both; each built-in law's default lead is a
         time, so a new ``plant.step_size`` keeps the law).
-    angle : str
-        Causal realisation of ``ocl-pd-beta``'s angle factors: ``latest``
-        (both factors from the latest completed pair of trials; factor 1
-        until two trials exist; a zero norm gives cos b = 0) or ``none``.
     feedback_outputs : list[str]
         The outputs the closed-loop term reads, one per tracked output
         (tracked output j's reference is used for the j-th); default
@@ -105,47 +84,20 @@ class LawConfig:
         pass (0: none).
     q_order : int
         The Q filter's Butterworth order (of one pass).
-    norm_optimal_weight : float
-        Norm-optimal ILC's input-change weight, relative to |G|_2^2.
-    norm_optimal_q_cutoff_hz : float
-        Norm-optimal ILC's Q filter, Hz (0: none).
-    norm_optimal_solver : str
-        ``riccati`` (a Riccati recursion on a state-space realisation of the
-        identified pulse responses: O(N n^2) time), ``dense`` (the lifted
-        matrices: O((m N)^3)) or ``auto`` (riccati where the realisation
-        reproduces the pulse response to 1e-6, else dense up to m N = 8000).
-    model_update : str
-        When norm-optimal ILC (and gradient ILC on the trajectory model)
-        identifies its model (``MODEL_UPDATES``):
-        ``once``, before the first trial, about the first trial's input; or
-        ``every-trial``, again before every update, about the input the last
-        trial applied (Newton-like ILC on a nonlinear plant: each update
-        solves on the linearisation where the plant now is; its experiments,
-        1 + 2 per input, are counted in ``history.csv``'s ``experiments``).
-    linearisation : str
-        The model norm-optimal and gradient ILC use (``LINEARISATIONS``):
-        ``pulse``, pulse responses about one input, time-invariant; or
-        ``trajectory``, the lifted Jacobian dy/du along the trial about its
-        input (one simulation per sample and input, from the FMU state
-        saved there where the FMU can save states). With ``model_update =
-        "every-trial"``, linearised along every trial: Newton-type ILC. Every
-        update of it is safeguarded: a step whose trial (simulated first, an
-        experiment) would raise the error is halved, up to 12 times. Gradient
-        ILC on it steps along G^T e, projected onto the input limits.
-    gradient_step : float
-        The ``gradient`` law's step times 1 / |G|_2^2, in (0, 2).
-    gradient_adjoint : str
-        Where the gradient laws get G^T e (``GRADIENT_ADJOINTS``): ``plant``
-        (a time-reversed experiment; one input and one tracked output),
-        ``model`` (the identified pulse responses) or ``auto`` (plant where
-        it applies).
     initial_input_file : str
         The first trial's feed-forward, a CSV with header ``time,<input
         names>`` covering the horizon (an earlier run's ``u_final.csv``; ""
         for zeros). The model-based laws identify the plant about it.
     options : dict
-        The keys of the law's own (``[law.options]``, declared by its
-        registry entry; none for the built-in laws).
+        The keys of the law's own (``[law.options]``), declared by its
+        registry entry (``LawEntry.options``) with their defaults and
+        meanings: ocl-pd-beta's ``angle``; norm-optimal's ``weight``,
+        ``q_cutoff_hz``, ``solver``, ``model_update`` and ``linearisation``;
+        gradient's ``step``, ``adjoint``, ``model_update`` and
+        ``linearisation``; gradient-cg's ``adjoint``. The ``[law]`` keys
+        earlier versions had for them (``norm_optimal_weight``,
+        ``gradient_step``, ``angle``, ...) are still read, as the law's
+        options (``LawEntry.aliases``).
     """
 
     name: str = "ocl-pd-beta"
@@ -154,20 +106,26 @@ class LawConfig:
     psi2: Gain = 0.0
     phi2: Gain = 0.2
     lead_samples: int = 450
-    angle: str = "latest"
     feedback_outputs: list[str] = field(default_factory=list)
     feedback_delay_samples: int = 0
     q_cutoff_hz: float = 1.5
     q_order: int = 2
-    norm_optimal_weight: float = 1e-10
-    norm_optimal_q_cutoff_hz: float = 0.0
-    norm_optimal_solver: str = "auto"
-    model_update: str = "once"
-    linearisation: str = "pulse"
-    gradient_step: float = 1.0
-    gradient_adjoint: str = "auto"
     initial_input_file: str = ""
     options: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.options = {**law_entry(self.name).option_defaults(), **self.options}
+
+    @property
+    def linearisation(self) -> str:
+        """The model a model-based law uses (its option ``linearisation``); ``pulse`` for a law without one."""
+        return self.options.get("linearisation", "pulse")
+
+    @property
+    def model_update(self) -> str:
+        """When a model-based law identifies its model (its option ``model_update``); ``once`` for a law without
+        one."""
+        return self.options.get("model_update", "once")
 
 
 GAIN_KEYS = ("psi1", "phi1", "psi2", "phi2")
@@ -425,7 +383,9 @@ def validate(config: RunConfig) -> RunConfig:
     conflict = p.held_input_conflict(exogenous, p.disturbance if config.disturbance_amplitude != 0 else "")
     _require(not conflict, conflict)
     entry = law_entry(law.name)
-    _require(law.angle in ANGLE_REALISATIONS, f"law.angle = {law.angle!r} must be one of {', '.join(ANGLE_REALISATIONS)}")
+    _require(set(law.options) == set(entry.options), f"law.options has {', '.join(law.options) or 'no keys'}; law "
+             f"{law.name!r} has {', '.join(entry.options) or 'none'} (a LawConfig whose name changed keeps the "
+             "options of its law of before: build it anew)")
     _require(law.lead_samples >= 0, f"law.lead_samples = {law.lead_samples} must be >= 0")
     n_steps = int(round(p.stop_time / p.step_size))
     _require(law.lead_samples < n_steps, f"law.lead_samples = {law.lead_samples} must be below the number of "
@@ -436,30 +396,9 @@ def validate(config: RunConfig) -> RunConfig:
     nyquist = 0.5 / p.step_size
     _require(0 <= law.q_cutoff_hz < nyquist,
              f"law.q_cutoff_hz = {law.q_cutoff_hz} must be in [0, {nyquist:g}) Hz (0 = no Q filter)")
-    _require(0 <= law.norm_optimal_q_cutoff_hz < nyquist,
-             f"law.norm_optimal_q_cutoff_hz = {law.norm_optimal_q_cutoff_hz} must be in [0, {nyquist:g}) Hz "
-             "(0 = no Q filter)")
-    _require(law.norm_optimal_weight > 0, f"law.norm_optimal_weight = {law.norm_optimal_weight} must be > 0")
-    _require(law.norm_optimal_solver in NORM_OPTIMAL_SOLVERS,
-             f"law.norm_optimal_solver = {law.norm_optimal_solver!r} must be one of {', '.join(NORM_OPTIMAL_SOLVERS)}")
-    _require(law.model_update in MODEL_UPDATES,
-             f"law.model_update = {law.model_update!r} must be one of {', '.join(MODEL_UPDATES)}")
-    _require(law.linearisation in LINEARISATIONS,
-             f"law.linearisation = {law.linearisation!r} must be one of {', '.join(LINEARISATIONS)}")
     _require(law.linearisation == "pulse" or law.name in TRAJECTORY_LAWS,
-             f"law.linearisation = {law.linearisation!r} is for {' and '.join(TRAJECTORY_LAWS)} ILC, not law.name = "
-             f"{law.name!r}" + (" (its conjugate directions need one linear map for every trial: use gradient on "
-                                "the trajectory model)" if law.name == "gradient-cg" else ""))
-    _require(law.model_update == "once" or law.name == "norm-optimal" or
-             (law.name == "gradient" and law.linearisation == "trajectory"),
-             f"law.model_update = {law.model_update!r} is for norm-optimal ILC, and gradient ILC with "
-             f"law.linearisation = \"trajectory\", not law.name = {law.name!r}"
-             + (" with the pulse model" if law.name == "gradient" else "")
-             + " (the PD family identifies nothing; the gradient laws on pulses identify once or run plant experiments)")
-    _require(0 < law.gradient_step < 2, f"law.gradient_step = {law.gradient_step} must be in (0, 2) (times 1 / |G|^2; "
-             "from 2 on the error grows along the plant's largest singular value)")
-    _require(law.gradient_adjoint in GRADIENT_ADJOINTS,
-             f"law.gradient_adjoint = {law.gradient_adjoint!r} must be one of {', '.join(GRADIENT_ADJOINTS)}")
+             f"law.options.linearisation = {law.linearisation!r} is for {' and '.join(TRAJECTORY_LAWS)} ILC, not "
+             f"law.name = {law.name!r}")
     _require(config.trials >= 1, f"trials = {config.trials} must be >= 1")
     _require(config.divergence_bound > 0,
              f"divergence_bound = {config.divergence_bound} must be > 0 (in the tracked outputs' unit)")
@@ -546,6 +485,7 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
             entry = law_entry(values.get("name", LawConfig.name))
             given = [key for key in LEAD_KEYS if key.split(".")[1] in values]
             defaults = {k: v for k, v in entry.defaults.items() if not (given and f"law.{k}" in LEAD_KEYS)}
+            values = law_table(values)
             values = {**defaults, **values, "options": _law_options(entry, values.get("options", {}))}
             values = _lead_in_samples(values, built["plant"], "" if given else f"{entry.name}'s default")
         built[name] = cls(**_check_section(name, cls, values))
@@ -607,9 +547,38 @@ def expand_arrays(config: RunConfig) -> RunConfig:
     return config
 
 
-def _law_options(entry, given: Any) -> dict[str, Any]:
+def law_table(values: dict[str, Any]) -> dict[str, Any]:
+    """The ``[law]`` table as this version reads it: the keys earlier pyilc
+    versions had for a law's options (``LawEntry.aliases``) moved into
+    ``options``. Such a key of another law is left out where it holds that
+    law's default (a ``config.toml`` of then lists every law's keys), and
+    refused otherwise (a ConfigError naming it and its laws)."""
+    entry = law_entry(values.get("name", LawConfig.name))
+    values = dict(values)
+    options = values.get("options", {})
+    if not isinstance(options, dict):
+        return values  # _law_options names it
+    options = dict(options)
+    for key, owners in legacy_law_keys().items():
+        if key not in values:
+            continue
+        value = values.pop(key)
+        if key in entry.aliases:
+            option = entry.aliases[key]
+            if option in options:
+                raise ConfigError(f"law.{key} = {value!r} and law.options.{option} = {options[option]!r}: give it "
+                                  f"once, as law.options.{option}")
+            options[option] = value
+        elif any(value != owner.option(owner.aliases[key]).default for owner in owners):
+            names = " and ".join(owner.name for owner in owners)
+            raise ConfigError(f"law.{key} = {value!r} is a key of {names} (law.options.{owners[0].aliases[key]}), "
+                              f"not of law.name = {entry.name!r}: leave it out")
+    return {**values, "options": options} if options or "options" in values else values
+
+
+def _law_options(entry: LawEntry, given: Any) -> dict[str, Any]:
     """The law's ``[law.options]``: its entry's defaults with the given
-    values, each checked against the kind of its default."""
+    values, each checked against the kind of its default and its choices."""
     if not isinstance(given, dict):
         raise ConfigError(f"law.options = {given!r} must be a table of the law's own keys")
     unknown = sorted(set(given) - set(entry.options))
@@ -617,8 +586,13 @@ def _law_options(entry, given: Any) -> dict[str, Any]:
         known = ", ".join(entry.options) or "none"
         raise ConfigError(f"unknown key{'s' if len(unknown) > 1 else ''} "
                           f"{', '.join(f'law.options.{k}' for k in unknown)}; law {entry.name!r} has options: {known}")
-    return {key: _check_value(f"law.options.{key}", default, given.get(key, default))
-            for key, default in entry.options.items()}
+    options = {}
+    for key in entry.options:
+        option = entry.option(key)
+        value = options[key] = _check_value(f"law.options.{key}", option.default, given.get(key, option.default))
+        _require(not option.choices or value in option.choices,
+                 f"law.options.{key} = {value!r} must be one of {', '.join(option.choices)}")
+    return options
 
 
 def for_law(data: dict[str, Any], name: str) -> RunConfig:
@@ -643,7 +617,23 @@ def for_law(data: dict[str, Any], name: str) -> RunConfig:
     >>> config.law.name, config.law.psi2, config.law.phi2  # psi2 kept; phi2 is p's own (unused) default
     ('p', 0.5, 0.0)
     """
-    return from_dict(with_settings(data, {"law.name": name}))
+    return from_dict(law_data(data, name))
+
+
+def law_data(data: dict[str, Any], name: str) -> dict[str, Any]:
+    """A copy of the nested configuration ``data`` set to run the law
+    ``name``: ``law.name`` set, and the law keys only other laws have (their
+    ``[law.options]``, and the ``[law]`` keys earlier versions had for them)
+    left out, so that one configuration serves every law of a comparison or
+    a sweep."""
+    entry = law_entry(name)
+    data = with_settings(data, {"law.name": name})
+    law = data["law"]
+    for key in set(legacy_law_keys()) - set(entry.aliases):
+        law.pop(key, None)
+    if isinstance(law.get("options"), dict):
+        law["options"] = {k: v for k, v in law["options"].items() if k in entry.options}
+    return data
 
 
 def with_settings(data: dict[str, Any], settings: dict[str, Any]) -> dict[str, Any]:

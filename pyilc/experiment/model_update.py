@@ -1,5 +1,5 @@
 """Norm-optimal ILC identified again before every update
-(``law.model_update = "every-trial"``): Newton-like ILC. Each update solves
+(``law.options.model_update = "every-trial"``): Newton-like ILC. Each update solves
 on the linearisation about the input the last trial applied, identified by
 experiments on the plant (``model.lifted.identify``: the response to that
 input, then two pulses per input on top of it), where a model identified

@@ -1,5 +1,5 @@
 """Norm-optimal and gradient ILC on the plant linearised along a trial
-(``law.linearisation = "trajectory"``). Norm-optimal ILC solves
+(``law.options.linearisation = "trajectory"``). Norm-optimal ILC solves
 
     u_(i+1) = u_i + (G^T G + w I)^-1 G^T e_i,    G = dy/du along trial i,
 
@@ -11,7 +11,7 @@ ILC steps along the steepest descent of the linearised squared error,
 
 P the projection onto the input limits (clipping, the nearest input inside
 them; with a rate limit as well, the nearest input inside both, a QP).
-With ``law.model_update = "every-trial"`` G is linearised along the
+With ``law.options.model_update = "every-trial"`` G is linearised along the
 last trial, a Gauss-Newton (or steepest-descent) step on the trial map
 (Newton-type ILC); with ``"once"`` along the first trial's input, a fixed
 time-varying model.
@@ -66,7 +66,7 @@ class TrajectoryLaw(LearningLaw):
     reference : ndarray, shape (N+1, p)
         The tracked outputs' reference.
     q_filter : ZeroPhaseLowPass, optional
-        ``law.norm_optimal_q_cutoff_hz``'s filter, applied to each proposed
+        norm-optimal's Q filter (``law.options.q_cutoff_hz``), applied to each proposed
         input before it is simulated.
     cluster : pyilc.cluster.Cluster, optional
         A Dask cluster the linearisations' columns run on, beside this
@@ -99,7 +99,7 @@ class TrajectoryLaw(LearningLaw):
         if self.name == "norm-optimal":
             # factored once per model: with model_update = "once" every update solves on the same G
             self._step = NormOptimalLaw.on_matrix(gain, inputs, len(self.tracked), self.step_size,
-                                                  self.config.law.norm_optimal_weight)
+                                                  self.config.law.options["weight"])
             self._step.input_limits = self.input_limits
             self._step.input_rate_steps = self.input_rate_steps
         else:
@@ -111,7 +111,7 @@ class TrajectoryLaw(LearningLaw):
         if self._step is not None:
             return self._step.learning_update(history) - base.u  # the Gauss-Newton step (inside the limits, if any)
         change = np.zeros_like(base.u)
-        change[:-1] = (self.config.law.gradient_step / self.gain_squared) * self._lifted.adjoint(base.e[1:])  # G^T e
+        change[:-1] = (self.config.law.options["step"] / self.gain_squared) * self._lifted.adjoint(base.e[1:])  # G^T e
         change[-1] = change[-2]
         return change
 
@@ -160,9 +160,9 @@ class TrajectoryLaw(LearningLaw):
 
     def details(self) -> dict:
         if self.name == "norm-optimal":
-            out = {"solver": "dense", "weight_relative": self.config.law.norm_optimal_weight}
+            out = {"solver": "dense", "weight_relative": self.config.law.options["weight"]}
         else:
-            out = {"direction": "G^T e", "step": self.config.law.gradient_step, "gain_squared": self.gain_squared}
+            out = {"direction": "G^T e", "step": self.config.law.options["step"], "gain_squared": self.gain_squared}
         out |= {"linearisation": "trajectory", "model_update": self.config.law.model_update,
                 "safeguard": {"line_search": "halving", "max_retries": MAX_RETRIES, "retries": self.retries,
                               "steps_refused": self.steps_refused},

@@ -79,7 +79,7 @@ def load_ahead(config: RunConfig) -> None:
     for module in MODEL_IMPORTS if generator.startswith(EMBEDDING_PYTHON) else entry.imports:
         importlib.import_module(module)
     nyquist = 0.5 / config.plant.step_size
-    for cutoff in {config.law.q_cutoff_hz, config.law.norm_optimal_q_cutoff_hz} - {0.0}:
+    for cutoff in {config.law.q_cutoff_hz, config.law.options.get("q_cutoff_hz", 0.0)} - {0.0}:
         butterworth.prepare(config.law.q_order, cutoff / nyquist)
 
 
@@ -284,15 +284,17 @@ def within_actuator(law: LearningLaw, config: RunConfig) -> LearningLaw:
 
 
 def norm_optimal_q_filter(config: RunConfig) -> ZeroPhaseLowPass | None:
-    """``law.norm_optimal_q_cutoff_hz``'s filter (None at 0), as the laws on the trajectory model apply it."""
+    """The law's option ``q_cutoff_hz`` (norm-optimal's Q filter; None at 0 or for a law without it), as the laws on
+    the trajectory model apply it."""
     law = config.law
-    if law.norm_optimal_q_cutoff_hz <= 0:
+    cutoff = law.options.get("q_cutoff_hz", 0.0)
+    if cutoff <= 0:
         return None
-    return ZeroPhaseLowPass(law.norm_optimal_q_cutoff_hz, config.plant.step_size, law.q_order)
+    return ZeroPhaseLowPass(cutoff, config.plant.step_size, law.q_order)
 
 
 def trajectory_law(config: RunConfig, plant, reference: np.ndarray, cluster=None) -> TrajectoryLaw:
-    """Norm-optimal or gradient ILC on the plant linearised along its trials (``law.linearisation =
+    """Norm-optimal or gradient ILC on the plant linearised along its trials (``law.options.linearisation =
     "trajectory"``), with the configuration's warm start, limits and Q filter; its columns on ``cluster`` (a
     ``pyilc.cluster.Cluster``) where given."""
     built = TrajectoryLaw(config, plant, reference, norm_optimal_q_filter(config), cluster)
@@ -314,8 +316,8 @@ def linearisation_facts(lifted: LiftedPlant) -> dict:
 def check_cluster_use(config: RunConfig) -> None:
     """A ConfigError unless ``config`` has work for a Dask cluster: a trajectory linearisation's columns."""
     if config.law.linearisation != "trajectory":
-        raise ConfigError(f"a Dask scheduler runs the columns of a trajectory linearisation; law.linearisation = "
-                          f"{config.law.linearisation!r} has none to run (leave the scheduler out)")
+        raise ConfigError("a Dask scheduler runs the columns of a trajectory linearisation; "
+                          f"law.options.linearisation = {config.law.linearisation!r} has none to run (leave the scheduler out)")
 
 
 class Experiment:

@@ -26,8 +26,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..errors import ConfigError
-from . import (PD_LAW_GAINS, GradientLaw, LearningLaw, LinearExperiments, NormOptimalLaw, PDGains, PDLaw,
-               PulseModel, make_pd_law)
+from . import (ANGLE_REALISATIONS, NORM_OPTIMAL_SOLVERS, PD_LAW_GAINS, GradientLaw, LearningLaw, LinearExperiments,
+               NormOptimalLaw, PDGains, PDLaw, PulseModel, make_pd_law)
 from ..signals import ZeroPhaseLowPass
 from .realization import lifted_gain_squared
 
@@ -212,6 +212,37 @@ class LearnerLaw:
 
 
 @dataclass(frozen=True)
+class LawOption:
+    """One key of a law's own (``[law.options]``, ``LawEntry.options``).
+
+    Parameters
+    ----------
+    default
+        Its value where a configuration leaves it out; a given value must be
+        of the same kind.
+    description : str
+        What it means, with its unit (the configuration reference prints it).
+    choices : tuple of str
+        For a string key, the values it may take (empty: any).
+
+    Examples
+    --------
+    >>> import pyilc
+    >>> solver = pyilc.law_entry("norm-optimal").option("solver")
+    >>> solver.default, solver.choices
+    ('auto', ('auto', 'dense', 'riccati'))
+    >>> pyilc.from_dict({"law": {"name": "norm-optimal", "options": {"solver": "lu"}}})
+    Traceback (most recent call last):
+    ...
+    pyilc.errors.ConfigError: law.options.solver = 'lu' must be one of auto, dense, riccati
+    """
+
+    default: Any
+    description: str = ""
+    choices: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class LawEntry:
     """One learning law.
 
@@ -229,8 +260,14 @@ class LawEntry:
         used where a configuration leaves them out; the lead as
         ``lead_time`` (s, the same law at any step size) or ``lead_samples``.
     options : mapping
-        Keys of its own, with their defaults: the ``[law.options]`` table
-        (a value is checked against the kind of its default).
+        Keys of its own: the ``[law.options]`` table, each key's default
+        or a ``LawOption`` (its default, meaning and choices); a given value
+        is checked against the kind of its default and the choices.
+    aliases : mapping
+        Keys of ``[law]`` that earlier pyilc versions had for its options,
+        each with the option it stands for (``norm_optimal_weight`` for
+        norm-optimal's ``weight``): still accepted there, so configurations
+        and run folders written before still load.
     learning_gains : tuple of str
         Gains it learns with: a configuration with all of them 0 is refused.
     feedback_gains : tuple of str
@@ -279,6 +316,7 @@ class LawEntry:
     build: Callable[[LawSetup], LearningLaw]
     defaults: Mapping[str, Any] = field(default_factory=dict)
     options: Mapping[str, Any] = field(default_factory=dict)
+    aliases: Mapping[str, str] = field(default_factory=dict)
     learning_gains: tuple[str, ...] = ()
     feedback_gains: tuple[str, ...] = ()
     tune_grid: Mapping[GridKey, Sequence] | None = None
@@ -287,6 +325,15 @@ class LawEntry:
     learner: Callable[[LearningLaw], LearnerLaw] | None = None
     imports: tuple[str, ...] = ()
     monotone: bool = False
+
+    def option(self, key: str) -> LawOption:
+        """The option ``key`` as a ``LawOption`` (KeyError for a key the law does not have)."""
+        value = self.options[key]
+        return value if isinstance(value, LawOption) else LawOption(value)
+
+    def option_defaults(self) -> dict[str, Any]:
+        """Each of its options' default, by key."""
+        return {key: self.option(key).default for key in self.options}
 
 
 _LAWS: dict[str, LawEntry] = {}
@@ -391,7 +438,7 @@ def law_entry(name: str) -> LawEntry:
 
 def _build_pd(setup: LawSetup) -> LearningLaw:
     law = setup.config.law
-    return make_pd_law(law.name, setup.pd_gains(), setup.step_size, law.lead_samples, law.angle,
+    return make_pd_law(law.name, setup.pd_gains(), setup.step_size, law.lead_samples, law.options.get("angle"),
                        setup.feedback_columns(), setup.q_filter(law.q_cutoff_hz), law.feedback_delay_samples)
 
 
@@ -399,10 +446,10 @@ def _build_norm_optimal(setup: LawSetup) -> LearningLaw:
     law = setup.config.law
     pulse_response = setup.pulse_response()
     try:
-        return NormOptimalLaw(pulse_response, setup.step_size, law.norm_optimal_weight,
-                              setup.q_filter(law.norm_optimal_q_cutoff_hz), law.norm_optimal_solver)
+        return NormOptimalLaw(pulse_response, setup.step_size, law.options["weight"],
+                              setup.q_filter(law.options["q_cutoff_hz"]), law.options["solver"])
     except ValueError as exc:
-        raise ConfigError(f"law.norm_optimal_solver = {law.norm_optimal_solver!r}: {exc}") from None
+        raise ConfigError(f"law.options.solver = {law.options['solver']!r}: {exc}") from None
 
 
 def _analyse_pd(law: PDLaw, setting: AnalysisSetting) -> LawAnalysis:
@@ -444,7 +491,7 @@ ERROR_MAP_POWER_ITERATIONS = 30
 def _gradient_on_plant(config) -> bool:
     """Whether a gradient law gets G^T e from time-reversed plant experiments."""
     one_channel = (len(config.plant.inputs), len(config.plant.tracked)) == (1, 1)
-    adjoint = config.law.gradient_adjoint
+    adjoint = config.law.options["adjoint"]
     return adjoint == "plant" or (adjoint == "auto" and one_channel)
 
 
@@ -453,7 +500,7 @@ def _build_gradient(setup: LawSetup) -> LearningLaw:
     on_plant = _gradient_on_plant(setup.config)
     block = setup.pulse_response() if law.name == "gradient" or not on_plant else None  # |G|^2, or the model
     experiments = setup.plant_experiments() if on_plant else PulseModel(block)
-    return GradientLaw(law.name, experiments, setup.step_size, law.gradient_step,
+    return GradientLaw(law.name, experiments, setup.step_size, law.options.get("step", 1.0),
                        lifted_gain_squared(block) if law.name == "gradient" else None)
 
 
@@ -462,18 +509,49 @@ def _refuse_rate_limits(config) -> None:
     input's rate (norm-optimal ILC takes it: its pulses fit inside it and its QP has rows for it; gradient ILC on the
     trajectory model projects each step onto the limits and the rate limit, a QP, and its model's changes probe the
     FMU about the inputs the rate-limited trial applied)."""
-    trajectory_gradient = config.law.name == "gradient" and config.law.linearisation == "trajectory"
+    trajectory_gradient = config.law.name == "gradient" and config.law.options.get("linearisation") == "trajectory"
     if config.plant.input_rate_steps() is not None and not trajectory_gradient:
         raise ConfigError(f"plant.input_rate_max = {config.plant.input_rate_max!r}: {config.law.name} does not take "
-                          "a rate limit yet; norm-optimal ILC, gradient ILC on the trajectory model (law.linearisation"
-                          " = \"trajectory\"), the PD-family laws and the plant honour it")
+                          "a rate limit yet; norm-optimal ILC, gradient ILC on the trajectory model (law.options."
+                          "linearisation = \"trajectory\"), the PD-family laws and the plant honour it")
+
+
+def _require(condition: bool, message: str) -> None:
+    if not condition:
+        raise ConfigError(message)
+
+
+def _check_model_update(config) -> None:
+    """A model identified again before every update needs something to identify it on: the trajectory model, or
+    norm-optimal ILC's pulses (gradient ILC on pulses steps along one model or plant experiments)."""
+    options = config.law.options
+    _require(options["model_update"] == "once" or config.law.name == "norm-optimal"
+             or options["linearisation"] == "trajectory",
+             f"law.options.model_update = {options['model_update']!r} is for norm-optimal ILC, and {config.law.name} "
+             "ILC with law.options.linearisation = \"trajectory\" (on the pulse model it identifies once or runs "
+             "plant experiments)")
+
+
+def _check_norm_optimal(config) -> None:
+    options = config.law.options
+    _require(options["weight"] > 0, f"law.options.weight = {options['weight']} must be > 0 (times |G|_2^2)")
+    nyquist = 0.5 / config.plant.step_size
+    _require(0 <= options["q_cutoff_hz"] < nyquist, f"law.options.q_cutoff_hz = {options['q_cutoff_hz']} must be "
+             f"in [0, {nyquist:g}) Hz (0 = no Q filter)")
+    _check_model_update(config)
 
 
 def _check_gradient(config) -> None:
+    options = config.law.options
+    if "step" in options:
+        _require(0 < options["step"] < 2, f"law.options.step = {options['step']} must be in (0, 2) (times "
+                 "1 / |G|^2; from 2 on the error grows along the plant's largest singular value)")
+    if "model_update" in options:
+        _check_model_update(config)
     _refuse_rate_limits(config)
     p = config.plant
-    if config.law.gradient_adjoint == "plant" and (len(p.inputs), len(p.tracked)) != (1, 1):
-        raise ConfigError(f"law.gradient_adjoint = \"plant\" (a time-reversed experiment) is for one input and one "
+    if options["adjoint"] == "plant" and (len(p.inputs), len(p.tracked)) != (1, 1):
+        raise ConfigError(f"law.options.adjoint = \"plant\" (a time-reversed experiment) is for one input and one "
                           f"tracked output, not {len(p.inputs)} and {len(p.tracked)}: use \"model\"")
 
 
@@ -486,6 +564,50 @@ convolutions (``signals.causal_convolution``), the dense solver's Cholesky facto
 the realisation's matrix root and the constrained update's sparse QP."""
 
 _NOT_PD = {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_time": 0.0, "q_cutoff_hz": 0.0}
+"""The shared per-law keys of the laws that use none of them (the model-based laws)."""
+
+MODEL_UPDATES = ("once", "every-trial")
+"""When a model-based law identifies its model (``law.options.model_update``): before the first trial, or again
+before every update."""
+LINEARISATIONS = ("pulse", "trajectory")
+"""The model a model-based law uses (``law.options.linearisation``): pulse responses at one operating point,
+time-invariant; or the plant linearised along the trial (``model.trajectory``), time-varying."""
+GRADIENT_ADJOINTS = ("auto", "plant", "model")
+"""Where the gradient laws get G^T e: ``plant``, a time-reversed experiment on the plant (one input and one
+output); ``model``, the identified pulse responses; ``auto``, plant where it applies, else model."""
+
+_MODEL_OPTIONS = {
+    "model_update": LawOption(
+        "once", "When the law identifies its model (``MODEL_UPDATES``): ``once``, before the first trial, about the "
+        "first trial's input; or ``every-trial``, again before every update, about the input the last trial applied "
+        "(Newton-like ILC on a nonlinear plant: each update solves on the linearisation where the plant now is; its "
+        "experiments are counted in ``history.csv``'s ``experiments``). Gradient ILC takes it on the trajectory "
+        "model only.", MODEL_UPDATES),
+    "linearisation": LawOption(
+        "pulse", "The model (``LINEARISATIONS``): ``pulse``, pulse responses about one input, time-invariant; or "
+        "``trajectory``, the lifted Jacobian dy/du along the trial about its input (one simulation per sample and "
+        "input, from the FMU state saved there where the FMU can save states). With ``model_update = "
+        "\"every-trial\"``, linearised along every trial: Newton-type ILC, each update safeguarded (a step whose "
+        "trial, simulated first, would raise the error is halved, up to 12 times).", LINEARISATIONS),
+}
+_MODEL_ALIASES = {"model_update": "model_update", "linearisation": "linearisation"}
+_ADJOINT = LawOption("auto", "Where the law gets G^T e (``GRADIENT_ADJOINTS``): ``plant`` (a time-reversed "
+                     "experiment; one input and one tracked output), ``model`` (the identified pulse responses) or "
+                     "``auto`` (plant where it applies).", GRADIENT_ADJOINTS)
+_NORM_OPTIMAL_OPTIONS = {
+    "weight": LawOption(1e-10, "The input-change weight, relative to |G|_2^2 (> 0)."),
+    "q_cutoff_hz": LawOption(0.0, "Its zero-phase Butterworth Q filter (order ``law.q_order``), Hz of one pass "
+                             "(0: none)."),
+    "solver": LawOption(
+        "auto", "``riccati`` (a Riccati recursion on a state-space realisation of the identified pulse responses: "
+        "O(N n^2) time), ``dense`` (the lifted matrices: O((m N)^3)) or ``auto`` (riccati where the realisation "
+        "reproduces the pulse response to 1e-6, else dense up to m N = 8000).", NORM_OPTIMAL_SOLVERS),
+    **_MODEL_OPTIONS}
+_GRADIENT_OPTIONS = {
+    "step": LawOption(1.0, "The step times 1 / |G|_2^2, in (0, 2)."), "adjoint": _ADJOINT, **_MODEL_OPTIONS}
+_ANGLE = {"angle": LawOption("latest", "Causal realisation of the angle factors (``ANGLE_REALISATIONS``): "
+                             "``latest`` (both factors from the latest completed pair of trials; factor 1 until two "
+                             "trials exist; a zero norm gives cos b = 0) or ``none``.", ANGLE_REALISATIONS)}
 
 # Each PD-family law's defaults come from `pyilc tune --law NAME --vary m_tip=0.1,0.3` on the default experiment
 # (README, "Each law's defaults"); ocl-pd shares ocl-pd-beta's gains, so the two differ only by the angle factors.
@@ -531,7 +653,7 @@ def _norm_optimal_learner(law: LearningLaw) -> LearnerLaw:
     if not isinstance(law, NormOptimalLaw):
         raise TypeError(f"{type(law).__name__} is not norm-optimal ILC")
     if law.solver_used != "riccati":
-        raise ConfigError("law.norm_optimal_solver: the learner runs norm-optimal ILC by its Riccati recursion, and "
+        raise ConfigError("law.options.solver: the learner runs norm-optimal ILC by its Riccati recursion, and "
                           "this plant's realisation was not good enough for it (pyilc run uses the dense solver); "
                           "run this law with `pyilc run`")
     if law.input_limits is not None:
@@ -544,17 +666,37 @@ def _norm_optimal_learner(law: LearningLaw) -> LearnerLaw:
 
 for _name, _summary, _defaults, _grid in _PD_LAWS:
     _gains = PD_LAW_GAINS[_name]
-    register(LawEntry(_name, _summary, _build_pd, _defaults, learning_gains=_gains,
+    _beta = _name == "ocl-pd-beta"
+    register(LawEntry(_name, _summary, _build_pd, _defaults, _ANGLE if _beta else {},
+                      {"angle": "angle"} if _beta else {}, learning_gains=_gains,
                       feedback_gains=tuple(g for g in _gains if g in ("psi1", "phi1")), tune_grid=_grid,
                       analyse=_analyse_pd, learner=_pd_learner))
 register(LawEntry("norm-optimal", "norm-optimal ILC on the lifted model identified from the plant",
-                  _build_norm_optimal, _NOT_PD, analyse=_analyse_norm_optimal, learner=_norm_optimal_learner,
+                  _build_norm_optimal, _NOT_PD, _NORM_OPTIMAL_OPTIONS,
+                  {"norm_optimal_weight": "weight", "norm_optimal_q_cutoff_hz": "q_cutoff_hz",
+                   "norm_optimal_solver": "solver", **_MODEL_ALIASES},
+                  check=_check_norm_optimal, analyse=_analyse_norm_optimal, learner=_norm_optimal_learner,
                   imports=MODEL_IMPORTS, monotone=True))
-register(LawEntry("gradient", "gradient ILC: u += gamma G^T e", _build_gradient, _NOT_PD, check=_check_gradient,
-                  imports=MODEL_IMPORTS, monotone=True))
-register(LawEntry("gradient-cg", "conjugate-gradient ILC across trials (CGLS on |e|^2)", _build_gradient, _NOT_PD,
+register(LawEntry("gradient", "gradient ILC: u += gamma G^T e", _build_gradient, _NOT_PD, _GRADIENT_OPTIONS,
+                  {"gradient_step": "step", "gradient_adjoint": "adjoint", **_MODEL_ALIASES},
                   check=_check_gradient, imports=MODEL_IMPORTS, monotone=True))
+register(LawEntry("gradient-cg", "conjugate-gradient ILC across trials (CGLS on |e|^2)", _build_gradient, _NOT_PD,
+                  {"adjoint": _ADJOINT}, {"gradient_adjoint": "adjoint"},
+                  check=_check_gradient, imports=MODEL_IMPORTS, monotone=True))
+del _beta
 del _name, _summary, _defaults, _grid, _gains
 
 LAW_NAMES = law_names()
 """The built-in laws' names (``law_names()`` also lists laws registered since)."""
+
+TRAJECTORY_LAWS = ("norm-optimal", "gradient")
+"""The laws that can run on the plant linearised along each trial (``law.options.linearisation = "trajectory"``)."""
+
+
+def legacy_law_keys() -> dict[str, list[LawEntry]]:
+    """Each ``[law]`` key of earlier pyilc versions (``LawEntry.aliases``) with the laws it is an option of."""
+    owners: dict[str, list[LawEntry]] = {}
+    for entry in _LAWS.values():
+        for key in entry.aliases:
+            owners.setdefault(key, []).append(entry)
+    return owners

@@ -1,4 +1,4 @@
-"""The plant linearised along a trial (``law.linearisation = "trajectory"``):
+"""The plant linearised along a trial (``law.options.linearisation = "trajectory"``):
 the lifted Jacobian G_i = dy/du of the trial map about the input trial i
 applied, a dense lower-triangular matrix (blocks for several inputs and
 outputs). Column j is the response of the tracked outputs to a small change

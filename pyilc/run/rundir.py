@@ -42,8 +42,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, RunFolderError
-from ..experiment.config import (FILE_HASHES, RUN_FOLDER_TABLE, RunConfig, defining_files, from_dict, read_toml,
-                                 to_toml)
+from ..experiment.config import (FILE_HASHES, RUN_FOLDER_TABLE, RunConfig, defining_files, from_dict, law_table,
+                                 read_toml, to_toml)
 from ..laws import TrialData
 from .group_commit import GroupCommit, SyncError
 from .history import RunHistory, TrialMetrics, history_fields
@@ -94,7 +94,7 @@ def _config_difference(a: dict, b: dict, prefix: str = "") -> str | None:
     return None
 
 
-NEWER_KEYS = {"law.linearisation": "pulse", "plant.input_rate_max": math.inf}
+NEWER_KEYS = {"law.options.linearisation": "pulse", "plant.input_rate_max": math.inf}
 """Keys added after run folders were first written, with the value a folder that lacks them ran with: a
 ``config.toml`` without them is not cut short."""
 
@@ -102,13 +102,16 @@ NEWER_KEYS = {"law.linearisation": "pulse", "plant.input_rate_max": math.inf}
 def _missing_keys(data: dict, config: RunConfig) -> list[str]:
     """The keys of ``config`` that the TOML tables ``data`` do not set (a ``config.toml`` cut short)."""
     full = config.to_dict()
+    given = {**data, "law": law_table(data.get("law", {}))}  # the [law] keys of earlier versions as the law's options
+    full["law"] |= {f"options.{k}": v for k, v in full["law"].pop("options").items()}
+    given["law"] |= {f"options.{k}": v for k, v in given["law"].pop("options", {}).items()}
     missing = []
     for key, value in full.items():
         if isinstance(value, dict) and key in ("plant", "reference", "law"):
             missing += [f"{key}.{k}" for k, v in value.items()
-                        if k not in data.get(key, {}) and v != {}  # an empty table: a key newer than the file
+                        if k not in given.get(key, {}) and v != {}  # an empty table: a key newer than the file
                         and NEWER_KEYS.get(f"{key}.{k}", ()) != v]
-        elif key not in data:
+        elif key not in given:
             missing.append(key)
     return missing
 

@@ -17,10 +17,10 @@ from pathlib import Path
 from .. import __version__
 from ..convergence import LearningSummary, summarise
 from ..errors import ConfigError, RunStoppedError
-from ..experiment.config import TRAJECTORY_LAWS, RunConfig, has_input_limits
+from ..experiment.config import RunConfig, has_input_limits
 from ..experiment.setup import Experiment, check_cluster_use
 from ..experiment.trials import TrialOutcome, zero_input_error
-from ..laws.registry import law_entry
+from ..laws.registry import TRAJECTORY_LAWS, law_entry
 from ..model.trajectory import linearisation_bytes
 from ..signals import ErrorMeasures
 from .history import RunHistory, TrialMetrics
@@ -412,7 +412,8 @@ def error_growth_note(config: RunConfig, metrics: list[TrialMetrics], unit: str 
     plant is not the linear model the law learns on; None otherwise, and for a run with a Q filter, noise or a
     disturbance, where the error may grow on a linear plant too."""
     law = config.law
-    if not law_entry(law.name).monotone or law.q_cutoff_hz or config.noise_std or config.disturbance_amplitude:
+    filtered = law.q_cutoff_hz or law.options.get("q_cutoff_hz")
+    if not law_entry(law.name).monotone or filtered or config.noise_std or config.disturbance_amplitude:
         return None
     rms = [m.rms_error for m in metrics]
     for before, after, trial in zip(rms, rms[1:], [m.trial for m in metrics[1:]]):
@@ -420,15 +421,15 @@ def error_growth_note(config: RunConfig, metrics: list[TrialMetrics], unit: str 
             unit = f" {unit}" if unit else ""
             if law.linearisation == "trajectory":
                 model = "the plant linearised along the first trial"
-                advice = 'law.model_update = "every-trial" linearises it along each trial'
+                advice = 'law.options.model_update = "every-trial" linearises it along each trial'
             elif law.name not in TRAJECTORY_LAWS:
                 model = "a pulse response about one operating point"
-                advice = (f"{' and '.join(TRAJECTORY_LAWS)} ILC with law.linearisation = \"trajectory\" and "
-                          'law.model_update = "every-trial" linearise it along each trial')
+                advice = (f"{' and '.join(TRAJECTORY_LAWS)} ILC with law.options.linearisation = \"trajectory\" "
+                          'and law.options.model_update = "every-trial" linearise it along each trial')
             else:
                 model = "a pulse response about one operating point"
-                advice = ('law.linearisation = "trajectory" with law.model_update = "every-trial" linearises it '
-                          "along each trial")
+                advice = ('law.options.linearisation = "trajectory" with law.options.model_update = "every-trial" '
+                          "linearises it along each trial")
             return (f"the RMS error grew from {before:.4g}{unit} (trial {trial - 1}) to {after:.4g}{unit} (trial "
                     f"{trial}), which {law.name} cannot do on the linear plant its model describes: the plant is "
                     f"not that model ({model}; friction, a limit or a dead zone?). {advice}")
@@ -439,7 +440,7 @@ def check_capacity(config: RunConfig, out_dir: Path) -> None:
     """A ConfigError, before anything runs, when the run's trial files would
     not fit on the disk of ``out_dir``, or the trials it keeps in memory
     (every trial's u, y and e, and one trial's signals; with
-    ``law.linearisation = "trajectory"`` the model's matrices,
+    ``law.options.linearisation = "trajectory"`` the model's matrices,
     ``linearisation_bytes``) in the memory that is free."""
     n = int(round(config.plant.stop_time / config.plant.step_size)) + 1
     m, p = len(config.plant.inputs), len(config.plant.tracked)
@@ -457,7 +458,7 @@ def check_capacity(config: RunConfig, out_dir: Path) -> None:
 
 
 def check_memory(config: RunConfig, trials_bytes: int = 0) -> None:
-    """A ConfigError, before anything runs, when the trials' ``trials_bytes`` and, with ``law.linearisation =
+    """A ConfigError, before anything runs, when the trials' ``trials_bytes`` and, with ``law.options.linearisation =
     "trajectory"``, the model's matrices (``linearisation_bytes``) would not fit in the memory that is free."""
     n = int(round(config.plant.stop_time / config.plant.step_size)) + 1
     m, p = len(config.plant.inputs), len(config.plant.tracked)
@@ -465,8 +466,8 @@ def check_memory(config: RunConfig, trials_bytes: int = 0) -> None:
     free_memory = _available_memory()
     model = linearisation_bytes(n - 1, m, p) if config.law.linearisation == "trajectory" else 0
     if free_memory is not None and model > 0 and memory + model > free_memory:
-        raise ConfigError(f"law.linearisation = \"trajectory\" on {n - 1} steps needs about {_size(model)} of memory "
-                          f"for the plant linearised along a trial (its N x N responses, the lifted G and G^T G: "
+        raise ConfigError(f"law.options.linearisation = \"trajectory\" on {n - 1} steps needs about {_size(model)} of "
+                          f"memory for the plant linearised along a trial (its N x N responses, the lifted G and G^T G: "
                           f"about 40 N^2 bytes per input and output), beside {_size(memory)} for the trials; "
                           f"{_size(free_memory)} is available (coarsen plant.step_size or shorten plant.stop_time)")
     if free_memory is not None and memory > free_memory:

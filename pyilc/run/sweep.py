@@ -37,7 +37,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ..cluster import WORKER_TIMEOUT_S, ShippedFile, as_completed, connect, local_paths, require_dask, worker_directory
-from ..experiment.config import ConfigError, RunConfig, defining_files, from_dict, read_toml, with_settings
+from ..experiment.config import ConfigError, RunConfig, defining_files, from_dict, law_data, read_toml, with_settings
 from .plots import plot_heatmap, plot_sweep
 from .runner import IlcRun
 
@@ -97,6 +97,12 @@ def load_sweep(path: Path | str) -> SweepSpec:
     return spec
 
 
+def point_data(base: dict[str, Any], point: dict[str, Any]) -> dict[str, Any]:
+    """The nested configuration of ``point``: ``base`` set to the point's law (``law_data``: the keys only other
+    laws have left out), then the point's settings."""
+    return with_settings(law_data(base, point["law.name"]), point)
+
+
 def point_id(point: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(point, sort_keys=True).encode()).hexdigest()[:12]
 
@@ -119,7 +125,7 @@ def run_point(base: dict[str, Any], point: dict[str, Any], files: dict[str, tupl
     raises: a failure comes back as a row with its error."""
     row = point_row(point)
     try:
-        config = from_dict(with_settings(with_settings(base, point), local_paths(files)))
+        config = from_dict(with_settings(point_data(base, point), local_paths(files)))
         with tempfile.TemporaryDirectory(dir=worker_directory(), prefix="pyilc-point-") as folder:
             try:
                 result = IlcRun(config, Path(folder) / "run").run(progress=False)
@@ -188,7 +194,7 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler:
     refused, configs = {}, {}
     for p in todo:  # each point checked here on the client; a configuration refused here is not shipped
         try:
-            configs[point_id(p)] = from_dict(with_settings(spec.base, p))
+            configs[point_id(p)] = from_dict(point_data(spec.base, p))
         except ConfigError as exc:
             refused[point_id(p)] = f"{type(exc).__name__}: {exc}"
     out.mkdir(parents=True, exist_ok=True)
