@@ -305,18 +305,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from .run.sweep import load_sweep, run_sweep
     from .experiment.config import for_law
     spec = load_sweep(args.config)
-    summary = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
+    result = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
     unit = _tracked_unit(for_law(spec.base, spec.laws[0])) if spec.laws else ""
-    for law, best in summary["laws"].items():
-        print(f"{law}: best gains {best['best_gains']}, worst final RMS {best['worst_final_rms']:.4g}{unit} "
-              f"at {best['worst_case_plant'] or 'the nominal plant'}")
-    if summary["failed"]:
-        print(f"{len(summary['failed'])} point(s) failed or were lost; see {args.out / 'results.csv'}",
-              file=sys.stderr)
+    for law, best in result.laws.items():
+        print(f"{law}: best gains {best.best_gains}, worst final RMS {best.worst_final_rms:.4g}{unit} "
+              f"at {best.worst_case_plant or 'the nominal plant'}")
+    if result.failed:
+        print(f"{len(result.failed)} point(s) failed or were lost; see {args.out / 'results.csv'}", file=sys.stderr)
     print(f"wrote {args.out / 'results.csv'}, {args.out / 'summary.json'} and {args.out / 'sweep.png'}")
-    if summary["points"] and not summary["ok"]:
-        first = summary["failed"][0]
-        print(f"pyilc: error: every one of the {summary['points']} points failed (the first: {first['error']})",
+    if result.points and not result.ok:
+        print(f"pyilc: error: every one of the {result.points} points failed (the first: {result.failed[0]['error']})",
               file=sys.stderr)
         return 1
     return 0

@@ -63,9 +63,12 @@ def test_sweep_on_a_two_worker_cluster_records_every_point_and_resumes(fmus, tmp
         assert float(r["max_abs_final"]) == direct.metrics[-1].max_abs_error
     assert len({r["rms_final"] for r in ok}) == 8  # every setting made a difference
     for law in ("ocl-pd", "ocl-pd-beta"):
-        best = summary["laws"][law]
-        assert set(best["best_gains"]) == {"law.phi2"}
-        assert set(best["worst_case_plant"]) == {"plant.parameters.m_tip"}
+        best = summary.laws[law]
+        assert set(best.best_gains) == {"law.phi2"} and best.worst_final_rms == max(
+            float(r["rms_final"]) for r in ok if r["law"] == law and json.loads(r["settings"]) == {
+                **best.best_gains, "plant.parameters.m_tip": best.worst_case_plant["plant.parameters.m_tip"]})
+        assert set(best.worst_case_plant) == {"plant.parameters.m_tip"}
+    assert json.loads((out / "summary.json").read_text()) == summary.to_dict()
     assert (out / "sweep.png").stat().st_size > 10_000 and (out / "summary.json").exists()
     assert (out / "heatmap.png").stat().st_size > 10_000
 

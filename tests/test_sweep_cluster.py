@@ -83,7 +83,7 @@ def test_a_sweep_on_workers_that_share_nothing_equals_local_runs(cluster, client
     summary = run_sweep(spec, out, scheduler=address, progress=False)
     recorded = rows(out)
     assert len(recorded) == 8 and all(r["status"] == "ok" for r in recorded), [r["error"] for r in recorded]
-    assert summary["ok"] == 8
+    assert summary.ok == 8
     for r in recorded:
         point = {"law.name": r["law"], **json.loads(r["settings"])}
         local = IlcRun(from_dict(with_settings(spec.base, point)), client_folder / "local" / r["point"]).run(

@@ -135,7 +135,8 @@ DATA_DESCRIPTIONS = {
 }
 """What each data name of ``pyilc.__all__`` holds (a value has no docstring of its own)."""
 
-SWEEP_API = ("pyilc.run.sweep.load_sweep", "pyilc.run.sweep.SweepSpec", "pyilc.run.sweep.run_sweep")
+SWEEP_API = ("pyilc.run.sweep.load_sweep", "pyilc.run.sweep.SweepSpec", "pyilc.run.sweep.run_sweep",
+             "pyilc.run.sweep.SweepResult", "pyilc.run.sweep.LawBest", "pyilc.run.sweep.summarise")
 """The sweep's Python entry point (the ``sweep`` extra), documented beside the names ``import pyilc`` offers."""
 
 

@@ -65,22 +65,17 @@ def save(fig, path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def _no_data(path: Path, title: str) -> None:
+def _no_data(title: str):
     """A figure that says "no data", where there is nothing to plot."""
     fig, ax = subplots(figsize=(7.5, 4.5))
     ax.text(0.5, 0.5, "no data", ha="center", va="center", fontsize=16, transform=ax.transAxes)
     ax.set_title(title)
     ax.set_axis_off()
-    save(fig, path)
+    return fig
 
 
 def with_unit(label: str, unit: str) -> str:
     return f"{label} / {unit}" if unit else label
-
-
-def plot_convergence(runs: dict, path: Path, unit: str = "") -> None:
-    """``convergence_figure`` written as PNG to ``path``."""
-    save(convergence_figure(runs, unit), path)
 
 
 def convergence_figure(runs: dict, unit: str = ""):
@@ -130,13 +125,13 @@ def plot_tracking(folder, trials: list[int], path: Path, units: dict[str, str]) 
     save(fig, path)
 
 
-def plot_sweep(rows: list[dict], path: Path) -> None:
+def sweep_figure(rows: list[dict]):
     """Robustness: final RMS against the first swept plant parameter (else
     the first swept key), one line per law and setting of the other keys;
-    ``rows`` are the finished points of a sweep's ``results.csv``."""
+    ``rows`` are the finished points of a sweep's ``results.csv`` (a figure
+    that says "no data" without any)."""
     if not rows:
-        _no_data(path, "sweep: no finished point")
-        return
+        return _no_data("sweep: no finished point")
     keys = sorted({k for r in rows for k in json.loads(r["settings"])})
     x_key = next((k for k in keys if k.startswith("plant.")), keys[0] if keys else None)
     lines: dict[str, list[tuple[float, float]]] = {}
@@ -154,19 +149,18 @@ def plot_sweep(rows: list[dict], path: Path) -> None:
     ax.set_title("sweep: final error of every finished point")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    save(fig, path)
+    return fig
 
 
-def plot_heatmap(rows: list[dict], path: Path) -> bool:
+def heatmap_figure(rows: list[dict]):
     """Final RMS over the first two swept keys, one panel per law (the mean
-    over any other keys), from the finished points ``rows``. Returns False
-    (and writes nothing) with fewer than two swept keys."""
+    over any other keys), from the finished points ``rows``; None with fewer
+    than two swept keys (a figure that says "no data" without any row)."""
     if not rows:
-        _no_data(path, "sweep: no finished point")
-        return True
+        return _no_data("sweep: no finished point")
     keys = sorted({k for r in rows for k in json.loads(r["settings"])})
     if len(keys) < 2:
-        return False
+        return None
     kx, ky = keys[0], keys[1]
     laws = sorted({r["law"] for r in rows})
     xs = sorted({float(json.loads(r["settings"])[kx]) for r in rows})
@@ -189,5 +183,4 @@ def plot_heatmap(rows: list[dict], path: Path) -> bool:
         ax.set_ylabel(ky.split(".")[-1])
         ax.set_title(law)
         fig.colorbar(image, ax=ax, label="final RMS")
-    save(fig, path)
-    return True
+    return fig

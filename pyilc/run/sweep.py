@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -38,7 +39,7 @@ from tqdm import tqdm
 
 from ..cluster import WORKER_TIMEOUT_S, ShippedFile, as_completed, connect, local_paths, require_dask, worker_directory
 from ..experiment.config import ConfigError, RunConfig, defining_files, from_dict, law_data, read_toml, with_settings
-from .plots import plot_heatmap, plot_sweep
+from .plots import heatmap_figure, save as save_figure, sweep_figure
 from .runner import IlcRun
 
 RESULT_FIELDS = ("point", "status", "law", "settings", "rms_first", "rms_final", "reduction", "max_abs_final",
@@ -179,8 +180,10 @@ def _keep_point_files(out: Path, row: dict[str, Any], originals: dict[str, str])
 
 
 def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler: str | None = None,
-              progress: bool = True, worker_timeout_s: float = WORKER_TIMEOUT_S) -> dict[str, Any]:
-    """Run every point not yet finished in ``out``; returns the summary.
+              progress: bool = True, worker_timeout_s: float = WORKER_TIMEOUT_S) -> SweepResult:
+    """Run every point not yet finished in ``out``; returns its summary
+    (also written as ``summary.json``, its figures as ``sweep.png`` and
+    ``heatmap.png``).
 
     With ``scheduler`` (a Dask scheduler's address) at least one worker
     must join within ``worker_timeout_s``; every worker must run the
@@ -224,12 +227,13 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler:
             _append(results, row)
             bar.update()
         bar.close()
-    summary = summarise(results)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    rows = [r for r in latest_rows(results) if r["status"] == "ok"]
-    plot_sweep(rows, out / "sweep.png")
-    plot_heatmap(rows, out / "heatmap.png")
-    return summary
+    result = summarise(results)
+    (out / "summary.json").write_text(json.dumps(result.to_dict(), indent=2))
+    save_figure(result.plot(), out / "sweep.png")
+    heatmap = result.heatmap()
+    if heatmap is not None:
+        save_figure(heatmap, out / "heatmap.png")
+    return result
 
 
 def _rows(results: Path) -> list[dict[str, Any]]:
@@ -245,12 +249,88 @@ def latest_rows(results: Path) -> list[dict[str, Any]]:
     return list(latest.values())
 
 
-def summarise(results: Path) -> dict[str, Any]:
+@dataclass(frozen=True)
+class LawBest:
+    """A law's best gains over a sweep's plant settings.
+
+    Attributes
+    ----------
+    best_gains : dict
+        The swept keys that are not the plant's (``law.phi2``, ...), with the
+        values whose worst final RMS error over the plant settings is the
+        smallest.
+    worst_final_rms : float
+        That worst final RMS error (the tracked outputs' unit).
+    worst_case_plant : dict
+        The plant setting (``plant.parameters.m_tip``, ...) where those gains
+        do worst; empty when the sweep varies no plant key.
+    """
+
+    best_gains: dict[str, Any]
+    worst_final_rms: float
+    worst_case_plant: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """A sweep's summary, from the latest row of each point in its
+    ``results.csv`` (``summary.json`` is ``to_dict()``).
+
+    Attributes
+    ----------
+    results : Path
+        The sweep's ``results.csv``, a row per finished point.
+    points : int
+        The points recorded.
+    ok : int
+        The points that ran to the end.
+    failed : list of dict
+        The rows of the points that failed or were lost (``status``,
+        ``error``, ...).
+    laws : dict of str to LawBest
+        Each law with a finished point, its best gains.
+
+    Examples
+    --------
+    ``run_sweep`` returns one; ``summarise`` reads one from a sweep's folder:
+
+    >>> import pathlib, tempfile
+    >>> from pyilc.run.sweep import summarise
+    >>> result = summarise(pathlib.Path(tempfile.mkdtemp()) / "results.csv")  # no point yet
+    >>> result.points, result.ok, result.laws
+    (0, 0, {})
+    """
+
+    results: Path
+    points: int
+    ok: int
+    failed: list[dict[str, Any]]
+    laws: dict[str, LawBest]
+
+    def finished_rows(self) -> list[dict[str, Any]]:
+        """The latest row of every point that ran to the end."""
+        return [r for r in latest_rows(self.results) if r["status"] == "ok"]
+
+    def to_dict(self) -> dict[str, Any]:
+        """``summary.json``'s contents."""
+        return {"points": self.points, "ok": self.ok, "failed": self.failed,
+                "laws": {law: dataclasses.asdict(best) for law, best in self.laws.items()}}
+
+    def plot(self):
+        """``sweep.png``'s Figure: the final RMS error of every finished point against the first swept plant key."""
+        return sweep_figure(self.finished_rows())
+
+    def heatmap(self):
+        """``heatmap.png``'s Figure (final RMS over the first two swept keys, a panel per law), or None with
+        fewer than two swept keys."""
+        return heatmap_figure(self.finished_rows())
+
+
+def summarise(results: Path) -> SweepResult:
     """Per law: the gains whose worst final RMS over the plant settings is the
     smallest, and the plant setting where those gains do worst."""
     rows = latest_rows(results)
-    summary: dict[str, Any] = {"points": len(rows), "ok": sum(r["status"] == "ok" for r in rows),
-                               "failed": [r for r in rows if r["status"] != "ok"], "laws": {}}
+    laws = {}
     for law in sorted({r["law"] for r in rows}):
         groups: dict[str, list[dict]] = {}
         for r in rows:
@@ -264,8 +344,7 @@ def summarise(results: Path) -> dict[str, Any]:
         scored = {g: max(rs, key=lambda r: float(r["rms_final"])) for g, rs in groups.items()}
         best = min(scored, key=lambda g: float(scored[g]["rms_final"]))
         worst = scored[best]
-        summary["laws"][law] = {
-            "best_gains": json.loads(best), "worst_final_rms": float(worst["rms_final"]),
-            "worst_case_plant": {k: v for k, v in json.loads(worst["settings"]).items() if k.startswith("plant.")},
-        }
-    return summary
+        laws[law] = LawBest(json.loads(best), float(worst["rms_final"]),
+                            {k: v for k, v in json.loads(worst["settings"]).items() if k.startswith("plant.")})
+    return SweepResult(Path(results), len(rows), sum(r["status"] == "ok" for r in rows),
+                       [r for r in rows if r["status"] != "ok"], laws)
