@@ -263,3 +263,15 @@ def test_summary_reports_the_zero_input_baseline_and_the_convergence_speed(fmus,
     assert learning["reduction_vs_first"] == pytest.approx(result.metrics[0].rms_error / final, rel=1e-12)
     assert 1 <= learning["settling_trial"] <= 4 and learning["rms_at_early_trial"] is None  # fewer trials: undefined
     assert "learning.rms_at_early_trial" in summary["notes"][0]
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="the composed name is Linux's; elsewhere it is platform() itself")
+def test_the_summary_names_the_platform_as_python_does_without_its_subprocess(monkeypatch):
+    """summary.json's versions.platform is platform.platform()'s text, without the `uname -p` it runs."""
+    import platform
+
+    from pyilc.run.runner import platform_name
+    expected = platform.platform()
+    monkeypatch.setattr(subprocess, "Popen", lambda *a, **k: pytest.fail("a subprocess was started"))
+    platform._uname_cache = None  # what platform() read is not reused
+    assert platform_name() == expected

@@ -7,7 +7,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -656,6 +655,7 @@ def with_settings(data: dict[str, Any], settings: dict[str, Any]) -> dict[str, A
 def read_toml(path: Path | str, what: str = "config file") -> dict[str, Any]:
     """The tables of a TOML file; a missing file or bad TOML is a ConfigError
     naming the file."""
+    import tomllib  # here: a run with no configuration file reads no TOML
     path = Path(path)
     text = read_user_text(path, what)
     try:

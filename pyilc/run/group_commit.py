@@ -83,7 +83,10 @@ class GroupCommit:
     def _sync_pending(self) -> None:
         while True:
             with self._changed:
-                if not self._pending:  # nothing left: the thread ends, the next add starts another
+                # nothing left: the thread waits for the next file as long as the interval (a run writes some every
+                # trial, and starting a thread for each costs more than its fsyncs), then ends; the next add starts
+                # another
+                if not self._changed.wait_for(lambda: self._pending, timeout=self.interval_s):
                     self._thread = None
                     self._changed.notify_all()
                     return

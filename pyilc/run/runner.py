@@ -289,7 +289,7 @@ class IlcRun:
         summary = {
             "config": cfg.to_dict(),
             "units": result.units,
-            "versions": {"pyilc": __version__, "python": sys.version.split()[0], "platform": platform.platform(),
+            "versions": {"pyilc": __version__, "python": sys.version.split()[0], "platform": platform_name(),
                          **_package_versions()},
             "trials_finished": len(result.metrics),
             "stopped": result.stopped or None,
@@ -494,6 +494,19 @@ def _size(n: float) -> str:
             return f"{n:.3g} {unit}"
         n /= 1000
     return f"{n:.3g} TB"
+
+
+def platform_name() -> str:
+    """The operating system and machine, as ``platform.platform()`` names them
+    ("Linux-6.1.0-x86_64-with-glibc2.36"), without the processor's name it
+    asks ``uname -p`` for in a subprocess (20 ms of a short run's time), which
+    Linux leaves blank or gives as the machine's name, so that ``platform()``
+    leaves it out there too; elsewhere ``platform.platform()`` itself."""
+    if platform.system() != "Linux":
+        return platform.platform()
+    libc, version = platform.libc_ver()
+    return "-".join([platform.system(), platform.release(), platform.machine()]
+                    + (["with", libc + version] if libc else []))
 
 
 def _package_versions() -> dict[str, str]:
