@@ -28,16 +28,18 @@ class ConfigError(PyilcError, ValueError):
     """
 
 
-class RunFolderError(ConfigError):
+class RunFolderError(PyilcError):
     """A run folder cannot be used as asked: another process writes it, it
     holds another run or files that are not a run's, or a file that
-    defines its run has changed since the run began."""
+    defines its run has changed since the run began (not a configuration's
+    value: the folder's state; the learner's store, ``StoreError``, is one)."""
 
 
-class IdentificationError(ConfigError):
+class IdentificationError(PyilcError):
     """The lifted model identified about the operating point cannot serve a
     model-based law: an input moves no tracked output, or the plant breaks
-    superposition there."""
+    superposition there (a property of the plant where it was identified,
+    not of a configuration's value)."""
 
 
 class PlantError(PyilcError, RuntimeError):

@@ -53,7 +53,7 @@ def test_input_limits_are_one_pair_per_input_or_none():
 
 
 def test_the_plant_refuses_limits_of_the_wrong_length_by_name(fmus):
-    with pytest.raises(PlantError, match=r"plant.input_min = \[-1.0, -2.0\] must be a number or 1 values"):
+    with pytest.raises(ConfigError, match=r"plant.input_min = \[-1.0, -2.0\] must be a number or 1 values"):
         FmuPlant(fmus[2], PlantOptions(stop_time=0.1, input_min=[-1.0, -2.0]))
 
 

@@ -15,7 +15,7 @@ from fmpy import read_csv, simulate_fmu
 
 from pyilc.experiment import config as cfgmod
 from pyilc.experiment.config import ConfigError, RunConfig
-from pyilc.errors import DivergenceError, PlantError
+from pyilc.errors import DivergenceError, PlantError, RunFolderError
 from pyilc.plant import FmuPlant, PlantOptions
 from pyilc.run.runner import IlcRun
 
@@ -93,8 +93,9 @@ def test_resume_after_interrupt_continues_identically(fmus, tmp_path):
 def test_resume_refuses_another_configuration(fmus, tmp_path):
     out = tmp_path / "run"
     IlcRun(short_config(fmus[2]), out).run(progress=False)
-    with pytest.raises(ConfigError, match="law.psi1"):
+    with pytest.raises(RunFolderError, match="law.psi1") as refused:  # the folder's state, not a value's
         IlcRun(short_config(fmus[2], psi1=5.0), out).run(progress=False)
+    assert not isinstance(refused.value, ConfigError)
 
 
 def test_divergence_stops_with_a_message_and_keeps_the_trials(fmus, tmp_path):

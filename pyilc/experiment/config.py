@@ -314,15 +314,6 @@ def gain_matrix(value: Gain, m: int, p: int, where: str = "gain") -> np.ndarray:
     return matrix
 
 
-def input_limits(config: RunConfig) -> tuple[list[float], list[float]]:
-    """``plant.input_min`` and ``plant.input_max`` as one value per driven
-    input (a ConfigError for a list of another length)."""
-    try:
-        return config.plant.limits_per_input()
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
-
-
 def has_input_limits(config: RunConfig) -> bool:
     """Whether any driven input of the (validated) configuration has a finite limit."""
     return config.plant.input_limits() is not None
@@ -348,14 +339,11 @@ def validate(config: RunConfig) -> RunConfig:
     _require(len(law.feedback_outputs) == len(p.tracked),
              f"law.feedback_outputs = {law.feedback_outputs} must name one output per tracked output "
              f"({len(p.tracked)}: {p.tracked}); output j's reference is used for feedback output j")
-    lower, upper = input_limits(config)
+    lower, upper = p.limits_per_input()
     for k, name in enumerate(p.inputs):
         _require(lower[k] < upper[k], f"plant.input_min = {lower[k]!r} must be below plant.input_max = {upper[k]!r} "
                  f"(input {name})")
-    try:
-        rates = p.per_input("input_rate_max")
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
+    rates = p.per_input("input_rate_max")
     for name, rate in zip(p.inputs, rates):
         _require(rate > 0, f"plant.input_rate_max = {rate!r} must be > 0 (input {name}'s unit per second; inf for "
                  "none)")

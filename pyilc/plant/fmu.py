@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import extract
 
-from ..errors import PlantError
+from ..errors import ConfigError, PlantError
 from ..feedback import Feedback, LinearPD, linear_pd_of
 from . import compiled as compiled_loop, python_loop
 from .channels import is_array, sized_variables
@@ -64,14 +64,11 @@ class FmuPlant:
         self.fmu = fmu_file(self.options.fmu if fmu is None else fmu)
         problem = self.options.grid_and_choices_problem()
         if problem:
-            raise PlantError(problem)
+            raise ConfigError(problem)
         self.recorded: tuple[str, ...] = tuple(self.options.recorded(measured))
         """Every output recorded, in the order of a trial's columns (``PlantOptions.recorded``)."""
-        try:
-            limits = self.options.input_limits()
-            rate_steps = self.options.input_rate_steps()
-        except ValueError as exc:
-            raise PlantError(str(exc)) from None
+        limits = self.options.input_limits()  # a ConfigError for a list of limits of another length
+        rate_steps = self.options.input_rate_steps()
         self.input_rate_steps: tuple[float, ...] | None = None if rate_steps is None else tuple(rate_steps.tolist())
         """The largest change of each driven input's applied value from one sample to the next
         (``PlantOptions.input_rate_steps``), or None for no rate limit."""

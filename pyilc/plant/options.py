@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..textfiles import on_grid, read_series_after_time
 
 TOML_KEYS = {"tracked": "outputs"}
@@ -168,19 +169,19 @@ class PlantOptions:
 
     def per_input(self, key: str) -> list[float]:
         """The key ``input_min``, ``input_max`` or ``input_rate_max`` as one
-        value per driven input (a ValueError naming the key for a list of
+        value per driven input (a ConfigError naming the key for a list of
         another length)."""
         m = len(self.inputs)
         value = getattr(self, key)
         values = [float(value)] * m if not isinstance(value, list) else [float(v) for v in value]
         if len(values) != m:
-            raise ValueError(f"plant.{key} = {value!r} must be a number or {m} values, one per driven input "
+            raise ConfigError(f"plant.{key} = {value!r} must be a number or {m} values, one per driven input "
                              f"({', '.join(self.inputs)})")
         return values
 
     def limits_per_input(self) -> tuple[list[float], list[float]]:
         """``input_min`` and ``input_max`` as one value per driven input (a
-        ValueError naming the key for a list of another length)."""
+        ConfigError naming the key for a list of another length)."""
         return self.per_input("input_min"), self.per_input("input_max")
 
     def input_rate_steps(self) -> np.ndarray | None:

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ..convergence import EARLY_TRIAL, LearningSummary
-from ..errors import ConfigError, RunStoppedError
+from ..errors import ConfigError, IdentificationError, RunFolderError, RunStoppedError
 from ..experiment.config import for_law
 from ..signals import common_unit
 from .plots import convergence_figure
@@ -137,7 +137,7 @@ def compare_laws(data: dict[str, Any], laws: list[str], out: Path, progress: boo
         try:
             config = for_law(data, name)
             result = IlcRun(config, Path(out) / name).run(progress=progress, plots=plots)
-        except ConfigError as exc:
+        except (ConfigError, IdentificationError, RunFolderError) as exc:  # refused before its first trial
             comparison.failures[name] = f"not run: {exc}"
             continue
         except RunStoppedError as exc:

@@ -27,8 +27,9 @@ class Margins:
 
 def subplots(*args, margins: Margins | None = None, **kwargs):
     """A figure and its axes, as ``pyplot.subplots`` gives them, without
-    pyplot (no global figure state, and 0.3 s less to import): the figure
-    draws on the Agg canvas when it is saved. With ``margins`` its axes sit
+    pyplot (no global figure state; importing matplotlib.figure and the Agg
+    backend costs about what importing pyplot does): the figure draws on the
+    Agg canvas when it is saved. With ``margins`` its axes sit
     at those fixed distances; without, it lays itself out at the draw
     (``layout="tight"``, once, wherever it is drawn)."""
     from matplotlib.figure import Figure
