@@ -24,7 +24,7 @@ _MODULE_OF = {
     "analysis.analyze": ("Analysis", "analyze"),
     "experiment.config": ("LAW_DEFAULTS", "RunConfig", "for_law", "from_dict", "load", "to_toml"),
     "convergence": ("LearningSummary", "summarise"),
-    "errors": ("ConfigError", "DivergenceError", "PlantError", "PyilcError"),
+    "errors": ("ConfigError", "DivergenceError", "IdentificationError", "PlantError", "PyilcError", "RunFolderError"),
     "experiment.setup": ("Experiment", "build_law", "open_plant", "plant_options", "reference_trajectory"),
     "export.run_export": ("Export", "ExportError", "export_run"),
     "export.learner": ("LearnerBuild", "build_learner"),
@@ -70,7 +70,8 @@ __all__ = [
     "ZeroPhaseLowPass", "run_trials", "TrialOutcome", "zero_input_error", "Disturbance", "MeasurementNoise",
     "LiftedPlant", "identify", "error_measures", "LearningSummary", "summarise",
     # errors
-    "PyilcError", "ConfigError", "PlantError", "DivergenceError", "ExportError", "StoreError",
+    "PyilcError", "ConfigError", "PlantError", "DivergenceError", "ExportError", "StoreError", "RunFolderError",
+    "IdentificationError",
 ]
 
 

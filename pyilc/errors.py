@@ -32,14 +32,42 @@ class RunFolderError(PyilcError):
     """A run folder cannot be used as asked: another process writes it, it
     holds another run or files that are not a run's, or a file that
     defines its run has changed since the run began (not a configuration's
-    value: the folder's state; the learner's store, ``StoreError``, is one)."""
+    value: the folder's state; the learner's store, ``StoreError``, is one).
+
+    Examples
+    --------
+    >>> import pyilc, tempfile
+    >>> out = tempfile.mkdtemp() + "/run"
+    >>> config = pyilc.from_dict({"trials": 1, "plant": {"stop_time": 0.5}, "law": {"lead_samples": 50}})
+    >>> _ = pyilc.IlcRun(config, out).run(progress=False, plots=False)
+    >>> other = pyilc.from_dict({"trials": 1, "plant": {"stop_time": 0.5}, "law": {"lead_samples": 60}})
+    >>> try:
+    ...     pyilc.IlcRun(other, out).run(progress=False, plots=False)
+    ... except pyilc.RunFolderError as exc:
+    ...     print(str(exc).split("(")[1].split(")")[0])
+    law.lead_samples: 50 in the folder, 60 now
+    """
 
 
 class IdentificationError(PyilcError):
     """The lifted model identified about the operating point cannot serve a
     model-based law: an input moves no tracked output, or the plant breaks
     superposition there (a property of the plant where it was identified,
-    not of a configuration's value)."""
+    not of a configuration's value).
+
+    Examples
+    --------
+    The arm with its torque limited to 1 micro-N.m: pulses of 1 and 2 N.m saturate alike.
+
+    >>> import pyilc
+    >>> config = pyilc.from_dict({"trials": 2, "plant": {"stop_time": 1.0, "parameters": {"tau_max": 1e-6}},
+    ...                           "law": {"name": "norm-optimal"}})
+    >>> try:
+    ...     pyilc.learn(config)
+    ... except pyilc.IdentificationError as exc:
+    ...     print(type(exc).__name__, isinstance(exc, pyilc.ConfigError))
+    IdentificationError False
+    """
 
 
 class PlantError(PyilcError, RuntimeError):

@@ -121,7 +121,8 @@ API_GROUPS = (
     ("Export and the learner FMU", "Take what was learned into other co-simulation tools.",
      ("export_run", "Export", "build_learner", "LearnerBuild", "read_store", "LearnerStore", "export_store")),
     ("Errors", "Every refusal is one of these, with a message that names the value and the limit.",
-     ("PyilcError", "ConfigError", "PlantError", "DivergenceError", "ExportError", "StoreError")),
+     ("PyilcError", "ConfigError", "PlantError", "DivergenceError", "ExportError", "StoreError", "RunFolderError",
+      "IdentificationError")),
     ("Version", "", ("__version__",)),
 )
 """The reference's sections, by task: (title, what the names are for, the names of ``pyilc.__all__``)."""

@@ -39,7 +39,7 @@ print(f"ocl-pd: RMS flow error {h.rms_error[0]:.3g} -> {h.rms_error[-1]:.3g} m3/
       f"({h.rms_error[0] / h.rms_error[-1]:.3g}x)")
 try:
     pyilc.IlcRun(pyilc.for_law(data, "norm-optimal"), work / "norm-optimal").run(progress=False, plots=False)
-except pyilc.ConfigError as exc:
+except pyilc.IdentificationError as exc:
     print(f"norm-optimal: refused: {exc}")
 print("written by the refused run:", sorted(p.name for p in (work / "norm-optimal").glob("*"))
       if (work / "norm-optimal").exists() else "nothing")
