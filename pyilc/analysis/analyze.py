@@ -79,8 +79,8 @@ class LiftedRun:
         ``feedback_indices`` refer to these).
     """
 
-    def __init__(self, lifted: LiftedPlant, reference: np.ndarray, outputs: str | tuple[str, ...] = ("tip_angle",),
-                 output_names: tuple[str, ...] = ("tip_angle", "hub_angle")):
+    def __init__(self, lifted: LiftedPlant, reference: np.ndarray, outputs: str | tuple[str, ...],
+                 output_names: tuple[str, ...]):
         self.lifted = lifted
         reference = np.asarray(reference, dtype=float)
         self.reference = reference[:, None] if reference.ndim == 1 else reference
