@@ -579,9 +579,9 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
         bar.update()
     if not markov_exact and one_channel:
         notes.append("the FMU has no exact first Markov parameter; rho1/rho2 use the estimate 2 g[1] / h^2")
+    floor_setting = floor_options(config)
     floor_law = law if part.is_floor else NormOptimalLaw(
-        lifted.block(outputs), options.step_size, floor_options(config)["weight"],
-        solver=floor_options(config)["solver"])
+        lifted.block(outputs), options.step_size, floor_setting["weight"], solver=floor_setting["solver"])
     floor = lifted_run.run(floor_law, 100)
     bar.close()
     if lifted.superposition is not None:
@@ -604,6 +604,6 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
                      "trial that reaches a limit departs from them")
     return Analysis(config.law.name, options.step_size, lifted.n, list(options.inputs), list(outputs), units,
                     markov, estimated, markov_exact, prediction, part.prediction_exact, notes,
-                    NormOptimalFloor(100, floor_options(config)["weight"], float(floor.rms_error[-1]),
+                    NormOptimalFloor(100, floor_setting["weight"], float(floor.rms_error[-1]),
                                      float(floor.max_abs_error[-1]), float(floor.rms_error_after_half_s[-1])),
                     maps, part.error_map_two_norm)
