@@ -60,6 +60,49 @@ def paired(command, baseline: list[str], repeat: int) -> tuple[list[float], list
     return ours, bare
 
 
+# Drawing, timed inside a fresh process after its imports (the first figure
+# pays matplotlib's first use, as in a run): the default run's two figures of
+# a finished run folder, and two figures with one axes and a three-point line,
+# the least any two figures cost in matplotlib.
+DRAW_RUN_FIGURES = """
+import sys, time
+from pathlib import Path
+from pyilc.run.history import RunHistory
+from pyilc.run.plots import plot_tracking, save
+from pyilc.run.rundir import RunFolder
+import matplotlib.figure, matplotlib.backends.backend_agg
+run = Path(sys.argv[1])
+history = RunHistory.from_csv(run / "history.csv")
+start = time.perf_counter()
+save(history.plot("run"), run / "again_convergence.png")
+plot_tracking(RunFolder(run), [m.trial for m in history], run / "again_tracking.png", {"tip_angle": "rad"})
+print(time.perf_counter() - start)
+"""
+DRAW_MINIMAL_FIGURES = """
+import sys, time
+from pathlib import Path
+from matplotlib.figure import Figure
+import matplotlib.backends.backend_agg
+start = time.perf_counter()
+for name in ("a", "b"):
+    figure = Figure(figsize=(7.5, 4.5))
+    figure.subplots().plot([1, 2, 3])
+    figure.savefig(Path(sys.argv[1]) / f"minimal_{name}.png", dpi=110)
+print(time.perf_counter() - start)
+"""
+
+
+def drawing_wall(script: str, folder: Path, repeat: int) -> float:
+    """The median over ``repeat`` fresh processes of the seconds ``script``
+    prints (its drawing into ``folder``, after its imports)."""
+    times = []
+    for _ in range(repeat):
+        done = subprocess.run([sys.executable, "-c", script, str(folder)], check=True, capture_output=True,
+                              text=True, env=ENVIRONMENT)
+        times.append(float(done.stdout))
+    return statistics.median(times)
+
+
 def trials_wall(run_dir: Path) -> float:
     """The trials' own wall time (s) of a finished run: its summary's ``wall_s_total``."""
     return float(json.loads((run_dir / "summary.json").read_text())["wall_s_total"])
@@ -87,6 +130,8 @@ def startup_costs(fmu: Path, work: Path, repeat: int) -> dict:
     out["help_ratio"] = median([a / b for a, b in zip(help_s, bare_s)])
     out["run_ratio"] = median([a / b for a, b in zip(run_s, bare_plt_s)])
     out["run_no_plots_ratio"] = median([a / (b + t) for a, b, t in zip(no_plots_s, bare2_s, trials_s)])
+    out["figures_s"] = drawing_wall(DRAW_RUN_FIGURES, work / "noplots0", repeat)
+    out["minimal_figures_s"] = drawing_wall(DRAW_MINIMAL_FIGURES, work, repeat)
     return out
 
 
@@ -113,7 +158,21 @@ def markdown(s: dict) -> list[str]:
             f"| `pyilc run` (default, 30 trials, 2 figures) | {s['run_s']:.3f} | `{BARE_WITH_PYPLOT}` | "
             f"{s['bare_with_pyplot_s']:.3f} | {s['run_ratio']:.2f} |",
             f"| `pyilc run --no-plots` | {s['run_no_plots_s']:.3f} | `{BARE}` + the trials ({s['trials_s']:.3f} s) | "
-            f"{s['bare_again_s'] + s['trials_s']:.3f} | {s['run_no_plots_ratio']:.2f} |"]
+            f"{s['bare_again_s'] + s['trials_s']:.3f} | {s['run_no_plots_ratio']:.2f} |",
+            "", *drawing_budget(s)]
+
+
+def drawing_budget(s: dict) -> list[str]:
+    """What the default run's target leaves for its figures, against what
+    they and matplotlib's least figures cost (``startup_costs``'s keys)."""
+    budget = TARGETS["run"] * s["bare_with_pyplot_s"] - s["bare_with_pyplot_s"]
+    beyond_imports = s["run_no_plots_s"] - s["bare_again_s"]
+    return [f"The default run's target ({TARGETS['run']:g}x) leaves {budget:.3f} s beyond the baseline's imports "
+            f"for pyilc's own imports, the trials and the two figures. Without figures, pyilc's imports and "
+            f"the trials take {beyond_imports:.3f} s; drawing and saving the run's two figures "
+            f"{s['figures_s']:.3f} s; two figures with one axes and a three-point line each, "
+            f"the least two figures cost in matplotlib here, {s['minimal_figures_s']:.3f} s "
+            f"(each in a fresh process after its imports, median of {s['repeat']})."]
 
 
 def main(argv: list[str] | None = None) -> int:

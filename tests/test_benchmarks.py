@@ -34,6 +34,8 @@ def test_benchmarks_run_on_a_tiny_case(tmp_path):
     startup = results["startup"]
     assert startup["repeat"] == 1 and 0 < startup["trials_s"] < startup["run_no_plots_s"]
     assert {"help_ratio", "run_ratio", "run_no_plots_ratio"} <= set(startup)
+    assert 0 < startup["minimal_figures_s"] and 0 < startup["figures_s"]
+    assert "two figures with one axes" in (tmp_path / "results.md").read_text()
     assert "## 8. Start-up of the command line" in (tmp_path / "results.md").read_text()
 
 
