@@ -9,13 +9,11 @@ last bit (the tests compare them). Where the C module cannot be built, or
 the cache cannot be written, scipy.signal does the work.
 
 Nothing here imports scipy until it must: ``prepare`` does what a run
-will need before an FMU opens (an FMU that embeds Python, as pythonfmu's
-do, has corrupted the heap when scipy.signal was first imported beside it).
+will need before an FMU opens (``embedded_python``'s rule).
 """
 
 from __future__ import annotations
 
-import importlib
 import json
 import os
 import tempfile
@@ -24,6 +22,7 @@ import threading
 import ilc_kernels
 import numpy as np
 
+from .embedded_python import import_ahead
 from .native import NativeModule, cache_folder
 from .versions import scipy_version
 
@@ -114,7 +113,7 @@ def prepare(order: int, band: float) -> None:
     an FMU opens)."""
     sections(order, band)
     if FILTER.load() is None:
-        importlib.import_module("scipy.signal")  # the fallback, imported before any FMU opens
+        import_ahead("scipy.signal")  # the fallback
 
 
 def sosfilt(sos: np.ndarray, x: np.ndarray, zi: np.ndarray | None = None) -> np.ndarray:

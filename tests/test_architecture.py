@@ -17,8 +17,8 @@ import pytest
 ROOT = Path(__file__).parent.parent
 PACKAGE = ROOT / "pyilc"
 
-GROUND = {"pyilc.errors", "pyilc.textfiles", "pyilc.signals", "pyilc.butterworth", "pyilc.native", "pyilc.versions",
-          "pyilc.feedback", "pyilc.convergence", "pyilc.cluster"}
+GROUND = {"pyilc.errors", "pyilc.embedded_python", "pyilc.textfiles", "pyilc.signals", "pyilc.butterworth",
+          "pyilc.native", "pyilc.versions", "pyilc.feedback", "pyilc.convergence", "pyilc.cluster"}
 """The modules at the top of the package that every layer may use."""
 
 MAY_IMPORT = {

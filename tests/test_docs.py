@@ -32,7 +32,7 @@ def public_callables() -> dict[str, object]:
 def doctested_modules() -> list[str]:
     """The module of every public name (where its example lives), and those of other examples."""
     modules = {value.__module__ for value in public_callables().values()}
-    return sorted(modules | {"pyilc.signals", "pyilc.experiment.reference"})
+    return sorted(modules | {"pyilc.signals", "pyilc.experiment.reference", "pyilc.embedded_python"})
 
 
 def test_every_configuration_key_has_its_default_and_a_description():

@@ -16,7 +16,6 @@ replaced), so for the linear plant they equal an actual run to round-off.
 from __future__ import annotations
 
 import dataclasses
-import importlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +23,7 @@ import numpy as np
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, svds
 from tqdm import tqdm
 
+from ..embedded_python import import_ahead
 from ..errors import ConfigError
 from ..experiment.setup import Experiment, build_law, initial_input, norm_optimal_q_filter, within_actuator
 from ..experiment.trials import TrialOutcome, run_trials
@@ -35,7 +35,7 @@ from ..plant.options import PlantOptions
 from ..run.plots import subplots, with_unit
 from ..signals import causal_convolution, causal_convolution_transpose, causal_inverse, common_unit
 
-importlib.import_module("scipy.signal")  # the identification convolves with it: imported before any FMU opens
+import_ahead("scipy.signal")  # the identification convolves with it
 
 __all__ = ["Analysis", "FrequencyCheck", "LiftedPlant", "LiftedRun", "NormOptimalFloor", "Prediction", "TrialMap",
            "analyze", "identify", "spectral_radius", "two_norm"]

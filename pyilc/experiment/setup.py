@@ -5,13 +5,13 @@ law (norm-optimal and gradient ILC identified on the plant itself)."""
 from __future__ import annotations
 
 import dataclasses
-import importlib
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from .. import butterworth
+from ..embedded_python import embeds_python, import_ahead
 from ..errors import ConfigError
 from ..feedback import LinearPD
 from ..laws import LearningLaw, PDGains, TrialData
@@ -58,26 +58,15 @@ def time_grid(config: RunConfig) -> np.ndarray:
     return config.plant.time_grid()
 
 
-EMBEDDING_PYTHON = ("PythonFMU",)
-"""The generation tools (``generationTool``'s start) of FMUs that run Python
-inside the importing process."""
-
-
 def load_ahead(config: RunConfig) -> None:
     """Import and design, before an FMU opens, what the configured law will
-    need once it is open: the modules its registry entry names
-    (``LawEntry.imports``) and its Q filters; a PD-family law on a compiled
-    FMU imports no scipy at all.
-
-    An FMU that embeds Python (``EMBEDDING_PYTHON``) gets scipy's modules
-    (``MODEL_IMPORTS``) whatever the law: beside such an FMU, a Python whose
-    scipy was first imported after the FMU opened has corrupted its heap
-    ("corrupted double-linked list" at exit; never with scipy imported
-    here first)."""
-    entry = law_entry(config.law.name)
-    generator = read_fmu_description(config.plant.fmu).generationTool or ""
-    for module in MODEL_IMPORTS if generator.startswith(EMBEDDING_PYTHON) else entry.imports:
-        importlib.import_module(module)
+    need once it is open (``embedded_python``'s rule): the modules its
+    registry entry names (``LawEntry.imports``) and its Q filters; a
+    PD-family law on a compiled FMU imports no scipy at all. An FMU that
+    runs Python inside this process gets all of ``MODEL_IMPORTS`` whatever
+    the law."""
+    embedded = embeds_python(read_fmu_description(config.plant.fmu).generationTool)
+    import_ahead(*(MODEL_IMPORTS if embedded else law_entry(config.law.name).imports))
     nyquist = 0.5 / config.plant.step_size
     for cutoff in {config.law.q_cutoff_hz, config.law.options.get("q_cutoff_hz", 0.0)} - {0.0}:
         butterworth.prepare(config.law.q_order, cutoff / nyquist)

@@ -289,9 +289,8 @@ class LawEntry:
     imports : tuple of str
         Modules its run imports once the plant is open (scipy's, for the
         identification and the update); the set-up imports them before the
-        FMU opens (an FMU that embeds Python, as pythonfmu's do, has
-        corrupted the heap when scipy.signal was first imported beside it),
-        and a run of a law without them does not pay for them.
+        FMU opens (``embedded_python``'s rule), and a run of a law without
+        them does not pay for them.
     monotone : bool
         On the linear plant its model describes, with no Q filter, noise or
         disturbance, its RMS error never grows from one trial to the next

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import importlib
 import math
 import platform
 import shutil
@@ -16,6 +15,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..convergence import LearningSummary, summarise
+from ..embedded_python import import_ahead
 from ..errors import ConfigError, RunStoppedError
 from ..experiment.config import RunConfig, has_input_limits
 from ..experiment.setup import Experiment, check_cluster_use
@@ -177,7 +177,7 @@ class IlcRun:
         if self.scheduler:
             check_cluster_use(cfg)
         if progress:
-            importlib.import_module("tqdm")  # the bar's library, before the FMU opens (experiment.setup.load_ahead)
+            import_ahead("tqdm")  # the bar's library
         with self._cluster() as cluster, Experiment(cfg, cluster=cluster) as experiment:
             plant, law = experiment.plant, experiment.law
             result.law_details = law.details()
@@ -197,8 +197,7 @@ class IlcRun:
                             self.folder.discard(created)
                         raise
                     result.law_details.update(law.details())  # what the law counted over the trials, too
-                    experiment.close()  # before the plots: a library first imported beside a live FMU that embeds
-                    # Python (pythonfmu's) has corrupted the heap
+                    experiment.close()  # before the plots (embedded_python's rule)
                     if result.ran or not (self.out_dir / "summary.json").exists():
                         self._write_products(result, plots)
                 finally:  # the group commit's last sync: at the end, and when interrupted (Ctrl-C included)
