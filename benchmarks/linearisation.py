@@ -19,7 +19,8 @@ import time
 import numpy as np
 
 from pyilc.model.trajectory import linearise_along, worker_count
-from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.plant import FmuPlant
+from pyilc.experiment.arm import arm_plant_options
 
 TARGETS = {
     "vs_fmu_one_core": 1.5,  # one linearisation on one core within 1.5x of the FMU's own cost of its steps
@@ -29,12 +30,12 @@ FRICTION = {"hub_coulomb": 0.05, "b_hub": 0.01}
 
 
 def costs(fmu: str, step_size: float, stop_time: float, repeat: int) -> dict:
-    linear = PlantOptions(fmu=fmu, step_size=step_size, stop_time=stop_time, record=[])
+    linear = arm_plant_options(fmu=fmu, step_size=step_size, stop_time=stop_time, record=[])
     with FmuPlant(options=linear) as plant:
         n = plant.options.n_steps
         u = 0.3 * np.sin(2 * np.pi * np.arange(n + 1) * step_size / stop_time)[:, None]
         linear_trial_s = min(_timed(lambda: plant.run_trial(u)) for _ in range(10 * repeat))
-    options = PlantOptions(fmu=fmu, step_size=step_size, stop_time=stop_time, record=[], parameters=FRICTION)
+    options = arm_plant_options(fmu=fmu, step_size=step_size, stop_time=stop_time, record=[], parameters=FRICTION)
     with FmuPlant(options=options) as plant:
         trial_s = min(_timed(lambda: plant.run_trial(u)) for _ in range(10 * repeat))
         one = min(_timed(lambda: linearise_along(plant, u, ["tip_angle"], workers=1)) for _ in range(repeat))

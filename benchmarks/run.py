@@ -36,7 +36,8 @@ from fmu_build.flexible_arm import FLEXIBLE_ARM  # noqa: E402
 from pyilc.experiment.config import RunConfig, validate  # noqa: E402
 from pyilc.experiment.setup import Experiment  # noqa: E402
 from pyilc.feedback import LinearPD, PDFeedback  # noqa: E402
-from pyilc.plant import FmuPlant, PlantOptions  # noqa: E402
+from pyilc.plant import FmuPlant  # noqa: E402
+from pyilc.experiment.arm import arm_plant_options  # noqa: E402
 from pyilc.run.rundir import RunFolder  # noqa: E402
 from pyilc.run.runner import IlcRun  # noqa: E402
 
@@ -141,7 +142,7 @@ def build_python_fmu(work: Path) -> Path:
 
 def per_step_costs(fmu: Path, python_fmu: Path, stop_time: float, repeat: int) -> dict:
     h = 1e-3
-    options = PlantOptions(step_size=h, stop_time=stop_time)
+    options = arm_plant_options(step_size=h, stop_time=stop_time)
     n = options.n_steps
     u = np.where(np.arange(n + 1) < 100, 1.0, 0.0)
     result = {}
@@ -246,7 +247,7 @@ def accuracy_vs_cost(fmu: Path, step_sizes: list[float], stop_time: float) -> li
                     np.zeros(ref.A.shape[0]), method="DOP853", rtol=1e-12, atol=1e-15, dense_output=True)
     rows = []
     for h in step_sizes:
-        options = PlantOptions(step_size=h, stop_time=stop_time)
+        options = arm_plant_options(step_size=h, stop_time=stop_time)
         t = options.time_grid()
         with FmuPlant(fmu, options) as plant:
             trial = plant.run_trial(0.5 * np.sin(3 * t))

@@ -42,7 +42,7 @@ def main() -> None:
     # 1. configured, into a run folder (run it again and it resumes; u_final.csv replays with fmpy)
     config = pyilc.from_dict({
         "trials": 15,
-        "plant": {"fmu": str(fmu), "inputs": ["F"], "outputs": ["x"], "record": ["v"], "disturbance": "",
+        "plant": {"fmu": str(fmu), "inputs": ["F"], "outputs": ["x"], "record": ["v"],
                   "step_size": 0.01, "stop_time": 5.0, "parameters": {"k": 4.0}},
         "reference": {"kind": "csv", "file": str(csv)},
         "law": {"name": "ocl-pd-beta", "psi1": 1.0, "phi1": 0.5, "psi2": 2.0, "phi2": 1.0,
@@ -57,8 +57,7 @@ def main() -> None:
     history.plot("ocl-pd-beta").savefig(args.out / "convergence.png", dpi=110)
 
     # 2. piece by piece, in memory
-    options = pyilc.PlantOptions(step_size=0.01, stop_time=5.0, inputs=["F"], tracked=["x"], record=[],
-                                 disturbance="")  # the [plant] table's type: its defaults are the arm's
+    options = pyilc.PlantOptions(step_size=0.01, stop_time=5.0, inputs=["F"], tracked=["x"])  # the [plant] table's type
     with pyilc.FmuPlant(fmu, options) as plant:
         y_d = 0.05 * (1 - np.cos(2 * np.pi * options.time_grid() / 5))[:, None]  # (N+1, 1): one tracked output
         law = pyilc.make_pd_law("pd", pyilc.PDGains(psi2=2.0, phi2=1.0), options.step_size, lead_samples=20,

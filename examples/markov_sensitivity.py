@@ -11,7 +11,8 @@ from __future__ import annotations
 import argparse
 
 from pyilc.analysis.analyze import MARKOV_VARIABLES, identify
-from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.plant import FmuPlant
+from pyilc.experiment.arm import arm_plant_options
 
 MODES = range(1, 9)
 
@@ -25,7 +26,7 @@ def main() -> None:
     estimates = {}
     for h in (1e-3, 2e-3, 5e-3):
         for n in MODES:
-            options = PlantOptions(step_size=h, stop_time=20 * h, parameters={"n_modes": n})
+            options = arm_plant_options(step_size=h, stop_time=20 * h, parameters={"n_modes": n})
             with FmuPlant(args.fmu, options) as plant:
                 exact[n] = plant.real_values([name])[name]
                 estimates[h, n] = identify(plant).markov_parameter("tip_angle")

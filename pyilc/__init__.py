@@ -9,7 +9,8 @@ The pieces a user needs, from the highest level to the lowest:
   model identified from the FMU; ``build_learner(config, out_dir)`` makes the
   law an FMU that learns inside another co-simulation tool, and
   ``read_store`` reads what it learned;
-- or piece by piece: ``FmuPlant(fmu, PlantOptions(inputs=..., tracked=..., record=...))``,
+- or piece by piece: ``FmuPlant(fmu, PlantOptions(inputs=..., tracked=..., record=...))``
+  (``arm_plant_options()`` for the flexible arm's),
   a reference array (``reference_signal``, ``read_reference_csv`` or your
   own), a law (``make_pd_law``, ``NormOptimalLaw``, or a ``LearningLaw`` of
   your own, which ``register`` makes a law every command knows), and ``run_trials(plant, law, reference, outputs, trials)``.
@@ -22,6 +23,7 @@ __version__ = "0.1.0"
 
 _MODULE_OF = {
     "analysis.analyze": ("Analysis", "analyze"),
+    "experiment.arm": ("arm_plant_options",),
     "experiment.config": ("LAW_DEFAULTS", "RunConfig", "for_law", "from_dict", "load", "to_toml"),
     "convergence": ("LearningSummary", "summarise"),
     "errors": ("ConfigError", "DivergenceError", "IdentificationError", "PlantError", "PyilcError", "RunFolderError"),
@@ -60,7 +62,7 @@ __all__ = [
     "build_learner", "LearnerBuild", "read_store", "LearnerStore", "export_store",
     "Experiment", "open_plant", "plant_options", "reference_trajectory", "build_law",
     # the pieces
-    "FmuPlant", "PlantOptions", "Trial",
+    "FmuPlant", "PlantOptions", "arm_plant_options", "Trial",
     "reference_signal", "read_reference_csv",
     "LAW_NAMES", "LawEntry", "LawOption", "register", "law_entry", "law_names", "LawAnalysis", "FrozenLaw", "AnalysisSetting",
     "LearnerLaw",

@@ -209,7 +209,8 @@ def test_an_fmi3_array_named_whole_to_the_plant_is_refused_with_its_elements_nam
 
     from lxml import etree
 
-    from pyilc.plant import FmuPlant, PlantOptions
+    from pyilc.plant import FmuPlant
+    from pyilc.experiment.arm import arm_plant_options
     array_fmu = tmp_path / "ArrayArm.fmu"
     with zipfile.ZipFile(fmus[3]) as src, zipfile.ZipFile(array_fmu, "w") as dst:
         for item in src.infolist():
@@ -222,8 +223,8 @@ def test_an_fmi3_array_named_whole_to_the_plant_is_refused_with_its_elements_nam
             dst.writestr(item, data)
     with pytest.raises(PlantError, match=r"output 'tip_angle' is an array variable \(FMI 3 dimensions \[3\]\): "
                                          r"name its elements, tip_angle\[1\] to tip_angle\[3\]"):
-        FmuPlant(array_fmu, PlantOptions(stop_time=0.1, tracked=("tip_angle",), record=()))
-    with FmuPlant(array_fmu, PlantOptions(stop_time=0.1, tracked=("hub_angle",), record=())) as plant:  # scalars still work
+        FmuPlant(array_fmu, arm_plant_options(stop_time=0.1, tracked=("tip_angle",), record=()))
+    with FmuPlant(array_fmu, arm_plant_options(stop_time=0.1, tracked=("hub_angle",), record=())) as plant:  # scalars still work
         assert plant.run_trial(np.zeros(101)).outputs.shape == (101, 1)
 
 

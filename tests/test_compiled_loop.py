@@ -20,6 +20,7 @@ from pyilc.errors import PlantError
 from pyilc.feedback import LinearPD, PDFeedback
 from pyilc.experiment.trials import NoisyFeedback
 from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.experiment.arm import arm_plant_options
 
 
 def both_loops(fmu, options: PlantOptions, *args):
@@ -38,7 +39,7 @@ def test_the_loop_is_built():
 
 @pytest.mark.parametrize("version", [2, 3])
 def test_arm_trials_are_bit_identical_with_pd_feedback_noise_and_disturbance(fmus, version):
-    options = PlantOptions(step_size=1e-3, stop_time=2.0, tracked=("tip_angle", "hub_angle"), record=(), disturbance="tau_dist")
+    options = arm_plant_options(step_size=1e-3, stop_time=2.0, tracked=("tip_angle", "hub_angle"), record=(), disturbance="tau_dist")
     t = options.time_grid()
     u_ff = 0.3 * np.sin(2 * t)
     reference = np.sin(np.pi * t / 3)
@@ -71,7 +72,7 @@ def test_foreign_fmus_give_the_same_trajectories(foreign_fmus):
 
 
 def test_an_fmi_error_in_the_loop_is_the_same_plant_error(fmus):
-    options = PlantOptions(stop_time=0.5)
+    options = arm_plant_options(stop_time=0.5)
     u = np.zeros(501)
     u[123] = np.nan
     messages = []
@@ -110,7 +111,7 @@ def test_a_feedback_of_our_own_falls_back_to_the_python_loop(fmus):
         def __call__(self, k, outputs):
             return np.array([0.2 if outputs[0] < 0.1 else -0.2])
 
-    options = PlantOptions(stop_time=0.5)
+    options = arm_plant_options(stop_time=0.5)
     with FmuPlant(fmus[2], options) as plant:
         trial = plant.run_trial(np.zeros(501), Bang())
     assert set(np.round(trial.u[:-1, 0], 12)) <= {0.2, -0.2}
@@ -135,7 +136,7 @@ def test_a_linear_pd_description_runs_in_the_compiled_loop(fmus):
         def linear_pd(self) -> LinearPD:
             return self.inner.linear_pd()
 
-    options = PlantOptions(stop_time=1.0)
+    options = arm_plant_options(stop_time=1.0)
     t = options.time_grid()
     fast, slow = both_loops(fmus[2], options, np.zeros(len(t)), Mine(np.sin(t)))
     np.testing.assert_array_equal(fast.outputs, slow.outputs)
@@ -167,7 +168,7 @@ def test_ctrl_c_during_a_run_keeps_every_finished_trial(fmus, tmp_path):
 
 @pytest.mark.parametrize("delay", [1, 3])
 def test_a_delayed_feedback_is_the_same_in_both_loops(fmus, delay):
-    options = PlantOptions(stop_time=1.0)
+    options = arm_plant_options(stop_time=1.0)
     t = options.time_grid()
     noise = np.random.default_rng(2).normal(0, 1e-3, (len(t), 2))
     feedback = NoisyFeedback(PDFeedback(LinearPD(np.sin(t), [0], 0.5, 0.02, 1e-3, delay=delay)), noise)

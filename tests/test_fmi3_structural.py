@@ -17,6 +17,7 @@ from scipy.signal import cont2discrete, dlsim
 from pyilc.errors import PlantError
 from pyilc.experiment.config import from_dict
 from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.experiment.arm import arm_plant_options
 from pyilc.run.runner import IlcRun
 
 H, STOP = 0.01, 3.0
@@ -54,7 +55,7 @@ def sized_fmu(tmp_path_factory):
 
 
 def options(fmu, **plant) -> PlantOptions:
-    return PlantOptions(**{"fmu": str(fmu), "record": [], "disturbance": "", "step_size": H, "stop_time": STOP,
+    return arm_plant_options(**{"fmu": str(fmu), "record": [], "disturbance": "", "step_size": H, "stop_time": STOP,
                            **plant})
 
 

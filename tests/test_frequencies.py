@@ -111,17 +111,18 @@ def test_the_sampled_estimator_converges_to_the_markov_parameter_at_first_order(
     halves with the step; at 1 ms it is off by half of CB with 6 modes and
     has the wrong sign with 8."""
     from pyilc.analysis.analyze import identify
-    from pyilc.plant import FmuPlant, PlantOptions
+    from pyilc.plant import FmuPlant
+    from pyilc.experiment.arm import arm_plant_options
     exact, _ = fmu_markov_parameters(fmus[2], TABLE1, 6)
     errors = []
     for h in (4e-5, 2e-5, 1e-5):
-        with FmuPlant(fmus[2], PlantOptions(step_size=h, stop_time=4 * h, parameters={"n_modes": 6})) as plant:
+        with FmuPlant(fmus[2], arm_plant_options(step_size=h, stop_time=4 * h, parameters={"n_modes": 6})) as plant:
             errors.append(identify(plant).markov_parameter("tip_angle") - exact)
     assert errors[1] / errors[0] == pytest.approx(0.5, abs=0.05)
     assert errors[2] / errors[1] == pytest.approx(0.5, abs=0.05)
     at_1ms = {}
     for n in (6, 8):
-        with FmuPlant(fmus[2], PlantOptions(step_size=1e-3, stop_time=4e-3, parameters={"n_modes": n})) as plant:
+        with FmuPlant(fmus[2], arm_plant_options(step_size=1e-3, stop_time=4e-3, parameters={"n_modes": n})) as plant:
             at_1ms[n] = identify(plant).markov_parameter("tip_angle")
     assert abs(at_1ms[6] - exact) > 0.4 * abs(exact)
     exact_8, _ = fmu_markov_parameters(fmus[2], TABLE1, 8)

@@ -18,7 +18,8 @@ from fmpy import read_model_description
 
 from fmu_build.compiler import fmi_headers_dir, find_compiler
 from pyilc.feedback import LinearPD, PDFeedback
-from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.plant import FmuPlant
+from pyilc.experiment.arm import arm_plant_options
 
 HERE = Path(__file__).parent
 
@@ -89,7 +90,7 @@ def test_ten_thousand_cycles_keep_memory_flat(fmus, kind):
 
 
 def test_two_threads_each_stepping_its_own_instance_equal_solo_runs(fmu):
-    options = [PlantOptions(stop_time=2.0, parameters={"m_tip": 0.1}), PlantOptions(stop_time=2.0, parameters={"m_tip": 0.4, "n_modes": 6})]
+    options = [arm_plant_options(stop_time=2.0, parameters={"m_tip": 0.1}), arm_plant_options(stop_time=2.0, parameters={"m_tip": 0.4, "n_modes": 6})]
     inputs = [np.sin(np.arange(2001) * 1e-3 * 4), np.cos(np.arange(2001) * 1e-3 * 3)]
     reference = np.sin(np.pi * np.arange(2001) * 1e-3 / 3)
 

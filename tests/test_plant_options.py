@@ -13,6 +13,7 @@ from pyilc.errors import ConfigError, PlantError
 from pyilc.experiment.config import RunConfig, from_dict, load, to_toml
 from pyilc.experiment.setup import open_plant
 from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.experiment.arm import arm_plant_options
 
 
 def test_the_plant_table_is_a_plant_options_with_outputs_as_its_tracked_outputs(tmp_path):
@@ -54,18 +55,18 @@ def test_input_limits_are_one_pair_per_input_or_none():
 
 def test_the_plant_refuses_limits_of_the_wrong_length_by_name(fmus):
     with pytest.raises(ConfigError, match=r"plant.input_min = \[-1.0, -2.0\] must be a number or 1 values"):
-        FmuPlant(fmus[2], PlantOptions(stop_time=0.1, input_min=[-1.0, -2.0]))
+        FmuPlant(fmus[2], arm_plant_options(stop_time=0.1, input_min=[-1.0, -2.0]))
 
 
 def test_one_check_refuses_a_held_input_that_is_also_driven(fmus):
     """The configuration and the plant refuse it by the same check (``PlantOptions.held_input_conflict``)."""
-    options = PlantOptions(fixed_inputs={"tau_dist": 0.1}, exogenous_file="x.csv")
+    options = arm_plant_options(fixed_inputs={"tau_dist": 0.1}, exogenous_file="x.csv")
     assert options.held_input_conflict([], "") == ""
     assert options.held_input_conflict([], "tau_dist").startswith("plant.fixed_inputs tau_dist is also plant.disturbance")
     assert options.held_input_conflict(["tau"], "") == "plant.exogenous_file x.csv: tau is also in plant.inputs"
     assert options.held_input_conflict(["tau_dist"], "") == \
         "plant.exogenous_file x.csv: tau_dist is also in plant.fixed_inputs"
     with pytest.raises(PlantError, match="plant.fixed_inputs tau is also in plant.inputs"):
-        FmuPlant(fmus[2], PlantOptions(stop_time=0.1, fixed_inputs={"tau": 0.0}))
+        FmuPlant(fmus[2], arm_plant_options(stop_time=0.1, fixed_inputs={"tau": 0.0}))
     with pytest.raises(ConfigError, match="plant.fixed_inputs tau is also in plant.inputs"):
         from_dict({"plant": {"fmu": str(fmus[2]), "fixed_inputs": {"tau": 0.0}}})

@@ -19,13 +19,14 @@ from pyilc.errors import ConfigError
 from pyilc.experiment.config import from_dict
 from pyilc.experiment.setup import build_law, open_plant, reference_trajectory
 from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.experiment.arm import arm_plant_options
 from pyilc.run.runner import IlcRun
 
 RATE = 2.0  # N.m/s: at 10 ms steps, 0.02 N.m from one sample to the next
 
 
 def options(fmu, **more) -> PlantOptions:
-    return PlantOptions(fmu=str(fmu), step_size=0.01, stop_time=0.5, record=[], input_rate_max=RATE, **more)
+    return arm_plant_options(fmu=str(fmu), step_size=0.01, stop_time=0.5, record=[], input_rate_max=RATE, **more)
 
 
 def test_a_step_request_is_applied_as_a_ramp_at_the_rate_limit_then_clipped(fmus):
@@ -54,7 +55,7 @@ def test_the_fmu_receives_the_rate_limited_input(fmus):
     request[5:] = 1.0
     with FmuPlant(options=options(fmus[2])) as plant:
         limited = plant.run_trial(request)
-    unlimited = PlantOptions(fmu=str(fmus[2]), step_size=0.01, stop_time=0.5, record=[])
+    unlimited = arm_plant_options(fmu=str(fmus[2]), step_size=0.01, stop_time=0.5, record=[])
     with FmuPlant(options=unlimited) as plant:
         replayed = plant.run_trial(limited.u)
     assert np.abs(np.diff(limited.u[:, 0])).max() < 1.0  # the request's jump did not pass
@@ -152,7 +153,7 @@ def test_under_a_rate_limit_the_trajectory_model_is_the_fmus_own_response(fmus, 
     the trial itself is the rate-limited one."""
     from pyilc.model.lifted import identify
     from pyilc.model.trajectory import linearise_along
-    with FmuPlant(options=PlantOptions(fmu=str(fmus[2]), step_size=0.01, stop_time=0.5, record=[])) as free:
+    with FmuPlant(options=arm_plant_options(fmu=str(fmus[2]), step_size=0.01, stop_time=0.5, record=[])) as free:
         pulse = identify(free, tracked=["tip_angle"]).responses["tip_angle"][:, 0]
     request = np.zeros((51, 1))
     request[10:] = 0.5
@@ -189,7 +190,7 @@ def test_the_identification_pulses_fit_inside_the_rate_limit(fmus):
     from pyilc.model.lifted import identify
     found = {}
     for rate in (RATE, np.inf):
-        with FmuPlant(options=PlantOptions(fmu=str(fmus[2]), step_size=0.01, stop_time=0.5, record=[],
+        with FmuPlant(options=arm_plant_options(fmu=str(fmus[2]), step_size=0.01, stop_time=0.5, record=[],
                                            input_rate_max=rate)) as plant:
             found[rate] = identify(plant, tracked=["tip_angle"])
     assert found[RATE].amplitudes == [pytest.approx(0.01)] and found[np.inf].amplitudes == [1.0]

@@ -16,7 +16,8 @@ from fmpy import read_csv, simulate_fmu
 from pyilc.experiment import config as cfgmod
 from pyilc.experiment.config import ConfigError, RunConfig
 from pyilc.errors import DivergenceError, PlantError, RunFolderError
-from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.plant import FmuPlant
+from pyilc.experiment.arm import arm_plant_options
 from pyilc.run.runner import IlcRun
 
 
@@ -139,16 +140,16 @@ def test_config_round_trips_through_toml(tmp_path):
 
 def test_bad_fmu_parameter_is_a_clear_plant_error(fmus):
     with pytest.raises(PlantError, match="L = -1 is below its minimum"):
-        FmuPlant(fmus[2], PlantOptions(stop_time=0.1, parameters={"L": -1.0}))
+        FmuPlant(fmus[2], arm_plant_options(stop_time=0.1, parameters={"L": -1.0}))
     with pytest.raises(PlantError, match="no parameter 'Lx'"):
-        FmuPlant(fmus[2], PlantOptions(stop_time=0.1, parameters={"Lx": 1.0}))
+        FmuPlant(fmus[2], arm_plant_options(stop_time=0.1, parameters={"Lx": 1.0}))
 
 
 def test_plant_rewinds_by_state_and_by_reset_identically(fmu):
     u = np.sin(np.arange(501) * 1e-3 * 5)
     results = {}
     for method in ("state", "reset"):
-        with FmuPlant(fmu, PlantOptions(stop_time=0.5, rewind=method, parameters={"m_tip": 0.2})) as p:
+        with FmuPlant(fmu, arm_plant_options(stop_time=0.5, rewind=method, parameters={"m_tip": 0.2})) as p:
             assert p.rewind_method == method
             first, second = p.run_trial(u), p.run_trial(u)
             np.testing.assert_array_equal(first.outputs, second.outputs)

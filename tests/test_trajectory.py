@@ -13,12 +13,13 @@ import pytest
 from pyilc.model.lifted import identify
 from pyilc.model.trajectory import linearise_along
 from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.experiment.arm import arm_plant_options
 
 H, STOP = 0.01, 0.6  # 60 steps: 1,830 FMU steps a linearisation from saved states
 
 
 def plant(fmu, **options) -> FmuPlant:
-    return FmuPlant(options=PlantOptions(fmu=str(fmu), step_size=H, stop_time=STOP, record=[], **options))
+    return FmuPlant(options=arm_plant_options(fmu=str(fmu), step_size=H, stop_time=STOP, record=[], **options))
 
 
 def about(n: int) -> np.ndarray:
@@ -168,7 +169,7 @@ def test_on_the_friction_arm_it_is_the_independent_modal_models_jacobian(fmus):
     from beam_reference import TABLE1, ModalReference
     h, stop = 0.01, 0.2
     friction = {"hub_coulomb": 0.05, "b_hub": 0.01}
-    options = PlantOptions(fmu=str(fmus[2]), step_size=h, stop_time=stop, record=[], parameters=friction)
+    options = arm_plant_options(fmu=str(fmus[2]), step_size=h, stop_time=stop, record=[], parameters=friction)
     with FmuPlant(options=options) as p:
         n = p.options.n_steps
         t = np.arange(n + 1) * h
@@ -198,7 +199,7 @@ def test_the_memory_estimate_bounds_what_a_linearisation_holds(fmus):
     import tracemalloc
     from pyilc.laws.norm_optimal import NormOptimalLaw
     from pyilc.model.trajectory import linearisation_bytes
-    options = PlantOptions(fmu=str(fmus[2]), step_size=0.01, stop_time=3.0, record=[],
+    options = arm_plant_options(fmu=str(fmus[2]), step_size=0.01, stop_time=3.0, record=[],
                            parameters={"hub_coulomb": 0.05, "b_hub": 0.01})
     with FmuPlant(options=options) as p:
         n = p.options.n_steps

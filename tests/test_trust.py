@@ -20,7 +20,8 @@ from conftest import interruptible
 from fmu_build.compiler import find_compiler
 from pyilc.cli import main
 from pyilc.errors import PlantError
-from pyilc.plant import FmuPlant, PlantOptions, read_fmu_description
+from pyilc.plant import FmuPlant, read_fmu_description
+from pyilc.experiment.arm import arm_plant_options
 
 
 def rewrite_fmu(source: Path, target: Path, xml=None, drop=(), add=None) -> Path:
@@ -72,7 +73,7 @@ def test_an_fmu_naming_a_library_outside_itself_is_refused_before_loading(fmus, 
     library, marker = evil_library
     identifier = hostile_identifiers(library)[0 if kind == "absolute" else 1]
     hostile = rewrite_fmu(fmus[2], tmp_path / "Hostile.fmu", xml=with_identifier(identifier))
-    for opener in (lambda: FmuPlant(hostile, PlantOptions(step_size=0.01, stop_time=0.1)),
+    for opener in (lambda: FmuPlant(hostile, arm_plant_options(step_size=0.01, stop_time=0.1)),
                    lambda: read_fmu_description(hostile)):
         with pytest.raises(PlantError, match="not a plain file name"):
             opener()
@@ -497,10 +498,11 @@ import gc, sys
 from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
-from pyilc.plant import FmuPlant, PlantOptions
+from pyilc.experiment.arm import arm_plant_options
+from pyilc.plant import FmuPlant
 fmu = sys.argv[1]
 for _ in range(3):
-    with FmuPlant(Path(fmu), PlantOptions(stop_time=0.1)):
+    with FmuPlant(Path(fmu), arm_plant_options(stop_time=0.1)):
         pass
 gc.collect()
 junk = [bytearray(64) for _ in range(200000)]  # reuse the memory a freed logger would have held
@@ -529,8 +531,8 @@ def test_a_closed_plant_leaves_no_logger_behind_for_the_next_fmu_that_logs(fmus,
 
 
 def test_each_open_plant_gets_its_own_fmu_messages(fmus):
-    with FmuPlant(fmus[2], PlantOptions(stop_time=0.1)) as first, \
-            FmuPlant(fmus[2], PlantOptions(stop_time=0.1)) as second:
+    with FmuPlant(fmus[2], arm_plant_options(stop_time=0.1)) as first, \
+            FmuPlant(fmus[2], arm_plant_options(stop_time=0.1)) as second:
         with pytest.raises(PlantError, match="communicationStepSize = -1"):
             first._fmi.do_step(0.0, -1.0)  # an FMU error in the plant opened first
         assert second.messages == []

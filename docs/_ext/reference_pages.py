@@ -14,6 +14,7 @@ from pathlib import Path
 from numpydoc.docscrape import NumpyDocString
 
 import pyilc
+from pyilc.experiment.arm import ARM_PLANT, arm_plant_options
 from pyilc.experiment.config import LAW_DEFAULTS, LEAD_KEYS, LawConfig, RunConfig
 from pyilc.experiment.reference import ReferenceConfig
 from pyilc.plant.options import TOML_KEYS, PlantOptions
@@ -47,7 +48,7 @@ def configuration_keys() -> list[tuple[str, str, str]]:
     rows = []
     for table, cls in TABLES:
         described = field_descriptions(cls)
-        defaults = cls()
+        defaults = arm_plant_options() if cls is PlantOptions else cls()  # the default experiment's: the arm's
         for f in dataclasses.fields(cls):
             if dataclasses.is_dataclass(f.type) or f.name in ("plant", "reference", "law"):
                 continue
@@ -85,6 +86,9 @@ def configuration_page() -> str:
              "Every key of a run configuration (TOML), generated from the configuration's own dataclasses: "
              "its default (that of the default experiment and `ocl-pd-beta`; every other law has its own defaults "
              "for its gains, lead and Q cut-off, listed in the [results](../results.md)) and what it means. "
+             f"The defaults of {', '.join(f'`plant.{k}`' for k in ARM_PLANT)} are the flexible arm's: they hold "
+             "where `plant.fmu` is not given or names an FMU built from the arm's model; for any other FMU these "
+             "keys have no default (the configuration names the FMU's signals, or none: an empty list, \"\"). "
              "`pyilc run` writes the configuration it used, every value resolved, to its folder's `config.toml`.",
              "", "| key | default | meaning |", "| --- | --- | --- |"]
     for key, default, text in configuration_keys():
@@ -108,7 +112,7 @@ API_GROUPS = (
       "TrialMetrics", "compare_laws", "Comparison", "learn", "Experiment", "build_law", "run_trials", "TrialOutcome", "zero_input_error",
       "Disturbance", "MeasurementNoise")),
     ("Plants and references", "Open a Co-Simulation FMU, step it through trials, make the path to follow.",
-     ("FmuPlant", "PlantOptions", "Trial", "open_plant", "plant_options", "reference_trajectory",
+     ("FmuPlant", "PlantOptions", "arm_plant_options", "Trial", "open_plant", "plant_options", "reference_trajectory",
       "reference_signal", "read_reference_csv")),
     ("Learning laws", "The laws pyilc runs, their pieces, and the registry that makes a new law known to every "
      "command.",

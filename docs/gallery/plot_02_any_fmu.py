@@ -32,7 +32,7 @@ np.savetxt(work / "x_reference.csv", np.column_stack([t, 0.05 * (1 - np.cos(2 * 
 config = pyilc.from_dict({
     "trials": 15,
     "plant": {"fmu": str(work / "MassSpringDamper.fmu"), "inputs": ["F"], "outputs": ["x"], "record": ["v"],
-              "disturbance": "", "step_size": 0.01, "stop_time": 5.0},
+              "step_size": 0.01, "stop_time": 5.0},
     "reference": {"kind": "csv", "file": str(work / "x_reference.csv")},
     "law": {"name": "ocl-pd-beta", "psi1": 1.0, "phi1": 0.5, "psi2": 2.0, "phi2": 1.0, "lead_samples": 20,
             "q_cutoff_hz": 2.0},

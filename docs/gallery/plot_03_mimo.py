@@ -29,7 +29,7 @@ config = pyilc.from_dict({
     "trials": 15,
     "reference": {"kind": "smooth-sine", "amplitude": [0.5, 0.3], "period": [4.0, 2.0]},
     "plant": {"fmu": str(work / "CoupledTanks.fmu"), "inputs": ["q1", "q2"], "outputs": ["h1", "h2"],
-              "record": [], "disturbance": "", "step_size": 0.01, "stop_time": 4.0},
+              "step_size": 0.01, "stop_time": 4.0},
     "law": {"name": "ocl-pd", "psi1": 2.0, "phi1": 0.05, "psi2": 1.0, "phi2": 0.05, "lead_samples": 5,
             "q_cutoff_hz": 0.0},
 })

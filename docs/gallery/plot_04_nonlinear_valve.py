@@ -29,7 +29,7 @@ build_example("valve-actuator", work)  # python -m fmu_build example valve-actua
 data = {
     "trials": 30,
     "plant": {"fmu": str(work / "ValveActuator.fmu"), "inputs": ["i"], "outputs": ["q"], "record": ["x"],
-              "disturbance": "", "step_size": 0.002, "stop_time": 4.0, "fixed_inputs": {"p_supply": 2e7}},
+              "step_size": 0.002, "stop_time": 4.0, "fixed_inputs": {"p_supply": 2e7}},
     "reference": {"kind": "smooth-sine", "amplitude": 4e-4, "period": 4.0},
     "law": {"psi1": 2000.0, "phi1": 0.0, "psi2": 1000.0, "phi2": 0.0, "lead_samples": 25, "q_cutoff_hz": 5.0},
 }

@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from ..embedded_python import import_ahead
 from ..errors import ConfigError
+from ..experiment.arm import MARKOV_VARIABLES
 from ..experiment.setup import Experiment, build_law, initial_input, norm_optimal_q_filter, within_actuator
 from ..experiment.trials import TrialOutcome, run_trials
 from ..laws import LearningLaw, NormOptimalLaw, PDLaw, TrialData
@@ -345,10 +346,6 @@ class Analysis:
                                                 floor["max_abs_error"], floor["rms_after_0.5s"]),
                    maps, d.get("error_map_two_norm"), d.get("trajectory_model"))
 
-
-MARKOV_VARIABLES = {"tip_angle": "tip_accel_per_torque", "hub_angle": "hub_accel_per_torque"}
-"""The arm FMU's calculated parameters holding the exact first Markov
-parameter of each output's velocity (from its modal data)."""
 
 EXPLICIT_LIMIT = 2500
 """Largest lifted size (samples, m N) for which the trial map is built as a

@@ -16,8 +16,10 @@ import numpy as np
 from ..errors import ConfigError
 from ..laws.base import would_not_learn
 from ..laws.registry import TRAJECTORY_LAWS, LawEntry, law_entry, law_names, legacy_law_keys
+from ..plant.description import fmu_names_with_causality
 from ..plant.options import TOML_KEYS, PlantOptions
 from ..textfiles import read_series_after_time, read_time_series, read_user_text
+from .arm import arm_plant_options, with_arm_plant
 from .reference import ReferenceConfig, read_reference_csv
 
 REFERENCES = ("sine", "smooth-sine", "csv")
@@ -174,7 +176,7 @@ class RunConfig:
     or a TOML file (``load``) rather than by hand.
     """
 
-    plant: PlantOptions = field(default_factory=PlantOptions)
+    plant: PlantOptions = field(default_factory=arm_plant_options)
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     law: LawConfig = field(default_factory=LawConfig)
     trials: int = 30
@@ -329,8 +331,12 @@ def validate(config: RunConfig) -> RunConfig:
     """Range and shape checks across the whole configuration (a CSV
     reference is read and checked too); returns it unchanged."""
     p, r, law = config.plant, config.reference, config.law
-    _require(bool(p.inputs), "plant.inputs is empty: name the FMU inputs the law drives")
-    _require(bool(p.tracked), "plant.outputs is empty: name the FMU outputs that track the reference")
+    for key, names, what, causality in (("plant.inputs", p.inputs, "inputs the law drives", "input"),
+                                        ("plant.outputs", p.tracked, "outputs that track the reference", "output")):
+        if not names:  # the FMU's own names, or what keeps them from being read (a PlantError)
+            raise ConfigError(f"{key} is empty: name the FMU {what} (its {causality}s: "
+                              f"{fmu_names_with_causality(p.fmu, causality)}); the flexible arm's names are the "
+                              "default only where plant.fmu is the arm or not given")
     both = sorted(set(p.inputs) & set(p.tracked + p.record))
     _require(not both, f"{', '.join(both)} is named as an input and an output")
     _require(p.disturbance not in p.inputs, f"plant.disturbance = {p.disturbance!r} is also one of plant.inputs")
@@ -425,8 +431,11 @@ def defining_files(config: RunConfig) -> dict[str, str]:
 
 
 def from_dict(data: dict[str, Any]) -> RunConfig:
-    """Build and validate a RunConfig from nested dictionaries. The law's
-    keys that ``data`` leaves out take that law's defaults (``LAW_DEFAULTS``),
+    """Build and validate a RunConfig from nested dictionaries. A ``[plant]``
+    table that names no FMU, or one built from the flexible arm's model,
+    takes the arm's FMU and signals where it gives none (``arm.ARM_PLANT``);
+    for any other FMU no signal has a default. The law's keys that ``data``
+    leaves out take that law's defaults (``LAW_DEFAULTS``),
     ``law.feedback_outputs`` defaults to ``plant.outputs``; a run folder's
     ``file_hashes`` table (``FILE_HASHES``) is not part of it.
 
@@ -447,6 +456,9 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
     ConfigError
         An unknown key, a value of the wrong type or out of range (the
         message names the key, the value and the limit).
+    PlantError
+        ``plant.fmu`` cannot be read where the configuration needs its
+        names (an FMU other than the arm, with no inputs or outputs named).
 
     Examples
     --------
@@ -459,6 +471,12 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
     Traceback (most recent call last):
     ...
     pyilc.errors.ConfigError: law.lead_samples = -1 must be >= 0
+
+    The arm's FMI 3 FMU takes the arm's signals too (any other FMU names its own):
+
+    >>> arm = from_dict({"plant": {"fmu": "build/fmi3/FlexibleArm.fmu"}}).plant
+    >>> arm.inputs, arm.tracked, arm.record, arm.disturbance
+    (['tau'], ['tip_angle'], ['hub_angle'], 'tau_dist')
     """
     sections = {"plant": PlantOptions, "reference": ReferenceConfig, "law": LawConfig}
     top = _check_section("", RunConfig, {k: v for k, v in data.items()
@@ -468,6 +486,8 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
         values = data.get(name, {})
         if not isinstance(values, dict):
             raise ConfigError(f"[{name}] must be a table")
+        if name == "plant":
+            values = with_arm_plant(values)
         if name == "law":
             entry = law_entry(values.get("name", LawConfig.name))
             given = [key for key in LEAD_KEYS if key.split(".")[1] in values]

@@ -112,7 +112,7 @@ class LiftedPlant:
         continuous system, estimated as 2 g[1] / h^2 (output unit per s^2
         per input unit). The estimate is CB + O(h): for the arm's tip at 1 ms
         it is off by half of CB with 6 modes and has the wrong sign with 8
-        (the arm FMU's exact value: ``analysis.analyze.MARKOV_VARIABLES``)."""
+        (the arm FMU's exact value: ``experiment.arm.MARKOV_VARIABLES``)."""
         return float(2.0 * self.pulse(output, input_index)[1] / self.step_size ** 2)
 
     def free_block(self, outputs: list[str] | tuple[str, ...]) -> np.ndarray | None:

@@ -41,6 +41,8 @@ def dimensions(variable) -> list[int]:
 def fmu_file(path: Path | str) -> Path:
     """``path`` as a Path, if it is a file; else a PlantError naming it as
     missing, with how to build it where pyilc knows (the flexible arm)."""
+    if not str(path).strip():
+        raise PlantError("no FMU given: give --fmu or plant.fmu the path of a co-simulation FMU")
     path = Path(path)
     if path.is_dir():
         raise PlantError(f"FMU {path} is a folder, not an FMU file")
@@ -158,6 +160,17 @@ class VariableBindings:
     outputs: Access
 
 
+def names_with_causality(variables: dict, causality: str) -> str:
+    """The names of ``variables`` (``sized_variables``) with ``causality``, for a message: the first 20, or "none"."""
+    names = [v.name for v in variables.values() if v.causality == causality]
+    return ", ".join(names[:20]) + (" ..." if len(names) > 20 else "") if names else "none"
+
+
+def fmu_names_with_causality(fmu: Path | str, causality: str) -> str:
+    """``names_with_causality`` of the FMU file ``fmu``; a PlantError where it cannot be read."""
+    return names_with_causality(sized_variables(read_fmu_description(fmu).modelVariables, {}), causality)
+
+
 def bind_variables(fmu: Path, variables: dict, options: PlantOptions, recorded: tuple[str, ...],
                    exogenous: list[str], input_limits: tuple[tuple[float, ...], tuple[float, ...]] | None,
                    fmi_version: int) -> VariableBindings:
@@ -175,8 +188,7 @@ def bind_variables(fmu: Path, variables: dict, options: PlantOptions, recorded: 
     real = ("Real", "Float64")
 
     def known(causality: str) -> str:
-        names = [v.name for v in variables.values() if v.causality == causality]
-        return ", ".join(names[:20]) + (" ..." if len(names) > 20 else "") if names else "none"
+        return names_with_causality(variables, causality)
 
     def check(name: str, what: str, causalities: tuple[str, ...], elements: bool = True) -> None:
         found = channel(name, variables) if elements else None
@@ -195,6 +207,12 @@ def bind_variables(fmu: Path, variables: dict, options: PlantOptions, recorded: 
         if v.type not in real:
             raise PlantError(f"{fmu}: {what} {name!r} is of type {v.type}; pyilc needs a real variable")
 
+    if not opts.inputs:
+        raise PlantError(f"{fmu}: no input for the law to drive (PlantOptions.inputs is empty); its inputs: "
+                         f"{known('input')}")
+    if not opts.tracked:
+        raise PlantError(f"{fmu}: no output to track the reference (PlantOptions.tracked is empty); its outputs: "
+                         f"{known('output')}")
     for name in opts.inputs:
         check(name, "input", ("input",))
     if opts.disturbance:

@@ -37,7 +37,8 @@ class FmuPlant:
     fmu : Path
         Co-Simulation FMU, FMI 2.0 or 3.0 (default ``options.fmu``).
     options : PlantOptions
-        The signals, horizon and parameters (default the arm's).
+        The signals, horizon and parameters: name the inputs and the
+        tracked outputs (``pyilc.arm_plant_options()`` gives the arm's).
     measured : list of str, optional
         Outputs a feedback reads, recorded after the tracked ones.
 
@@ -50,7 +51,7 @@ class FmuPlant:
     Examples
     --------
     >>> import numpy as np, pyilc
-    >>> options = pyilc.PlantOptions(stop_time=1.0)  # the arm's inputs and outputs, 1 s at 1 ms
+    >>> options = pyilc.PlantOptions(inputs=["tau"], tracked=["tip_angle"], stop_time=1.0)  # the arm, 1 s at 1 ms
     >>> with pyilc.FmuPlant("build/fmi2/FlexibleArm.fmu", options) as plant:
     ...     trial = plant.run_trial(np.full((options.n_steps + 1, 1), 0.1))  # 0.1 N.m held for 1 s
     ...     unit = plant.unit("tip_angle")

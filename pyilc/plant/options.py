@@ -28,13 +28,15 @@ class PlantOptions:
     """The plant: any FMI 2 or 3 Co-Simulation FMU and the signals the
     learning uses, by their names in the FMU; what a configuration's
     ``[plant]`` table holds (key names in brackets where they differ) and
-    what ``FmuPlant`` takes. The defaults are the flexible arm's.
+    what ``FmuPlant`` takes. It names no FMU and no signal by default: a run
+    configuration that names no FMU, or the flexible arm's, takes the arm's
+    (``experiment.arm``).
 
     Examples
     --------
     >>> import pyilc
-    >>> options = pyilc.PlantOptions(fmu="MassSpringDamper.fmu", inputs=["F"], tracked=["x"], record=[],
-    ...                              disturbance="", step_size=0.01, stop_time=5.0)
+    >>> options = pyilc.PlantOptions(fmu="MassSpringDamper.fmu", inputs=["F"], tracked=["x"], step_size=0.01,
+    ...                              stop_time=5.0)
     >>> options.n_steps, float(options.time_grid()[-1])
     (500, 5.0)
 
@@ -97,11 +99,11 @@ class PlantOptions:
         implementation).
     """
 
-    fmu: str = "build/fmi2/FlexibleArm.fmu"
-    inputs: list[str] = field(default_factory=lambda: ["tau"])
-    tracked: list[str] = field(default_factory=lambda: ["tip_angle"])
-    record: list[str] = field(default_factory=lambda: ["hub_angle"])
-    disturbance: str = "tau_dist"
+    fmu: str = ""
+    inputs: list[str] = field(default_factory=list)
+    tracked: list[str] = field(default_factory=list)
+    record: list[str] = field(default_factory=list)
+    disturbance: str = ""
     step_size: float = 1e-3
     stop_time: float = 6.0
     parameters: dict[str, float | list] = field(default_factory=dict)

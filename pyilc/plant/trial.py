@@ -39,7 +39,8 @@ class Trial:
     Examples
     --------
     >>> import numpy as np, pyilc
-    >>> with pyilc.FmuPlant("build/fmi2/FlexibleArm.fmu", pyilc.PlantOptions(stop_time=0.5)) as plant:
+    >>> options = pyilc.PlantOptions(inputs=["tau"], tracked=["tip_angle"], record=["hub_angle"], stop_time=0.5)
+    >>> with pyilc.FmuPlant("build/fmi2/FlexibleArm.fmu", options) as plant:
     ...     trial = plant.run_trial(np.full((501, 1), 0.1))
     >>> float(trial.time[-1]), trial.u.shape, trial.output_names, trial.outputs.shape
     (0.5, (501, 1), ('tip_angle', 'hub_angle'), (501, 2))
