@@ -24,4 +24,8 @@ LIMITS = FOLDER / "ilc_limits.h"
 FILTER = FOLDER / "ilc_filter.h"
 """scipy.signal's second-order-section filter and its zero-phase form with odd extension (``pyilc.butterworth``)."""
 
-HEADERS = (PD_FEEDBACK, LIMITS, FILTER)
+SIGNALS = FOLDER / "ilc_signals.h"
+"""The derivative, the angle between two vectors and the error measures (``pyilc.signals``' derivative, cos_angle
+and error_measures), the learner's."""
+
+HEADERS = (PD_FEEDBACK, LIMITS, FILTER, SIGNALS)

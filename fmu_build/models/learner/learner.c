@@ -66,6 +66,7 @@
 #include "ilc_filter.h"
 #include "ilc_limits.h"
 #include "ilc_pd_feedback.h"
+#include "ilc_signals.h"
 
 #define RING (DELAY + 2)
 #define STORE_LEN 4096
@@ -602,29 +603,16 @@ static void zero_phase(double *x, long n, long stride, double *work)
     filtfilt_odd(&SOS[0][0], &ZI[0][0], N_SECTIONS, x, n, stride, PADLEN, x, stride, work, &state[0][0]);
 }
 
-/* np.gradient(x, h) of column c of an (N_SAMPLES, N_REF) table */
+/* np.gradient(x, h) of column c of an (N_SAMPLES, N_REF) table (the kernel's derivative_at) */
 static double derivative(const double e[][N_REF], long k, int c)
 {
-    if (k == 0) return (e[1][c] - e[0][c]) / STEP_SIZE;
-    if (k == N_SAMPLES - 1) return (e[k][c] - e[k - 1][c]) / STEP_SIZE;
-    return (e[k + 1][c] - e[k - 1][c]) / (2.0 * STEP_SIZE);
+    return derivative_at(&e[0][c], N_SAMPLES, N_REF, k, STEP_SIZE);
 }
 
-/* pyilc's cos_angle: <a, b> / (|a| |b|), clipped to [-1, 1]; 0 when a norm is 0 */
+/* pyilc's cos_angle of two (N_SAMPLES, N_REF) tables, all samples of all channels (the kernel's cos_angle_of) */
 static double cos_angle(const double a[][N_REF], const double b[][N_REF])
 {
-    double dot = 0.0, aa = 0.0, bb = 0.0;
-    for (long k = 0; k < N_SAMPLES; k++) {
-        for (int j = 0; j < N_REF; j++) {
-            dot += a[k][j] * b[k][j];
-            aa += a[k][j] * a[k][j];
-            bb += b[k][j] * b[k][j];
-        }
-    }
-    double denominator = sqrt(aa) * sqrt(bb);
-    if (denominator == 0.0 || !isfinite(denominator)) return 0.0;
-    double c = dot / denominator;
-    return c < -1.0 ? -1.0 : (c > 1.0 ? 1.0 : c);
+    return cos_angle_of(&a[0][0], &b[0][0], (long)N_SAMPLES * N_REF);
 }
 
 static int any_gain(const double *reals, const int index[N_OUT][N_REF])
@@ -806,28 +794,17 @@ static void write_table(FILE *f, const char *header, const double *values, int c
 /* The history row of this trial, in pyilc's history.csv columns. */
 static void write_history_row(FILE *f, const ModelData *m, const double e[][N_REF], double wall_s)
 {
-    double sum = 0.0, peak = 0.0, sum_after = 0.0, peak_after = 0.0;
-    long after = 0;
-    for (long k = 0; k < N_SAMPLES; k++) {
-        for (int j = 0; j < N_REF; j++) {
-            double a = fabs(e[k][j]);
-            sum += e[k][j] * e[k][j];
-            peak = a > peak ? a : peak;
-            if (k * STEP_SIZE >= SETTLED_AFTER_S) {
-                sum_after += e[k][j] * e[k][j];
-                peak_after = a > peak_after ? a : peak_after;
-                after++;
-            }
-        }
-    }
+    long settled = 0;  /* the first sample from SETTLED_AFTER_S on */
+    while (settled < N_SAMPLES && !(settled * STEP_SIZE >= SETTLED_AFTER_S)) settled++;
+    long all = (long)N_SAMPLES * N_REF, after = (long)(N_SAMPLES - settled) * N_REF;
     fprintf(f, "%ld,", m->trial);
-    write_double(f, peak);
+    write_double(f, largest_magnitude(&e[0][0], all, 1));
     fputc(',', f);
-    write_double(f, sqrt(sum / (N_SAMPLES * N_REF)));
+    write_double(f, root_mean_square_of(&e[0][0], all, 1));
     fputc(',', f);
-    write_double(f, after ? sqrt(sum_after / after) : NAN);
+    write_double(f, after ? root_mean_square_of(&e[settled][0], after, 1) : NAN);
     fputc(',', f);
-    write_double(f, after ? peak_after : NAN);
+    write_double(f, after ? largest_magnitude(&e[settled][0], after, 1) : NAN);
     fputc(',', f);
     write_double(f, m->cos_beta);
     fputc(',', f);
@@ -836,15 +813,10 @@ static void write_history_row(FILE *f, const ModelData *m, const double e[][N_RE
     write_double(f, wall_s);
     fputs(",1", f);  /* experiments: the trial itself */
     for (int j = 0; j < N_REF; j++) {
-        double s = 0.0, p = 0.0;
-        for (long k = 0; k < N_SAMPLES; k++) {
-            s += e[k][j] * e[k][j];
-            p = fabs(e[k][j]) > p ? fabs(e[k][j]) : p;
-        }
         fputc(',', f);
-        write_double(f, sqrt(s / N_SAMPLES));
+        write_double(f, root_mean_square_of(&e[0][j], N_SAMPLES, N_REF));
         fputc(',', f);
-        write_double(f, p);
+        write_double(f, largest_magnitude(&e[0][j], N_SAMPLES, N_REF));
     }
     if (LIMITED) {
         long at = 0;
