@@ -28,6 +28,13 @@ class ConfigError(PyilcError, ValueError):
     """
 
 
+def require(condition: bool, message: str) -> None:
+    """A ConfigError with ``message`` unless ``condition``: the one form of a
+    configuration's checks."""
+    if not condition:
+        raise ConfigError(message)
+
+
 class RunFolderError(PyilcError):
     """A run folder cannot be used as asked: another process writes it, it
     holds another run or files that are not a run's, or a file that

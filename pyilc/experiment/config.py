@@ -13,9 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, require
 from ..laws.base import would_not_learn
-from ..laws.registry import TRAJECTORY_LAWS, LawEntry, law_entry, law_names, legacy_law_keys
+from ..laws.registry import (LINEARISATIONS, MODEL_UPDATES, TRAJECTORY_LAWS, LawEntry, law_entry, law_names,
+                             legacy_law_keys)
 from ..plant.description import fmu_names_with_causality
 from ..plant.options import TOML_KEYS, PlantOptions
 from ..textfiles import read_series_after_time, read_time_series, read_user_text
@@ -120,13 +121,13 @@ class LawConfig:
     @property
     def linearisation(self) -> str:
         """The model a model-based law uses (its option ``linearisation``); ``pulse`` for a law without one."""
-        return self.options.get("linearisation", "pulse")
+        return self.options.get("linearisation", LINEARISATIONS[0])
 
     @property
     def model_update(self) -> str:
         """When a model-based law identifies its model (its option ``model_update``); ``once`` for a law without
         one."""
-        return self.options.get("model_update", "once")
+        return self.options.get("model_update", MODEL_UPDATES[0])
 
 
 GAIN_KEYS = ("psi1", "phi1", "psi2", "phi2")
@@ -296,11 +297,6 @@ def _check_section(name: str, cls, values: dict[str, Any]) -> dict[str, Any]:
             for key, value in values.items()}
 
 
-def _require(condition: bool, message: str) -> None:
-    if not condition:
-        raise ConfigError(message)
-
-
 def gain_matrix(value: Gain, m: int, p: int, where: str = "gain") -> np.ndarray:
     """The m-by-p matrix of a gain: a number g is g times the identity
     (needs m = p unless g is 0), a matrix must have m rows of p numbers."""
@@ -323,7 +319,7 @@ def has_input_limits(config: RunConfig) -> bool:
 
 def _per_output(value: float | list[float], p: int, where: str) -> np.ndarray:
     values = np.full(p, value, dtype=float) if isinstance(value, float) else np.array(value, dtype=float)
-    _require(values.shape == (p,), f"{where} = {value!r} must be a number or {p} values, one per tracked output")
+    require(values.shape == (p,), f"{where} = {value!r} must be a number or {p} values, one per tracked output")
     return values
 
 
@@ -338,68 +334,68 @@ def validate(config: RunConfig) -> RunConfig:
                               f"{fmu_names_with_causality(p.fmu, causality)}); the flexible arm's names are the "
                               "default only where plant.fmu is the arm or not given")
     both = sorted(set(p.inputs) & set(p.tracked + p.record))
-    _require(not both, f"{', '.join(both)} is named as an input and an output")
-    _require(p.disturbance not in p.inputs, f"plant.disturbance = {p.disturbance!r} is also one of plant.inputs")
-    _require(bool(p.disturbance) or config.disturbance_amplitude == 0,
+    require(not both, f"{', '.join(both)} is named as an input and an output")
+    require(p.disturbance not in p.inputs, f"plant.disturbance = {p.disturbance!r} is also one of plant.inputs")
+    require(bool(p.disturbance) or config.disturbance_amplitude == 0,
              f"disturbance_amplitude = {config.disturbance_amplitude} needs an input for it: plant.disturbance is \"\"")
-    _require(len(law.feedback_outputs) == len(p.tracked),
+    require(len(law.feedback_outputs) == len(p.tracked),
              f"law.feedback_outputs = {law.feedback_outputs} must name one output per tracked output "
              f"({len(p.tracked)}: {p.tracked}); output j's reference is used for feedback output j")
     lower, upper = p.limits_per_input()
     for k, name in enumerate(p.inputs):
-        _require(lower[k] < upper[k], f"plant.input_min = {lower[k]!r} must be below plant.input_max = {upper[k]!r} "
+        require(lower[k] < upper[k], f"plant.input_min = {lower[k]!r} must be below plant.input_max = {upper[k]!r} "
                  f"(input {name})")
     rates = p.per_input("input_rate_max")
     for name, rate in zip(p.inputs, rates):
-        _require(rate > 0, f"plant.input_rate_max = {rate!r} must be > 0 (input {name}'s unit per second; inf for "
+        require(rate > 0, f"plant.input_rate_max = {rate!r} must be > 0 (input {name}'s unit per second; inf for "
                  "none)")
     problem = p.grid_and_choices_problem()
-    _require(not problem, problem)
+    require(not problem, problem)
     steps = p.stop_time / p.step_size
-    _require(steps <= MAX_STEPS, f"plant.stop_time / plant.step_size = {steps:.4g} steps is above the limit of "
+    require(steps <= MAX_STEPS, f"plant.stop_time / plant.step_size = {steps:.4g} steps is above the limit of "
              f"{MAX_STEPS:.0e} per trial (each trial keeps every sample in memory)")
-    _require(abs(steps - round(steps)) <= 1e-9 * steps,
+    require(abs(steps - round(steps)) <= 1e-9 * steps,
              f"plant.step_size = {p.step_size} s does not divide plant.stop_time = {p.stop_time} s "
              f"({steps:.6g} steps); the horizon would become {round(steps) * p.step_size:.10g} s")
-    _require(r.kind in REFERENCES, f"reference.kind = {r.kind!r} must be one of {', '.join(REFERENCES)}")
-    _require(bool(np.all(_per_output(r.period, len(p.tracked), "reference.period") > 0)),
+    require(r.kind in REFERENCES, f"reference.kind = {r.kind!r} must be one of {', '.join(REFERENCES)}")
+    require(bool(np.all(_per_output(r.period, len(p.tracked), "reference.period") > 0)),
              f"reference.period = {r.period} must be > 0 s")
     _per_output(r.amplitude, len(p.tracked), "reference.amplitude")
-    _require(r.blend_time > 0, f"reference.blend_time = {r.blend_time} must be > 0 s")
+    require(r.blend_time > 0, f"reference.blend_time = {r.blend_time} must be > 0 s")
     if r.kind == "csv":
-        _require(bool(r.file), "reference.kind = \"csv\" needs reference.file, a CSV with header time,<output names>")
+        require(bool(r.file), "reference.kind = \"csv\" needs reference.file, a CSV with header time,<output names>")
         read_reference_csv(r.file, p.tracked, p.stop_time, p.n_steps + 1)
     if law.initial_input_file:
         read_time_series(law.initial_input_file, p.inputs, p.stop_time, "law.initial_input_file", p.n_steps + 1)
     exogenous = read_series_after_time(p.exogenous_file, p.stop_time, "plant.exogenous_file", p.n_steps + 1)[0] \
         if p.exogenous_file else []
     conflict = p.held_input_conflict(exogenous, p.disturbance if config.disturbance_amplitude != 0 else "")
-    _require(not conflict, conflict)
+    require(not conflict, conflict)
     entry = law_entry(law.name)
-    _require(set(law.options) == set(entry.options), f"law.options has {', '.join(law.options) or 'no keys'}; law "
+    require(set(law.options) == set(entry.options), f"law.options has {', '.join(law.options) or 'no keys'}; law "
              f"{law.name!r} has {', '.join(entry.options) or 'none'} (a LawConfig whose name changed keeps the "
              "options of its law of before: build it anew)")
-    _require(law.lead_samples >= 0, f"law.lead_samples = {law.lead_samples} must be >= 0")
+    require(law.lead_samples >= 0, f"law.lead_samples = {law.lead_samples} must be >= 0")
     n_steps = int(round(p.stop_time / p.step_size))
-    _require(law.lead_samples < n_steps, f"law.lead_samples = {law.lead_samples} must be below the number of "
+    require(law.lead_samples < n_steps, f"law.lead_samples = {law.lead_samples} must be below the number of "
              f"steps {n_steps} (plant.stop_time / plant.step_size)")
-    _require(0 <= law.feedback_delay_samples < n_steps,
+    require(0 <= law.feedback_delay_samples < n_steps,
              f"law.feedback_delay_samples = {law.feedback_delay_samples} must be in [0, {n_steps}) samples")
-    _require(law.q_order >= 1, f"law.q_order = {law.q_order} must be >= 1")
+    require(law.q_order >= 1, f"law.q_order = {law.q_order} must be >= 1")
     nyquist = 0.5 / p.step_size
-    _require(0 <= law.q_cutoff_hz < nyquist,
+    require(0 <= law.q_cutoff_hz < nyquist,
              f"law.q_cutoff_hz = {law.q_cutoff_hz} must be in [0, {nyquist:g}) Hz (0 = no Q filter)")
-    _require(law.linearisation == "pulse" or law.name in TRAJECTORY_LAWS,
+    require(law.linearisation == "pulse" or law.name in TRAJECTORY_LAWS,
              f"law.options.linearisation = {law.linearisation!r} is for {' and '.join(TRAJECTORY_LAWS)} ILC, not "
              f"law.name = {law.name!r}")
-    _require(config.trials >= 1, f"trials = {config.trials} must be >= 1")
-    _require(config.divergence_bound > 0,
+    require(config.trials >= 1, f"trials = {config.trials} must be >= 1")
+    require(config.divergence_bound > 0,
              f"divergence_bound = {config.divergence_bound} must be > 0 (in the tracked outputs' unit)")
-    _require(config.seed >= 0, f"seed = {config.seed} must be >= 0 (a seed of numpy's random generators)")
-    _require(config.noise_std >= 0, f"noise_std = {config.noise_std} must be >= 0 (in the tracked outputs' unit)")
+    require(config.seed >= 0, f"seed = {config.seed} must be >= 0 (a seed of numpy's random generators)")
+    require(config.noise_std >= 0, f"noise_std = {config.noise_std} must be >= 0 (in the tracked outputs' unit)")
     gains = {k: gain_matrix(getattr(law, k), len(p.inputs), len(p.tracked), f"law.{k}") for k in GAIN_KEYS}
     used = entry.learning_gains
-    _require(not used or any(np.any(gains[k] != 0) for k in used), would_not_learn(law.name, used))
+    require(not used or any(np.any(gains[k] != 0) for k in used), would_not_learn(law.name, used))
     if entry.check is not None:
         entry.check(config)
     return config
@@ -510,12 +506,12 @@ def _lead_in_samples(values: dict[str, Any], plant: PlantOptions, origin: str) -
         raise ConfigError(f"law.lead_time = {lead_time!r} and law.lead_samples = {values['lead_samples']!r}: give "
                           "the lead one way (lead_time in s, or lead_samples)")
     where = f" ({origin})" if origin else ""
-    _require(_finite(lead_time) and lead_time >= 0, f"law.lead_time = {lead_time!r}{where} must be a number >= 0 s")
+    require(_finite(lead_time) and lead_time >= 0, f"law.lead_time = {lead_time!r}{where} must be a number >= 0 s")
     h = plant.step_size
     if not (_finite(h) and h > 0 and _finite(plant.stop_time)):
         return {**values, "lead_samples": 0}  # validate names the step size
     samples = int(round(lead_time / h))
-    _require(samples < plant.n_steps, f"law.lead_time = {lead_time!r} s{where} is {samples} samples at plant.step_size "
+    require(samples < plant.n_steps, f"law.lead_time = {lead_time!r} s{where} is {samples} samples at plant.step_size "
              f"= {h} s: it must be below the horizon, plant.stop_time = {plant.stop_time} s; give law.lead_time or "
              "law.lead_samples")
     return {**values, "lead_samples": samples}
@@ -597,7 +593,7 @@ def _law_options(entry: LawEntry, given: Any) -> dict[str, Any]:
     for key in entry.options:
         option = entry.option(key)
         value = options[key] = _check_value(f"law.options.{key}", option.default, given.get(key, option.default))
-        _require(not option.choices or value in option.choices,
+        require(not option.choices or value in option.choices,
                  f"law.options.{key} = {value!r} must be one of {', '.join(option.choices)}")
     return options
 

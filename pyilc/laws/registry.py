@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, require
 from . import (ANGLE_REALISATIONS, NORM_OPTIMAL_SOLVERS, PD_LAW_GAINS, GradientLaw, LearningLaw, LinearExperiments,
                NormOptimalLaw, PDGains, PDLaw, PulseModel, make_pd_law)
 from ..signals import ZeroPhaseLowPass
@@ -515,16 +515,11 @@ def _refuse_rate_limits(config) -> None:
                           "linearisation = \"trajectory\"), the PD-family laws and the plant honour it")
 
 
-def _require(condition: bool, message: str) -> None:
-    if not condition:
-        raise ConfigError(message)
-
-
 def _check_model_update(config) -> None:
     """A model identified again before every update needs something to identify it on: the trajectory model, or
     norm-optimal ILC's pulses (gradient ILC on pulses steps along one model or plant experiments)."""
     options = config.law.options
-    _require(options["model_update"] == "once" or config.law.name == "norm-optimal"
+    require(options["model_update"] == "once" or config.law.name == "norm-optimal"
              or options["linearisation"] == "trajectory",
              f"law.options.model_update = {options['model_update']!r} is for norm-optimal ILC, and {config.law.name} "
              "ILC with law.options.linearisation = \"trajectory\" (on the pulse model it identifies once or runs "
@@ -533,9 +528,9 @@ def _check_model_update(config) -> None:
 
 def _check_norm_optimal(config) -> None:
     options = config.law.options
-    _require(options["weight"] > 0, f"law.options.weight = {options['weight']} must be > 0 (times |G|_2^2)")
+    require(options["weight"] > 0, f"law.options.weight = {options['weight']} must be > 0 (times |G|_2^2)")
     nyquist = 0.5 / config.plant.step_size
-    _require(0 <= options["q_cutoff_hz"] < nyquist, f"law.options.q_cutoff_hz = {options['q_cutoff_hz']} must be "
+    require(0 <= options["q_cutoff_hz"] < nyquist, f"law.options.q_cutoff_hz = {options['q_cutoff_hz']} must be "
              f"in [0, {nyquist:g}) Hz (0 = no Q filter)")
     _check_model_update(config)
 
@@ -543,7 +538,7 @@ def _check_norm_optimal(config) -> None:
 def _check_gradient(config) -> None:
     options = config.law.options
     if "step" in options:
-        _require(0 < options["step"] < 2, f"law.options.step = {options['step']} must be in (0, 2) (times "
+        require(0 < options["step"] < 2, f"law.options.step = {options['step']} must be in (0, 2) (times "
                  "1 / |G|^2; from 2 on the error grows along the plant's largest singular value)")
     if "model_update" in options:
         _check_model_update(config)
@@ -567,23 +562,24 @@ _NOT_PD = {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_time": 0.0,
 
 MODEL_UPDATES = ("once", "every-trial")
 """When a model-based law identifies its model (``law.options.model_update``): before the first trial, or again
-before every update."""
+before every update; the first is the default, also of a law without the option."""
 LINEARISATIONS = ("pulse", "trajectory")
 """The model a model-based law uses (``law.options.linearisation``): pulse responses at one operating point,
-time-invariant; or the plant linearised along the trial (``model.trajectory``), time-varying."""
+time-invariant; or the plant linearised along the trial (``model.trajectory``), time-varying; the first is the
+default, also of a law without the option."""
 GRADIENT_ADJOINTS = ("auto", "plant", "model")
 """Where the gradient laws get G^T e: ``plant``, a time-reversed experiment on the plant (one input and one
 output); ``model``, the identified pulse responses; ``auto``, plant where it applies, else model."""
 
 _MODEL_OPTIONS = {
     "model_update": LawOption(
-        "once", "When the law identifies its model (``MODEL_UPDATES``): ``once``, before the first trial, about the "
+        MODEL_UPDATES[0], "When the law identifies its model (``MODEL_UPDATES``): ``once``, before the first trial, about the "
         "first trial's input; or ``every-trial``, again before every update, about the input the last trial applied "
         "(Newton-like ILC on a nonlinear plant: each update solves on the linearisation where the plant now is; its "
         "experiments are counted in ``history.csv``'s ``experiments``). Gradient ILC takes it on the trajectory "
         "model only.", MODEL_UPDATES),
     "linearisation": LawOption(
-        "pulse", "The model (``LINEARISATIONS``): ``pulse``, pulse responses about one input, time-invariant; or "
+        LINEARISATIONS[0], "The model (``LINEARISATIONS``): ``pulse``, pulse responses about one input, time-invariant; or "
         "``trajectory``, the lifted Jacobian dy/du along the trial about its input (one simulation per sample and "
         "input, from the FMU state saved there where the FMU can save states). With ``model_update = "
         "\"every-trial\"``, linearised along every trial: Newton-type ILC, each update safeguarded (a step whose "
