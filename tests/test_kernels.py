@@ -98,10 +98,9 @@ double test_largest_magnitude(const double *x, long n, long stride);
 
 
 @pytest.fixture(scope="module")
-def signal_kernels(tmp_path_factory):
-    """``ilc_signals.h`` compiled on its own (the learner FMU is its user in C; pyilc computes these in numpy)."""
-    import os
-    os.environ.setdefault("PYILC_CACHE", str(tmp_path_factory.mktemp("cache")))
+def signal_kernels():
+    """``ilc_signals.h`` compiled on its own, into pyilc's cache folder as its native modules are (the learner FMU
+    is its user in C; pyilc computes these in numpy)."""
     source = """
 #include "ilc_signals.h"
 double test_derivative_at(const double *x, long n, long stride, long k, double h) { return derivative_at(x, n, stride, k, h); }
