@@ -21,6 +21,8 @@ LIMITS = ilc_kernels.LIMITS
 """The input limits' C (the kernel library's), the learner's."""
 FILTER = ilc_kernels.FILTER
 """The zero-phase Q filter's C (the kernel library's), the learner's."""
+RICCATI = ilc_kernels.RICCATI
+"""Norm-optimal ILC's Riccati recursion in C (the kernel library's), the learner's."""
 SIGNALS = ilc_kernels.SIGNALS
 """The derivative, the angle and the error measures in C (the kernel library's), the learner's."""
 

@@ -28,4 +28,7 @@ SIGNALS = FOLDER / "ilc_signals.h"
 """The derivative, the angle between two vectors and the error measures (``pyilc.signals``' derivative, cos_angle
 and error_measures), the learner's."""
 
-HEADERS = (PD_FEEDBACK, LIMITS, FILTER, SIGNALS)
+RICCATI = FOLDER / "ilc_riccati.h"
+"""Norm-optimal ILC's update by its Riccati recursion (``pyilc.laws.realization.RiccatiTracker.step``)."""
+
+HEADERS = (PD_FEEDBACK, LIMITS, FILTER, SIGNALS, RICCATI)

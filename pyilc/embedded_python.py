@@ -42,6 +42,11 @@ def embeds_python(generation_tool: str | None) -> bool:
 
 def import_ahead(*modules: str) -> None:
     """Import ``modules`` now, before an FMU opens, which the command will
-    import while it is open or after (the rule above)."""
-    for module in modules:
-        importlib.import_module(module)
+    import while it is open or after (the rule above); a name
+    ``module:NAME`` also loads that module's native module ``NAME``
+    (``native.NativeModule``: the C it compiles once per machine)."""
+    for name in modules:
+        module, _, native = name.partition(":")
+        imported = importlib.import_module(module)
+        if native:
+            getattr(imported, native).load()

@@ -91,21 +91,25 @@ def test_where_nothing_can_be_compiled_scipy_filters(monkeypatch):
 
 def run_imports(statement: str) -> list[str]:
     code = (f"import sys; {statement}; "
-            "print(sorted(m for m in ('scipy.signal', 'scipy.linalg', 'scipy.sparse') if m in sys.modules))")
+            "print(sorted(m for m in ('scipy.signal', 'scipy.linalg', 'scipy.sparse') if m in sys.modules) + "
+            "['riccati'] * any(m.startswith('_pyilc_riccati') for m in sys.modules))")
     return eval(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
 
 
 def test_a_pd_family_run_loads_no_scipy_module_and_a_model_based_one_loads_them_ahead(fmus, foreign_fmus):
     """The set-up imports, before the FMU opens, what the law will need (``load_ahead``): nothing of scipy for
     the PD family on a compiled FMU, whose Q filter is ours; scipy.linalg, signal and sparse for the
-    model-based laws, and for every law on an FMU that embeds Python (pythonfmu's)."""
+    model-based laws, with norm-optimal's Riccati module, and for every law on an FMU that embeds Python
+    (pythonfmu's)."""
     config = ("from pyilc.experiment.config import from_dict; from pyilc.experiment.setup import load_ahead; "
               "load_ahead(from_dict({'plant': {'fmu': %r}, 'law': {'name': '%s'}}))")
     everything = ["scipy.linalg", "scipy.signal", "scipy.sparse"]
     assert run_imports(config % (str(fmus[2]), "ocl-pd-beta")) == []
-    assert run_imports(config % (str(fmus[2]), "norm-optimal")) == everything
+    assert run_imports(config % (str(fmus[2]), "norm-optimal")) == [*everything, "riccati"]
+    assert run_imports(config % (str(fmus[2]), "gradient")) == everything
     pythonfmu = ("from pyilc.experiment.config import from_dict; from pyilc.experiment.setup import load_ahead; "
                  f"load_ahead(from_dict({{'plant': {{'fmu': {str(foreign_fmus['msd'])!r}, 'inputs': ['F'], "
                  "'outputs': ['x'], 'record': [], 'disturbance': ''}, 'law': {'name': 'pd'}}))")
     assert run_imports(pythonfmu) == everything
+    assert run_imports(pythonfmu.replace("'name': 'pd'", "'name': 'norm-optimal'")) == [*everything, "riccati"]
     assert run_imports("import pyilc.signals, pyilc.laws.registry") == []

@@ -20,6 +20,7 @@ from fmu_build.builder import build_all
 from fmu_build.pd_controller import PD_CONTROLLER
 from pyilc import butterworth, signals
 from pyilc.feedback import LinearPD, PDFeedback
+from pyilc.laws import realization
 from pyilc.native import NativeModule
 from pyilc.plant import compiled
 
@@ -66,7 +67,7 @@ def test_every_c_that_runs_a_kernel_includes_the_one_header_and_has_no_copy():
     """The compiled loop and the models include the kernels by name; none of them writes the PD sum or the
     clipping out again."""
     users = {ROOT / "fmu_build/models/learner/learner.c": ("ilc_filter.h", "ilc_limits.h", "ilc_pd_feedback.h",
-                                                             "ilc_signals.h"),
+                                                             "ilc_riccati.h", "ilc_signals.h"),
              ROOT / "fmu_build/models/learned_controller/controller.c": ("ilc_pd_feedback.h",),
              ROOT / "fmu_build/models/pd_controller/controller.c": ("ilc_pd_feedback.h",)}
     for path, headers in users.items():
@@ -74,7 +75,7 @@ def test_every_c_that_runs_a_kernel_includes_the_one_header_and_has_no_copy():
         for header in headers:
             assert f'#include "{header}"' in text, (path, header)
         assert not re.search(r"if \(u < U_MIN\[i\]\)|\* de\b|proportional \+=|x_new =|dot \+=|sum \+= e|"
-                             r"/ \(2\.0 \* STEP_SIZE\)", text), path
+                             r"/ \(2\.0 \* STEP_SIZE\)|RGAINS\[k", text), path
     assert all(f'#include "{h.name}"' in compiled.C_SOURCE for h in compiled.LOOP.headers)
     assert f'#include "{ilc_kernels.FILTER.name}"' in butterworth.C_SOURCE and "x_new =" not in butterworth.C_SOURCE
     assert "proportional +=" not in compiled.C_SOURCE and "u_min[i]) u[i] =" not in compiled.C_SOURCE
@@ -85,8 +86,9 @@ def test_the_native_modules_build_with_the_kernels():
     """A kernel that does not compile would leave a module None, and the runs on their Python (or scipy) path."""
     assert compiled.load() is not None, compiled.build_error()
     assert butterworth.FILTER.load() is not None, butterworth.FILTER.error
-    assert set(compiled.LOOP.headers) | set(butterworth.FILTER.headers) | {ilc_kernels.SIGNALS} == \
-        set(ilc_kernels.HEADERS)  # the signal kernels' C user is the learner; pyilc computes them in numpy
+    assert realization.RICCATI.load() is not None, realization.RICCATI.error
+    assert set(compiled.LOOP.headers) | set(butterworth.FILTER.headers) | set(realization.RICCATI.headers) | \
+        {ilc_kernels.SIGNALS} == set(ilc_kernels.HEADERS)  # the signal kernels' C user is the learner
 
 
 SIGNAL_KERNELS = """

@@ -123,8 +123,10 @@ def test_a_foreign_plant_with_a_fixed_input_and_feedthrough_learns_through_the_s
 
 def test_norm_optimal_ilc_learns_inside_the_learner_as_in_pyilc_run(fmus, tmp_path):
     """The stretch: pyilc identifies the plant, realises it and computes the Riccati gains when it builds the
-    learner; the learner runs the two recursions of each update. Ten simulations give pyilc run's history (its
-    Riccati solver) to 1e-9; with input limits (a QP) the learner is refused by name."""
+    learner; the learner runs the two recursions of each update, with the one C kernel pyilc's Riccati solver runs
+    (``ilc_riccati.h``; both compiled -std=c99, so without fused multiply-adds). Ten simulations give pyilc run's
+    history to 1e-14 (measured: max |e| to the last bit, the RMS to 1e-15, summed in order where numpy sums
+    pairwise; 1.1e-13 when each had its own recursion); with input limits (a QP) the learner is refused by name."""
     config = configuration(fmus[2], "norm-optimal")
     config.trials = 10
     build = build_learner(config, tmp_path / "learner")
@@ -132,7 +134,9 @@ def test_norm_optimal_ilc_learns_inside_the_learner_as_in_pyilc_run(fmus, tmp_pa
     assert expected.rms_error[-1] < 0.01 * expected.rms_error[0]
     for _ in range(10):
         simulate(build, 2, tmp_path / "store", config)
-    np.testing.assert_allclose(store_history(tmp_path / "store").rms_error, expected.rms_error, rtol=1e-9, atol=0)
+    learned = store_history(tmp_path / "store")
+    np.testing.assert_allclose(learned.rms_error, expected.rms_error, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(learned.max_abs_error, expected.max_abs_error, rtol=1e-14, atol=0)
     limited = for_law({"plant": {"fmu": str(fmus[2]), "stop_time": STOP, "input_min": -1.0, "input_max": 1.0},
                        "law": {}}, "norm-optimal")
     with pytest.raises(ConfigError, match="the learner does not run norm-optimal ILC's constrained update"):

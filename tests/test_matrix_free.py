@@ -13,7 +13,7 @@ from scipy.signal import lfilter
 
 from pyilc.analysis import analyze as an
 from pyilc.laws import PDGains, TrialData, make_pd_law
-from pyilc.laws.realization import closed_loop_states
+from pyilc.laws.realization import RICCATI, RiccatiTracker, StateSpace, riccati_step_reference
 from pyilc.signals import (ZeroPhaseLowPass, block_causal_inverse, block_convolution, block_convolution_transpose,
                            causal_convolution, causal_convolution_transpose, causal_inverse, derivative,
                            derivative_transpose, lead,
@@ -140,21 +140,31 @@ def test_the_trial_map_and_its_adjoint_are_the_explicit_map_and_its_transpose(ca
     np.testing.assert_allclose(matrix, explicit, rtol=0, atol=1e-9 * np.abs(explicit).max())
 
 
-@pytest.mark.parametrize("transpose", [False, True])
-@pytest.mark.parametrize("count", [63, 64, 101, 2000])
-def test_the_blocked_closed_loop_recursion_is_the_plain_loop(transpose, count):
-    n, m = 5, 2
-    a = 0.3 * rng.standard_normal((n, n))
-    b = rng.standard_normal((n, m))
-    gains = 0.1 * rng.standard_normal((count, m, n))  # a different gain every sample
-    drive = rng.standard_normal((count, n))
-    x0 = rng.standard_normal(n)
-    expected = [x0]
+@pytest.mark.parametrize("order, m, p, count", [(5, 2, 3, 2000), (1, 1, 1, 7), (3, 1, 2, 64)])
+def test_the_riccati_kernel_is_its_numpy_reference(order, m, p, count):
+    """The C step (``ilc_riccati.h``) against ``riccati_step_reference``, which writes the recursions out with
+    each Phi_k = A - B K_k made explicit: a different gain every sample, several inputs and outputs."""
+    a = 0.3 * rng.standard_normal((order, order))
+    b, c = rng.standard_normal((order, m)), rng.standard_normal((p, order))
+    gains, solves = 0.1 * rng.standard_normal((count, m, order)), rng.standard_normal((count, m, order))
+    target = rng.standard_normal((count, p))
+    s, costate = target[-1] @ c, [None] * count
+    costate[-1] = s
+    for k in range(count - 2, -1, -1):
+        s = (a - b @ gains[k + 1]).T @ s + c.T @ target[k]
+        costate[k] = s
+    x, expected = np.zeros(order), []
     for k in range(count):
-        phi = a - b @ gains[k]
-        expected.append((phi.T if transpose else phi) @ expected[-1] + drive[k])
-    np.testing.assert_allclose(closed_loop_states(a, b, gains, drive, x0, transpose), np.array(expected),
-                               rtol=1e-10, atol=1e-12)
+        f = solves[k] @ costate[k]
+        expected.append(f - gains[k] @ x)
+        x = (a - b @ gains[k]) @ x + b @ f
+    reference = riccati_step_reference(a, b, c, gains, solves, target)
+    np.testing.assert_allclose(reference, np.array(expected), rtol=1e-11, atol=1e-12)
+    assert RICCATI.load() is not None, RICCATI.error
+    tracker = RiccatiTracker.__new__(RiccatiTracker)  # the step on these tables, whatever realisation made them
+    tracker.system, tracker.samples = StateSpace(a, b, c, np.ones(order), 0.0), count
+    tracker.gains, tracker.solves = gains, solves
+    np.testing.assert_allclose(tracker.step(target), reference, rtol=1e-11, atol=1e-12)
 
 
 def test_the_block_causal_inverse_solves_the_block_triangular_toeplitz_system():
@@ -204,3 +214,19 @@ def test_a_mimo_pd_loop_solved_for_the_input_is_the_loop_stepped_in_time(delay):
     stepped = trials._closed_loop(u_ff, Stepped(feedback))
     np.testing.assert_allclose(trials._closed_loop(u_ff, feedback), stepped, rtol=0,
                                atol=1e-13 * np.abs(stepped).max())
+
+
+def test_where_the_riccati_kernel_cannot_be_built_its_numpy_reference_runs(monkeypatch):
+    from pyilc import native
+    from pyilc.laws import realization
+    order, m, p, count = 3, 1, 1, 40
+    a, b, c = 0.5 * np.eye(order), rng.standard_normal((order, m)), rng.standard_normal((p, order))
+    gains, solves = 0.1 * rng.standard_normal((count, m, order)), rng.standard_normal((count, m, order))
+    tracker = RiccatiTracker.__new__(RiccatiTracker)
+    tracker.system, tracker.samples = StateSpace(a, b, c, np.ones(order), 0.0), count
+    tracker.gains, tracker.solves = gains, solves
+    target = rng.standard_normal((count, p))
+    broken = native.NativeModule("_pyilc_broken_riccati", "void f(void);", "this is not C")
+    monkeypatch.setattr(realization, "RICCATI", broken)
+    assert np.array_equal(tracker.step(target), riccati_step_reference(a, b, c, gains, solves, target))
+    assert broken.error is not None

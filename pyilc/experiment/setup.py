@@ -64,9 +64,10 @@ def load_ahead(config: RunConfig) -> None:
     registry entry names (``LawEntry.imports``) and its Q filters; a
     PD-family law on a compiled FMU imports no scipy at all. An FMU that
     runs Python inside this process gets all of ``MODEL_IMPORTS`` whatever
-    the law."""
+    the law, and the law's own."""
+    imports = law_entry(config.law.name).imports
     embedded = embeds_python(read_fmu_description(config.plant.fmu).generationTool)
-    import_ahead(*(MODEL_IMPORTS if embedded else law_entry(config.law.name).imports))
+    import_ahead(*dict.fromkeys((*MODEL_IMPORTS, *imports) if embedded else imports))
     nyquist = 0.5 / config.plant.step_size
     for cutoff in {config.law.q_cutoff_hz, config.law.options.get("q_cutoff_hz", 0.0)} - {0.0}:
         butterworth.prepare(config.law.q_order, cutoff / nyquist)

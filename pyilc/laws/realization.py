@@ -2,7 +2,9 @@
 norm-optimal ILC update on it by a Riccati recursion: O(N n^2) operations
 and O(N n m) memory instead of the lifted model's N-by-N matrices.
 
-Pure numpy: nothing here knows FMI or a run.
+numpy, and the kernel library's C for the update's two recursions
+(``ilc_riccati.h``, which the learner FMU runs too); nothing here knows FMI
+or a run.
 """
 
 from __future__ import annotations
@@ -11,6 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import ilc_kernels
+
+from ..native import NativeModule
 from ..signals import block_convolution, block_convolution_transpose
 
 
@@ -126,72 +131,55 @@ def lifted_gain_squared(g: np.ndarray, iterations: int = 200) -> float:
                            np.ones((n, m)) / np.sqrt(n * m), iterations)
 
 
-def closed_loop_states(a: np.ndarray, b: np.ndarray, gains: np.ndarray, drive: np.ndarray, x0: np.ndarray,
-                       transpose: bool = False) -> np.ndarray:
-    """The states x[0..K] of x[k+1] = Phi_k x[k] + drive[k], x[0] = x0, with
-    Phi_k = A - B K_k (``transpose``: Phi_k^T), gains K_k (K, m, n), drive
-    (K, n).
+RICCATI_DECLARATIONS = """
+void pyilc_riccati_step(const double *a, const double *b, const double *c, const double *gains, const double *solves,
+                        int order, int m, int p, long n, const double *target, double *v, double *work);
+long pyilc_riccati_work_size(int order, int m, long n);
+"""
 
-    The horizon is cut into about sqrt(K) blocks of about sqrt(K) samples;
-    each block's response to its drive from rest and its transition matrix
-    are stepped for all blocks at once, the block starts then follow in one
-    short pass, and a last pass for all blocks at once gives every state: 3
-    sqrt(K) + sqrt(K) numpy steps instead of K Python ones, for n + 1 times
-    the operations (so a Python loop above ``BLOCKED_ORDER_LIMIT`` states).
-    """
-    count, n = drive.shape
-    gains_t = gains.transpose(0, 2, 1)
+RICCATI_SOURCE = r"""
+#include "ilc_riccati.h"
 
-    def phi(ks, x):  # Phi_k x for a batch of steps ks and x (batch, n, columns)
-        if transpose:
-            return a.T @ x - gains_t[ks] @ (b.T @ x)
-        return a @ x - b @ (gains[ks] @ x)
+/* the kernel's riccati_step on a contiguous target */
+void pyilc_riccati_step(const double *a, const double *b, const double *c, const double *gains, const double *solves,
+                        int order, int m, int p, long n, const double *target, double *v, double *work)
+{
+    riccati_step(a, b, c, gains, solves, order, m, p, n, target, p, v, work);
+}
 
-    states = np.empty((count + 1, n))
-    states[0] = x0
-    if n > BLOCKED_ORDER_LIMIT or count < 64:
-        x = np.asarray(x0, dtype=float)
-        for k in range(count):
-            if transpose:
-                x = a.T @ x - gains_t[k] @ (b.T @ x) + drive[k]
-            else:
-                x = a @ x - b @ (gains[k] @ x) + drive[k]
-            states[k + 1] = x
-        return states
-    length = int(np.ceil(np.sqrt(count)))
-    blocks = int(np.ceil(count / length))
-    starts = np.arange(blocks) * length
-    # pass 1: every block from rest (column 0) and its transition matrix (columns 1..n)
-    z = np.zeros((blocks, n, 1 + n))
-    z[:, :, 1:] = np.eye(n)
-    for j in range(length):
-        ks = starts + j
-        valid = ks < count
-        ks = np.minimum(ks, count - 1)
-        stepped = phi(ks, z)
-        stepped[:, :, 0] += drive[ks]
-        z = np.where(valid[:, None, None], stepped, z)
-    # pass 2: the state at each block's start
-    block_start = np.empty((blocks, n))
-    x = np.asarray(x0, dtype=float)
-    for i in range(blocks):
-        block_start[i] = x
-        x = z[i, :, 1:] @ x + z[i, :, 0]
-    # pass 3: every state, all blocks at once
-    x = block_start[:, :, None]
-    for j in range(length):
-        ks = starts + j
-        valid = ks < count
-        ks = np.minimum(ks, count - 1)
-        x = phi(ks, x) + drive[ks][:, :, None]
-        states[ks[valid] + 1] = x[valid, :, 0]
-    return states
+long pyilc_riccati_work_size(int order, int m, long n) { return riccati_work_size(order, m, n); }
+"""
+
+RICCATI = NativeModule("_pyilc_riccati", RICCATI_DECLARATIONS, RICCATI_SOURCE, (ilc_kernels.RICCATI,))
+"""The kernel library's Riccati step (``ilc_riccati.h``), which the learner FMU compiles too."""
 
 
-BLOCKED_ORDER_LIMIT = 24
-"""Largest realisation order for which ``closed_loop_states`` steps blocks
-at once (above it the extra n + 1 factor of operations costs more than the
-Python loop it saves)."""
+def riccati_step_reference(a: np.ndarray, b: np.ndarray, c: np.ndarray, gains: np.ndarray, solves: np.ndarray,
+                           target: np.ndarray) -> np.ndarray:
+    """The input change v (N, m) for ``target`` (N, p) on the realisation
+    (A, B, C) at rest with the Riccati gains K_k and solves J_k (N, m, n):
+    the costate backward, s[N-1] = C^T t[N-1],
+    s[k] = (A - B K_(k+1))^T s[k+1] + C^T t[k], f[k] = J_k s[k]; the state
+    forward from rest, v[k] = f[k] - K_k x[k],
+    x[k+1] = (A - B K_k) x[k] + B f[k]. numpy, sample by sample: the
+    reference of the C kernel (``ilc_riccati.h``), and what runs where it
+    cannot be built."""
+    count, order = len(target), a.shape[0]
+    pulled = target @ c  # C^T t[k] for every k
+    costate = np.empty((count, order))
+    s = pulled[-1]
+    costate[-1] = s
+    for k in range(count - 2, -1, -1):
+        s = a.T @ s - gains[k + 1].T @ (b.T @ s) + pulled[k]
+        costate[k] = s
+    feedforward = np.einsum("kmn,kn->km", solves, costate)
+    v = np.empty_like(feedforward)
+    x = np.zeros(order)
+    for k in range(count):
+        kx = gains[k] @ x
+        v[k] = feedforward[k] - kx
+        x = a @ x - b @ kx + b @ feedforward[k]
+    return v
 
 
 class RiccatiTracker:
@@ -203,7 +191,7 @@ class RiccatiTracker:
     Its backward Riccati recursion does not depend on the target, so its
     gains K_k and solves J_k = (w I + B^T P B)^-1 B^T are computed once here
     (O(N n^3) time, O(N n m) memory); ``step`` then runs two closed-loop
-    recursions of O(N n^2) each (``closed_loop_states``). The gains of a
+    recursions of O(N n^2) each (``riccati_step_reference``, in C). The gains of a
     lightly damped plant do not settle within a trial (the arm at 1 ms:
     still 1e-7 relative change per sample after 6,000), so none is taken as
     constant.
@@ -236,16 +224,21 @@ class RiccatiTracker:
 
     def step(self, target: np.ndarray) -> np.ndarray:
         """v (N, m) for ``target`` (N, p): equal to the lifted solution
-        (G^T G + w I)^-1 G^T target."""
-        target = np.asarray(target, dtype=float)
-        if len(target) != self.samples:
-            raise ValueError(f"target of {len(target)} samples; this tracker is for {self.samples}")
-        a, b = self.system.A, self.system.B
-        pulled = target @ self.system.C  # C^T target[k] for every k, (N, n)
-        # backward: s_(N-1) = C^T target[N-1], s_(k-1) = Phi_k^T s_k + C^T target[k-1]; in reversed time
-        # r_j = s_(N-1-j), r_(j+1) = Phi_(N-1-j)^T r_j + C^T target[N-2-j]
-        reversed_s = closed_loop_states(a, b, self.gains[:0:-1], pulled[-2::-1], pulled[-1], transpose=True)
-        feedforward = np.einsum("kmn,kn->km", self.solves, reversed_s[::-1])  # f_k = J_k s_k
-        # forward: x_(k+1) = Phi_k x_k + B f_k from rest, v_k = f_k - K_k x_k
-        states = closed_loop_states(a, b, self.gains, feedforward @ b.T, np.zeros(a.shape[0]))
-        return feedforward - np.einsum("kmn,kn->km", self.gains, states[:-1])
+        (G^T G + w I)^-1 G^T target; the kernel library's C
+        (``ilc_riccati.h``, the learner's too), else its numpy reference."""
+        target = np.ascontiguousarray(target, dtype=float)
+        if target.ndim != 2 or len(target) != self.samples:
+            raise ValueError(f"target of shape {target.shape}; this tracker is for {self.samples} samples")
+        system = self.system
+        module = RICCATI.load()
+        if module is None:
+            return riccati_step_reference(system.A, system.B, system.C, self.gains, self.solves, target)
+        order, m, p = system.A.shape[0], system.B.shape[1], system.C.shape[0]
+        tables = [np.ascontiguousarray(x, dtype=float) for x in (system.A, system.B, system.C, self.gains, self.solves)]
+        v = np.empty((self.samples, m))
+        work = np.empty(module.lib.pyilc_riccati_work_size(order, m, self.samples))
+        ffi = module.ffi
+        pointers = [ffi.from_buffer("double[]", x) for x in (*tables, target)]
+        module.lib.pyilc_riccati_step(*pointers[:5], order, m, p, self.samples, pointers[5],
+                                      ffi.from_buffer("double[]", v), ffi.from_buffer("double[]", work))
+        return v

@@ -288,9 +288,10 @@ class LawEntry:
         cannot run); None for a law the learner cannot run.
     imports : tuple of str
         Modules its run imports once the plant is open (scipy's, for the
-        identification and the update); the set-up imports them before the
-        FMU opens (``embedded_python``'s rule), and a run of a law without
-        them does not pay for them.
+        identification and the update; ``module:NAME`` for a native module
+        it loads, ``RICCATI_STEP``); the set-up imports them before the FMU
+        opens (``embedded_python``'s rule), and a run of a law without them
+        does not pay for them.
     monotone : bool
         On the linear plant its model describes, with no Q filter, noise or
         disturbance, its RMS error never grows from one trial to the next
@@ -556,6 +557,8 @@ MODEL_IMPORTS = ("scipy.linalg", "scipy.signal", "scipy.sparse")
 """What a model-based law's run imports: the identification's FFT
 convolutions (``signals.causal_convolution``), the dense solver's Cholesky factor,
 the realisation's matrix root and the constrained update's sparse QP."""
+RICCATI_STEP = "pyilc.laws.realization:RICCATI"
+"""The Riccati solver's native module (``ilc_riccati.h``), which norm-optimal ILC's update loads."""
 
 _NOT_PD = {"psi1": 0.0, "phi1": 0.0, "psi2": 0.0, "phi2": 0.0, "lead_time": 0.0, "q_cutoff_hz": 0.0}
 """The shared per-law keys of the laws that use none of them (the model-based laws)."""
@@ -671,7 +674,7 @@ register(LawEntry("norm-optimal", "norm-optimal ILC on the lifted model identifi
                   {"norm_optimal_weight": "weight", "norm_optimal_q_cutoff_hz": "q_cutoff_hz",
                    "norm_optimal_solver": "solver", **_MODEL_ALIASES},
                   check=_check_norm_optimal, analyse=_analyse_norm_optimal, learner=_norm_optimal_learner,
-                  imports=MODEL_IMPORTS, monotone=True))
+                  imports=(*MODEL_IMPORTS, RICCATI_STEP), monotone=True))
 register(LawEntry("gradient", "gradient ILC: u += gamma G^T e", _build_gradient, _NOT_PD, _GRADIENT_OPTIONS,
                   {"gradient_step": "step", "gradient_adjoint": "adjoint", **_MODEL_ALIASES},
                   check=_check_gradient, imports=MODEL_IMPORTS, monotone=True))

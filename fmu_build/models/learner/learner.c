@@ -66,6 +66,7 @@
 #include "ilc_filter.h"
 #include "ilc_limits.h"
 #include "ilc_pd_feedback.h"
+#include "ilc_riccati.h"
 #include "ilc_signals.h"
 
 #define RING (DELAY + 2)
@@ -626,71 +627,26 @@ static int any_gain(const double *reals, const int index[N_OUT][N_REF])
 }
 
 /* Norm-optimal ILC (pyilc's NormOptimalLaw with its Riccati solver, RiccatiTracker.step): the input change
- * v[0..N-1] for the target e[1..N], by the backward recursion of the costate
- *     s[N-1] = C^T e[N],  s[k-1] = (A - B K_k)^T s[k] + C^T e[k],   f[k] = J_k s[k],
- * and the forward one from rest
- *     v[k] = f[k] - K_k x[k],  x[k+1] = (A - B K_k) x[k] + B f[k];
+ * v[0..N-1] for the target e[1..N] (the kernel's riccati_step, on the tables computed by pyilc);
  * next = u + v on samples 0..N-1, next[N] = next[N-1]. */
 static int riccati_update(ModelData *m)
 {
     const long n = N_SAMPLES - 1;
-    double *s = malloc(sizeof(double) * (size_t)n * ORDER), *f = malloc(sizeof(double) * (size_t)n * N_OUT);
-    if (!s || !f) {
-        free(s);
-        free(f);
+    double *v = malloc(sizeof(double) * (size_t)n * N_OUT),
+           *work = malloc(sizeof(double) * (size_t)riccati_work_size(ORDER, N_OUT, n));
+    if (!v || !work) {
+        free(v);
+        free(work);
         return 1;
     }
-    double pulled[ORDER], bs[N_OUT], x[ORDER] = {0.0}, next_x[ORDER], kx[N_OUT];
-    for (long k = n - 1; k >= 0; k--) {
-        for (int j = 0; j < ORDER; j++) {  /* C^T e[k + 1] */
-            double sum = 0.0;
-            for (int o = 0; o < N_REF; o++) sum += m->e[k + 1][o] * RC[o][j];
-            pulled[j] = sum;
-        }
-        double *sk = s + k * ORDER;
-        if (k == n - 1) {
-            for (int j = 0; j < ORDER; j++) sk[j] = pulled[j];
-        } else {  /* s[k] = A^T s[k+1] - K_(k+1)^T (B^T s[k+1]) + C^T e[k+1] */
-            const double *s1 = s + (k + 1) * ORDER;
-            for (int i = 0; i < N_OUT; i++) {
-                double sum = 0.0;
-                for (int j = 0; j < ORDER; j++) sum += RB[j][i] * s1[j];
-                bs[i] = sum;
-            }
-            for (int j = 0; j < ORDER; j++) {
-                double at = 0.0, kt = 0.0;
-                for (int r = 0; r < ORDER; r++) at += RA[r][j] * s1[r];
-                for (int i = 0; i < N_OUT; i++) kt += RGAINS[k + 1][i][j] * bs[i];
-                sk[j] = at - kt + pulled[j];
-            }
-        }
-        for (int i = 0; i < N_OUT; i++) {
-            double sum = 0.0;
-            for (int j = 0; j < ORDER; j++) sum += RSOLVES[k][i][j] * sk[j];
-            f[k * N_OUT + i] = sum;
-        }
-    }
+    riccati_step(&RA[0][0], &RB[0][0], &RC[0][0], &RGAINS[0][0][0], &RSOLVES[0][0][0], ORDER, N_OUT, N_REF, n,
+                 &m->e[1][0], N_REF, v, work);
     for (long k = 0; k < n; k++) {
-        for (int i = 0; i < N_OUT; i++) {
-            double sum = 0.0;
-            for (int j = 0; j < ORDER; j++) sum += RGAINS[k][i][j] * x[j];
-            kx[i] = sum;
-            m->next[k][i] = m->u[k][i] + (f[k * N_OUT + i] - sum);
-        }
-        for (int j = 0; j < ORDER; j++) {  /* x[k+1] = A x - B (K_k x) + B f[k] */
-            double ax = 0.0, bkx = 0.0, bf = 0.0;
-            for (int r = 0; r < ORDER; r++) ax += RA[j][r] * x[r];
-            for (int i = 0; i < N_OUT; i++) {
-                bkx += RB[j][i] * kx[i];
-                bf += RB[j][i] * f[k * N_OUT + i];
-            }
-            next_x[j] = ax - bkx + bf;
-        }
-        memcpy(x, next_x, sizeof(x));
+        for (int i = 0; i < N_OUT; i++) m->next[k][i] = m->u[k][i] + v[k * N_OUT + i];
     }
     for (int i = 0; i < N_OUT; i++) m->next[n][i] = m->next[n - 1][i];
-    free(s);
-    free(f);
+    free(v);
+    free(work);
     return 0;
 }
 
