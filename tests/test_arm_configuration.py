@@ -48,6 +48,11 @@ def test_only_an_fmu_built_from_the_arms_model_is_the_arm(fmus, foreign_fmus, tm
                 assert b"SomeoneElses" in data
             target.writestr(item, data)
     assert not any(is_arm(p) for p in (foreign_fmus["msd"], not_fmu, other, tmp_path / "missing.fmu", tmp_path, 3))
+    # a configuration of the arm loads before the arm is built (as in a fresh clone); opening it says how to build it
+    unbuilt = tmp_path / "build" / "fmi3" / "FlexibleArm.fmu"
+    assert is_arm(unbuilt) and from_dict({"plant": {"fmu": str(unbuilt)}}).plant.inputs == ["tau"]
+    with pytest.raises(PlantError, match="does not exist: build the flexible arm"):
+        FmuPlant(options=from_dict({"plant": {"fmu": str(unbuilt)}}).plant)
 
 
 def test_another_fmu_has_no_recorded_output_or_disturbance_by_default(foreign_fmus, tmp_path):

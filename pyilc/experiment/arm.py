@@ -44,15 +44,24 @@ parameter of each output's velocity (from its modal data), N.m^-1 s^-2 rad."""
 
 def is_arm(fmu: Any) -> bool:
     """Whether ``fmu`` is the path of an FMU built from the arm's model (its
-    model description says so); False for anything that is not an FMU pyilc
-    can read, which the plant refuses with the reason when it opens.
+    model description says so). A path with no file yet is the arm's where
+    its name is the one the builder gives the arm (``FlexibleArm.fmu``), so
+    that a configuration of the arm loads before the arm is built (opening
+    it then says how to build it); anything else that is not an FMU pyilc
+    can read is not the arm, and the plant refuses it with the reason.
 
     Examples
     --------
     >>> is_arm("build/fmi3/FlexibleArm.fmu"), is_arm("build/fmi2/PDController.fmu"), is_arm("nothere.fmu")
     (True, False, False)
+    >>> is_arm("not/built/yet/FlexibleArm.fmu")
+    True
     """
-    if not isinstance(fmu, (str, Path)) or not Path(fmu).is_file():
+    if not isinstance(fmu, (str, Path)):
+        return False
+    if not Path(fmu).exists():
+        return Path(fmu).name == Path(ARM_FMU).name
+    if not Path(fmu).is_file():
         return False
     try:
         description = read_fmu_description(fmu)
