@@ -25,8 +25,8 @@ FILTER = FOLDER / "ilc_filter.h"
 """scipy.signal's second-order-section filter and its zero-phase form with odd extension (``pyilc.butterworth``)."""
 
 SIGNALS = FOLDER / "ilc_signals.h"
-"""The derivative, the angle between two vectors and the error measures (``pyilc.signals``' derivative, cos_angle
-and error_measures), the learner's."""
+"""The lead's sample, the derivative, the angle between two vectors and the error measures (``pyilc.signals``'
+lead, derivative, cos_angle and error_measures), the learner's."""
 
 RICCATI = FOLDER / "ilc_riccati.h"
 """Norm-optimal ILC's update by its Riccati recursion (``pyilc.laws.realization.RiccatiTracker.step``)."""

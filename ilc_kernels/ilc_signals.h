@@ -1,6 +1,8 @@
 /* The trial-domain signal operations of a learning update and of a trial's
  * history row, once for every C that needs them (the learner FMU).
  *
+ * lead_index: the sample pyilc.signals.lead(x, lead) takes its k-th value
+ * from, of n: k + lead, the last sample held at the end.
  * derivative_at: np.gradient(x, h) at sample k of a column of n >= 2
  * samples, stride apart (pyilc.signals.derivative): the central difference
  * inside, one-sided at the ends; numpy's operations, so its value to the
@@ -16,6 +18,11 @@
 #define ILC_SIGNALS_H
 
 #include <math.h>
+
+static inline long lead_index(long k, long lead, long n)
+{
+    return k + lead < n ? k + lead : n - 1;
+}
 
 static inline double derivative_at(const double *x, long n, long stride, long k, double h)
 {

@@ -75,7 +75,7 @@ def test_every_c_that_runs_a_kernel_includes_the_one_header_and_has_no_copy():
         for header in headers:
             assert f'#include "{header}"' in text, (path, header)
         assert not re.search(r"if \(u < U_MIN\[i\]\)|\* de\b|proportional \+=|x_new =|dot \+=|sum \+= e|"
-                             r"/ \(2\.0 \* STEP_SIZE\)|RGAINS\[k", text), path
+                             r"/ \(2\.0 \* STEP_SIZE\)|RGAINS\[k|k \+ LEAD <", text), path
     assert all(f'#include "{h.name}"' in compiled.C_SOURCE for h in compiled.LOOP.headers)
     assert f'#include "{ilc_kernels.FILTER.name}"' in butterworth.C_SOURCE and "x_new =" not in butterworth.C_SOURCE
     assert "proportional +=" not in compiled.C_SOURCE and "u_min[i]) u[i] =" not in compiled.C_SOURCE
@@ -92,6 +92,7 @@ def test_the_native_modules_build_with_the_kernels():
 
 
 SIGNAL_KERNELS = """
+long test_lead_index(long k, long lead, long n);
 double test_derivative_at(const double *x, long n, long stride, long k, double h);
 double test_cos_angle_of(const double *a, const double *b, long n);
 double test_root_mean_square_of(const double *x, long n, long stride);
@@ -105,6 +106,7 @@ def signal_kernels():
     is its user in C; pyilc computes these in numpy)."""
     source = """
 #include "ilc_signals.h"
+long test_lead_index(long k, long lead, long n) { return lead_index(k, lead, n); }
 double test_derivative_at(const double *x, long n, long stride, long k, double h) { return derivative_at(x, n, stride, k, h); }
 double test_cos_angle_of(const double *a, const double *b, long n) { return cos_angle_of(a, b, n); }
 double test_root_mean_square_of(const double *x, long n, long stride) { return root_mean_square_of(x, n, stride); }
@@ -130,6 +132,14 @@ def test_the_derivative_kernel_is_numpys_gradient_to_the_last_bit(signal_kernels
     got = np.array([[lib.test_derivative_at(first + c, len(table), 3, k, h) for c in range(3)]
                     for k in range(len(table))])
     assert np.array_equal(got, expected)
+
+
+@pytest.mark.parametrize("lead", [0, 1, 37, 199, 200, 5000])
+def test_the_lead_kernel_takes_the_samples_pyilcs_lead_does(signal_kernels, lead):
+    """Every sample of a 200-sample signal led by none, some, all but one, all and more than all of its samples."""
+    x = np.random.default_rng(lead).standard_normal(200)
+    taken = [signal_kernels.lib.test_lead_index(k, lead, len(x)) for k in range(len(x))]
+    assert np.array_equal(x[taken], signals.lead(x, lead))
 
 
 def test_the_angle_kernel_is_pyilcs_cos_angle(signal_kernels):

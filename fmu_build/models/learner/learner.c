@@ -676,7 +676,7 @@ static void pd_update(ModelData *m, const double *reals, double f)
         }
     }
     for (long k = 0; k < N_SAMPLES; k++) {
-        long from = k + LEAD < N_SAMPLES ? k + LEAD : N_SAMPLES - 1;  /* the lead holds the last value */
+        long from = lead_index(k, LEAD, N_SAMPLES);  /* the lead holds the last value */
         for (int i = 0; i < N_OUT; i++) m->next[k][i] = m->u[k][i] + f * m->term[from][i];
     }
 }
