@@ -337,29 +337,29 @@ def validate(config: RunConfig) -> RunConfig:
     require(not both, f"{', '.join(both)} is named as an input and an output")
     require(p.disturbance not in p.inputs, f"plant.disturbance = {p.disturbance!r} is also one of plant.inputs")
     require(bool(p.disturbance) or config.disturbance_amplitude == 0,
-             f"disturbance_amplitude = {config.disturbance_amplitude} needs an input for it: plant.disturbance is \"\"")
+            f"disturbance_amplitude = {config.disturbance_amplitude} needs an input for it: plant.disturbance is \"\"")
     require(len(law.feedback_outputs) == len(p.tracked),
-             f"law.feedback_outputs = {law.feedback_outputs} must name one output per tracked output "
-             f"({len(p.tracked)}: {p.tracked}); output j's reference is used for feedback output j")
+            f"law.feedback_outputs = {law.feedback_outputs} must name one output per tracked output "
+            f"({len(p.tracked)}: {p.tracked}); output j's reference is used for feedback output j")
     lower, upper = p.limits_per_input()
     for k, name in enumerate(p.inputs):
         require(lower[k] < upper[k], f"plant.input_min = {lower[k]!r} must be below plant.input_max = {upper[k]!r} "
-                 f"(input {name})")
+                f"(input {name})")
     rates = p.per_input("input_rate_max")
     for name, rate in zip(p.inputs, rates):
         require(rate > 0, f"plant.input_rate_max = {rate!r} must be > 0 (input {name}'s unit per second; inf for "
-                 "none)")
+                "none)")
     problem = p.grid_and_choices_problem()
     require(not problem, problem)
     steps = p.stop_time / p.step_size
     require(steps <= MAX_STEPS, f"plant.stop_time / plant.step_size = {steps:.4g} steps is above the limit of "
-             f"{MAX_STEPS:.0e} per trial (each trial keeps every sample in memory)")
+            f"{MAX_STEPS:.0e} per trial (each trial keeps every sample in memory)")
     require(abs(steps - round(steps)) <= 1e-9 * steps,
-             f"plant.step_size = {p.step_size} s does not divide plant.stop_time = {p.stop_time} s "
-             f"({steps:.6g} steps); the horizon would become {round(steps) * p.step_size:.10g} s")
+            f"plant.step_size = {p.step_size} s does not divide plant.stop_time = {p.stop_time} s "
+            f"({steps:.6g} steps); the horizon would become {round(steps) * p.step_size:.10g} s")
     require(r.kind in REFERENCES, f"reference.kind = {r.kind!r} must be one of {', '.join(REFERENCES)}")
     require(bool(np.all(_per_output(r.period, len(p.tracked), "reference.period") > 0)),
-             f"reference.period = {r.period} must be > 0 s")
+            f"reference.period = {r.period} must be > 0 s")
     _per_output(r.amplitude, len(p.tracked), "reference.amplitude")
     require(r.blend_time > 0, f"reference.blend_time = {r.blend_time} must be > 0 s")
     if r.kind == "csv":
@@ -373,24 +373,24 @@ def validate(config: RunConfig) -> RunConfig:
     require(not conflict, conflict)
     entry = law_entry(law.name)
     require(set(law.options) == set(entry.options), f"law.options has {', '.join(law.options) or 'no keys'}; law "
-             f"{law.name!r} has {', '.join(entry.options) or 'none'} (a LawConfig whose name changed keeps the "
-             "options of its law of before: build it anew)")
+            f"{law.name!r} has {', '.join(entry.options) or 'none'} (a LawConfig whose name changed keeps the "
+            "options of its law of before: build it anew)")
     require(law.lead_samples >= 0, f"law.lead_samples = {law.lead_samples} must be >= 0")
     n_steps = int(round(p.stop_time / p.step_size))
     require(law.lead_samples < n_steps, f"law.lead_samples = {law.lead_samples} must be below the number of "
-             f"steps {n_steps} (plant.stop_time / plant.step_size)")
+            f"steps {n_steps} (plant.stop_time / plant.step_size)")
     require(0 <= law.feedback_delay_samples < n_steps,
-             f"law.feedback_delay_samples = {law.feedback_delay_samples} must be in [0, {n_steps}) samples")
+            f"law.feedback_delay_samples = {law.feedback_delay_samples} must be in [0, {n_steps}) samples")
     require(law.q_order >= 1, f"law.q_order = {law.q_order} must be >= 1")
     nyquist = 0.5 / p.step_size
     require(0 <= law.q_cutoff_hz < nyquist,
-             f"law.q_cutoff_hz = {law.q_cutoff_hz} must be in [0, {nyquist:g}) Hz (0 = no Q filter)")
+            f"law.q_cutoff_hz = {law.q_cutoff_hz} must be in [0, {nyquist:g}) Hz (0 = no Q filter)")
     require(law.linearisation == "pulse" or law.name in TRAJECTORY_LAWS,
-             f"law.options.linearisation = {law.linearisation!r} is for {' and '.join(TRAJECTORY_LAWS)} ILC, not "
-             f"law.name = {law.name!r}")
+            f"law.options.linearisation = {law.linearisation!r} is for {' and '.join(TRAJECTORY_LAWS)} ILC, not "
+            f"law.name = {law.name!r}")
     require(config.trials >= 1, f"trials = {config.trials} must be >= 1")
     require(config.divergence_bound > 0,
-             f"divergence_bound = {config.divergence_bound} must be > 0 (in the tracked outputs' unit)")
+            f"divergence_bound = {config.divergence_bound} must be > 0 (in the tracked outputs' unit)")
     require(config.seed >= 0, f"seed = {config.seed} must be >= 0 (a seed of numpy's random generators)")
     require(config.noise_std >= 0, f"noise_std = {config.noise_std} must be >= 0 (in the tracked outputs' unit)")
     gains = {k: gain_matrix(getattr(law, k), len(p.inputs), len(p.tracked), f"law.{k}") for k in GAIN_KEYS}
@@ -512,8 +512,8 @@ def _lead_in_samples(values: dict[str, Any], plant: PlantOptions, origin: str) -
         return {**values, "lead_samples": 0}  # validate names the step size
     samples = int(round(lead_time / h))
     require(samples < plant.n_steps, f"law.lead_time = {lead_time!r} s{where} is {samples} samples at plant.step_size "
-             f"= {h} s: it must be below the horizon, plant.stop_time = {plant.stop_time} s; give law.lead_time or "
-             "law.lead_samples")
+            f"= {h} s: it must be below the horizon, plant.stop_time = {plant.stop_time} s; give law.lead_time or "
+            "law.lead_samples")
     return {**values, "lead_samples": samples}
 
 
@@ -594,7 +594,7 @@ def _law_options(entry: LawEntry, given: Any) -> dict[str, Any]:
         option = entry.option(key)
         value = options[key] = _check_value(f"law.options.{key}", option.default, given.get(key, option.default))
         require(not option.choices or value in option.choices,
-                 f"law.options.{key} = {value!r} must be one of {', '.join(option.choices)}")
+                f"law.options.{key} = {value!r} must be one of {', '.join(option.choices)}")
     return options
 
 

@@ -521,10 +521,10 @@ def _check_model_update(config) -> None:
     norm-optimal ILC's pulses (gradient ILC on pulses steps along one model or plant experiments)."""
     options = config.law.options
     require(options["model_update"] == "once" or config.law.name == "norm-optimal"
-             or options["linearisation"] == "trajectory",
-             f"law.options.model_update = {options['model_update']!r} is for norm-optimal ILC, and {config.law.name} "
-             "ILC with law.options.linearisation = \"trajectory\" (on the pulse model it identifies once or runs "
-             "plant experiments)")
+            or options["linearisation"] == "trajectory",
+            f"law.options.model_update = {options['model_update']!r} is for norm-optimal ILC, and {config.law.name} "
+            "ILC with law.options.linearisation = \"trajectory\" (on the pulse model it identifies once or runs "
+            "plant experiments)")
 
 
 def _check_norm_optimal(config) -> None:
@@ -532,7 +532,7 @@ def _check_norm_optimal(config) -> None:
     require(options["weight"] > 0, f"law.options.weight = {options['weight']} must be > 0 (times |G|_2^2)")
     nyquist = 0.5 / config.plant.step_size
     require(0 <= options["q_cutoff_hz"] < nyquist, f"law.options.q_cutoff_hz = {options['q_cutoff_hz']} must be "
-             f"in [0, {nyquist:g}) Hz (0 = no Q filter)")
+            f"in [0, {nyquist:g}) Hz (0 = no Q filter)")
     _check_model_update(config)
 
 
@@ -540,7 +540,7 @@ def _check_gradient(config) -> None:
     options = config.law.options
     if "step" in options:
         require(0 < options["step"] < 2, f"law.options.step = {options['step']} must be in (0, 2) (times "
-                 "1 / |G|^2; from 2 on the error grows along the plant's largest singular value)")
+                "1 / |G|^2; from 2 on the error grows along the plant's largest singular value)")
     if "model_update" in options:
         _check_model_update(config)
     _refuse_rate_limits(config)
