@@ -354,6 +354,7 @@ def learner_spec(learner: Learner, work_dir: Path) -> ModelSpec:
     documentation.write_text(_documentation(c, tuple(variables)))
     feedthrough = ({flat_name(d.name): tuple(flat_name(c.measures[j].name) for j in c.fed_back) for d in c.drives}
                    if c.delay == 0 and c.fed_back else {})
-    return ModelSpec(MODEL_IDENTIFIER, c.description, tuple(variables), (MODEL_DIR / "learner.c", PD_FEEDBACK, LIMITS, FILTER, RICCATI, SIGNALS, header),
-                     documentation, DefaultExperiment(0.0, (c.samples - 1) * c.step_size, c.step_size), "1.0",
+    sources = (MODEL_DIR / "learner.c", PD_FEEDBACK, LIMITS, FILTER, RICCATI, SIGNALS, header)
+    return ModelSpec(MODEL_IDENTIFIER, c.description, tuple(variables), sources, documentation,
+                     DefaultExperiment(0.0, (c.samples - 1) * c.step_size, c.step_size), "1.0",
                      feedthrough=feedthrough)

@@ -24,7 +24,7 @@ FILTER = ilc_kernels.FILTER
 RICCATI = ilc_kernels.RICCATI
 """Norm-optimal ILC's Riccati recursion in C (the kernel library's), the learner's."""
 SIGNALS = ilc_kernels.SIGNALS
-"""The derivative, the angle and the error measures in C (the kernel library's), the learner's."""
+"""The lead's sample, the derivative, the angle and the error measures in C (the kernel library's), the learner's."""
 
 
 @dataclass(frozen=True)

@@ -101,5 +101,6 @@ def arm_plant_options(**changes: Any) -> PlantOptions:
     ('build/fmi2/FlexibleArm.fmu', ['tau'], ['tip_angle'], ['hub_angle'], 1000)
     """
     field_of = {key: name for name, key in TOML_KEYS.items()}  # plant.outputs is the field tracked
-    arm = {field_of.get(key, key): list(value) if isinstance(value, list) else value for key, value in ARM_PLANT.items()}
+    arm = {field_of.get(key, key): list(value) if isinstance(value, list) else value
+           for key, value in ARM_PLANT.items()}
     return PlantOptions(**{**arm, **changes})

@@ -576,13 +576,15 @@ output); ``model``, the identified pulse responses; ``auto``, plant where it app
 
 _MODEL_OPTIONS = {
     "model_update": LawOption(
-        MODEL_UPDATES[0], "When the law identifies its model (``MODEL_UPDATES``): ``once``, before the first trial, about the "
+        MODEL_UPDATES[0],
+        "When the law identifies its model (``MODEL_UPDATES``): ``once``, before the first trial, about the "
         "first trial's input; or ``every-trial``, again before every update, about the input the last trial applied "
         "(Newton-like ILC on a nonlinear plant: each update solves on the linearisation where the plant now is; its "
         "experiments are counted in ``history.csv``'s ``experiments``). Gradient ILC takes it on the trajectory "
         "model only.", MODEL_UPDATES),
     "linearisation": LawOption(
-        LINEARISATIONS[0], "The model (``LINEARISATIONS``): ``pulse``, pulse responses about one input, time-invariant; or "
+        LINEARISATIONS[0],
+        "The model (``LINEARISATIONS``): ``pulse``, pulse responses about one input, time-invariant; or "
         "``trajectory``, the lifted Jacobian dy/du along the trial about its input (one simulation per sample and "
         "input, from the FMU state saved there where the FMU can save states). With ``model_update = "
         "\"every-trial\"``, linearised along every trial: Newton-type ILC, each update safeguarded (a step whose "

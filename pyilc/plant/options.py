@@ -178,7 +178,7 @@ class PlantOptions:
         values = [float(value)] * m if not isinstance(value, list) else [float(v) for v in value]
         if len(values) != m:
             raise ConfigError(f"plant.{key} = {value!r} must be a number or {m} values, one per driven input "
-                             f"({', '.join(self.inputs)})")
+                              f"({', '.join(self.inputs)})")
         return values
 
     def limits_per_input(self) -> tuple[list[float], list[float]]:
