@@ -62,20 +62,20 @@ def paired(command, baseline: list[str], repeat: int) -> tuple[list[float], list
 
 # Drawing, timed inside a fresh process after its imports (the first figure
 # pays matplotlib's first use, as in a run): the default run's two figures of
-# a finished run folder, and two figures with one axes and a three-point line,
-# the least any two figures cost in matplotlib.
+# a finished run folder without them (the arm's: its tip angle, rad), and two
+# figures with one axes and a three-point line, the least any two figures
+# cost in matplotlib.
 DRAW_RUN_FIGURES = """
 import sys, time
 from pathlib import Path
 from pyilc.run.history import RunHistory
-from pyilc.run.plots import plot_tracking, save
+from pyilc.run.plots import save_run_figures
 from pyilc.run.rundir import RunFolder
 import matplotlib.figure, matplotlib.backends.backend_agg
 run = Path(sys.argv[1])
-history = RunHistory.from_csv(run / "history.csv")
+history = RunHistory.from_csv(run / "history.csv", unit="rad")
 start = time.perf_counter()
-save(history.plot("run"), run / "again_convergence.png")
-plot_tracking(RunFolder(run), [m.trial for m in history], run / "again_tracking.png", {"tip_angle": "rad"})
+save_run_figures(RunFolder(run), history, "ocl-pd-beta", {"tip_angle": "rad"})
 print(time.perf_counter() - start)
 """
 DRAW_MINIMAL_FIGURES = """

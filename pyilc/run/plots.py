@@ -126,6 +126,15 @@ def plot_tracking(folder, trials: list[int], path: Path, units: dict[str, str]) 
     save(fig, path)
 
 
+def save_run_figures(folder, history, label: str, units: dict[str, str]) -> None:
+    """A run folder's two figures, ``convergence.png`` (``history``, a
+    ``RunHistory``, drawn as ``label``) and ``tracking.png`` (the tracked
+    outputs ``units`` names, with their units, for its first, middle and
+    last trial), into ``folder`` (a ``RunFolder``)."""
+    save(history.plot(label), folder.path / "convergence.png")
+    plot_tracking(folder, [m.trial for m in history], folder.path / "tracking.png", units)
+
+
 def sweep_figure(rows: list[dict]):
     """Robustness: final RMS against the first swept plant parameter (else
     the first swept key), one line per law and setting of the other keys;

@@ -24,7 +24,7 @@ from ..laws.registry import TRAJECTORY_LAWS, law_entry
 from ..model.trajectory import linearisation_bytes
 from ..signals import ErrorMeasures
 from .history import RunHistory, TrialMetrics
-from .plots import plot_tracking, save as save_figure
+from .plots import save_run_figures
 from .rundir import RunFolder, file_hashes
 
 
@@ -315,9 +315,8 @@ class IlcRun:
         self.folder.write_summary(summary)
         if not plots:
             return
-        save_figure(result.history.plot(cfg.law.name), self.out_dir / "convergence.png")
-        plot_tracking(self.folder, [m.trial for m in result.metrics], self.out_dir / "tracking.png",
-                      {name: result.units.get(name, "") for name in cfg.plant.tracked})
+        save_run_figures(self.folder, result.history, cfg.law.name,
+                         {name: result.units.get(name, "") for name in cfg.plant.tracked})
 
 
 def _defined(value, where: str, undefined: list[str]):
