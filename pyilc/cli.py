@@ -189,9 +189,10 @@ def _report(result: RunResult, outputs: list[str]) -> None:
     print(f"{result.out_dir}: {len(result.metrics)} trials; RMS error {m0.rms_error:.4g} -> {mN.rms_error:.4g}{u} "
           f"({m0.rms_error / mN.rms_error:.3g}x; {result.zero_input.rms_error / mN.rms_error:.3g}x against "
           f"{result.zero_input.rms_error:.4g}{u} with no input), max |e| {m0.max_abs_error:.4g} -> "
-          f"{mN.max_abs_error:.4g}{u}" + (f", RMS after 0.5 s {m0.rms_error_after_half_s:.4g} -> "
-                                         f"{mN.rms_error_after_half_s:.4g}{u}"
-                                         if math.isfinite(mN.rms_error_after_half_s) else ""))
+          f"{mN.max_abs_error:.4g}{u}" + (f", RMS after {result.history.settled_after_s:g} s "
+                                         f"{m0.rms_error_settled:.4g} -> "
+                                         f"{mN.rms_error_settled:.4g}{u}"
+                                         if math.isfinite(mN.rms_error_settled) else ""))
 
 
 def cmd_run(args: argparse.Namespace) -> int:

@@ -214,25 +214,27 @@ def cos_angle(error: np.ndarray, output_change: np.ndarray) -> float:
 
 
 SETTLED_AFTER_S = 0.5
-"""The "after 0.5 s" measures leave out the start of a trial, where the
-paper's sine (non-zero velocity at t = 0) cannot be followed from rest."""
+"""The default start of the settled measures, s (the run configuration's
+``settled_after_s``): they leave out the start of a trial, where the paper's
+sine (non-zero velocity at t = 0) cannot be followed from rest."""
 
 
 @dataclass
 class ErrorMeasures:
     """Size of one trial's error, in the outputs' unit (rad for the arm):
-    over the whole trial and from ``SETTLED_AFTER_S`` on (NaN for a trial
-    that ends before); for several outputs over all samples of all of them."""
+    over the whole trial and settled, from ``settled_after_s`` on (NaN for a
+    trial that ends before); for several outputs over all samples of all of
+    them."""
 
     rms_error: float
     max_abs_error: float
-    rms_error_after_half_s: float
-    max_abs_error_after_half_s: float
+    rms_error_settled: float
+    max_abs_error_settled: float
 
 
-def error_measures(e: np.ndarray, time: np.ndarray) -> ErrorMeasures:
+def error_measures(e: np.ndarray, time: np.ndarray, settled_after_s: float = SETTLED_AFTER_S) -> ErrorMeasures:
     """RMS and max |e| of the error e (N+1,) or (N+1, p) on the time grid,
-    whole and settled (from ``SETTLED_AFTER_S`` on).
+    whole and settled (the samples at ``settled_after_s`` and after).
 
     Parameters
     ----------
@@ -240,21 +242,26 @@ def error_measures(e: np.ndarray, time: np.ndarray) -> ErrorMeasures:
         The error, the outputs' unit.
     time : ndarray, shape (N+1,)
         The grid, s.
+    settled_after_s : float
+        Where the settled measures start, s.
 
     Returns
     -------
     ErrorMeasures
-        ``rms_error``, ``max_abs_error`` and the same from 0.5 s on
-        (``rms_error_after_half_s``, ``max_abs_error_after_half_s``).
+        ``rms_error``, ``max_abs_error`` and the same from
+        ``settled_after_s`` on (``rms_error_settled``,
+        ``max_abs_error_settled``).
 
     Examples
     --------
     >>> t = np.array([0.0, 0.25, 0.5, 0.75])
     >>> m = error_measures(np.array([4.0, -2.0, 1.0, 1.0]), t)
-    >>> round(m.rms_error, 4), m.max_abs_error, m.rms_error_after_half_s  # sqrt(22 / 4); the last two samples
+    >>> round(m.rms_error, 4), m.max_abs_error, m.rms_error_settled  # sqrt(22 / 4); the last two samples
     (2.3452, 4.0, 1.0)
+    >>> error_measures(np.array([4.0, -2.0, 1.0, 1.0]), t, settled_after_s=0.25).max_abs_error_settled
+    2.0
     """
-    settled = e[np.asarray(time) >= SETTLED_AFTER_S]
+    settled = e[np.asarray(time) >= settled_after_s]
     return ErrorMeasures(root_mean_square(e), float(np.abs(e).max()),
                          root_mean_square(settled) if settled.size else float("nan"),
                          float(np.abs(settled).max()) if settled.size else float("nan"))

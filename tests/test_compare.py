@@ -15,7 +15,8 @@ from pyilc.run.history import RunHistory
 @pytest.fixture(scope="module")
 def comparison(fmus, tmp_path_factory) -> tuple[Comparison, object]:
     out = tmp_path_factory.mktemp("compare")
-    data = {"trials": 3, "plant": {"fmu": str(fmus[2]), "stop_time": 1.0, "input_rate_max": 50.0},
+    data = {"trials": 3, "settled_after_s": 0.4,
+            "plant": {"fmu": str(fmus[2]), "stop_time": 1.0, "input_rate_max": 50.0},
             "law": {"lead_samples": 50}}
     seen = []
     result = compare_laws(data, ["pd", "p", "gradient-cg"], out, plots=False,
@@ -42,6 +43,8 @@ def test_the_tables_are_each_runs_own_records(comparison, tmp_path):
         mine = [r for r in rows if r["law"] == name]
         assert [float(r["rms_error"]) for r in mine] == list(history.rms_error)
         assert [float(r["max_abs_error"]) for r in mine] == list(history.max_abs_error)
+        assert history.settled_after_s == 0.4  # the configuration's, which compare.csv's settled column carries
+        assert [float(r["rms_error_after_0.4s"]) for r in mine] == list(history.rms_error_settled)
     summary = {r["law"]: r for r in csv.DictReader(written[1].open())}
     assert float(summary["p"]["rms_final"]) == result.results["p"].history.rms_error[-1]
 
@@ -52,6 +55,7 @@ def test_the_figure_draws_every_law_and_the_table_every_law_a_line(comparison):
     max_axis, rms_axis = figure.axes
     assert [line.get_label() for line in max_axis.lines] == ["pd", "p"]
     assert list(max_axis.lines[1].get_ydata()) == list(result.results["p"].history.max_abs_error)
-    assert len(rms_axis.lines) == 4  # RMS and RMS after 0.5 s of each law
+    assert len(rms_axis.lines) == 4  # RMS and RMS after settled_after_s of each law
+    assert rms_axis.get_title() == "RMS error per trial (dotted: after the first 0.4 s)"
     table = result.table().splitlines()
     assert [line.split()[0] for line in table[1:3]] == ["pd", "p"] and table[-1].startswith("(RMS errors in rad")

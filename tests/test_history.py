@@ -36,7 +36,7 @@ def test_the_history_columns_are_the_csv_columns(finished_run):
     assert len(history) == 5 and history.outputs == ["tip_angle"] and history.unit == "rad"
     np.testing.assert_array_equal(history.trial, [0, 1, 2, 3, 4])
     for column, key in (("rms_error", "rms_error"), ("max_abs_error", "max_abs_error"),
-                        ("rms_error_after_half_s", "rms_error_after_0.5s"), ("cos_beta", "cos_beta"),
+                        ("rms_error_settled", "rms_error_after_0.5s"), ("cos_beta", "cos_beta"),
                         ("factor", "factor"), ("wall_s", "wall_s")):
         np.testing.assert_array_equal(getattr(history, column), [float(r[key]) for r in rows], err_msg=column)
     rms, peak = history.per_output("tip_angle")
@@ -63,6 +63,42 @@ def test_from_csv_names_a_torn_row(finished_run, tmp_path):
     (tmp_path / "torn.csv").write_text("\n".join(lines) + "\n")
     with pytest.raises(ValueError, match="row 4 is not a whole row"):
         RunHistory.from_csv(tmp_path / "torn.csv")
+
+
+def test_settled_after_s_names_the_settled_columns_and_starts_them(fmus, tmp_path):
+    """settled_after_s = 0.25 on a 1 s run: history.csv's settled columns are named after it and hold the RMS and
+    max |e| of reference - y over the samples from t = 0.25 s on, computed here from the trial file (not the
+    0.5 s ones, which differ); the history reads back with it, the figure and summary say it, and a resume with
+    another value is refused."""
+    import json
+
+    from pyilc.errors import ConfigError, RunFolderError
+    from pyilc.run.rundir import RunFolder
+    data = {"trials": 2, "settled_after_s": 0.25, "plant": {"fmu": str(fmus[2]), "stop_time": 1.0, "step_size": 2e-3}}
+    result = IlcRun(cfgmod.for_law(data, "ocl-pd-beta"), tmp_path / "run").run(progress=False, plots=False)
+    with (tmp_path / "run" / "history.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    trial = RunFolder(tmp_path / "run").load_trial(1)
+    e = (trial["reference"] - trial["y"])[:, 0]
+    after = e[trial["time"] >= 0.25]
+    assert after.size == 376  # samples 125 .. 500 of 2 ms
+    assert float(rows[1]["rms_error_after_0.25s"]) == pytest.approx(np.sqrt(np.mean(after ** 2)), rel=1e-14)
+    assert float(rows[1]["max_abs_error_after_0.25s"]) == np.abs(after).max()
+    half = e[trial["time"] >= 0.5]
+    assert abs(float(rows[1]["rms_error_after_0.25s"]) - np.sqrt(np.mean(half ** 2))) > 1e-3
+    back = RunHistory.from_csv(tmp_path / "run" / "history.csv", unit="rad")
+    assert back.settled_after_s == 0.25 and back == result.history
+    assert "after the first 0.25 s" in back.plot().axes[1].get_title()
+    IlcRun(cfgmod.for_law(data, "ocl-pd-beta"), tmp_path / "run").run(progress=False, plots=False)
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["rms_after_0.25s_reduction"] == pytest.approx(
+        result.history.rms_error_settled[0] / result.history.rms_error_settled[-1], rel=1e-15)
+    with pytest.raises(RunFolderError, match="another configuration"):
+        IlcRun(cfgmod.for_law({**data, "settled_after_s": 0.5, "trials": 3}, "ocl-pd-beta"),
+               tmp_path / "run").run(progress=False, plots=False)
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(ConfigError, match=rf"settled_after_s = {bad} must be a finite"):
+            cfgmod.for_law({**data, "settled_after_s": bad}, "ocl-pd-beta")
 
 
 def test_plot_draws_the_convergence_figure_of_the_records(finished_run, tmp_path):

@@ -26,6 +26,7 @@ from pyilc.errors import ConfigError
 from pyilc.experiment.config import for_law
 from pyilc.export.learner import build_learner
 from pyilc.run.history import RunHistory
+from pyilc.run.rundir import RunFolder
 from pyilc.run.runner import IlcRun
 
 TRIALS = 30
@@ -142,6 +143,27 @@ def test_norm_optimal_ilc_learns_inside_the_learner_as_in_pyilc_run(fmus, tmp_pa
     with pytest.raises(ConfigError, match="the learner does not run norm-optimal ILC's constrained update"):
         build_learner(limited, tmp_path / "limited")
     assert not (tmp_path / "limited").exists()
+
+
+def test_the_learner_starts_its_settled_columns_at_the_configurations_settled_after_s(fmus, tmp_path):
+    """settled_after_s = 1.2345 s (between samples: from sample 1235 on): the store's history.csv names its settled
+    columns after it and holds pyilc run's settled RMS and max |e| to 1e-9, which differ from the 0.5 s ones."""
+    config = configuration(fmus[2], "ocl-pd-beta")
+    config.trials, config.settled_after_s = 3, 1.2345
+    build = build_learner(config, tmp_path / "learner")
+    expected = IlcRun(config, tmp_path / "run").run(progress=False, plots=False).history
+    for _ in range(3):
+        simulate(build, 2, tmp_path / "store", config)
+    header = (tmp_path / "store" / "history.csv").read_text().partition("\n")[0].split(",")
+    assert header[3:5] == ["rms_error_after_1.2345s", "max_abs_error_after_1.2345s"]
+    got = store_history(tmp_path / "store")
+    assert got.settled_after_s == 1.2345
+    np.testing.assert_allclose(got.rms_error_settled, expected.rms_error_settled, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(got.max_abs_error_settled, expected.max_abs_error_settled, rtol=1e-9, atol=0)
+    trial = RunFolder(tmp_path / "run").load_trial(2)
+    e = (trial["reference"] - trial["y"])[:, 0]
+    assert np.count_nonzero(trial["time"] >= 1.2345) == 766  # samples 1235 .. 2000
+    assert abs(got.rms_error_settled[2] / np.sqrt(np.mean(e[trial["time"] >= 0.5] ** 2)) - 1) > 1e-2
 
 
 def test_a_diverging_trial_is_recorded_and_stops_the_learning_as_in_pyilc_run(fmus, tmp_path):

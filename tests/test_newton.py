@@ -196,8 +196,8 @@ def test_on_the_valve_from_a_p_type_warm_start_newton_type_ilc_goes_1000_times_f
                                            "model_update": "every-trial",
                                            "initial_input_file": str(tmp_path / "p" / "u_final.csv")}}
     result = IlcRun(from_dict(newton), tmp_path / "newton").run(progress=False, plots=False)
-    after = result.history.rms_error_after_half_s
-    assert after[0] == warm.history.rms_error_after_half_s[-1]  # trial 0 repeats the warm start
+    after = result.history.rms_error_settled
+    assert after[0] == warm.history.rms_error_settled[-1]  # trial 0 repeats the warm start
     assert after[-1] <= 1e-3 * after[0] and np.all(np.diff(after) <= 0), after
     details = json.loads((tmp_path / "newton" / "summary.json").read_text())["law_details"]
     assert details["trajectory_model"]["inputs_that_move_nothing"] == {"i": [0.0, 0.18]}

@@ -57,7 +57,7 @@ def test_each_row_is_what_the_law_gives_today(fmus, tmp_path, law):
     assert s.trials == 30
     for column, value in ((2, s.rms_first), (3, s.rms_at_early_trial), (4, s.rms_final),
                           (5, s.reduction_vs_first), (6, s.reduction_vs_zero_input),
-                          (8, result.metrics[-1].rms_error_after_half_s), (9, result.metrics[-1].max_abs_error)):
+                          (8, result.metrics[-1].rms_error_settled), (9, result.metrics[-1].max_abs_error)):
         assert number(cells[column]) == pytest.approx(value, rel=0.01), \
             f"{law}: column {column} says {cells[column]}, the run gives {value:.4g}"
     assert int(cells[7]) == s.settling_trial

@@ -109,7 +109,7 @@ def test_report_files(report):
     with (out / "sensitivity.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert [r["variant"] for r in rows] == [v.name for v in variants]
-    assert list(rows[0]) == list(sens.ROW_FIELDS)
+    assert list(rows[0]) == list(sens.row_fields())
     assert json.loads((out / "sensitivity.json").read_text())["rows"] == json.loads(json.dumps(result.rows))
     table = (out / "sensitivity.md").read_text().splitlines()
     assert len(table) == 2 + len(variants) and all(line.count(" | ") == 12 for line in table if "---" not in line)

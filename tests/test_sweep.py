@@ -90,3 +90,23 @@ def test_random_samples_and_bad_sweep_files(tmp_path):
     bad.write_text("trials = 3\n")
     with pytest.raises(ConfigError, match=r"no \[sweep\] table"):
         load_sweep(bad)
+
+
+def test_the_settled_column_is_named_after_the_base_settled_after_s_and_is_not_swept(tmp_path):
+    """results.csv's settled column carries the base configuration's settled_after_s (0.5 s: the name it always
+    had); a sweep over settled_after_s is refused (the column is one for the sweep), and so is a re-run whose
+    results.csv was written with another one, before anything is written."""
+    from pyilc.run.sweep import result_fields
+    assert result_fields()[8] == "rms_after_0.5s_final"
+    spec = SweepSpec(base={"settled_after_s": 2.0, "plant": {"stop_time": 3.0}}, laws=["p"])
+    assert spec.settled_after_s == 2.0 and result_fields(spec.settled_after_s)[8] == "rms_after_2.0s_final"
+    with pytest.raises(ConfigError, match="cannot vary settled_after_s"):
+        SweepSpec(base={}, laws=["p"], grid={"settled_after_s": [0.2, 0.4]})
+    with pytest.raises(ConfigError, match="cannot vary settled_after_s"):
+        SweepSpec(base={}, laws=["p"], random={"settled_after_s": (0.2, 0.4)}, samples=2)
+    out = tmp_path / "sweep"
+    out.mkdir()
+    (out / "results.csv").write_text(",".join(result_fields(0.5)) + "\n")
+    with pytest.raises(ConfigError, match=r"results.csv's columns .* are not this sweep's .*rms_after_2.0s_final"):
+        run_sweep(spec, out, progress=False)
+    assert [p.name for p in out.iterdir()] == ["results.csv"]

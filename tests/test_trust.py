@@ -414,8 +414,8 @@ def test_a_short_horizon_writes_null_not_nan_with_a_note(fmus, tmp_path):
     text = (out / "summary.json").read_text()
     assert "NaN" not in text and "Infinity" not in text
     summary = json.loads(text)
-    assert summary["final"]["rms_error_after_half_s"] is None
-    assert "no sample after 0.5 s: the horizon is 0.4 s" in summary["notes"][0]
+    assert summary["final"]["rms_error_settled"] is None
+    assert "no sample after settled_after_s = 0.5 s: the horizon is 0.4 s" in summary["notes"][0]
 
 
 # ---- export checks the run it exports ------------------------------------------------------------------------

@@ -76,7 +76,7 @@ newton = {**chain, "trials": 10,
                   "initial_input_file": str(work / "p" / "u_final.csv")}}
 learned = pyilc.IlcRun(pyilc.from_dict(newton), work / "newton").run(progress=False, plots=False)
 for label, run in (("p, 30 trials", warm), ("newton, 10 more", learned)):
-    after = run.history.rms_error_after_half_s
+    after = run.history.rms_error_settled
     print(f"{label}: RMS flow error after 0.5 s {after[0]:.3g} -> {after[-1]:.3g} m3/s, "
           f"{run.history.experiments.sum()} experiments")
 print("where the valve's model is zero (inside the dead zone), s:",

@@ -33,8 +33,9 @@ from ..laws.registry import AnalysisSetting, LawAnalysis, law_entry
 from ..model.lifted import (SUPERPOSITION_AMPLITUDE, LiftedPlant, LiftedTrials, closed_loop_filter,
                             identify, linear_pd_of)
 from ..plant.options import PlantOptions
+from ..run.history import settled_column
 from ..run.plots import subplots, with_unit
-from ..signals import causal_convolution, causal_convolution_transpose, causal_inverse, common_unit
+from ..signals import SETTLED_AFTER_S, causal_convolution, causal_convolution_transpose, causal_inverse, common_unit
 
 import_ahead("scipy.signal")  # the identification convolves with it
 
@@ -44,24 +45,27 @@ __all__ = ["Analysis", "FrequencyCheck", "LiftedPlant", "LiftedRun", "NormOptima
 
 @dataclass
 class Prediction:
-    """Predicted error of each trial over all tracked outputs (their unit)."""
+    """Predicted error of each trial over all tracked outputs (their unit),
+    the settled RMS from the configuration's ``settled_after_s`` on."""
 
     rms_error: np.ndarray
     max_abs_error: np.ndarray
-    rms_error_after_half_s: np.ndarray
+    rms_error_settled: np.ndarray
 
 
-def predicted_errors(model_plant, law: LearningLaw, reference: np.ndarray, outputs, trials: int) -> Prediction:
+def predicted_errors(model_plant, law: LearningLaw, reference: np.ndarray, outputs, trials: int,
+                     settled_after_s: float = SETTLED_AFTER_S) -> Prediction:
     """The errors of ``trials`` trials of ``law`` on a model in the plant's place (``LiftedTrials``,
-    ``model.trajectory.LinearisedTrials``), through the same trial loop as a real run."""
+    ``model.trajectory.LinearisedTrials``), through the same trial loop as a real run; the settled RMS from
+    ``settled_after_s`` (s) on."""
     sizes = []
 
     def keep(outcome: TrialOutcome) -> None:
         sizes.append(outcome.size)
 
-    run_trials(model_plant, law, reference, outputs, trials, on_trial=keep)
+    run_trials(model_plant, law, reference, outputs, trials, on_trial=keep, settled_after_s=settled_after_s)
     return Prediction(np.array([m.rms_error for m in sizes]), np.array([m.max_abs_error for m in sizes]),
-                      np.array([m.rms_error_after_half_s for m in sizes]))
+                      np.array([m.rms_error_settled for m in sizes]))
 
 
 class LiftedRun:
@@ -78,11 +82,14 @@ class LiftedRun:
     output_names : tuple[str, ...]
         Every recorded output, in the order a law's feedback sees them (its
         ``feedback_indices`` refer to these).
+    settled_after_s : float
+        Where the predictions' settled RMS starts, s.
     """
 
     def __init__(self, lifted: LiftedPlant, reference: np.ndarray, outputs: str | tuple[str, ...],
-                 output_names: tuple[str, ...]):
+                 output_names: tuple[str, ...], settled_after_s: float = SETTLED_AFTER_S):
         self.lifted = lifted
+        self.settled_after_s = settled_after_s
         reference = np.asarray(reference, dtype=float)
         self.reference = reference[:, None] if reference.ndim == 1 else reference
         self.outputs = (outputs,) if isinstance(outputs, str) else tuple(outputs)
@@ -95,7 +102,7 @@ class LiftedRun:
 
     def run(self, law: LearningLaw, trials: int) -> Prediction:
         """Predicted errors of ``trials`` trials of ``law`` from zero input."""
-        return predicted_errors(self.plant, law, self.reference, self.outputs, trials)
+        return predicted_errors(self.plant, law, self.reference, self.outputs, trials, self.settled_after_s)
 
     def trial_map(self, law: PDLaw) -> LinearOperator:
         """The linear part T of ``u_{i+1} = T u_i + b`` for a fixed-factor PD law
@@ -202,7 +209,7 @@ class NormOptimalFloor:
     weight: float
     rms_error: float
     max_abs_error: float
-    rms_error_after_half_s: float
+    rms_error_settled: float
 
 
 @dataclass
@@ -230,7 +237,7 @@ class Analysis:
         The estimate 2 g[1] / h^2, and the FMU's exact value where it has one.
     predicted : Prediction
         The error of every trial on the lifted model (``rms_error``,
-        ``max_abs_error``, ``rms_error_after_half_s``: arrays, the tracked
+        ``max_abs_error``, ``rms_error_settled``: arrays, the tracked
         outputs' unit).
     prediction_exact : bool
         The prediction follows a fixed map, exact for a linear plant.
@@ -247,6 +254,8 @@ class Analysis:
         For a law on the trajectory model, how the plant was linearised
         along its first trial (the changes, the differences' scheme, the
         simulations and FMU steps it took); None for the pulse model.
+    settled_after_s : float
+        Where the settled RMS errors start, s.
 
     Examples
     --------
@@ -274,6 +283,7 @@ class Analysis:
     trial_maps: list[TrialMap] = dataclasses.field(default_factory=list)
     error_map_two_norm: float | None = None
     trajectory_model: dict | None = None
+    settled_after_s: float = SETTLED_AFTER_S
 
     @property
     def worst_spectral_radius(self) -> float | None:
@@ -307,6 +317,7 @@ class Analysis:
 
     def to_dict(self) -> dict:
         """The JSON form, ``analysis.json``."""
+        floor = self.norm_optimal_floor
         out = {
             "law": self.law, "step_size": self.step_size, "samples": self.samples, "inputs": self.inputs,
             "outputs": self.outputs, "units": self.units,
@@ -316,11 +327,10 @@ class Analysis:
             "predicted": as_dict(self.predicted),
             "predicted_rms": [float(x) for x in self.predicted.rms_error],
             "predicted_max_abs_error": [float(x) for x in self.predicted.max_abs_error],
-            "prediction_exact": self.prediction_exact, "notes": self.notes,
-            "norm_optimal_floor": {"trials": self.norm_optimal_floor.trials, "weight": self.norm_optimal_floor.weight,
-                                   "rms": self.norm_optimal_floor.rms_error,
-                                   "max_abs_error": self.norm_optimal_floor.max_abs_error,
-                                   "rms_after_0.5s": self.norm_optimal_floor.rms_error_after_half_s},
+            "prediction_exact": self.prediction_exact, "notes": self.notes, "settled_after_s": self.settled_after_s,
+            "norm_optimal_floor": {"trials": floor.trials, "weight": floor.weight, "rms": floor.rms_error,
+                                   "max_abs_error": floor.max_abs_error,
+                                   settled_column("rms", self.settled_after_s): floor.rms_error_settled},
         }
         if self.trial_maps:
             out["trial_map"] = [dataclasses.asdict(m) for m in self.trial_maps]
@@ -337,14 +347,15 @@ class Analysis:
     def from_dict(cls, d: dict) -> "Analysis":
         """The analysis ``to_dict`` wrote."""
         floor = d["norm_optimal_floor"]
+        settled_after_s = d["settled_after_s"]
         maps = [TrialMap(**{**m, "frequency_check": FrequencyCheck(**m["frequency_check"])})
                 for m in d.get("trial_map", [])]
         return cls(d["law"], d["step_size"], d["samples"], d["inputs"], d["outputs"], d["units"],
                    d["markov_parameter_velocity"], d["markov_parameter_estimated"], d["markov_parameter_exact"],
                    Prediction(**{k: np.array(v) for k, v in d["predicted"].items()}), d["prediction_exact"],
                    d["notes"], NormOptimalFloor(floor["trials"], floor["weight"], floor["rms"],
-                                                floor["max_abs_error"], floor["rms_after_0.5s"]),
-                   maps, d.get("error_map_two_norm"), d.get("trajectory_model"))
+                                                floor["max_abs_error"], floor[settled_column("rms", settled_after_s)]),
+                   maps, d.get("error_map_two_norm"), d.get("trajectory_model"), settled_after_s)
 
 
 EXPLICIT_LIMIT = 2500
@@ -444,9 +455,10 @@ def analyze_along_trajectory(config, trials: int, progress: bool = False) -> Ana
     else:
         learning = on_the_model(GradientLaw("gradient", lifted, options.step_size, law.options["step"],
                                             lifted.gain_squared()), q_filter)
-    prediction = predicted_errors(linearised, learning, reference, outputs, trials)
+    settled = config.settled_after_s
+    prediction = predicted_errors(linearised, learning, reference, outputs, trials, settled)
     bar.update()  # predicted
-    floor_errors = predicted_errors(linearised, norm_optimal(), reference, outputs, 100)
+    floor_errors = predicted_errors(linearised, norm_optimal(), reference, outputs, 100, settled)
     bar.close()
     facts = model.details()
     notes = [f"the predictions are on the plant linearised along the first trial (G_0: {facts['scheme']} differences "
@@ -464,8 +476,8 @@ def analyze_along_trajectory(config, trials: int, progress: bool = False) -> Ana
                     prediction, law.model_update == "once" and q_filter is None, notes,
                     NormOptimalFloor(100, floor["weight"], float(floor_errors.rms_error[-1]),
                                      float(floor_errors.max_abs_error[-1]),
-                                     float(floor_errors.rms_error_after_half_s[-1])),
-                    trajectory_model=facts)
+                                     float(floor_errors.rms_error_settled[-1])),
+                    trajectory_model=facts, settled_after_s=settled)
 
 
 def as_dict(prediction: Prediction) -> dict[str, list[float]]:
@@ -547,7 +559,7 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
         options = plant.options
         lifted = identify(plant, cache_dir, outputs, initial_input(config))
         units = {name: plant.unit(name) for name in [*outputs, *options.inputs]}
-        lifted_run = LiftedRun(lifted, experiment.reference, outputs, plant.recorded)
+        lifted_run = LiftedRun(lifted, experiment.reference, outputs, plant.recorded, config.settled_after_s)
         law = build_law(config, plant, lifted=lifted, experiment_plant=lifted_run.plant)
         exact = plant.real_values([MARKOV_VARIABLES[n] for n in plant.recorded if n in MARKOV_VARIABLES])
         recorded = plant.recorded
@@ -602,5 +614,5 @@ def analyze(config, trials: int | None = None, factors: tuple[float, ...] = (0.5
     return Analysis(config.law.name, options.step_size, lifted.n, list(options.inputs), list(outputs), units,
                     markov, estimated, markov_exact, prediction, part.prediction_exact, notes,
                     NormOptimalFloor(100, floor_setting["weight"], float(floor.rms_error[-1]),
-                                     float(floor.max_abs_error[-1]), float(floor.rms_error_after_half_s[-1])),
-                    maps, part.error_map_two_norm)
+                                     float(floor.max_abs_error[-1]), float(floor.rms_error_settled[-1])),
+                    maps, part.error_map_two_norm, settled_after_s=config.settled_after_s)

@@ -40,10 +40,11 @@ from ..convergence import largest_rise_after_trial_3, no_rise_after_trial_3
 from ..errors import ConfigError, IdentificationError, RunStoppedError
 from ..experiment.config import RunConfig, from_dict, validate, with_settings
 from ..plant.description import declared_units, fmu_file, parameter_info
+from ..run.history import settled_column
 from ..run.plots import save as save_figure, subplots, with_unit
 from ..run.rundir import file_sha256
 from ..run.runner import learn
-from ..signals import common_unit
+from ..signals import SETTLED_AFTER_S, common_unit
 from .analyze import Analysis, analyze
 
 DEFAULT_STEP_SIZES = (1e-4, 2e-4, 0.5e-3, 1e-3, 2e-3, 5e-3)
@@ -52,11 +53,21 @@ DEFAULT_REFERENCES = ("sine", "smooth-sine")
 ANALYSED_DIMENSIONS = ("step_size", "n_modes", "reference")
 """The dimensions whose variants are analysed only; every other is an FMU parameter's (``hub_coulomb``,
 ``tau_max``, ``--vary``), which may make the plant nonlinear: run on the FMU as well as analysed."""
-ROW_FIELDS = ("variant", "dimension", "value", "step_size", "n_modes", "reference", "lead_samples",
-              "markov", "markov_estimated", "markov_hub", "rho1", "rho2", "spectral_radius", "two_norm",
-              "max_frequency_gain", "failing_frequencies", "error_map_two_norm", "rms_first", "rms_final", "max_abs_final",
-              "rms_after_0.5s_final", "rms_min", "trial_of_min", "rises_after_trial_3", "largest_rise_after_trial_3",
-              "floor_rms", "floor_rms_after_0.5s", "rms_final_run", "refused")
+
+
+def row_fields(settled_after_s: float = SETTLED_AFTER_S) -> tuple[str, ...]:
+    """The figures of a report's row, ``sensitivity.csv``'s columns; the settled RMS ones from ``settled_after_s``
+    (s) on."""
+    return ("variant", "dimension", "value", "step_size", "n_modes", "reference", "lead_samples",
+            "markov", "markov_estimated", "markov_hub", "rho1", "rho2", "spectral_radius", "two_norm",
+            "max_frequency_gain", "failing_frequencies", "error_map_two_norm", "rms_first", "rms_final",
+            "max_abs_final", _settled_final(settled_after_s), "rms_min", "trial_of_min", "rises_after_trial_3",
+            "largest_rise_after_trial_3", "floor_rms", "floor_" + settled_column("rms", settled_after_s),
+            "rms_final_run", "refused")
+
+
+def _settled_final(settled_after_s: float) -> str:
+    return settled_column("rms", settled_after_s) + "_final"
 
 
 @dataclass
@@ -208,9 +219,9 @@ def summarize(variant: Variant, analysis: Analysis | None, rms_final_run: float 
     refused (``refused`` says why)."""
     config = variant.config
     if analysis is None:
-        return {**dict.fromkeys(ROW_FIELDS), "variant": variant.name, "dimension": variant.dimension,
-                "value": variant.value, "step_size": config.plant.step_size, "n_modes": variant.n_modes,
-                "reference": config.reference.kind, "lead_samples": config.law.lead_samples,
+        return {**dict.fromkeys(row_fields(config.settled_after_s)), "variant": variant.name,
+                "dimension": variant.dimension, "value": variant.value, "step_size": config.plant.step_size,
+                "n_modes": variant.n_modes, "reference": config.reference.kind, "lead_samples": config.law.lead_samples,
                 "rms_final_run": rms_final_run, "refused": refused}
     output = variant.config.plant.tracked[0]
     predicted = analysis.predicted
@@ -233,11 +244,11 @@ def summarize(variant: Variant, analysis: Analysis | None, rms_final_run: float 
         "error_map_two_norm": analysis.error_map_two_norm,
         "rms_first": rms[0], "rms_final": rms[-1],
         "max_abs_final": float(predicted.max_abs_error[-1]),
-        "rms_after_0.5s_final": float(predicted.rms_error_after_half_s[-1]),
+        _settled_final(config.settled_after_s): float(predicted.rms_error_settled[-1]),
         "rms_min": rms[trial_of_min], "trial_of_min": trial_of_min + 1,
         "rises_after_trial_3": not no_rise_after_trial_3(rms),
         "largest_rise_after_trial_3": largest_rise_after_trial_3(rms),
-        "floor_rms": floor.rms_error, "floor_rms_after_0.5s": floor.rms_error_after_half_s,
+        "floor_rms": floor.rms_error, "floor_" + settled_column("rms", config.settled_after_s): floor.rms_error_settled,
         "rms_final_run": rms_final_run, "refused": None,
     }
 
@@ -297,7 +308,7 @@ class SensitivityReport:
     factors : list of float
         The frozen angle factors the trial maps were analysed at.
     rows : list of dict
-        Per variant, the figures of ``ROW_FIELDS`` (None where one does not
+        Per variant, the figures of ``row_fields`` (None where one does not
         apply; every analysis figure None for a parameter's variant whose
         identification was refused, with the reason in ``refused``).
     predicted_rms : dict of str to list of float
@@ -305,6 +316,8 @@ class SensitivityReport:
         outputs' unit).
     unit : str
         The tracked outputs' unit ("" when none or several).
+    settled_after_s : float
+        Where the rows' settled RMS starts, s (the configuration's).
 
     Examples
     --------
@@ -323,23 +336,24 @@ class SensitivityReport:
     rows: list[dict[str, Any]]
     predicted_rms: dict[str, list[float]]
     unit: str = ""
+    settled_after_s: float = SETTLED_AFTER_S
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form, ``sensitivity.json``."""
         return {"law": self.law, "trials": self.trials, "factors": list(self.factors), "rows": self.rows,
-                "predicted_rms": self.predicted_rms, "unit": self.unit}
+                "predicted_rms": self.predicted_rms, "unit": self.unit, "settled_after_s": self.settled_after_s}
 
     def to_csv(self, path: Path) -> Path:
-        """Every row with every figure (``ROW_FIELDS``), ``sensitivity.csv``; returns ``path``."""
+        """Every row with every figure (``row_fields``), ``sensitivity.csv``; returns ``path``."""
         with Path(path).open("w", newline="") as f:
-            writer = csv.DictWriter(f, ROW_FIELDS)
+            writer = csv.DictWriter(f, row_fields(self.settled_after_s))
             writer.writeheader()
             writer.writerows(self.rows)
         return Path(path)
 
     def markdown(self) -> str:
         """The main columns as a Markdown table (``sensitivity.md``)."""
-        return markdown_table(self.rows, self.unit)
+        return markdown_table(self.rows, self.unit, self.settled_after_s)
 
     def plot(self):
         """One column per varied dimension, a matplotlib ``Figure`` (``sensitivity.png``): above, the predicted
@@ -413,7 +427,7 @@ def run_sensitivity(variants: list[Variant], out: Path, trials: int, factors: tu
             analyses.append(analysis)
             curves[variant.name] = [float(x) for x in analysis.predicted.rms_error]
     report = SensitivityReport(variants[0].config.law.name, trials, list(factors), rows, curves,
-                               common_unit(analyses[0].units, analyses[0].outputs))
+                               common_unit(analyses[0].units, analyses[0].outputs), variants[0].config.settled_after_s)
     report.to_csv(out / "sensitivity.csv")
     (out / "sensitivity.json").write_text(json.dumps(report.to_dict(), indent=2))
     (out / "sensitivity.md").write_text(report.markdown())
@@ -432,16 +446,17 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
-def markdown_table(rows: list[dict[str, Any]], unit: str = "") -> str:
+def markdown_table(rows: list[dict[str, Any]], unit: str = "", settled_after_s: float = SETTLED_AFTER_S) -> str:
     """The report's main columns as a Markdown table; the final RMS also as a
-    ratio to the nominal variant's; ``unit`` is the tracked outputs'."""
+    ratio to the nominal variant's; ``unit`` is the tracked outputs',
+    ``settled_after_s`` (s) where the rows' settled RMS starts."""
     nominal = next(r for r in rows if r["dimension"] == "nominal")
     unit = f" / {unit}" if unit else ""
     columns = [("variant", "variant"), ("markov", "CB"), ("markov_estimated", "2 g[1]/h^2"), ("rho2", "paper rho2"),
                ("spectral_radius", "spectral radius"), ("two_norm", "2-norm"),
                ("max_frequency_gain", r"max \|T(f)\|"), ("rms_first", f"RMS trial 1{unit}"),
                ("rms_final", f"RMS final{unit}"), ("ratio", "final / nominal"),
-               ("rms_after_0.5s_final", f"final RMS after 0.5 s{unit}"),
+               (_settled_final(settled_after_s), f"final RMS after {settled_after_s:g} s{unit}"),
                ("largest_rise_after_trial_3", "largest rise after trial 3"),
                ("floor_rms", f"norm-optimal floor{unit}")]
     if any(r["rms_final_run"] is not None for r in rows):

@@ -19,6 +19,7 @@ from ..laws.registry import (LINEARISATIONS, MODEL_UPDATES, TRAJECTORY_LAWS, Law
                              legacy_law_keys)
 from ..plant.description import fmu_names_with_causality
 from ..plant.options import TOML_KEYS, PlantOptions
+from ..signals import SETTLED_AFTER_S
 from ..textfiles import read_series_after_time, read_time_series, read_user_text
 from .arm import arm_plant_options, with_arm_plant
 from .reference import ReferenceConfig, read_reference_csv
@@ -157,6 +158,11 @@ class RunConfig:
     divergence_bound : float
         A run stops when max |e| of a trial exceeds it (in the tracked
         outputs' unit); the finished trials are kept.
+    settled_after_s : float
+        Where the settled error measures start, s (>= 0): ``history.csv``'s
+        ``rms_error_after_<t>s`` and ``max_abs_error_after_<t>s`` columns
+        leave out the samples before it (the start of a trial, which a path
+        that does not begin at rest cannot follow).
     disturbance_amplitude : float
         Amplitude of the iteration-varying disturbance on
         ``plant.disturbance`` (that input's unit; 0: none).
@@ -182,6 +188,7 @@ class RunConfig:
     law: LawConfig = field(default_factory=LawConfig)
     trials: int = 30
     divergence_bound: float = 100.0
+    settled_after_s: float = SETTLED_AFTER_S
     disturbance_amplitude: float = 0.0
     noise_std: float = 0.0
     seed: int = 0
@@ -391,6 +398,9 @@ def validate(config: RunConfig) -> RunConfig:
     require(config.trials >= 1, f"trials = {config.trials} must be >= 1")
     require(config.divergence_bound > 0,
             f"divergence_bound = {config.divergence_bound} must be > 0 (in the tracked outputs' unit)")
+    require(math.isfinite(config.settled_after_s) and config.settled_after_s >= 0,
+            f"settled_after_s = {config.settled_after_s} must be a finite time >= 0 s (where the settled error "
+            "measures start)")
     require(config.seed >= 0, f"seed = {config.seed} must be >= 0 (a seed of numpy's random generators)")
     require(config.noise_std >= 0, f"noise_std = {config.noise_std} must be >= 0 (in the tracked outputs' unit)")
     gains = {k: gain_matrix(getattr(law, k), len(p.inputs), len(p.tracked), f"law.{k}") for k in GAIN_KEYS}

@@ -392,7 +392,8 @@ class Experiment:
         (``run_trials``, with the configuration's disturbance, noise and
         divergence bound); returns the history."""
         return run_trials(self.plant, self.law, self.reference, self.config.plant.tracked, trials, history,
-                          self.disturbance, self.noise, self.config.divergence_bound, on_trial, self.unit)
+                          self.disturbance, self.noise, self.config.divergence_bound, on_trial, self.unit,
+                          self.config.settled_after_s)
 
     def close(self) -> None:
         """Free the plant (before plotting: see ``IlcRun.run``)."""

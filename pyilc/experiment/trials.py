@@ -16,7 +16,7 @@ from ..errors import DivergenceError
 from ..feedback import LinearPD, linear_pd_of
 from ..laws import Factors, LearningLaw, TrialData
 from ..plant.trial import Trial
-from ..signals import ErrorMeasures, error_measures
+from ..signals import SETTLED_AFTER_S, ErrorMeasures, error_measures
 
 
 class Disturbance:
@@ -160,7 +160,8 @@ def tracking_error(trial: Trial, reference: np.ndarray, outputs: tuple[str, ...]
     return reference - trial.columns(outputs)
 
 
-def zero_input_error(plant, reference: np.ndarray, outputs: tuple[str, ...] | list[str]) -> ErrorMeasures:
+def zero_input_error(plant, reference: np.ndarray, outputs: tuple[str, ...] | list[str],
+                     settled_after_s: float = SETTLED_AFTER_S) -> ErrorMeasures:
     """The error with no input at all (no feed-forward, feedback or
     disturbance): the baseline a learning law must beat.
 
@@ -171,11 +172,14 @@ def zero_input_error(plant, reference: np.ndarray, outputs: tuple[str, ...] | li
         y_d of ``outputs``, their unit.
     outputs : list of str
         The tracked outputs.
+    settled_after_s : float
+        Where the settled measures start, s.
 
     Returns
     -------
     ErrorMeasures
-        RMS and max |e|, whole and from 0.5 s on, the outputs' unit.
+        RMS and max |e|, whole and from ``settled_after_s`` (s) on, the
+        outputs' unit.
 
     Examples
     --------
@@ -191,13 +195,14 @@ def zero_input_error(plant, reference: np.ndarray, outputs: tuple[str, ...] | li
     """
     n, m = plant.options.n_steps + 1, len(plant.options.inputs)
     trial = plant.run_trial(np.zeros((n, m)))
-    return error_measures(tracking_error(trial, reference, outputs), trial.time)
+    return error_measures(tracking_error(trial, reference, outputs), trial.time, settled_after_s)
 
 
 def run_trials(plant, law: LearningLaw, reference: np.ndarray, outputs: tuple[str, ...] | list[str], trials: int,
                history: list[TrialData] | None = None, disturbance: Disturbance | None = None,
                noise: MeasurementNoise | None = None, divergence_bound: float = np.inf,
-               on_trial: Callable[[TrialOutcome], None] | None = None, unit: str = "") -> list[TrialData]:
+               on_trial: Callable[[TrialOutcome], None] | None = None, unit: str = "",
+               settled_after_s: float = SETTLED_AFTER_S) -> list[TrialData]:
     """Run trials ``len(history)`` to ``trials - 1`` of ``law``.
 
     Parameters
@@ -221,6 +226,8 @@ def run_trials(plant, law: LearningLaw, reference: np.ndarray, outputs: tuple[st
         Called with every finished trial's ``TrialOutcome``.
     unit : str
         The tracked outputs' unit, for the divergence message.
+    settled_after_s : float
+        Where each outcome's settled error measures start, s.
 
     Returns
     -------
@@ -259,8 +266,10 @@ def run_trials(plant, law: LearningLaw, reference: np.ndarray, outputs: tuple[st
         y = trial.outputs[:, columns]
         y_measured = y + trial_noise[:, columns] if trial_noise is not None else y
         e, e_measured = reference - y, reference - y_measured
-        outcome = TrialOutcome(i, trial, u_ff, y, y_measured, e, e_measured, factors, error_measures(e, time_grid),
-                               [error_measures(e[:, [j]], time_grid) for j in range(e.shape[1])], experiments,
+        outcome = TrialOutcome(i, trial, u_ff, y, y_measured, e, e_measured, factors,
+                               error_measures(e, time_grid, settled_after_s),
+                               [error_measures(e[:, [j]], time_grid, settled_after_s) for j in range(e.shape[1])],
+                               experiments,
                                law_state, fmu_steps)
         history.append(TrialData(trial.u, y_measured, e_measured))
         if on_trial is not None:

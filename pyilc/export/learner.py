@@ -30,8 +30,8 @@ from ..experiment.config import RunConfig, has_input_limits, to_toml
 from ..experiment.setup import Experiment
 from ..laws.registry import law_entry, law_names
 from ..run.history import history_fields
-from ..run.rundir import check_output_folder, file_hashes
 from ..signals import SETTLED_AFTER_S
+from ..run.rundir import check_output_folder, file_hashes
 from .loop_files import LoopFiles, exogenous_note, plant_facts, plant_parameters, signal_of, write_loop
 
 LEARNER = "learner"
@@ -72,9 +72,12 @@ class LearnerBuild(LoopFiles):
 def configuration_sha256(config: RunConfig) -> str:
     """The identity of what a learner learns: the configuration (without
     ``trials``, which the simulations count) and the contents of the files
-    it names."""
+    it names. ``settled_after_s`` at its default is left out, so a store
+    made before the key existed keeps its identity."""
     data = config.to_dict()
     data.pop("trials", None)
+    if data.get("settled_after_s") == SETTLED_AFTER_S:
+        del data["settled_after_s"]
     text = json.dumps({"configuration": data, "files": file_hashes(config)}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -145,8 +148,9 @@ def learner_of(config: RunConfig) -> tuple[Learner, dict]:
         q_initial=q.steady_state() if q is not None else np.zeros((0, 2)), q_padlen=q.padlen if q is not None else 0,
         lower=np.asarray(lower, dtype=float), upper=np.asarray(upper, dtype=float), limited=has_input_limits(config),
         configuration=to_toml(config), configuration_sha256=configuration_sha256(config),
-        history_header=",".join(history_fields(list(plant.tracked), has_input_limits(config))),
-        settled_after_s=SETTLED_AFTER_S, divergence_bound=config.divergence_bound,
+        history_header=",".join(history_fields(list(plant.tracked), has_input_limits(config),
+                                               settled_after_s=config.settled_after_s)),
+        settled_after_s=config.settled_after_s, divergence_bound=config.divergence_bound,
         description=f"The {config.law.name} law, learning one trial per simulation of {Path(plant.fmu).name}",
         riccati=RiccatiUpdate(*law.riccati) if law.riccati is not None else None,
         exogenous=[signal_of(facts[name]) for name in exogenous],

@@ -156,7 +156,8 @@ def _history(path: Path, config: RunConfig, trials: str | None) -> RunHistory:
         text = file.read_text()
     except (OSError, UnicodeDecodeError) as exc:
         raise StoreError(f"{file} cannot be read ({getattr(exc, 'strerror', None) or exc}); {DAMAGED}") from None
-    header = ",".join(history_fields(list(config.plant.tracked), has_input_limits(config)))
+    header = ",".join(history_fields(list(config.plant.tracked), has_input_limits(config),
+                                     settled_after_s=config.settled_after_s))
     if text.partition("\n")[0] != header:
         raise StoreError(f"{file}'s header is not the learner's; {DAMAGED}")
     if not text.endswith("\n"):

@@ -30,6 +30,7 @@ from ..experiment.config import RunConfig, has_input_limits
 from ..experiment.setup import feedback_of, reference_trajectory
 from ..run.history import TrialMetrics
 from ..run.rundir import FinishedTrials, RunFolder, check_output_folder, file_hashes
+from ..signals import SETTLED_AFTER_S
 from .loop_files import ExportError, LoopFiles, exogenous_note, plant_facts, plant_parameters, signal_of, write_loop
 
 CONTROLLER = "controller"
@@ -107,8 +108,10 @@ def controller_of(run_dir: Path, config: RunConfig, facts: dict, final: TrialMet
     return controller, notes
 
 
-def check_finished(folder: RunFolder, outputs: list[str], limited: bool = False) -> FinishedTrials:
-    """The trials of the folder's run, with an ExportError unless it
+def check_finished(folder: RunFolder, outputs: list[str], limited: bool = False,
+                   settled_after_s: float = SETTLED_AFTER_S) -> FinishedTrials:
+    """The trials of the folder's run (its history's settled columns from
+    ``settled_after_s`` on), with an ExportError unless it
     finished as pyilc left it: ``summary.json`` written, the run not stopped
     by divergence, every trial's row and file intact and as many as the
     summary counts."""
@@ -123,7 +126,7 @@ def check_finished(folder: RunFolder, outputs: list[str], limited: bool = False)
     if summary.get("stopped"):
         raise ExportError(f"the run in {folder.path} diverged ({summary['stopped']}); its controller is not "
                           "exported")
-    finished = folder.load_finished(outputs, limited=limited)
+    finished = folder.load_finished(outputs, limited=limited, settled_after_s=settled_after_s)
     if finished.problem:
         raise ExportError(f"{folder.path} is not an intact run: {finished.problem} (run `pyilc run` on it again to "
                           "recover the trials, then export)")
@@ -178,7 +181,8 @@ def export_run(run_dir: Path | str, out_dir: Path | str | None = None) -> Export
         raise ExportError(f"{stored.incomplete(folder.config_path)}, so it no longer says which controller the run "
                           "learned")
     config = stored.config
-    final = check_finished(folder, list(config.plant.tracked), has_input_limits(config)).metrics[-1]
+    final = check_finished(folder, list(config.plant.tracked), has_input_limits(config),
+                           config.settled_after_s).metrics[-1]
     if not Path(config.plant.fmu).exists():
         raise ExportError(f"the run's plant {config.plant.fmu} is not there (paths are relative to the folder "
                           "the run was started in)")

@@ -14,12 +14,15 @@ from typing import Any
 from ..convergence import EARLY_TRIAL, LearningSummary
 from ..errors import ConfigError, IdentificationError, RunFolderError, RunStoppedError
 from ..experiment.config import for_law
-from ..signals import common_unit
+from ..signals import SETTLED_AFTER_S, common_unit
+from .history import settled_column
 from .plots import convergence_figure
 from .runner import IlcRun, RunResult
 
-HISTORY_COLUMNS = ("law", "trial", "max_abs_error", "rms_error", "rms_error_after_0.5s", "cos_beta", "wall_s")
-"""``compare.csv``'s columns: every finished trial of every law."""
+def history_columns(settled_after_s: float = SETTLED_AFTER_S) -> tuple[str, ...]:
+    """``compare.csv``'s columns (every finished trial of every law), the settled RMS from ``settled_after_s`` on."""
+    return ("law", "trial", "max_abs_error", "rms_error", settled_column("rms_error", settled_after_s), "cos_beta",
+            "wall_s")
 
 
 @dataclass
@@ -36,6 +39,8 @@ class Comparison:
         refused, a divergence).
     unit : str
         The tracked outputs' unit ("" when they have none or differ).
+    settled_after_s : float
+        Where the settled RMS starts, s (the configuration's ``settled_after_s``).
 
     Examples
     --------
@@ -51,6 +56,7 @@ class Comparison:
     results: dict[str, RunResult] = field(default_factory=dict)
     failures: dict[str, str] = field(default_factory=dict)
     unit: str = ""
+    settled_after_s: float = SETTLED_AFTER_S
 
     def to_csv(self, out: Path) -> list[Path]:
         """``out/compare.csv`` (max |e|, RMS and the angle factor's cosine of every trial of every law, each number
@@ -61,11 +67,11 @@ class Comparison:
         trials, summaries = out / "compare.csv", out / "compare_summary.csv"
         with trials.open("w", newline="") as f:
             writer = csv.writer(f)
-            writer.writerow(HISTORY_COLUMNS)
+            writer.writerow(history_columns(self.settled_after_s))
             for name, result in self.results.items():
                 for m in result.metrics:
                     writer.writerow([name, m.trial, repr(float(m.max_abs_error)), repr(float(m.rms_error)),
-                                     repr(float(m.rms_error_after_half_s)), repr(float(m.cos_beta)),
+                                     repr(float(m.rms_error_settled)), repr(float(m.cos_beta)),
                                      repr(float(m.wall_s))])
         fields = [f.name for f in dataclasses.fields(LearningSummary)]
         with summaries.open("w", newline="") as f:
@@ -79,7 +85,8 @@ class Comparison:
 
     def plot(self):
         """Max |e| and RMS error per trial of every law, a matplotlib ``Figure``."""
-        return convergence_figure({name: result.metrics for name, result in self.results.items()}, self.unit)
+        return convergence_figure({name: result.metrics for name, result in self.results.items()}, self.unit,
+                                  self.settled_after_s)
 
     def table(self) -> str:
         """Each law's RMS errors (with no input, trial 1, final, at trial ``EARLY_TRIAL``), its reductions and the
@@ -146,7 +153,7 @@ def compare_laws(data: dict[str, Any], laws: list[str], out: Path, progress: boo
                 continue
             result = exc.result
         comparison.results[name] = result
-        tracked = list(config.plant.tracked)
+        tracked, comparison.settled_after_s = list(config.plant.tracked), config.settled_after_s
         if result.metrics and on_result is not None:
             on_result(name, result)
     if comparison.results:

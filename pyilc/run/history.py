@@ -16,24 +16,44 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..signals import SETTLED_AFTER_S
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from ..experiment.trials import TrialOutcome
 
-HISTORY_FIELDS = ("trial", "max_abs_error", "rms_error", "rms_error_after_0.5s", "max_abs_error_after_0.5s",
-                  "cos_beta", "factor", "wall_s", "experiments")
-"""The columns of ``history.csv`` before the per-output ones
-(``rms_error:<name>``, ``max_abs_error:<name>`` for every tracked output)."""
+def settled_column(measure: str, settled_after_s: float = SETTLED_AFTER_S) -> str:
+    """The name of a settled measure's column, ``measure`` (``rms_error``,
+    ``max_abs_error``, ``rms``) from ``settled_after_s`` on:
+    ``rms_error_after_0.5s`` by default, the time as ``repr`` writes it, so
+    the name reads back as the number exactly (``settled_of_header``)."""
+    return f"{measure}_after_{float(settled_after_s)!r}s"
 
 
-def history_fields(outputs: list[str], limited: bool = False, fmu_steps: bool = False) -> list[str]:
-    """The columns of ``history.csv``; ``fmu_steps`` (a run folder of
-    format 3) adds ``fmu_steps`` after ``experiments``, the FMU steps the
-    trial and its experiments took; ``limited`` (input limits set) adds
-    ``saturated_fraction``, the share of samples at a limit over all driven
-    inputs."""
-    return [*HISTORY_FIELDS, *(["fmu_steps"] if fmu_steps else []),
+def settled_of_header(header: list[str]) -> float:
+    """The ``settled_after_s`` of a ``history.csv`` header, s (ValueError
+    for a header without a settled RMS column)."""
+    prefix = "rms_error_after_"
+    for name in header:
+        if name.startswith(prefix) and name.endswith("s"):
+            return float(name[len(prefix):-1])
+    raise ValueError(f"no {prefix}<time>s column among {', '.join(header)}")
+
+
+def history_fields(outputs: list[str], limited: bool = False, fmu_steps: bool = False,
+                   settled_after_s: float = SETTLED_AFTER_S) -> list[str]:
+    """The columns of ``history.csv``: ``trial``, the error measures over all
+    tracked outputs, whole and from ``settled_after_s`` on (``settled_column``),
+    ``cos_beta``, ``factor``, ``wall_s``, ``experiments``, then the per-output
+    ones (``rms_error:<name>``, ``max_abs_error:<name>`` for every tracked
+    output). ``fmu_steps`` (a run folder of format 3) adds ``fmu_steps``
+    after ``experiments``, the FMU steps the trial and its experiments took;
+    ``limited`` (input limits set) adds ``saturated_fraction``, the share of
+    samples at a limit over all driven inputs."""
+    return ["trial", "max_abs_error", "rms_error", settled_column("rms_error", settled_after_s),
+            settled_column("max_abs_error", settled_after_s), "cos_beta", "factor", "wall_s", "experiments",
+            *(["fmu_steps"] if fmu_steps else []),
             *[f"{kind}:{name}" for name in outputs for kind in ("rms_error", "max_abs_error")],
             *(["saturated_fraction"] if limited else [])]
 
@@ -62,8 +82,9 @@ class TrialMetrics:
         Its index, from 0.
     max_abs_error, rms_error : float
         Over all tracked outputs, their unit.
-    rms_error_after_half_s, max_abs_error_after_half_s : float
-        The same from 0.5 s on.
+    rms_error_settled, max_abs_error_settled : float
+        The same from the run's ``settled_after_s`` on (NaN for a trial that
+        ends before).
     cos_beta, factor : float
         The angle factor applied in the trial, 1 + cos b (1 for the laws
         without).
@@ -92,8 +113,8 @@ class TrialMetrics:
     trial: int
     max_abs_error: float
     rms_error: float
-    rms_error_after_half_s: float
-    max_abs_error_after_half_s: float
+    rms_error_settled: float
+    max_abs_error_settled: float
     cos_beta: float
     factor: float
     wall_s: float
@@ -113,15 +134,15 @@ class TrialMetrics:
         saturated = None
         if limits is not None:
             saturated = float(np.mean(at_limit(outcome.trial.u[:-1], limits)))
-        return cls(outcome.index, s.max_abs_error, s.rms_error, s.rms_error_after_half_s,
-                   s.max_abs_error_after_half_s, outcome.factors.cos_beta, outcome.factors.feedforward,
+        return cls(outcome.index, s.max_abs_error, s.rms_error, s.rms_error_settled,
+                   s.max_abs_error_settled, outcome.factors.cos_beta, outcome.factors.feedforward,
                    outcome.trial.wall_s,
                    {name: (m.rms_error, m.max_abs_error) for name, m in zip(outputs, outcome.per_output)},
                    outcome.experiments, saturated, outcome.fmu_steps if fmu_steps else None)
 
     def row(self) -> list:
         """The ``history.csv`` row, floats written exactly (``repr``)."""
-        values = [self.max_abs_error, self.rms_error, self.rms_error_after_half_s, self.max_abs_error_after_half_s,
+        values = [self.max_abs_error, self.rms_error, self.rms_error_settled, self.max_abs_error_settled,
                   self.cos_beta, self.factor, self.wall_s]
         per_output = [repr(float(x)) for pair in self.per_output.values() for x in pair]
         limited = [] if self.saturated_fraction is None else [repr(float(self.saturated_fraction))]
@@ -129,11 +150,14 @@ class TrialMetrics:
         return [self.trial] + [repr(float(x)) for x in values] + [self.experiments] + steps + per_output + limited
 
     @classmethod
-    def from_row(cls, row: dict[str, str], outputs: list[str]) -> TrialMetrics:
-        """The metrics of a ``history.csv`` row (ValueError, KeyError or TypeError for a torn one)."""
+    def from_row(cls, row: dict[str, str], outputs: list[str],
+                 settled_after_s: float = SETTLED_AFTER_S) -> TrialMetrics:
+        """The metrics of a ``history.csv`` row whose settled columns start at
+        ``settled_after_s`` (ValueError, KeyError or TypeError for a torn one)."""
         per_output = {name: (float(row[f"rms_error:{name}"]), float(row[f"max_abs_error:{name}"])) for name in outputs}
         return cls(int(row["trial"]), float(row["max_abs_error"]), float(row["rms_error"]),
-                   float(row["rms_error_after_0.5s"]), float(row["max_abs_error_after_0.5s"]),
+                   float(row[settled_column("rms_error", settled_after_s)]),
+                   float(row[settled_column("max_abs_error", settled_after_s)]),
                    float(row["cos_beta"]), float(row["factor"]), float(row["wall_s"]), per_output,
                    int(row["experiments"]),
                    float(row["saturated_fraction"]) if "saturated_fraction" in row else None,
@@ -166,6 +190,8 @@ class RunHistory:
         The tracked outputs, in the order of their columns.
     unit : str
         Their unit ("" when they declare none or differ).
+    settled_after_s : float
+        Where the settled measures start, s (the run's ``settled_after_s``).
 
     Examples
     --------
@@ -184,6 +210,7 @@ class RunHistory:
     records: list[TrialMetrics] = field(default_factory=list)
     outputs: list[str] = field(default_factory=list)
     unit: str = ""
+    settled_after_s: float = SETTLED_AFTER_S
 
     def __len__(self) -> int:
         return len(self.records)
@@ -197,8 +224,9 @@ class RunHistory:
     trial = _column("trial", "Trial indices, from 0.", int)
     rms_error = _column("rms_error", "RMS error over all tracked outputs per trial (``unit``).")
     max_abs_error = _column("max_abs_error", "Max |e| over all tracked outputs per trial (``unit``).")
-    rms_error_after_half_s = _column("rms_error_after_half_s", "RMS error from 0.5 s on per trial (``unit``).")
-    max_abs_error_after_half_s = _column("max_abs_error_after_half_s", "Max |e| from 0.5 s on per trial (``unit``).")
+    rms_error_settled = _column("rms_error_settled", "RMS error from ``settled_after_s`` on per trial (``unit``).")
+    max_abs_error_settled = _column("max_abs_error_settled",
+                                    "Max |e| from ``settled_after_s`` on per trial (``unit``).")
     cos_beta = _column("cos_beta", "cos b of the angle factor applied in each trial.")
     factor = _column("factor", "The angle factor 1 + cos b applied in each trial.")
     wall_s = _column("wall_s", "Wall time of each trial (rewind plus stepping), s.")
@@ -233,7 +261,7 @@ class RunHistory:
         limited = bool(self.records) and self.records[0].saturated_fraction is not None
         steps = bool(self.records) and self.records[0].fmu_steps is not None
         if header:
-            writer.writerow(history_fields(self.outputs, limited, steps))
+            writer.writerow(history_fields(self.outputs, limited, steps, self.settled_after_s))
         writer.writerows(m.row() for m in self.records)
         return buffer.getvalue()
 
@@ -251,17 +279,22 @@ class RunHistory:
         path = Path(path)
         with path.open(newline="") as f:
             reader = csv.DictReader(f)
-            outputs = outputs_of_header(reader.fieldnames or [])
+            header = reader.fieldnames or []
+            outputs = outputs_of_header(header)
+            try:
+                settled_after_s = settled_of_header(header)
+            except ValueError as exc:
+                raise ValueError(f"{path}: {exc}") from None
             records = []
             for number, row in enumerate(reader, start=2):
                 try:
-                    records.append(TrialMetrics.from_row(row, outputs))
+                    records.append(TrialMetrics.from_row(row, outputs, settled_after_s))
                 except (ValueError, KeyError, TypeError):
                     raise ValueError(f"{path}: row {number} is not a whole row of numbers") from None
-        return cls(records, outputs, unit)
+        return cls(records, outputs, unit, settled_after_s)
 
     def plot(self, label: str = "run") -> Figure:
         """The convergence figure (max |e| and RMS per trial), a matplotlib
         ``Figure``: ``history.plot().savefig("convergence.png")``."""
         from .plots import convergence_figure
-        return convergence_figure({label: self.records}, self.unit)
+        return convergence_figure({label: self.records}, self.unit, self.settled_after_s)

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..signals import SETTLED_AFTER_S
+
 
 
 @dataclass(frozen=True)
@@ -79,18 +81,19 @@ def with_unit(label: str, unit: str) -> str:
     return f"{label} / {unit}" if unit else label
 
 
-def convergence_figure(runs: dict, unit: str = ""):
+def convergence_figure(runs: dict, unit: str = "", settled_after_s: float = SETTLED_AFTER_S):
     """Max |e| and RMS error per trial, a matplotlib ``Figure``: ``runs``
     maps a law name to its list of TrialMetrics; ``unit`` is the tracked
-    outputs' unit (their errors are pooled over all of them)."""
+    outputs' unit (their errors are pooled over all of them);
+    ``settled_after_s`` (s) is where the dotted settled RMS starts."""
     fig, (ax1, ax2) = subplots(1, 2, figsize=(11, 4.2), margins=Margins())
     for name, metrics in runs.items():
         trials = [m.trial + 1 for m in metrics]
         ax1.semilogy(trials, [m.max_abs_error for m in metrics], marker="o", ms=3, label=name)
         ax2.semilogy(trials, [m.rms_error for m in metrics], marker="o", ms=3, label=name)
-        ax2.semilogy(trials, [m.rms_error_after_half_s for m in metrics], ls=":", color=ax2.lines[-1].get_color())
+        ax2.semilogy(trials, [m.rms_error_settled for m in metrics], ls=":", color=ax2.lines[-1].get_color())
     ax1.set_title("max |e| per trial")
-    ax2.set_title("RMS error per trial (dotted: after the first 0.5 s)")
+    ax2.set_title(f"RMS error per trial (dotted: after the first {settled_after_s:g} s)")
     for ax in (ax1, ax2):
         ax.set_xlabel("trial")
         ax.set_ylabel(with_unit("tracking error", unit))

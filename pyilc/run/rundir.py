@@ -45,6 +45,7 @@ from ..errors import ConfigError, RunFolderError
 from ..experiment.config import (FILE_HASHES, RUN_FOLDER_TABLE, RunConfig, defining_files, from_dict, law_table,
                                  read_toml, to_toml)
 from ..laws import TrialData
+from ..signals import SETTLED_AFTER_S
 from .group_commit import GroupCommit, SyncError
 from .history import RunHistory, TrialMetrics, history_fields
 
@@ -94,7 +95,8 @@ def _config_difference(a: dict, b: dict, prefix: str = "") -> str | None:
     return None
 
 
-NEWER_KEYS = {"law.options.linearisation": "pulse", "plant.input_rate_max": math.inf}
+NEWER_KEYS = {"law.options.linearisation": "pulse", "plant.input_rate_max": math.inf,
+              "settled_after_s": SETTLED_AFTER_S}
 """Keys added after run folders were first written, with the value a folder that lacks them ran with: a
 ``config.toml`` without them is not cut short."""
 
@@ -111,7 +113,7 @@ def _missing_keys(data: dict, config: RunConfig) -> list[str]:
             missing += [f"{key}.{k}" for k, v in value.items()
                         if k not in given.get(key, {}) and v != {}  # an empty table: a key newer than the file
                         and NEWER_KEYS.get(f"{key}.{k}", ()) != v]
-        elif key not in given:
+        elif key not in given and NEWER_KEYS.get(key, ()) != value:
             missing.append(key)
     return missing
 
@@ -122,13 +124,15 @@ class FinishedTrials:
     (``metrics``), its (u, y_measured, e_measured) (``data``); ``law_state``
     the state the law carried after the last of them (empty for most laws);
     ``problem`` says where the intact part ends ("" when every row and file
-    is whole) and ``rows`` how many rows ``history.csv`` holds."""
+    is whole) and ``rows`` how many rows ``history.csv`` holds;
+    ``settled_after_s`` (s) is where its settled columns start."""
 
     data: list[TrialData] = field(default_factory=list)
     metrics: list[TrialMetrics] = field(default_factory=list)
     law_state: dict[str, np.ndarray] = field(default_factory=dict)
     problem: str = ""
     rows: int = 0
+    settled_after_s: float = SETTLED_AFTER_S
 
 
 @dataclass
@@ -310,19 +314,20 @@ class RunFolder:
         """Whether ``history.csv`` has the ``fmu_steps`` column (format 3 on)."""
         return self.format >= 3
 
-    def load_finished(self, outputs: list[str], shape: tuple[int, int] | None = None,
-                      limited: bool = False) -> FinishedTrials:
+    def load_finished(self, outputs: list[str], shape: tuple[int, int] | None = None, limited: bool = False,
+                      settled_after_s: float = SETTLED_AFTER_S) -> FinishedTrials:
         """The intact finished trials, in order: rows of ``history.csv``
-        numbered 0, 1, ... each with a whole trial file (its ``u`` of
-        ``shape`` = (samples, inputs) when given). The first row or file
-        that is not ends them, and ``problem`` says which."""
-        finished = FinishedTrials()
+        (its settled columns from ``settled_after_s`` on) numbered 0, 1, ...
+        each with a whole trial file (its ``u`` of ``shape`` = (samples,
+        inputs) when given). The first row or file that is not ends them,
+        and ``problem`` says which."""
+        finished = FinishedTrials(settled_after_s=settled_after_s)
         if not self.history_path.exists():
             return finished
         text = self.history_path.read_text(errors="replace")
         rows = list(csv.reader(io.StringIO(text, newline="")))
         header, body = (rows[0], rows[1:]) if rows else ([], [])
-        if header != history_fields(outputs, limited, self.counts_fmu_steps):
+        if header != history_fields(outputs, limited, self.counts_fmu_steps, settled_after_s):
             raise RunFolderError(f"{self.history_path}'s columns are not this run's ({', '.join(header[:4])}...); "
                                  "use another --out folder")
         torn_last = bool(body) and not text.endswith("\n")
@@ -337,8 +342,8 @@ class RunFolder:
                 problem = f"history.csv's last row (trial {i}) is torn"
             else:
                 try:
-                    m = TrialMetrics.from_row(dict(zip(header, values)), outputs) if len(values) == len(header) \
-                        else None
+                    m = TrialMetrics.from_row(dict(zip(header, values)), outputs, settled_after_s) \
+                        if len(values) == len(header) else None
                 except (ValueError, KeyError, TypeError):
                     m = None
                 if m is None:
@@ -384,7 +389,8 @@ class RunFolder:
         if finished.problem == "" and finished.rows == len(finished.metrics):
             return
         if finished.metrics:
-            history = RunHistory(finished.metrics, list(finished.metrics[0].per_output))
+            history = RunHistory(finished.metrics, list(finished.metrics[0].per_output),
+                                 settled_after_s=finished.settled_after_s)
             self._write_atomic(self.history_path, history.csv_text())
         else:
             self.history_path.unlink(missing_ok=True)
@@ -395,11 +401,12 @@ class RunFolder:
             if stem.isdigit() and int(stem) >= keep:
                 path.unlink()
 
-    def append_history(self, m: TrialMetrics) -> None:
-        """The trial's row at the end of ``history.csv`` (synced in the group commit)."""
+    def append_history(self, m: TrialMetrics, settled_after_s: float = SETTLED_AFTER_S) -> None:
+        """The trial's row at the end of ``history.csv`` (synced in the group commit; a new file's header with the
+        settled columns from ``settled_after_s`` on)."""
         new = not self.history_path.exists()
         with self.history_path.open("a", newline="") as f:
-            f.write(RunHistory([m], list(m.per_output)).csv_text(header=new))
+            f.write(RunHistory([m], list(m.per_output), settled_after_s=settled_after_s).csv_text(header=new))
         self._written(self.history_path, *([self.path] if new else []))
 
     def save_trial(self, index: int, law_state: dict[str, np.ndarray] | None = None, **arrays: np.ndarray) -> None:

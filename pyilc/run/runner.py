@@ -23,7 +23,7 @@ from ..experiment.trials import TrialOutcome, zero_input_error
 from ..laws.registry import TRAJECTORY_LAWS, law_entry
 from ..model.trajectory import linearisation_bytes
 from ..signals import ErrorMeasures
-from .history import RunHistory, TrialMetrics
+from .history import RunHistory, TrialMetrics, settled_column
 from .plots import save_run_figures
 from .rundir import RunFolder, file_hashes
 
@@ -136,7 +136,8 @@ class IlcRun:
 
     def finished_metrics(self) -> list[TrialMetrics]:
         """Metrics of the intact trials already on disk."""
-        return self.folder.load_finished(self.config.plant.tracked, limited=has_input_limits(self.config)).metrics
+        return self.folder.load_finished(self.config.plant.tracked, limited=has_input_limits(self.config),
+                                         settled_after_s=self.config.settled_after_s).metrics
 
     def run(self, progress: bool = True, plots: bool = True) -> RunResult:
         """Run (or resume) up to ``config.trials`` trials; write all outputs
@@ -171,7 +172,7 @@ class IlcRun:
         """
         cfg = self.config
         outputs = cfg.plant.tracked
-        result = RunResult(self.out_dir, RunHistory(outputs=list(outputs)))
+        result = RunResult(self.out_dir, RunHistory(outputs=list(outputs), settled_after_s=cfg.settled_after_s))
         self.folder.check_destination()
         check_capacity(cfg, self.out_dir)
         if self.scheduler:
@@ -221,7 +222,7 @@ class IlcRun:
         cfg, plant, law, y_d = self.config, experiment.plant, experiment.law, experiment.reference
         outputs = cfg.plant.tracked
         finished = self.folder.load_finished(outputs, (plant.options.n_steps + 1, len(cfg.plant.inputs)),
-                                             has_input_limits(cfg))
+                                             has_input_limits(cfg), cfg.settled_after_s)
         if finished.problem:
             result.notes.append(f"{finished.problem}: the trials from trial {len(finished.metrics)} on are run "
                                 f"again ({len(finished.metrics)} intact trials kept)")
@@ -231,7 +232,7 @@ class IlcRun:
             result.notes.append(f"{self.out_dir} already holds {len(history)} finished trials (trials = "
                                 f"{cfg.trials}); nothing was run")
         law.restore_state(finished.law_state, len(history))
-        result.zero_input = zero_input_error(plant, y_d, outputs)
+        result.zero_input = zero_input_error(plant, y_d, outputs, cfg.settled_after_s)
         bar = None
         if progress:  # tqdm is imported only to draw a bar: its import reads the installed packages' metadata
             from tqdm import tqdm
@@ -246,7 +247,7 @@ class IlcRun:
                                    input_names=list(cfg.plant.inputs))
             self._last_trial = outcome
             m = TrialMetrics.of_outcome(outcome, outputs, plant.input_limits, self.folder.counts_fmu_steps)
-            self.folder.append_history(m)
+            self.folder.append_history(m, cfg.settled_after_s)
             result.record(m)
             if bar is not None:
                 bar.set_postfix(rms=f"{m.rms_error:.3e}", max=f"{m.max_abs_error:.3e}", refresh=False)
@@ -296,8 +297,8 @@ class IlcRun:
             "zero_input": dataclasses.asdict(result.zero_input),
             "rms_reduction": m0.rms_error / mN.rms_error if mN.rms_error > 0 else None,
             "rms_reduction_vs_zero_input": (result.zero_input.rms_error / mN.rms_error if mN.rms_error > 0 else None),
-            "rms_after_0.5s_reduction": (m0.rms_error_after_half_s / mN.rms_error_after_half_s
-                                         if mN.rms_error_after_half_s > 0 else None),
+            settled_column("rms", cfg.settled_after_s) + "_reduction": (
+                m0.rms_error_settled / mN.rms_error_settled if mN.rms_error_settled > 0 else None),
             "learning": dataclasses.asdict(result.summary()),
             "law_details": result.law_details,
             "wall_s_total": sum(m.wall_s for m in result.metrics),
@@ -307,10 +308,10 @@ class IlcRun:
         undefined: list[str] = []
         summary = _defined(summary, "", undefined)
         if undefined:
-            after_half = [k for k in undefined if "after_half_s" in k and cfg.plant.stop_time <= 0.5]
-            others = [k for k in undefined if k not in after_half]
-            summary["notes"] = ([f"null (no sample after 0.5 s: the horizon is {cfg.plant.stop_time:g} s): "
-                                 f"{', '.join(after_half)}"] if after_half else []) + \
+            settled = [k for k in undefined if "_settled" in k and cfg.plant.stop_time <= cfg.settled_after_s]
+            others = [k for k in undefined if k not in settled]
+            summary["notes"] = ([f"null (no sample after settled_after_s = {cfg.settled_after_s:g} s: the horizon is "
+                                 f"{cfg.plant.stop_time:g} s): {', '.join(settled)}"] if settled else []) + \
                 ([f"null (undefined for this run): {', '.join(others)}"] if others else [])
         self.folder.write_summary(summary)
         if not plots:
@@ -379,14 +380,14 @@ def learn(config: RunConfig, trials: int | None = None, cache_dir: Path | None =
     ((1001, 1), None)
     """
     outputs = config.plant.tracked
-    result = RunResult(None, RunHistory(outputs=list(outputs)))
+    result = RunResult(None, RunHistory(outputs=list(outputs), settled_after_s=config.settled_after_s))
     stopped_by: type[RunStoppedError] = RunStoppedError
     with Experiment(config, cache_dir) as experiment:
         plant = experiment.plant
         result.law_details = experiment.law.details()
         result.units = {name: plant.unit(name) for name in [*outputs, *config.plant.inputs]}
         result.history.unit = experiment.unit
-        result.zero_input = zero_input_error(plant, experiment.reference, outputs)
+        result.zero_input = zero_input_error(plant, experiment.reference, outputs, config.settled_after_s)
 
         def keep(outcome: TrialOutcome) -> None:
             result.outcomes.append(outcome)

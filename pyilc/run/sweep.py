@@ -39,11 +39,15 @@ from tqdm import tqdm
 
 from ..cluster import WORKER_TIMEOUT_S, ShippedFile, as_completed, connect, local_paths, require_dask, worker_directory
 from ..experiment.config import ConfigError, RunConfig, defining_files, from_dict, law_data, read_toml, with_settings
+from ..signals import SETTLED_AFTER_S
+from .history import settled_column
 from .plots import heatmap_figure, save as save_figure, sweep_figure
 from .runner import IlcRun
 
-RESULT_FIELDS = ("point", "status", "law", "settings", "rms_first", "rms_final", "reduction", "max_abs_final",
-                 "rms_after_0.5s_final", "trials", "error")
+def result_fields(settled_after_s: float = SETTLED_AFTER_S) -> tuple[str, ...]:
+    """The columns of ``results.csv``, the final settled RMS from ``settled_after_s`` on (s)."""
+    return ("point", "status", "law", "settings", "rms_first", "rms_final", "reduction", "max_abs_final",
+            settled_column("rms", settled_after_s) + "_final", "trials", "error")
 
 
 @dataclass
@@ -58,6 +62,17 @@ class SweepSpec:
     random: dict[str, tuple[float, float]] = field(default_factory=dict)
     samples: int = 0
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        swept = {*self.grid, *self.random} & {"settled_after_s"}
+        if swept:
+            raise ConfigError("sweep.grid / sweep.random cannot vary settled_after_s: it names a column of "
+                              "results.csv, one time for the whole sweep; set it in the base configuration")
+
+    @property
+    def settled_after_s(self) -> float:
+        """Where every point's settled RMS starts, s (the base configuration's ``settled_after_s``)."""
+        return float(self.base.get("settled_after_s", SETTLED_AFTER_S))
 
     def points(self) -> list[dict[str, Any]]:
         """Every point as {dotted key: value}, laws included."""
@@ -138,7 +153,7 @@ def run_point(base: dict[str, Any], point: dict[str, Any], files: dict[str, tupl
         row.update(status="ok", rms_first=first.rms_error, rms_final=last.rms_error,
                    reduction=first.rms_error / last.rms_error, max_abs_final=last.max_abs_error,
                    trials=len(metrics), error="")
-        row["rms_after_0.5s_final"] = last.rms_error_after_half_s
+        row[settled_column("rms", config.settled_after_s) + "_final"] = last.rms_error_settled
     except Exception as exc:  # recorded, not raised: one bad point must not stop a sweep
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}")
     return row
@@ -151,13 +166,24 @@ def finished_points(results: Path) -> set[str]:
     return {point for point, status in latest.items() if status in ("ok", "failed")}
 
 
-def _append(results: Path, row: dict[str, Any]) -> None:
+def _append(results: Path, row: dict[str, Any], fields: tuple[str, ...]) -> None:
     new = not results.exists()
     with results.open("a", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=RESULT_FIELDS)
+        writer = csv.DictWriter(f, fieldnames=fields)
         if new:
             writer.writeheader()
-        writer.writerow({k: row.get(k, "") for k in RESULT_FIELDS})
+        writer.writerow({k: row.get(k, "") for k in fields})
+
+
+def _check_columns(results: Path, fields: tuple[str, ...]) -> None:
+    """A ``results.csv`` there already has the sweep's columns (ConfigError naming the difference otherwise)."""
+    if not results.exists():
+        return
+    with results.open(newline="") as f:
+        header = tuple(next(csv.reader(f), []))
+    if header != fields:
+        raise ConfigError(f"{results}'s columns ({', '.join(header)}) are not this sweep's ({', '.join(fields)}): "
+                          "a sweep written with another settled_after_s or by another pyilc; use another --out")
 
 
 def _keep_point_files(out: Path, row: dict[str, Any], originals: dict[str, str]) -> None:
@@ -192,6 +218,8 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler:
     require_dask("pyilc sweep runs its points on Dask")
     out = Path(out)
     results = out / "results.csv"
+    fields = result_fields(spec.settled_after_s)
+    _check_columns(results, fields)
     done = finished_points(results)
     todo = [p for p in spec.points() if point_id(p) not in done]
     refused, configs = {}, {}
@@ -207,13 +235,13 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler:
             pid = point_id(p)
             row = point_row(p)
             if pid in refused:
-                _append(results, {**row, "status": "failed", "error": refused[pid]})
+                _append(results, {**row, "status": "failed", "error": refused[pid]}, fields)
                 continue
             originals[pid] = defining_files(configs[pid])  # what the point's worker needs
             try:
                 files = cluster.ship(originals[pid])
             except OSError as exc:
-                _append(results, {**row, "status": "failed", "error": f"{type(exc).__name__}: {exc}"})
+                _append(results, {**row, "status": "failed", "error": f"{type(exc).__name__}: {exc}"}, fields)
                 continue
             futures[cluster.submit(run_point, spec.base, p, files)] = row
         bar = tqdm(total=len(futures), unit="point", desc=f"sweep ({len(done)} done before)", leave=False,
@@ -224,7 +252,7 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int | None = None, scheduler:
             except Exception as exc:  # the point's workers died under it (Dask retried it already)
                 row = {**futures[future], "status": "lost", "error": f"{type(exc).__name__}: {exc}"}
             _keep_point_files(out, row, originals.get(row["point"], {}))
-            _append(results, row)
+            _append(results, row, fields)
             bar.update()
         bar.close()
     result = summarise(results)
