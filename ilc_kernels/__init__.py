@@ -29,6 +29,7 @@ SIGNALS = FOLDER / "ilc_signals.h"
 lead, derivative, cos_angle and error_measures), the learner's."""
 
 RICCATI = FOLDER / "ilc_riccati.h"
-"""Norm-optimal ILC's update by its Riccati recursion (``pyilc.laws.realization.RiccatiTracker.step``)."""
+"""Norm-optimal ILC's update by its Riccati recursion and the recursion's gains (``pyilc.laws.realization``'s
+``RiccatiTracker``)."""
 
 HEADERS = (PD_FEEDBACK, LIMITS, FILTER, SIGNALS, RICCATI)

@@ -1,6 +1,21 @@
 /* Norm-optimal ILC's update by its Riccati recursion, once for every C that
  * runs it (pyilc's native module of pyilc.laws.realization.RiccatiTracker,
- * and the learner FMU).
+ * and the learner FMU), and the recursion's gains (pyilc's, which compiles
+ * them into the learner).
+ *
+ * riccati_gains: the gains K_k and solves J_k (n x m x n_x each) of the
+ * finite-horizon LQ tracking problem with input weight w on the realisation
+ * (A, B, C), by the backward Riccati recursion
+ *     P_(n-1) = C^T C,
+ *     J_k = (w I + B^T P_k B)^-1 B^T  (the m x m matrix by Cholesky: w > 0
+ *                                     and P_k >= 0 make it positive definite),
+ *     K_k = (J_k P_k) A,
+ *     P_(k-1) = (A^T P_k) (A - B K_k) + C^T C, then 0.5 (P + P^T);
+ * every sum in index order; work holds riccati_gains_work_size(order, m)
+ * doubles. Returns 0, or k + 1 where w I + B^T P_k B is not positive
+ * definite to working precision (w not > 0, or a P_k that is not finite).
+ * pyilc's numpy reference is realization.riccati_gains_reference (LAPACK's
+ * LU and BLAS's sums: equal to about 1e-12, not to the last bit).
  *
  * riccati_step: the input change v[0..n-1] (n x m) for the target t[0..n-1]
  * (n x p, rows target_stride apart: the learner passes e[1..N]) on the
@@ -18,9 +33,101 @@
 #ifndef ILC_RICCATI_H
 #define ILC_RICCATI_H
 
+#include <math.h>
+
 static inline long riccati_work_size(int order, int m, long n)
 {
     return n * (order + m) + 3L * order + 2L * m;
+}
+
+static inline long riccati_gains_work_size(int order, int m)
+{
+    return 5L * order * order + 2L * m * order + (long)m * m;
+}
+
+static inline long riccati_gains(const double *a, const double *b, const double *c, double weight, int order, int m,
+                                 int p, long n, double *gains, double *solves, double *work)
+{
+    double *pm = work, *ctc = pm + order * order, *atp = ctc + order * order, *closed = atp + order * order,
+           *next_p = closed + order * order, *btp = next_p + order * order, *jp = btp + m * order,
+           *chol = jp + m * order;
+    for (int i = 0; i < order; i++)
+        for (int j = 0; j < order; j++) {
+            double sum = 0.0;
+            for (int o = 0; o < p; o++) sum += c[o * order + i] * c[o * order + j];
+            ctc[i * order + j] = sum;
+            pm[i * order + j] = sum;
+        }
+    for (long k = n - 1; k >= 0; k--) {
+        double *solve = solves + k * m * order, *gain = gains + k * m * order;
+        for (int i = 0; i < m; i++)  /* B^T P */
+            for (int j = 0; j < order; j++) {
+                double sum = 0.0;
+                for (int r = 0; r < order; r++) sum += b[r * m + i] * pm[r * order + j];
+                btp[i * order + j] = sum;
+            }
+        for (int i = 0; i < m; i++)  /* w I + B^T P B */
+            for (int l = 0; l < m; l++) {
+                double sum = 0.0;
+                for (int j = 0; j < order; j++) sum += btp[i * order + j] * b[j * m + l];
+                chol[i * m + l] = sum + (i == l ? weight : 0.0);
+            }
+        for (int j = 0; j < m; j++) {  /* its Cholesky factor L, lower, in place */
+            double d = chol[j * m + j];
+            for (int l = 0; l < j; l++) d -= chol[j * m + l] * chol[j * m + l];
+            if (!(d > 0.0)) return k + 1;
+            d = sqrt(d);
+            chol[j * m + j] = d;
+            for (int i = j + 1; i < m; i++) {
+                double sum = chol[i * m + j];
+                for (int l = 0; l < j; l++) sum -= chol[i * m + l] * chol[j * m + l];
+                chol[i * m + j] = sum / d;
+            }
+        }
+        for (int col = 0; col < order; col++) {  /* J_k = L^-T L^-1 B^T, column by column */
+            for (int i = 0; i < m; i++) {
+                double sum = b[col * m + i];
+                for (int l = 0; l < i; l++) sum -= chol[i * m + l] * solve[l * order + col];
+                solve[i * order + col] = sum / chol[i * m + i];
+            }
+            for (int i = m - 1; i >= 0; i--) {
+                double sum = solve[i * order + col];
+                for (int l = i + 1; l < m; l++) sum -= chol[l * m + i] * solve[l * order + col];
+                solve[i * order + col] = sum / chol[i * m + i];
+            }
+        }
+        for (int i = 0; i < m; i++)  /* J_k P */
+            for (int j = 0; j < order; j++) {
+                double sum = 0.0;
+                for (int r = 0; r < order; r++) sum += solve[i * order + r] * pm[r * order + j];
+                jp[i * order + j] = sum;
+            }
+        for (int i = 0; i < m; i++)  /* K_k = (J_k P) A */
+            for (int j = 0; j < order; j++) {
+                double sum = 0.0;
+                for (int r = 0; r < order; r++) sum += jp[i * order + r] * a[r * order + j];
+                gain[i * order + j] = sum;
+            }
+        if (k == 0) break;
+        for (int i = 0; i < order; i++)
+            for (int j = 0; j < order; j++) {
+                double at = 0.0, bk = 0.0;
+                for (int r = 0; r < order; r++) at += a[r * order + i] * pm[r * order + j];  /* A^T P */
+                for (int l = 0; l < m; l++) bk += b[i * m + l] * gain[l * order + j];
+                atp[i * order + j] = at;
+                closed[i * order + j] = a[i * order + j] - bk;  /* A - B K_k */
+            }
+        for (int i = 0; i < order; i++)
+            for (int j = 0; j < order; j++) {
+                double sum = 0.0;
+                for (int r = 0; r < order; r++) sum += atp[i * order + r] * closed[r * order + j];
+                next_p[i * order + j] = sum + ctc[i * order + j];
+            }
+        for (int i = 0; i < order; i++)
+            for (int j = 0; j < order; j++)
+                pm[i * order + j] = 0.5 * (next_p[i * order + j] + next_p[j * order + i]);
+    }
+    return 0;
 }
 
 static inline void riccati_step(const double *a, const double *b, const double *c, const double *gains,

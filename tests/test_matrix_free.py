@@ -13,7 +13,8 @@ from scipy.signal import lfilter
 
 from pyilc.analysis import analyze as an
 from pyilc.laws import PDGains, TrialData, make_pd_law
-from pyilc.laws.realization import RICCATI, RiccatiTracker, StateSpace, riccati_step_reference
+from pyilc.laws.realization import (RICCATI, RiccatiTracker, StateSpace, riccati_gains_reference,
+                                    riccati_step_reference)
 from pyilc.signals import (ZeroPhaseLowPass, block_causal_inverse, block_convolution, block_convolution_transpose,
                            causal_convolution, causal_convolution_transpose, causal_inverse, derivative,
                            derivative_transpose, lead,
@@ -167,6 +168,39 @@ def test_the_riccati_kernel_is_its_numpy_reference(order, m, p, count):
     np.testing.assert_allclose(tracker.step(target), reference, rtol=1e-11, atol=1e-12)
 
 
+@pytest.mark.parametrize("order, m, p, count", [(5, 2, 3, 400), (1, 1, 1, 7), (3, 1, 2, 64), (8, 3, 1, 300)])
+def test_the_riccati_gains_kernel_is_its_numpy_reference_and_reaches_the_algebraic_riccati_solution(order, m, p,
+                                                                                                     count):
+    """The C gains (``ilc_riccati.h``) against ``riccati_gains_reference`` (numpy's LU solve and BLAS sums, where
+    the kernel solves by Cholesky and sums in index order) at every sample, and both against scipy's solution of
+    the discrete algebraic Riccati equation, which the first gains of a long horizon on a stable A approach:
+    K = (w I + B^T P B)^-1 B^T P A."""
+    a = rng.standard_normal((order, order))
+    a *= 0.8 / max(abs(np.linalg.eigvals(a)))  # stable: the recursion settles to the algebraic solution
+    b, c, weight = rng.standard_normal((order, m)), rng.standard_normal((p, order)), 0.7
+    assert RICCATI.load() is not None, RICCATI.error
+    tracker = RiccatiTracker(StateSpace(a, b, c, np.ones(order), 0.0), weight, count)
+    gains, solves = riccati_gains_reference(a, b, c, weight, count)
+    np.testing.assert_allclose(tracker.gains, gains, rtol=0, atol=1e-13 * np.abs(gains).max())
+    np.testing.assert_allclose(tracker.solves, solves, rtol=0, atol=1e-13 * np.abs(solves).max())
+    np.testing.assert_allclose(gains[-1], np.linalg.solve(weight * np.eye(m) + b.T @ c.T @ c @ b, b.T @ c.T @ c @ a),
+                               rtol=1e-12)  # the last sample's, from P = C^T C
+    if count >= 64:
+        from scipy.linalg import solve_discrete_are
+        P = solve_discrete_are(a, b, c.T @ c, weight * np.eye(m))
+        algebraic = np.linalg.solve(weight * np.eye(m) + b.T @ P @ b, b.T @ P @ a)
+        np.testing.assert_allclose(tracker.gains[0], algebraic, rtol=0, atol=1e-10 * np.abs(algebraic).max())
+
+
+def test_a_riccati_recursion_that_is_not_positive_definite_is_refused_with_its_sample():
+    """A weight that is not > 0 on a B that the outputs do not see: w I + B^T P B = w I, refused at the last
+    sample (where the recursion starts) by the kernel, with a ValueError naming the sample and the weight."""
+    order, m = 2, 1
+    system = StateSpace(0.5 * np.eye(order), np.zeros((order, m)), np.ones((1, order)), np.ones(order), 0.0)
+    with pytest.raises(ValueError, match=r"not positive definite at sample 9 \(weight = -1.0, which must be > 0"):
+        RiccatiTracker(system, -1.0, 10)
+
+
 def test_the_block_causal_inverse_solves_the_block_triangular_toeplitz_system():
     n, q = 60, 3
     m = 0.1 * rng.standard_normal((n, q, q))
@@ -230,3 +264,6 @@ def test_where_the_riccati_kernel_cannot_be_built_its_numpy_reference_runs(monke
     monkeypatch.setattr(realization, "RICCATI", broken)
     assert np.array_equal(tracker.step(target), riccati_step_reference(a, b, c, gains, solves, target))
     assert broken.error is not None
+    fallback = RiccatiTracker(tracker.system, 0.4, count)  # the gains too
+    expected = riccati_gains_reference(a, b, c, 0.4, count)
+    assert np.array_equal(fallback.gains, expected[0]) and np.array_equal(fallback.solves, expected[1])

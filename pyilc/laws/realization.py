@@ -2,9 +2,9 @@
 norm-optimal ILC update on it by a Riccati recursion: O(N n^2) operations
 and O(N n m) memory instead of the lifted model's N-by-N matrices.
 
-numpy, and the kernel library's C for the update's two recursions
-(``ilc_riccati.h``, which the learner FMU runs too); nothing here knows FMI
-or a run.
+numpy, and the kernel library's C for the Riccati gains and the update's
+two recursions (``ilc_riccati.h``, whose update the learner FMU runs too);
+nothing here knows FMI or a run.
 """
 
 from __future__ import annotations
@@ -132,6 +132,9 @@ def lifted_gain_squared(g: np.ndarray, iterations: int = 200) -> float:
 
 
 RICCATI_DECLARATIONS = """
+long pyilc_riccati_gains(const double *a, const double *b, const double *c, double weight, int order, int m, int p,
+                         long n, double *gains, double *solves, double *work);
+long pyilc_riccati_gains_work_size(int order, int m);
 void pyilc_riccati_step(const double *a, const double *b, const double *c, const double *gains, const double *solves,
                         int order, int m, int p, long n, const double *target, double *v, double *work);
 long pyilc_riccati_work_size(int order, int m, long n);
@@ -148,10 +151,41 @@ void pyilc_riccati_step(const double *a, const double *b, const double *c, const
 }
 
 long pyilc_riccati_work_size(int order, int m, long n) { return riccati_work_size(order, m, n); }
+
+long pyilc_riccati_gains(const double *a, const double *b, const double *c, double weight, int order, int m, int p,
+                         long n, double *gains, double *solves, double *work)
+{
+    return riccati_gains(a, b, c, weight, order, m, p, n, gains, solves, work);
+}
+
+long pyilc_riccati_gains_work_size(int order, int m) { return riccati_gains_work_size(order, m); }
 """
 
 RICCATI = NativeModule("_pyilc_riccati", RICCATI_DECLARATIONS, RICCATI_SOURCE, (ilc_kernels.RICCATI,))
-"""The kernel library's Riccati step (``ilc_riccati.h``), which the learner FMU compiles too."""
+"""The kernel library's Riccati gains and step (``ilc_riccati.h``), whose step the learner FMU compiles too."""
+
+
+def riccati_gains_reference(a: np.ndarray, b: np.ndarray, c: np.ndarray, weight: float,
+                            samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """The gains K_k and solves J_k (N, m, n) of the backward Riccati
+    recursion for the input weight ``weight``: P_(N-1) = C^T C,
+    J_k = (w I + B^T P_k B)^-1 B^T, K_k = J_k P_k A,
+    P_(k-1) = A^T P_k (A - B K_k) + C^T C (kept symmetric against round-off).
+    numpy, sample by sample: the reference of the C kernel
+    (``ilc_riccati.h``), and what runs where it cannot be built."""
+    m, order = b.shape[1], a.shape[0]
+    ctc = c.T @ c
+    p_matrix = ctc.copy()
+    gains, solves = np.empty((samples, m, order)), np.empty((samples, m, order))
+    identity = weight * np.eye(m)
+    for k in range(samples - 1, -1, -1):
+        bt_p = b.T @ p_matrix
+        solves[k] = np.linalg.solve(identity + bt_p @ b, b.T)
+        gains[k] = solves[k] @ p_matrix @ a
+        if k >= 1:
+            p_matrix = a.T @ p_matrix @ (a - b @ gains[k]) + ctc
+            p_matrix = 0.5 * (p_matrix + p_matrix.T)  # keep it symmetric against round-off
+    return gains, solves
 
 
 def riccati_step_reference(a: np.ndarray, b: np.ndarray, c: np.ndarray, gains: np.ndarray, solves: np.ndarray,
@@ -190,8 +224,9 @@ class RiccatiTracker:
 
     Its backward Riccati recursion does not depend on the target, so its
     gains K_k and solves J_k = (w I + B^T P B)^-1 B^T are computed once here
-    (O(N n^3) time, O(N n m) memory); ``step`` then runs two closed-loop
-    recursions of O(N n^2) each (``riccati_step_reference``, in C). The gains of a
+    (O(N n^3) time, O(N n m) memory; ``riccati_gains_reference``, in C);
+    ``step`` then runs two closed-loop recursions of O(N n^2) each
+    (``riccati_step_reference``, in C). The gains of a
     lightly damped plant do not settle within a trial (the arm at 1 ms:
     still 1e-7 relative change per sample after 6,000), so none is taken as
     constant.
@@ -206,21 +241,23 @@ class RiccatiTracker:
     """
 
     def __init__(self, system: StateSpace, weight: float, samples: int):
-        a, b, c = system.A, system.B, system.C
         self.system, self.weight, self.samples = system, weight, samples
-        m, order = b.shape[1], a.shape[0]
-        ctc = c.T @ c
-        p_matrix = ctc.copy()
-        self.gains = np.empty((samples, m, order))
-        self.solves = np.empty((samples, m, order))
-        identity = weight * np.eye(m)
-        for k in range(samples - 1, -1, -1):
-            bt_p = b.T @ p_matrix
-            self.solves[k] = np.linalg.solve(identity + bt_p @ b, b.T)
-            self.gains[k] = self.solves[k] @ p_matrix @ a
-            if k >= 1:
-                p_matrix = a.T @ p_matrix @ (a - b @ self.gains[k]) + ctc
-                p_matrix = 0.5 * (p_matrix + p_matrix.T)  # keep it symmetric against round-off
+        module = RICCATI.load()
+        if module is None:
+            self.gains, self.solves = riccati_gains_reference(system.A, system.B, system.C, weight, samples)
+            return
+        a, b, c = (np.ascontiguousarray(x, dtype=float) for x in (system.A, system.B, system.C))
+        order, m, p = a.shape[0], b.shape[1], c.shape[0]
+        self.gains, self.solves = np.empty((samples, m, order)), np.empty((samples, m, order))
+        work = np.empty(module.lib.pyilc_riccati_gains_work_size(order, m))
+        ffi = module.ffi
+        failed = module.lib.pyilc_riccati_gains(*(ffi.from_buffer("double[]", x) for x in (a, b, c)), float(weight),
+                                                order, m, p, samples,
+                                                *(ffi.from_buffer("double[]", x) for x in (self.gains, self.solves,
+                                                                                           work)))
+        if failed:
+            raise ValueError(f"w I + B^T P B is not positive definite at sample {failed - 1} (weight = {weight!r}, "
+                             "which must be > 0, and a realisation whose Riccati recursion stays finite)")
 
     def step(self, target: np.ndarray) -> np.ndarray:
         """v (N, m) for ``target`` (N, p): equal to the lifted solution
