@@ -106,6 +106,10 @@ class Learner:
     limited : bool
         Whether the run has limits (``history.csv`` then has its
         ``saturated_fraction`` column).
+    at_limit : float
+        How near a limit an applied input counts as at it, for
+        ``saturated_fraction``: this share of the limit's magnitude, at least
+        this much of the input's unit.
     configuration : str
         The configuration the learner was made from (TOML), written into the
         store as ``config.toml``.
@@ -148,6 +152,7 @@ class Learner:
     lower: np.ndarray
     upper: np.ndarray
     limited: bool
+    at_limit: float
     configuration: str
     configuration_sha256: str
     history_header: str
@@ -249,7 +254,7 @@ def _tables_header(c: Learner, variables: dict[str, Variable]) -> str:
         f"#define STEP_SIZE {float(c.step_size)!r}", f"#define SETTLED_AFTER_S {float(c.settled_after_s)!r}",
         f"#define DIVERGENCE_BOUND {c_number(c.divergence_bound)}",
         f"#define N_SECTIONS {sections}", f"#define SECTION_SLOTS {max(sections, 1)}", f"#define PADLEN {c.q_padlen}L",
-        f"#define LIMITED {int(c.limited)}", f"#define N_GAINS {len(c.gain_parameters())}",
+        f"#define LIMITED {int(c.limited)}", f"#define AT_LIMIT {float(c.at_limit)!r}", f"#define N_GAINS {len(c.gain_parameters())}",
         f"#define N_CONFIG_LINES {len(config_lines)}", "",
         f"static const int IN_INDEX[N_IN] = {{{', '.join(f'R_{flat_name(s.name)}' for s in c.measures)}}};",
         f"static const int OUT_INDEX[N_OUT] = {{{', '.join(f'R_{flat_name(s.name)}' for s in c.drives)}}};",

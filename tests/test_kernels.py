@@ -171,3 +171,30 @@ def test_the_error_measure_kernels_are_pyilcs(signal_kernels):
     assert lib.test_largest_magnitude(ptr([4.0, -5.0, 1.0]), 3, 1) == 5.0
     assert lib.test_root_mean_square_of(ptr([3e300, 4e300, 0.0, 0.0]), 4, 1) == pytest.approx(2.5e300, rel=1e-15)
     assert math.isinf(lib.test_root_mean_square_of(ptr([math.inf, 1.0]), 2, 1))
+
+
+def test_the_at_limit_kernel_counts_the_samples_pyilcs_history_counts():
+    """``input_at_limit`` (``ilc_limits.h``, the learner's saturated_fraction) against ``run.history.at_limit``
+    on values on, just inside and just outside the tolerance of finite and infinite limits, below and above a
+    magnitude of 1 (where the tolerance stops being absolute)."""
+    from pyilc.run.history import AT_LIMIT, at_limit
+    source = """
+#include "ilc_limits.h"
+int test_at_limit(double x, double lower, double upper, double tolerance) { return input_at_limit(x, lower, upper, tolerance); }
+"""
+    module = NativeModule("_pyilc_test_limits", "int test_at_limit(double x, double lower, double upper, double "
+                          "tolerance);", source, (ilc_kernels.LIMITS,)).load()
+    assert module is not None
+    for lower, upper in ((-0.4, 0.4), (-50.0, 3.0), (-np.inf, 2.5), (-0.2, np.inf), (-np.inf, np.inf)):
+        cases = []
+        for bound in (lower, upper):
+            if not np.isfinite(bound):
+                continue
+            reach = AT_LIMIT * max(1.0, abs(bound))
+            cases += [bound, bound + 0.999 * reach, bound - 0.999 * reach, bound + 1.001 * reach, bound - 1.5 * reach]
+        cases += [0.0, np.nan]
+        u = np.array(cases)[:, None]
+        expected = at_limit(u, ([lower], [upper]))[:, 0]
+        got = [bool(module.lib.test_at_limit(x, lower, upper, AT_LIMIT)) for x in u[:, 0]]
+        assert got == list(expected), (lower, upper)
+        assert got.count(True) == 3 * np.isfinite([lower, upper]).sum()  # on it and the two just inside

@@ -166,6 +166,22 @@ def test_the_learner_starts_its_settled_columns_at_the_configurations_settled_af
     assert abs(got.rms_error_settled[2] / np.sqrt(np.mean(e[trial["time"] >= 0.5] ** 2)) - 1) > 1e-2
 
 
+def test_with_input_limits_the_learner_counts_the_saturated_samples_as_pyilc_run(fmus, tmp_path):
+    """|tau| <= 0.15 N.m, which the arm's learning reaches: the store's history has saturated_fraction, each trial's
+    pyilc run's to the last bit (the share of samples at a limit as ``run.history.at_limit`` counts it, within
+    1e-6 of it: the learner's ``input_at_limit``), and the errors to 1e-9."""
+    config = for_law({"trials": 4, "plant": {"fmu": str(fmus[2]), "stop_time": STOP, "input_min": -0.15,
+                                             "input_max": 0.15}, "law": {}}, "ocl-pd-beta")
+    build = build_learner(config, tmp_path / "learner")
+    expected = IlcRun(config, tmp_path / "run").run(progress=False, plots=False).history
+    for _ in range(4):
+        simulate(build, 2, tmp_path / "store", config)
+    got = store_history(tmp_path / "store")
+    assert expected.saturated_fraction.max() > 0.05
+    np.testing.assert_array_equal(got.saturated_fraction, expected.saturated_fraction)
+    np.testing.assert_allclose(got.rms_error, expected.rms_error, rtol=1e-9, atol=0)
+
+
 def test_a_diverging_trial_is_recorded_and_stops_the_learning_as_in_pyilc_run(fmus, tmp_path):
     """divergence_bound: the trial that passes it is recorded (as pyilc run records it before it stops), the
     store says it stopped, the next simulation is refused with the reason, and the store is not exported."""

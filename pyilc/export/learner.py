@@ -29,7 +29,7 @@ from ..errors import ConfigError
 from ..experiment.config import RunConfig, has_input_limits, to_toml
 from ..experiment.setup import Experiment
 from ..laws.registry import law_entry, law_names
-from ..run.history import history_fields
+from ..run.history import AT_LIMIT, history_fields
 from ..signals import SETTLED_AFTER_S
 from ..run.rundir import check_output_folder, file_hashes
 from .loop_files import LoopFiles, exogenous_note, plant_facts, plant_parameters, signal_of, write_loop
@@ -147,7 +147,7 @@ def learner_of(config: RunConfig) -> tuple[Learner, dict]:
         q_sections=q.sections if q is not None else np.zeros((0, 6)),
         q_initial=q.steady_state() if q is not None else np.zeros((0, 2)), q_padlen=q.padlen if q is not None else 0,
         lower=np.asarray(lower, dtype=float), upper=np.asarray(upper, dtype=float), limited=has_input_limits(config),
-        configuration=to_toml(config), configuration_sha256=configuration_sha256(config),
+        at_limit=AT_LIMIT, configuration=to_toml(config), configuration_sha256=configuration_sha256(config),
         history_header=",".join(history_fields(list(plant.tracked), has_input_limits(config),
                                                settled_after_s=config.settled_after_s)),
         settled_after_s=config.settled_after_s, divergence_bound=config.divergence_bound,

@@ -777,7 +777,7 @@ static void write_history_row(FILE *f, const ModelData *m, const double e[][N_RE
     if (LIMITED) {
         long at = 0;
         for (long k = 0; k + 1 < N_SAMPLES; k++) {
-            for (int i = 0; i < N_OUT; i++) at += m->u[k][i] == U_MIN[i] || m->u[k][i] == U_MAX[i];
+            for (int i = 0; i < N_OUT; i++) at += input_at_limit(m->u[k][i], U_MIN[i], U_MAX[i], AT_LIMIT);
         }
         fputc(',', f);
         write_double(f, (double)at / ((N_SAMPLES - 1) * N_OUT));
