@@ -21,7 +21,7 @@ import numpy as np
 
 from .codegen import c_number, c_rows, c_string
 from .learned_controller import Signal, connection_variables, flat_name, documentation_page, gain_names, gain_unit
-from .model_spec import FILTER, LIMITS, PD_FEEDBACK, RICCATI, SIGNALS, DefaultExperiment, ModelSpec
+from .model_spec import FILTER, LIMITS, PD_FEEDBACK, RICCATI, SIGNALS, STORE, DefaultExperiment, ModelSpec
 from .variables import Causality, Variability, Variable, VarType
 
 MODEL_DIR = Path(__file__).parent / "models" / "learner"
@@ -359,7 +359,7 @@ def learner_spec(learner: Learner, work_dir: Path) -> ModelSpec:
     documentation.write_text(_documentation(c, tuple(variables)))
     feedthrough = ({flat_name(d.name): tuple(flat_name(c.measures[j].name) for j in c.fed_back) for d in c.drives}
                    if c.delay == 0 and c.fed_back else {})
-    sources = (MODEL_DIR / "learner.c", PD_FEEDBACK, LIMITS, FILTER, RICCATI, SIGNALS, header)
+    sources = (MODEL_DIR / "learner.c", PD_FEEDBACK, LIMITS, FILTER, RICCATI, SIGNALS, STORE, header)
     return ModelSpec(MODEL_IDENTIFIER, c.description, tuple(variables), sources, documentation,
                      DefaultExperiment(0.0, (c.samples - 1) * c.step_size, c.step_size), "1.0",
                      feedthrough=feedthrough)

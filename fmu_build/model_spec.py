@@ -25,6 +25,8 @@ RICCATI = ilc_kernels.RICCATI
 """Norm-optimal ILC's Riccati recursion in C (the kernel library's), the learner's."""
 SIGNALS = ilc_kernels.SIGNALS
 """The lead's sample, the derivative, the angle and the error measures in C (the kernel library's), the learner's."""
+STORE = ilc_kernels.STORE
+"""The learner's store format and commit in C (the kernel library's), the learner's and pyilc's."""
 
 
 @dataclass(frozen=True)

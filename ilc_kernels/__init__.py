@@ -3,8 +3,9 @@ pyilc's native modules (the compiled trial loop) and the FMU builder's
 models (the learner, the learned controller, the PD controller) both
 compile. Each kernel does the operations of its numpy reference in pyilc,
 in the same order, so that its result is that reference's to the last bit
-where the tests say so. This package has no Python numerics; it only says
-where the headers are.
+where the tests say so; the learner's store format is here too, the one
+reader of it pyilc and the learner share. This package has no Python
+numerics; it only says where the headers are.
 """
 
 from __future__ import annotations
@@ -32,4 +33,8 @@ RICCATI = FOLDER / "ilc_riccati.h"
 """Norm-optimal ILC's update by its Riccati recursion and the recursion's gains (``pyilc.laws.realization``'s
 ``RiccatiTracker``)."""
 
-HEADERS = (PD_FEEDBACK, LIMITS, FILTER, SIGNALS, RICCATI)
+STORE = FOLDER / "ilc_store.h"
+"""The learner's store: its state file (``learner.txt``) and the roll-forward of a commit, which the learner
+writes and reads and ``pyilc.export.learner_store`` reads."""
+
+HEADERS = (PD_FEEDBACK, LIMITS, FILTER, SIGNALS, RICCATI, STORE)

@@ -3,7 +3,8 @@ the system C compiler the FMU builder needs anyway, once per machine, into a
 cache folder (``$PYILC_CACHE`` or ``~/.cache/pyilc``) keyed by the hash of
 the C source and the Python version. A module that cannot be built here (no
 compiler, no cffi) is None, with the reason kept; its users fall back to
-their Python path.
+their Python path, but for the reader of a learner's store, whose format
+only the learner's C writes, which says what is missing.
 """
 
 from __future__ import annotations

@@ -20,6 +20,7 @@ from fmu_build.builder import build_all
 from fmu_build.pd_controller import PD_CONTROLLER
 from pyilc import butterworth, signals
 from pyilc.feedback import LinearPD, PDFeedback
+from pyilc.export import learner_store
 from pyilc.laws import realization
 from pyilc.native import NativeModule
 from pyilc.plant import compiled
@@ -67,7 +68,7 @@ def test_every_c_that_runs_a_kernel_includes_the_one_header_and_has_no_copy():
     """The compiled loop and the models include the kernels by name; none of them writes the PD sum or the
     clipping out again."""
     users = {ROOT / "fmu_build/models/learner/learner.c": ("ilc_filter.h", "ilc_limits.h", "ilc_pd_feedback.h",
-                                                             "ilc_riccati.h", "ilc_signals.h"),
+                                                             "ilc_riccati.h", "ilc_signals.h", "ilc_store.h"),
              ROOT / "fmu_build/models/learned_controller/controller.c": ("ilc_pd_feedback.h",),
              ROOT / "fmu_build/models/pd_controller/controller.c": ("ilc_pd_feedback.h",)}
     for path, headers in users.items():
@@ -87,8 +88,10 @@ def test_the_native_modules_build_with_the_kernels():
     assert compiled.load() is not None, compiled.build_error()
     assert butterworth.FILTER.load() is not None, butterworth.FILTER.error
     assert realization.RICCATI.load() is not None, realization.RICCATI.error
+    assert learner_store.STORE.load() is not None, learner_store.STORE.error
     assert set(compiled.LOOP.headers) | set(butterworth.FILTER.headers) | set(realization.RICCATI.headers) | \
-        {ilc_kernels.SIGNALS} == set(ilc_kernels.HEADERS)  # the signal kernels' C user is the learner
+        set(learner_store.STORE.headers) | {ilc_kernels.SIGNALS} == set(ilc_kernels.HEADERS)  # the signal
+    # kernels' C user is the learner
 
 
 SIGNAL_KERNELS = """

@@ -113,6 +113,8 @@ def test_a_new_an_empty_and_a_locked_but_empty_folder_are_taken(learner, tmp_pat
     ("trials 0", "is not a learner's state"),
     ("trials 99999999999999999999", "is not a learner's state"),
     ("trials 2", "learner.txt counts 2 trials, "),
+    ("no configuration_sha256 line", "is not a learner's state"),  # pyilc's reader took both before ilc_store.h
+    ("cos_beta inf", "is not a learner's state"),
     ("history cut to 60 %", "its last row is torn"),
     ("history emptied", "its header is not the learner's"),
     ("history garbage", "its header is not the learner's"),
@@ -131,6 +133,12 @@ def test_a_store_whose_files_disagree_is_refused_and_left_as_it_was(learner, tmp
         state.unlink()
     elif damage.startswith("trials"):
         state.write_text(state.read_text().replace("trials 3\n", damage + "\n"))
+    elif damage == "no configuration_sha256 line":
+        state.write_text("".join(line for line in state.read_text().splitlines(keepends=True)
+                                 if not line.startswith("configuration_sha256 ")))
+    elif damage == "cos_beta inf":
+        lines = state.read_text().splitlines(keepends=True)
+        state.write_text("".join("cos_beta inf\n" if line.startswith("cos_beta ") else line for line in lines))
     elif damage == "history cut to 60 %":
         history.write_text(text[:int(0.6 * len(text))])
     elif damage == "history emptied":
@@ -233,3 +241,29 @@ def test_omsimulator_prints_the_refusal_and_the_check_stops_the_loop(learner, tm
     assert "holds notes.txt and no learner.txt: it is not a learner's store" in proc.stdout + proc.stderr
     assert snapshot(store) == before
     assert pyilc("learner", "--report", "ilc_store", "--expect-trials", "1", "--no-plots", cwd=tmp_path).returncode == 2
+
+
+def test_the_store_is_read_by_the_learners_own_c_and_where_that_cannot_be_built_the_reader_says_so(learner, tmp_path,
+                                                                                                  monkeypatch):
+    """read_store runs ilc_store.h, the reader and roll-forward the learner compiles: a commit left in commit/ is
+    moved into place and pending/ removed as the learner's setup would, the gains read back as the simulation set
+    them. Without a C compiler (a module that cannot be built) it is a StoreError naming why, the store as it was."""
+    from pyilc import native
+    from pyilc.export import learner_store
+    _, _, original = learner
+    store = copy_of(original, tmp_path)
+    (store / "commit").mkdir()
+    os.replace(store / "u_ff.csv", store / "commit" / "u_ff.csv")  # a commit the last simulation did not finish
+    (store / "pending").mkdir()
+    (store / "pending" / "history.csv").write_text("half a trial")
+    read = read_store(store)
+    assert (store / "u_ff.csv").exists() and not (store / "commit").exists() and not (store / "pending").exists()
+    assert read.trials == 3 and read.gains and all(isinstance(v, float) for v in read.gains.values())
+    assert read.gains == {line.split()[1]: float(line.split()[2]) for line in
+                          (store / "learner.txt").read_text().splitlines() if line.startswith("gain ")}
+    broken = native.NativeModule("_pyilc_broken_store", "void f(void);", "this is not C")
+    monkeypatch.setattr(learner_store, "STORE", broken)
+    before = sorted(p.name for p in store.iterdir())
+    with pytest.raises(StoreError, match="needs its C reader .ilc_store.h., which cannot be built here: "):
+        read_store(store)
+    assert sorted(p.name for p in store.iterdir()) == before

@@ -9,23 +9,25 @@ draws its convergence.
 
 Reading takes the store's lock, as the learner does, so a store is not read
 while a simulation writes it; a commit the last simulation made and did not
-move into place is finished first, as the learner's next setup would."""
+move into place is finished first, as the learner's next setup would. The
+state file and the commit are the kernel library's C (``ilc_store.h``), the
+learner's own, which pyilc compiles as a native module to read a store."""
 
 from __future__ import annotations
 
-import os
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+import ilc_kernels
 from fmu_build.learned_controller import LearnedController, gain_names
 from fmu_build.learner import STATE_FILE, STATE_FIRST_LINE, STORE_FILES
 
 from ..errors import RunFolderError
 from ..experiment.config import RunConfig, from_dict, has_input_limits, read_toml
 from ..experiment.setup import feedback_of, reference_trajectory
+from ..native import NativeModule
 from ..run.history import RunHistory, history_fields
 from ..run.rundir import RunFolder
 from .learner import configuration_sha256
@@ -112,42 +114,106 @@ def is_store(path: Path | str) -> bool:
     return (Path(path) / STATE_FILE).is_file()
 
 
+STORE_DECLARATIONS = """
+int pyilc_store_state(const char *text, const char *first_line, char *sha, long *trials, double *cos_beta,
+                      int *stopped, long *gains_at);
+long pyilc_store_next_gain(const char *text, long at, char *name, size_t name_len, double *value);
+int pyilc_store_roll_forward(const char *store, const char *const *names, int count, char *msg, size_t msg_len);
+"""
+
+STORE_SOURCE = r"""
+#include "ilc_store.h"
+
+/* store_parse_state's fields (sha: STORE_SHA_LEN bytes); whether the state is whole */
+int pyilc_store_state(const char *text, const char *first_line, char *sha, long *trials, double *cos_beta,
+                      int *stopped, long *gains_at)
+{
+    StoreState state;
+    store_parse_state(text, first_line, &state);
+    memcpy(sha, state.sha, STORE_SHA_LEN);
+    *trials = state.trials;
+    *cos_beta = state.cos_beta;
+    *stopped = state.stopped;
+    *gains_at = state.gains_at;
+    return store_state_whole(&state);
+}
+
+long pyilc_store_next_gain(const char *text, long at, char *name, size_t name_len, double *value)
+{
+    return store_next_gain(text, at, name, name_len, value);
+}
+
+int pyilc_store_roll_forward(const char *store, const char *const *names, int count, char *msg, size_t msg_len)
+{
+    return store_roll_forward(store, names, count, msg, msg_len);
+}
+"""
+
+STORE = NativeModule("_pyilc_store", STORE_DECLARATIONS, STORE_SOURCE, (ilc_kernels.STORE,))
+"""The learner's store format and commit (``ilc_store.h``), which the learner FMU compiles too."""
+
+
+@dataclass(frozen=True)
+class StoreState:
+    """What ``learner.txt`` says: the learner's configuration hash, the trials
+    the store holds, cos b the next trial applies, whether the learning
+    stopped, and the gains it was learned with (name and value)."""
+
+    configuration_sha256: str
+    trials: int
+    cos_beta: float
+    stopped: bool
+    gains: dict[str, float]
+
+
+def _store_module():
+    """The store's C (a StoreError saying why where it cannot be built: reading a store needs the C compiler the
+    learner was built with)."""
+    module = STORE.load()
+    if module is None:
+        raise StoreError(f"reading a learner's store needs its C reader (ilc_store.h), which cannot be built here: "
+                         f"{STORE.error}")
+    return module
+
+
 def _finish_commit(path: Path) -> None:
-    commit, pending = path / "commit", path / "pending"
-    if commit.is_dir():
-        for name in STORE_FILES:
-            if (commit / name).exists():
-                os.replace(commit / name, path / name)
-        commit.rmdir()
-    if pending.is_dir():
-        shutil.rmtree(pending)
+    """A commit the last simulation made and did not move into place finished, a pending one removed, as the
+    learner's next setup does (``store_roll_forward``)."""
+    module = _store_module()
+    ffi = module.ffi
+    names = [ffi.new("char[]", name.encode()) for name in STORE_FILES]
+    message = ffi.new("char[]", 1024)
+    if module.lib.pyilc_store_roll_forward(str(path).encode(), ffi.new("char *[]", names), len(names), message,
+                                           1024):
+        raise StoreError(ffi.string(message).decode(errors="replace"))
 
 
-def _state(file: Path) -> tuple[dict[str, str], dict[str, float]]:
-    """``learner.txt``'s lines (key and value) and its gains (name and value)."""
+def _state(file: Path) -> StoreState:
+    """``learner.txt`` as the learner reads it (``store_parse_state``): a StoreError unless it has every line."""
     try:
-        lines = file.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise StoreError(f"{file} cannot be read ({getattr(exc, 'strerror', None) or exc}); {DAMAGED}") from None
-    state: dict[str, str] = {}
-    gains: dict[str, float] = {}
-    try:
-        if not lines or lines[0] != STATE_FIRST_LINE:
-            raise ValueError
-        for line in lines[1:]:
-            key, _, value = line.partition(" ")
-            if key == "gain":
-                name, _, number = value.partition(" ")
-                gains[name] = float(number)
-            else:
-                state[key] = value
-        float(state["cos_beta"])
-    except (ValueError, KeyError):
-        raise StoreError(f"{file} is not a learner's state; {DAMAGED}") from None
-    return state, gains
+        text = file.read_bytes()
+    except OSError as exc:
+        raise StoreError(f"{file} cannot be read ({exc.strerror or exc}); {DAMAGED}") from None
+    module = _store_module()
+    ffi, lib = module.ffi, module.lib
+    buffer, sha = ffi.new("char[]", text), ffi.new("char[]", 128)
+    trials, cos_beta, stopped, gains_at = ffi.new("long *"), ffi.new("double *"), ffi.new("int *"), ffi.new("long *")
+    whole = lib.pyilc_store_state(buffer, (STATE_FIRST_LINE + "\n").encode(), sha, trials, cos_beta, stopped, gains_at)
+    if b"\0" in text or not whole:
+        raise StoreError(f"{file} is not a learner's state (its first line {STATE_FIRST_LINE!r}, a "
+                         f"configuration_sha256 line, a trials line and a finite cos_beta line); {DAMAGED}")
+    gains, at = {}, gains_at[0]
+    name, value = ffi.new("char[]", 256), ffi.new("double *")
+    while 0 <= at < len(text):
+        after = lib.pyilc_store_next_gain(buffer, at, name, 256, value)
+        if after < 0:
+            raise StoreError(f"{file}'s line at byte {at} is not a gain line (gain <name> <value>); {DAMAGED}")
+        gains[ffi.string(name).decode()] = value[0]
+        at = after
+    return StoreState(ffi.string(sha).decode(), trials[0], cos_beta[0], bool(stopped[0]), gains)
 
 
-def _history(path: Path, config: RunConfig, trials: str | None) -> RunHistory:
+def _history(path: Path, config: RunConfig, trials: int) -> RunHistory:
     """The store's ``history.csv``, checked as the learner checks it: its
     header, one whole row per trial numbered 0, 1, ..., as many as
     ``learner.txt`` counts (``trials``)."""
@@ -169,7 +235,7 @@ def _history(path: Path, config: RunConfig, trials: str | None) -> RunHistory:
     numbers = [r.trial for r in history.records]
     if numbers != list(range(len(numbers))):
         raise StoreError(f"{file} numbers its rows {numbers[:6]}..., not 0, 1, 2, ...; {DAMAGED}")
-    if str(len(history)) != trials:
+    if len(history) != trials:
         raise StoreError(f"{path}: {STATE_FILE} counts {trials} trials, history.csv holds {len(history)}; {DAMAGED}")
     return history
 
@@ -218,15 +284,14 @@ def read_store(path: Path | str) -> LearnerStore:
                          "simulation of a pyilc learner FMU)")
     with RunFolder(path).lock("a simulation is learning in the store: read it when that simulation has ended"):
         _finish_commit(path)
-        state, gains = _state(path / STATE_FILE)
+        state = _state(path / STATE_FILE)
         config = from_dict(read_toml(path / "config.toml", "the store's config.toml"))
-        history = _history(path, config, state.get("trials"))
+        history = _history(path, config, state.trials)
         n, m, p = config.plant.n_steps + 1, len(config.plant.inputs), len(config.plant.tracked)
         feedforward = _table(path / "u_ff.csv", m, n)
         last = _table(path / "last_trial.csv", m + p, n)
-    return LearnerStore(path, config, history, state.get("configuration_sha256", ""),
-                        float(state.get("cos_beta", "0")), gains, feedforward, last[:, :m], last[:, m:],
-                        "stopped" in state)
+    return LearnerStore(path, config, history, state.configuration_sha256, state.cos_beta, state.gains,
+                        feedforward, last[:, :m], last[:, m:], state.stopped)
 
 
 def export_store(store_dir: Path | str, out_dir: Path | str | None = None) -> Export:

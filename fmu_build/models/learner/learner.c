@@ -68,12 +68,12 @@
 #include "ilc_pd_feedback.h"
 #include "ilc_riccati.h"
 #include "ilc_signals.h"
+#include "ilc_store.h"
 
 #define RING (DELAY + 2)
 #define STORE_LEN 4096
-#define PATH_LEN (STORE_LEN + 64) /* the store, a slash and one of the names below */
+#define PATH_LEN STORE_PATH_LEN /* the store, a slash, a subfolder and one of the names below (ilc_store.h) */
 #define TIME_TOLERANCE 1e-6 /* of h: a time stamp or a step this close is the grid's */
-#define MAX_TRIALS 1000000000L /* a store's trial count, at most */
 #define DAMAGED "the store is damaged (its files disagree, or one is torn or unreadable) and is left as it is: " \
     "restore it, or give the learner another store"
 
@@ -172,40 +172,17 @@ static void folder_path(const ModelData *m, const char *folder, const char *name
     snprintf(path, PATH_LEN, "%s/%.20s/%.20s", m->store, folder, name);
 }
 
-/* store/folder and the store's files in it */
+/* store/folder and the store's files in it, removed */
 static void remove_folder(const ModelData *m, const char *folder)
 {
-    char path[PATH_LEN];
-    for (size_t i = 0; i < N_STORE_FILES; i++) {
-        folder_path(m, folder, STORE_FILES[i], path);
-        unlink(path);
-    }
-    store_path(m, folder, path);
-    rmdir(path);
+    store_remove_folder(m->store, folder, STORE_FILES, N_STORE_FILES);
 }
 
 /* Finish a commit the last simulation made but did not move into place, and
- * drop a pending one it did not commit. */
+ * drop a pending one it did not commit (ilc_store.h). */
 static int recover(ModelData *m, char *msg, size_t msg_len)
 {
-    char commit[PATH_LEN], pending[PATH_LEN], from[PATH_LEN], to[PATH_LEN];
-    struct stat st;
-    store_path(m, "commit", commit);
-    store_path(m, "pending", pending);
-    if (stat(commit, &st) == 0) {
-        for (size_t i = 0; i < N_STORE_FILES; i++) {
-            folder_path(m, "commit", STORE_FILES[i], from);
-            store_path(m, STORE_FILES[i], to);
-            if (stat(from, &st) == 0 && rename(from, to) != 0) {
-                snprintf(msg, msg_len, "store %s: cannot finish its last commit (%s: %s)", m->store, STORE_FILES[i],
-                         strerror(errno));
-                return 1;
-            }
-        }
-        rmdir(commit);
-    }
-    if (stat(pending, &st) == 0) remove_folder(m, "pending");
-    return 0;
+    return store_roll_forward(m->store, STORE_FILES, N_STORE_FILES, msg, msg_len);
 }
 
 /* The whole of a small text file, malloc'd and NUL-terminated; NULL when
@@ -288,19 +265,6 @@ static void gain_text(const double *reals, char *text, size_t len)
     }
 }
 
-/* The trial count at text: decimal digits up to the end of the line, 1 to MAX_TRIALS; -1 otherwise. */
-static long parse_count(const char *text)
-{
-    long n = 0;
-    const char *c = text;
-    if (!isdigit((unsigned char)*c)) return -1;
-    for (; isdigit((unsigned char)*c); c++) {
-        if (n > MAX_TRIALS / 10) return -1;
-        n = 10 * n + (*c - '0');
-    }
-    return (*c == '\n' && n >= 1 && n <= MAX_TRIALS) ? n : -1;
-}
-
 /* The store's history.csv, checked against learner.txt's count: the learner's header, then one whole row per
  * trial, row i starting with "i,". Kept in m->history for the commit. */
 static int read_history(ModelData *m, long trials, char *msg, size_t msg_len)
@@ -375,9 +339,8 @@ static int check_config_file(const ModelData *m, char *msg, size_t msg_len)
  * against it. */
 static int read_state(ModelData *m, const double *reals, char *msg, size_t msg_len)
 {
-    char path[PATH_LEN], sha[128] = "", gains[4096], expected[4096];
-    long trials = -1;
-    double cos_beta = NAN;
+    char path[PATH_LEN], gains[4096], expected[4096];
+    StoreState state;
     store_path(m, STATE_NAME, path);
     char *text = read_text(path);
     if (!text) {
@@ -385,30 +348,26 @@ static int read_state(ModelData *m, const double *reals, char *msg, size_t msg_l
         snprintf(msg, msg_len, "store %s: %s cannot be read (%s); " DAMAGED, m->store, path, strerror(errno));
         return 1;
     }
-    char *sha_at = strstr(text, "\nconfiguration_sha256 "), *trials_at = strstr(text, "\ntrials "),
-         *cos_at = strstr(text, "\ncos_beta "), *gains_at = strstr(text, "\ngain ");
-    int marked = strncmp(text, STATE_FIRST_LINE, strlen(STATE_FIRST_LINE)) == 0;
-    int stopped_at = strstr(text, "\nstopped ") != NULL;
-    if (sha_at) sscanf(sha_at + 22, "%127s", sha);
-    if (trials_at) trials = parse_count(trials_at + 8);
-    if (cos_at) cos_beta = strtod(cos_at + 10, NULL);
-    snprintf(gains, sizeof(gains), "%s", gains_at ? gains_at + 1 : "");
+    store_parse_state(text, STATE_FIRST_LINE, &state);
+    snprintf(gains, sizeof(gains), "%s", state.gains_at >= 0 ? text + state.gains_at : "");
     free(text);
-    if (!marked || !sha[0] || trials < 0 || !isfinite(cos_beta)) {
+    long trials = state.trials;
+    double cos_beta = state.cos_beta;
+    if (!store_state_whole(&state)) {
         snprintf(msg, msg_len, "store %s: %s is not a learner's state (its first line \"pyilc learner store\", a "
                  "configuration_sha256 line, a trials line of 1 to %ld and a finite cos_beta line); " DAMAGED,
-                 m->store, path, MAX_TRIALS);
+                 m->store, path, STORE_MAX_TRIALS);
         return 1;
     }
-    if (stopped_at) {
+    if (state.stopped) {
         snprintf(msg, msg_len, "store %s: the learning diverged at trial %ld (max |e| above divergence_bound = %g, or "
                  "not finite), as pyilc run stops; its history is kept; start again with another store", m->store,
                  trials - 1, DIVERGENCE_BOUND);
         return 1;
     }
-    if (strcmp(sha, CONFIG_SHA256) != 0) {
+    if (strcmp(state.sha, CONFIG_SHA256) != 0) {
         snprintf(msg, msg_len, "store %s was learned by a learner of another configuration (sha256 %.16s..., this "
-                 "FMU's is %.16s...): give this learner another store, or delete that one", m->store, sha,
+                 "FMU's is %.16s...): give this learner another store, or delete that one", m->store, state.sha,
                  CONFIG_SHA256);
         return 1;
     }
@@ -820,8 +779,7 @@ static int commit(ModelData *m, const double *reals, double cos_next, int stoppe
     f = open_pending(m, "learner.txt");
     if (f) {
         gain_text(reals, gains, sizeof(gains));
-        fprintf(f, STATE_FIRST_LINE "configuration_sha256 %s\ntrials %ld\ncos_beta %.17g\n%s%s", CONFIG_SHA256,
-                m->trial + 1, cos_next, stopped ? "stopped diverged\n" : "", gains);
+        store_write_state(f, STATE_FIRST_LINE, CONFIG_SHA256, m->trial + 1, cos_next, stopped, gains);
     }
     failed |= finish_file(f);
     if (failed) {
