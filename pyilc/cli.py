@@ -257,12 +257,13 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 def cmd_sensitivity(args: argparse.Namespace) -> int:
     from .experiment.config import REFERENCES
-    from .analysis.sensitivity import one_at_a_time, run_sensitivity
+    from .analysis.sensitivity import arm_dimension, one_at_a_time, run_sensitivity
     config = _config(args)
     references = _names("--references", args.references, REFERENCES)
     notes: list[str] = []
-    variants = one_at_a_time(config, args.step_sizes, args.n_modes, references, notes, args.hub_coulomb, args.tau_max,
-                             args.vary)
+    variants = one_at_a_time(config, args.step_sizes, args.n_modes, references, notes,
+                             arm_dimension(config, "hub_coulomb", args.hub_coulomb),
+                             arm_dimension(config, "tau_max", args.tau_max), args.vary)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
     result = run_sensitivity(variants, args.out, config.trials, tuple(args.factors), progress=not args.quiet,
@@ -454,16 +455,17 @@ def build_parser() -> argparse.ArgumentParser:
                              help="learning law: %(choices)s (default from the config)")
     sensitivity.add_argument("--step-sizes", type=_number_list(float), default="0.0001,0.0002,0.0005,0.001,0.002,0.005",
                              help="step sizes h / s ('' for none; default: %(default)s)")
-    sensitivity.add_argument("--n-modes", type=_number_list(int), default="1,2,3,4,5",
-                             help="numbers of elastic modes ('' for none; default: %(default)s)")
+    sensitivity.add_argument("--n-modes", type=_number_list(int), default=None,
+                             help="numbers of elastic modes, the arm's parameter n_modes ('' for none; default on "
+                                  "the arm: 1,2,3,4,5, on another FMU none)")
     sensitivity.add_argument("--references", default="sine,smooth-sine",
                              help="reference kinds ('' for none; default: %(default)s)")
-    sensitivity.add_argument("--hub-coulomb", type=_number_list(float), default="0.05",
-                             help="the FMU's Coulomb friction hub_coulomb / N.m ('' for none; default: %(default)s); "
-                                  "such variants are also run on the FMU")
-    sensitivity.add_argument("--tau-max", type=_number_list(float), default="0.4",
-                             help="the FMU's motor torque limit tau_max / N.m ('' for none; default: %(default)s); "
-                                  "such variants are also run on the FMU")
+    sensitivity.add_argument("--hub-coulomb", type=_number_list(float), default=None,
+                             help="the arm's Coulomb friction hub_coulomb / N.m ('' for none; default on the arm: "
+                                  "0.05, on another FMU none); such variants are also run on the FMU")
+    sensitivity.add_argument("--tau-max", type=_number_list(float), default=None,
+                             help="the arm's motor torque limit tau_max / N.m ('' for none; default on the arm: 0.4, "
+                                  "on another FMU none); such variants are also run on the FMU")
     sensitivity.add_argument("--vary", type=_parse_variation, action="append", default=[], metavar="NAME=V1,V2",
                              help="any FMU parameter's values, one variant each, run on the FMU as well; repeat for "
                                   "several")

@@ -197,8 +197,12 @@ def test_compare_tune_and_sensitivity_run_on_a_foreign_fmu(foreign_fmus, referen
     assert "set the grid with --grid" in refused.stderr
     sensitivity = pyilc("sensitivity", "--step-sizes", "0.005", "--references", "sine", "--out", str(tmp_path / "s"))
     assert sensitivity.returncode == 0, sensitivity.stderr
-    assert "no parameter n_modes: the number of modes is not varied" in sensitivity.stderr
-    assert len((tmp_path / "s" / "sensitivity.md").read_text().splitlines()) == 2 + 3
+    assert "n_modes" not in sensitivity.stderr  # the arm's own parameters are not varied on another FMU
+    assert len((tmp_path / "s" / "sensitivity.md").read_text().splitlines()) == 2 + 3  # nominal, h, the sine
+    asked = pyilc("sensitivity", "--n-modes", "2,3", "--out", str(tmp_path / "s2"))
+    assert asked.returncode == 2 and "--n-modes: FMU " in asked.stderr
+    assert "MassSpringDamper.fmu has no parameter n_modes" in asked.stderr
+    assert not (tmp_path / "s2").exists()
 
 
 def test_an_fmi3_array_named_whole_to_the_plant_is_refused_with_its_elements_names(fmus, tmp_path):

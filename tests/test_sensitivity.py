@@ -223,3 +223,21 @@ def test_any_parameter_is_varied_with_vary_and_run_on_the_fmu(fmus, tmp_path):
         sens.one_at_a_time(config, step_sizes=(), n_modes=(), references=(), vary=[("no_such", [1.0])])
     with pytest.raises(ConfigError, match=r"^m_tip = -1 kg is outside the FMU's range \[0, 1e\+06\]$"):
         sens.one_at_a_time(config, step_sizes=(), n_modes=(), references=(), vary=[("m_tip", [-1.0])])
+
+
+def test_the_arms_own_parameters_are_varied_by_default_on_the_arm_only(fmus, foreign_fmus):
+    """The number of modes, the friction and the torque limit are the arm's parameters: varied by default on the
+    arm (its ARM_SENSITIVITY values), on no other FMU, and as given where given ('' gives none)."""
+    from pyilc.experiment.arm import ARM_SENSITIVITY
+    arm = base(fmus[2])
+    other = cfgmod.from_dict({"plant": {"fmu": str(foreign_fmus["msd"]), "inputs": ["F"], "outputs": ["x"]}})
+    assert ARM_SENSITIVITY == {"n_modes": (1, 2, 3, 4, 5), "hub_coulomb": (0.05,), "tau_max": (0.4,)}
+    for name, values in ARM_SENSITIVITY.items():
+        assert sens.arm_dimension(arm, name) == values and sens.arm_dimension(other, name) == ()
+        assert sens.arm_dimension(arm, name, []) == [] and sens.arm_dimension(other, name, [2]) == [2]
+    variants = sens.one_at_a_time(arm, step_sizes=(), references=())
+    assert [v.name for v in variants] == ["nominal", "n_modes=1", "n_modes=2", "n_modes=4", "n_modes=5"]
+    with pytest.raises(ConfigError, match=r"^--n-modes: FMU .*MassSpringDamper.fmu has no parameter n_modes"):
+        sens.one_at_a_time(other, step_sizes=(), n_modes=(2,), references=())
+    with pytest.raises(ConfigError, match=r"^--tau-max: FMU .*MassSpringDamper.fmu has no parameter tau_max$"):
+        sens.one_at_a_time(other, step_sizes=(), n_modes=(), references=(), tau_max=(0.4,))

@@ -38,6 +38,7 @@ from tqdm import tqdm
 
 from ..convergence import largest_rise_after_trial_3, no_rise_after_trial_3
 from ..errors import ConfigError, IdentificationError, RunStoppedError
+from ..experiment.arm import ARM_SENSITIVITY, is_arm
 from ..experiment.config import RunConfig, from_dict, validate, with_settings
 from ..plant.description import declared_units, fmu_file, parameter_info
 from ..run.history import settled_column
@@ -48,7 +49,6 @@ from ..signals import SETTLED_AFTER_S, common_unit
 from .analyze import Analysis, analyze
 
 DEFAULT_STEP_SIZES = (1e-4, 2e-4, 0.5e-3, 1e-3, 2e-3, 5e-3)
-DEFAULT_N_MODES = (1, 2, 3, 4, 5)
 DEFAULT_REFERENCES = ("sine", "smooth-sine")
 ANALYSED_DIMENSIONS = ("step_size", "n_modes", "reference")
 """The dimensions whose variants are analysed only; every other is an FMU parameter's (``hub_coulomb``,
@@ -113,18 +113,20 @@ def at_step_size(base: RunConfig, h: float) -> RunConfig:
     return _changed(base, {"plant.step_size": float(h), "law.lead_samples": round(lead)})
 
 
-def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAULT_N_MODES,
+def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=None,
                   references=DEFAULT_REFERENCES, notes: list[str] | None = None,
                   hub_coulomb=(), tau_max=(), vary: list[tuple[str, list[float]]] | tuple = ()) -> list[Variant]:
     """The nominal variant, then one per value of each dimension that differs
     from the base (the nominal row stands for the base's own value). The
-    number of modes, the Coulomb friction ``hub_coulomb`` (N.m) and the
-    torque limit ``tau_max`` (N.m) are varied only on an FMU with that
-    parameter (the arm); otherwise they are left out with a line in
-    ``notes``. ``vary`` lists any FMU parameters with their values (``pyilc
-    sensitivity --vary NAME=V1,V2``), which the FMU must have. A parameter's
-    variants (friction, torque limit, ``vary``) are also run on the FMU, and
-    with one the nominal variant is too (``Variant.measured``).
+    number of modes ``n_modes`` (None: the arm's, ``arm_dimension``), the
+    Coulomb friction ``hub_coulomb`` (N.m) and the torque limit ``tau_max``
+    (N.m) are the arm's parameters, and values given for them are refused
+    on an FMU without the parameter, as ``vary``'s are (``vary`` lists any
+    FMU parameters with their values, ``pyilc sensitivity --vary
+    NAME=V1,V2``). A parameter's variants (friction,
+    torque limit, ``vary``) are also run on the FMU, and with one the
+    nominal variant is too (``Variant.measured``); ``notes`` gets a line for
+    a variant that changes more than its parameter.
 
     Raises
     ------
@@ -135,6 +137,7 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
         does not have, a value the configuration rejects, or nothing that
         differs from the base.
     """
+    n_modes = arm_dimension(base, "n_modes", n_modes)
     variable = parameter_info(base.plant.fmu, "n_modes")  # its range, and the default the nominal runs with
     if "n_modes" in base.plant.parameters:
         nominal = int(base.plant.parameters["n_modes"])
@@ -146,9 +149,7 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
         if abs(h - h0) > 1e-12 * h0:
             variants.append(Variant("step_size", f"{h:g}", at_step_size(base, h), nominal))
     if n_modes and variable is None:
-        if notes is not None:
-            notes.append(f"FMU {base.plant.fmu} has no parameter n_modes: the number of modes is not varied")
-        n_modes = ()
+        raise ConfigError(f"--n-modes: FMU {base.plant.fmu} has no parameter n_modes (the arm's number of modes)")
     if n_modes:
         low = -math.inf if variable.min is None else variable.min
         high = math.inf if variable.max is None else variable.max
@@ -161,10 +162,9 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
     for kind in references:
         if kind != base.reference.kind:
             variants.append(Variant("reference", kind, _changed(base, {"reference.kind": kind}), nominal))
-    for name, values in (("hub_coulomb", hub_coulomb), ("tau_max", tau_max)):
-        variants += _parameter_variants(base, name, values, nominal, notes)
-    for name, values in vary:
-        variants += _parameter_variants(base, name, values, nominal, None)
+    for flag, name, values in (("--hub-coulomb", "hub_coulomb", hub_coulomb), ("--tau-max", "tau_max", tau_max),
+                               *((f"--vary {name}", name, values) for name, values in vary)):
+        variants += _parameter_variants(base, name, values, nominal, notes, flag)
     if len(variants) == 1:
         raise ConfigError("nothing to vary: give a step size, number of modes, reference kind, friction, torque "
                           f"limit or parameter (--vary) that differs from the configuration's (h = {h0} s, n_modes = "
@@ -174,19 +174,25 @@ def one_at_a_time(base: RunConfig, step_sizes=DEFAULT_STEP_SIZES, n_modes=DEFAUL
     return variants
 
 
-def _parameter_variants(base: RunConfig, name: str, values, n_modes: int | None,
-                        notes: list[str] | None) -> list[Variant]:
+def arm_dimension(base: RunConfig, name: str, given: Any = None) -> Any:
+    """The values of the arm's parameter ``name`` (``n_modes``, ``hub_coulomb``, ``tau_max``) to vary: ``given``
+    unless it is None, else the arm's (``experiment.arm.ARM_SENSITIVITY``) where the base's FMU is the arm and
+    none on another FMU."""
+    if given is not None:
+        return given
+    return ARM_SENSITIVITY[name] if is_arm(base.plant.fmu) else ()
+
+
+def _parameter_variants(base: RunConfig, name: str, values, n_modes: int | None, notes: list[str] | None,
+                        flag: str) -> list[Variant]:
     """The variants with the FMU parameter ``name`` at each of ``values`` that differs from the base's, each run
-    on the FMU as well. A parameter the FMU does not have is left out with a line in ``notes`` (the arm's
-    parameters, asked for by default), or refused where ``notes`` is None (one the user named)."""
+    on the FMU as well; a parameter the FMU does not have is refused, naming the option that asked for it
+    (``flag``). A torque limit ``tau_max`` limits the inputs too (a line in ``notes``)."""
     if not values:
         return []
     variable = parameter_info(base.plant.fmu, name)
     if variable is None:
-        if notes is None:
-            raise ConfigError(f"--vary {name}: FMU {base.plant.fmu} has no parameter {name}")
-        notes.append(f"FMU {base.plant.fmu} has no parameter {name}: it is not varied")
-        return []
+        raise ConfigError(f"{flag}: FMU {base.plant.fmu} has no parameter {name}")
     unit = declared_units(base.plant.fmu, [name])[name]
     current = float(base.plant.parameters.get(name, variable.start or 0.0))
     low = -math.inf if variable.min is None else variable.min

@@ -41,6 +41,12 @@ MARKOV_VARIABLES = {"tip_angle": "tip_accel_per_torque", "hub_angle": "hub_accel
 """The arm FMU's calculated parameters holding the exact first Markov
 parameter of each output's velocity (from its modal data), N.m^-1 s^-2 rad."""
 
+ARM_SENSITIVITY = {"n_modes": (1, 2, 3, 4, 5), "hub_coulomb": (0.05,), "tau_max": (0.4,)}
+"""The arm's own parameters that ``pyilc sensitivity`` varies on the arm
+unless told otherwise, and on no other FMU: the number of elastic modes
+(analysed only), the hub's Coulomb friction and the motor's torque limit
+(N.m; run on the FMU as well, as they make it nonlinear)."""
+
 
 def is_arm(fmu: Any) -> bool:
     """Whether ``fmu`` is the path of an FMU built from the arm's model (its
