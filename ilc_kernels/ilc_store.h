@@ -11,6 +11,8 @@
  * numbers as %.17g writes them. store_write_state writes it;
  * store_parse_state reads what a text holds of it (store_state_whole: all
  * of it); store_next_gain reads its gain lines one by one.
+ * store_check_history: the store's history.csv is the learner's header and
+ * then one whole row per trial, as many as the state file counts.
  *
  * A trial is committed by writing its files into pending/, renaming that
  * folder commit/, and moving each file of commit/ into the store (rename);
@@ -90,6 +92,27 @@ static inline long store_next_gain(const char *text, long at, char *name, size_t
     *value = strtod(space + 1, &after);
     if (after == space + 1 || after != end) return -1;
     return (long)(end + 1 - text);
+}
+
+/* The text of the store's history.csv against the learner's header (with its end of line) and the state file's
+ * trial count: NULL when it is the header, then whole rows each starting with its trial's index ("i,"), 0, 1, 2,
+ * ... up to at most trials + 1 of them (*rows of them: as many as trials for a whole history); else what is wrong,
+ * at row *rows. */
+static inline const char *store_check_history(const char *text, const char *header, long trials, long *rows)
+{
+    size_t length = strlen(header);
+    *rows = 0;
+    if (strncmp(text, header, length) != 0) return "its header is not the learner's";
+    for (const char *line = text + length; *line && *rows <= trials;) {
+        const char *end = strchr(line, '\n');
+        char *after;
+        long index = strtol(line, &after, 10);
+        if (!end) return "its last row is torn (no end of line)";
+        if (after == line || *after != ',' || index != *rows) return "the row is not the next trial's";
+        line = end + 1;
+        (*rows)++;
+    }
+    return NULL;
 }
 
 /* The state file's text into f: the marker (first_line, with its end of line), then the lines above; gains is

@@ -164,6 +164,8 @@ def test_a_store_whose_files_disagree_is_refused_and_left_as_it_was(learner, tmp
         with pytest.raises(StoreError) as error:
             read_store(store)
         assert "\n" not in str(error.value)
+        if damage not in ("learner.txt deleted", "u_ff.csv cut"):  # the state and history: the learner's own check
+            assert reason in str(error.value)
     assert snapshot(store) == before
 
 

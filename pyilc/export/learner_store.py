@@ -119,6 +119,7 @@ int pyilc_store_state(const char *text, const char *first_line, char *sha, long 
                       int *stopped, long *gains_at);
 long pyilc_store_next_gain(const char *text, long at, char *name, size_t name_len, double *value);
 int pyilc_store_roll_forward(const char *store, const char *const *names, int count, char *msg, size_t msg_len);
+const char *pyilc_store_check_history(const char *text, const char *header, long trials, long *rows);
 """
 
 STORE_SOURCE = r"""
@@ -146,6 +147,11 @@ long pyilc_store_next_gain(const char *text, long at, char *name, size_t name_le
 int pyilc_store_roll_forward(const char *store, const char *const *names, int count, char *msg, size_t msg_len)
 {
     return store_roll_forward(store, names, count, msg, msg_len);
+}
+
+const char *pyilc_store_check_history(const char *text, const char *header, long trials, long *rows)
+{
+    return store_check_history(text, header, trials, rows);
 }
 """
 
@@ -199,12 +205,13 @@ def _state(file: Path) -> StoreState:
     buffer, sha = ffi.new("char[]", text), ffi.new("char[]", 128)
     trials, cos_beta, stopped, gains_at = ffi.new("long *"), ffi.new("double *"), ffi.new("int *"), ffi.new("long *")
     whole = lib.pyilc_store_state(buffer, (STATE_FIRST_LINE + "\n").encode(), sha, trials, cos_beta, stopped, gains_at)
-    if b"\0" in text or not whole:
+    if not whole:
         raise StoreError(f"{file} is not a learner's state (its first line {STATE_FIRST_LINE!r}, a "
                          f"configuration_sha256 line, a trials line and a finite cos_beta line); {DAMAGED}")
     gains, at = {}, gains_at[0]
     name, value = ffi.new("char[]", 256), ffi.new("double *")
-    while 0 <= at < len(text):
+    end = text.find(b"\0") if b"\0" in text else len(text)  # where the C text ends, as the learner reads it
+    while 0 <= at < end:
         after = lib.pyilc_store_next_gain(buffer, at, name, 256, value)
         if after < 0:
             raise StoreError(f"{file}'s line at byte {at} is not a gain line (gain <name> <value>); {DAMAGED}")
@@ -214,30 +221,28 @@ def _state(file: Path) -> StoreState:
 
 
 def _history(path: Path, config: RunConfig, trials: int) -> RunHistory:
-    """The store's ``history.csv``, checked as the learner checks it: its
-    header, one whole row per trial numbered 0, 1, ..., as many as
-    ``learner.txt`` counts (``trials``)."""
+    """The store's ``history.csv``, checked as the learner checks it (``store_check_history``: its header, one
+    whole row per trial numbered 0, 1, ..., as many as ``learner.txt`` counts, ``trials``), then read as a run's."""
     file = path / "history.csv"
     try:
-        text = file.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise StoreError(f"{file} cannot be read ({getattr(exc, 'strerror', None) or exc}); {DAMAGED}") from None
+        text = file.read_bytes()
+    except OSError as exc:
+        raise StoreError(f"{file} cannot be read ({exc.strerror or exc}); {DAMAGED}") from None
     header = ",".join(history_fields(list(config.plant.tracked), has_input_limits(config),
-                                     settled_after_s=config.settled_after_s))
-    if text.partition("\n")[0] != header:
-        raise StoreError(f"{file}'s header is not the learner's; {DAMAGED}")
-    if not text.endswith("\n"):
-        raise StoreError(f"{file}'s last row is torn (no end of line); {DAMAGED}")
+                                     settled_after_s=config.settled_after_s)) + "\n"
+    module = _store_module()
+    ffi = module.ffi
+    rows = ffi.new("long *")
+    problem = module.lib.pyilc_store_check_history(ffi.new("char[]", text), header.encode(), trials, rows)
+    if problem != ffi.NULL:
+        raise StoreError(f"{file} is not the learner's history of {trials} trials ({ffi.string(problem).decode()}: "
+                         f"trial {rows[0]}); {DAMAGED}")
+    if rows[0] != trials:
+        raise StoreError(f"{path}: {STATE_FILE} counts {trials} trials, {file} holds {rows[0]} rows; {DAMAGED}")
     try:
-        history = RunHistory.from_csv(file)
-    except ValueError as exc:
+        return RunHistory.from_csv(file)
+    except ValueError as exc:  # a row of the learner's form whose numbers are not numbers
         raise StoreError(f"{exc}; {DAMAGED}") from None
-    numbers = [r.trial for r in history.records]
-    if numbers != list(range(len(numbers))):
-        raise StoreError(f"{file} numbers its rows {numbers[:6]}..., not 0, 1, 2, ...; {DAMAGED}")
-    if len(history) != trials:
-        raise StoreError(f"{path}: {STATE_FILE} counts {trials} trials, history.csv holds {len(history)}; {DAMAGED}")
-    return history
 
 
 def _table(path: Path, columns: int, rows: int) -> np.ndarray:

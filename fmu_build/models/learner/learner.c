@@ -276,26 +276,8 @@ static int read_history(ModelData *m, long trials, char *msg, size_t msg_len)
         snprintf(msg, msg_len, "store %s: %s cannot be read (%s); " DAMAGED, m->store, path, strerror(errno));
         return 1;
     }
-    size_t header = strlen(HISTORY_HEADER);
-    long rows = 0;
-    const char *problem = NULL;
-    if (strncmp(text, HISTORY_HEADER, header) != 0) {
-        problem = "its header is not the learner's";
-    } else {
-        for (const char *line = text + header; *line && !problem && rows <= trials;) {
-            const char *end = strchr(line, '\n');
-            char *after;
-            long index = strtol(line, &after, 10);
-            if (!end) {
-                problem = "its last row is torn (no end of line)";
-            } else if (after == line || *after != ',' || index != rows) {
-                problem = "the row is not the next trial's";
-            } else {
-                line = end + 1;
-                rows++;
-            }
-        }
-    }
+    long rows;
+    const char *problem = store_check_history(text, HISTORY_HEADER, trials, &rows);
     if (!problem && rows != trials) {
         snprintf(msg, msg_len, "store %s: %s counts %ld trials, %s holds %ld rows; " DAMAGED, m->store, STATE_NAME,
                  trials, path, rows);
