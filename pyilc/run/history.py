@@ -1,9 +1,15 @@
 """A run's history as one typed result: ``TrialMetrics``, the record of one
 finished trial (a row of ``history.csv``), and ``RunHistory``, the run's
-records in order with their columns as numpy arrays, ``to_csv`` (the one
-writer of the ``history.csv`` format), ``from_csv`` and ``plot``. Every
+records in order with their columns as numpy arrays, ``to_csv`` (pyilc's
+one writer of the ``history.csv`` format), ``from_csv`` and ``plot``. Every
 reader of a row, ``from_csv`` and ``RunFolder.load_finished`` (which also
-recovers a run folder's torn rows), parses it with ``TrialMetrics.from_row``."""
+recovers a run folder's torn rows), parses it with ``TrialMetrics.from_row``.
+
+The learner FMU, which runs without Python, writes its store's
+``history.csv`` in C: the header is ``history_fields``' (compiled in), the
+measures are the kernel library's (``ilc_signals.h``, ``ilc_limits.h``:
+pyilc's to the last bit or 1e-15, as the tests hold them), and its numbers
+(``%.17g``) read back as the same doubles through ``from_csv``."""
 
 from __future__ import annotations
 
