@@ -18,8 +18,10 @@ $(STAMP): pyproject.toml
 fmu: $(STAMP)
 	$(PY) -m fmu_build --out build
 
+# The suite on every core (pytest-xdist: each worker runs whole test files, with a temporary folder of its own);
+# `.venv/bin/python -m pytest -q` runs it in one process, `-m 'not slow'` leaves out the slow tests.
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadfile
 
 # The default ILC experiment (the paper's, Table 1's arm, 30 trials) into out/demo/.
 demo: fmu

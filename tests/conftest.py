@@ -1,13 +1,39 @@
-"""Session fixtures: each FMU is built once per test session."""
+"""Session fixtures: each FMU is built once per test session (once per
+worker where the suite runs on several, ``make test``'s pytest-xdist), and
+each worker's temporary folder of its own."""
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
+import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
+
+
+def _private_temporary_folder() -> None:
+    """A worker of a parallel run (pytest-xdist) gets a temporary folder of its own, before anything asks for one:
+    the tests that check a run leaves no temporary folder behind would otherwise see the other workers'."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if not worker:
+        return
+    private = Path(tempfile.gettempdir()) / f"pyilc-tests-{os.getppid()}-{worker}"
+    private.mkdir(exist_ok=True)
+    os.environ["TMPDIR"] = str(private)
+    tempfile.tempdir = None  # gettempdir() reads TMPDIR again
+
+
+_private_temporary_folder()
+
+
+def pytest_unconfigure(config) -> None:
+    """A worker's temporary folder removed with what is left in it (the extracted FMUs' caches)."""
+    if os.environ.get("PYTEST_XDIST_WORKER") and Path(tempfile.gettempdir()).name.startswith("pyilc-tests-"):
+        import shutil
+        shutil.rmtree(tempfile.gettempdir(), ignore_errors=True)
 
 sys.path.insert(0, str(Path(__file__).parent))
 sys.path.insert(0, str(Path(__file__).parent.parent / "examples"))  # fmpy_master, the co-simulation master
