@@ -183,7 +183,10 @@ def test_the_at_limit_kernel_counts_the_samples_pyilcs_history_counts():
     from pyilc.run.history import AT_LIMIT, at_limit
     source = """
 #include "ilc_limits.h"
-int test_at_limit(double x, double lower, double upper, double tolerance) { return input_at_limit(x, lower, upper, tolerance); }
+int test_at_limit(double x, double lower, double upper, double tolerance)
+{
+    return input_at_limit(x, lower, upper, tolerance);
+}
 """
     module = NativeModule("_pyilc_test_limits", "int test_at_limit(double x, double lower, double upper, double "
                           "tolerance);", source, (ilc_kernels.LIMITS,)).load()
