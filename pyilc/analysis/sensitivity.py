@@ -41,7 +41,7 @@ from ..errors import ConfigError, IdentificationError, RunStoppedError
 from ..experiment.arm import ARM_SENSITIVITY, is_arm
 from ..experiment.config import RunConfig, from_dict, validate, with_settings
 from ..plant.description import declared_units, fmu_file, parameter_info
-from ..run.history import settled_column
+from ..run.history import final_settled_column, settled_column
 from ..run.plots import save as save_figure, subplots, with_unit
 from ..run.rundir import file_sha256
 from ..run.runner import learn
@@ -61,13 +61,9 @@ def row_fields(settled_after_s: float = SETTLED_AFTER_S) -> tuple[str, ...]:
     return ("variant", "dimension", "value", "step_size", "n_modes", "reference", "lead_samples",
             "markov", "markov_estimated", "markov_hub", "rho1", "rho2", "spectral_radius", "two_norm",
             "max_frequency_gain", "failing_frequencies", "error_map_two_norm", "rms_first", "rms_final",
-            "max_abs_final", _settled_final(settled_after_s), "rms_min", "trial_of_min", "rises_after_trial_3",
+            "max_abs_final", final_settled_column(settled_after_s), "rms_min", "trial_of_min", "rises_after_trial_3",
             "largest_rise_after_trial_3", "floor_rms", "floor_" + settled_column("rms", settled_after_s),
             "rms_final_run", "refused")
-
-
-def _settled_final(settled_after_s: float) -> str:
-    return settled_column("rms", settled_after_s) + "_final"
 
 
 @dataclass
@@ -250,7 +246,7 @@ def summarize(variant: Variant, analysis: Analysis | None, rms_final_run: float 
         "error_map_two_norm": analysis.error_map_two_norm,
         "rms_first": rms[0], "rms_final": rms[-1],
         "max_abs_final": float(predicted.max_abs_error[-1]),
-        _settled_final(config.settled_after_s): float(predicted.rms_error_settled[-1]),
+        final_settled_column(config.settled_after_s): float(predicted.rms_error_settled[-1]),
         "rms_min": rms[trial_of_min], "trial_of_min": trial_of_min + 1,
         "rises_after_trial_3": not no_rise_after_trial_3(rms),
         "largest_rise_after_trial_3": largest_rise_after_trial_3(rms),
@@ -462,7 +458,7 @@ def markdown_table(rows: list[dict[str, Any]], unit: str = "", settled_after_s: 
                ("spectral_radius", "spectral radius"), ("two_norm", "2-norm"),
                ("max_frequency_gain", r"max \|T(f)\|"), ("rms_first", f"RMS trial 1{unit}"),
                ("rms_final", f"RMS final{unit}"), ("ratio", "final / nominal"),
-               (_settled_final(settled_after_s), f"final RMS after {settled_after_s:g} s{unit}"),
+               (final_settled_column(settled_after_s), f"final RMS after {settled_after_s:g} s{unit}"),
                ("largest_rise_after_trial_3", "largest rise after trial 3"),
                ("floor_rms", f"norm-optimal floor{unit}")]
     if any(r["rms_final_run"] is not None for r in rows):

@@ -37,6 +37,12 @@ def settled_column(measure: str, settled_after_s: float = SETTLED_AFTER_S) -> st
     return f"{measure}_after_{float(settled_after_s)!r}s"
 
 
+def final_settled_column(settled_after_s: float = SETTLED_AFTER_S) -> str:
+    """The column of the final trial's settled RMS in a sweep's ``results.csv`` and a sensitivity report:
+    ``rms_after_0.5s_final`` by default."""
+    return settled_column("rms", settled_after_s) + "_final"
+
+
 def settled_of_header(header: list[str]) -> float:
     """The ``settled_after_s`` of a ``history.csv`` header, s (ValueError
     for a header without a settled RMS column)."""

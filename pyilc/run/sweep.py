@@ -40,14 +40,14 @@ from tqdm import tqdm
 from ..cluster import WORKER_TIMEOUT_S, ShippedFile, as_completed, connect, local_paths, require_dask, worker_directory
 from ..experiment.config import ConfigError, RunConfig, defining_files, from_dict, law_data, read_toml, with_settings
 from ..signals import SETTLED_AFTER_S
-from .history import settled_column
+from .history import final_settled_column
 from .plots import heatmap_figure, save as save_figure, sweep_figure
 from .runner import IlcRun
 
 def result_fields(settled_after_s: float = SETTLED_AFTER_S) -> tuple[str, ...]:
     """The columns of ``results.csv``, the final settled RMS from ``settled_after_s`` on (s)."""
     return ("point", "status", "law", "settings", "rms_first", "rms_final", "reduction", "max_abs_final",
-            settled_column("rms", settled_after_s) + "_final", "trials", "error")
+            final_settled_column(settled_after_s), "trials", "error")
 
 
 @dataclass
@@ -153,7 +153,7 @@ def run_point(base: dict[str, Any], point: dict[str, Any], files: dict[str, tupl
         row.update(status="ok", rms_first=first.rms_error, rms_final=last.rms_error,
                    reduction=first.rms_error / last.rms_error, max_abs_final=last.max_abs_error,
                    trials=len(metrics), error="")
-        row[settled_column("rms", config.settled_after_s) + "_final"] = last.rms_error_settled
+        row[final_settled_column(config.settled_after_s)] = last.rms_error_settled
     except Exception as exc:  # recorded, not raised: one bad point must not stop a sweep
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}")
     return row

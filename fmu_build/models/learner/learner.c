@@ -49,7 +49,6 @@
 
 #include "model.h"
 
-#include <ctype.h>
 #include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
@@ -157,10 +156,10 @@ static int write_commands(ModelData *m, double *reals, const double *now, char *
 
 /* ---- the store ---- */
 
-/* store/name (the store's length is checked at setup) */
+/* store/name (the store's length is checked at setup; ilc_store.h's path) */
 static void store_path(const ModelData *m, const char *name, char *path)
 {
-    snprintf(path, PATH_LEN, "%s/%.40s", m->store, name);
+    store_file_path(m->store, "", name, path);
 }
 
 /* STORE_FILES and N_STORE_FILES (learner_tables.h): the store's files in the order a commit moves them in,
@@ -169,7 +168,7 @@ static void store_path(const ModelData *m, const char *name, char *path)
 /* store/folder/name */
 static void folder_path(const ModelData *m, const char *folder, const char *name, char *path)
 {
-    snprintf(path, PATH_LEN, "%s/%.20s/%.20s", m->store, folder, name);
+    store_file_path(m->store, folder, name, path);
 }
 
 /* store/folder and the store's files in it, removed */
