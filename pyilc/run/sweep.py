@@ -64,8 +64,7 @@ class SweepSpec:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        swept = {*self.grid, *self.random} & {"settled_after_s"}
-        if swept:
+        if "settled_after_s" in self.grid or "settled_after_s" in self.random:
             raise ConfigError("sweep.grid / sweep.random cannot vary settled_after_s: it names a column of "
                               "results.csv, one time for the whole sweep; set it in the base configuration")
 
